@@ -1,0 +1,54 @@
+# piezoancf — every target sets itself up from scratch (a venv in .venv, the C kernels).
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.piezoancf-installed
+GENERATED := $(wildcard generated/*.c generated/*.h generated/*.py)
+PYTEST_ARGS ?=
+
+.PHONY: all demo test codegen codegen-check build bench paper lint clean
+
+all: test
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip "setuptools>=64" wheel cffi
+
+# Editable install with the codegen and dev extras; compiles generated/*.c (cffi).
+$(STAMP): $(BIN)/python pyproject.toml setup.py runtime/_build.py $(GENERATED)
+	$(BIN)/python -m pip install -q --no-build-isolation -e ".[codegen,dev]"
+	@$(BIN)/python -c "from piezoancf.kernels import load_backend as b; print('piezoancf kernels:', b().reason)"
+	@touch $(STAMP)
+
+build: $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/piezoancf run paper-4.1 --out results/paper-4.1
+
+test: $(STAMP)
+	$(BIN)/ruff check codegen runtime tests bench
+	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+# Regenerate generated/ (byte-identical when codegen/ did not change), then rebuild the C.
+codegen: $(STAMP)
+	PYTHONHASHSEED=0 $(BIN)/python -m piezoancf.codegen
+	$(BIN)/python -m pip install -q --no-build-isolation --no-deps -e .
+	@touch $(STAMP)
+
+codegen-check: $(STAMP)
+	rm -rf $(VENV)/codegen-check && mkdir -p $(VENV)/codegen-check
+	PYTHONHASHSEED=0 $(BIN)/python -m piezoancf.codegen --out $(VENV)/codegen-check
+	diff -r -x __pycache__ generated $(VENV)/codegen-check && echo "generated/ is up to date"
+
+bench: $(STAMP)
+	mkdir -p results/bench
+	$(BIN)/piezoancf bench kernels --json results/bench/kernels.json
+
+paper: $(STAMP)
+	$(BIN)/piezoancf paper --out results/paper
+
+lint: $(STAMP)
+	$(BIN)/ruff check codegen runtime tests bench
+
+clean:
+	rm -rf $(VENV) build *.egg-info results runtime/_kernels*.so runtime/_kernels.c

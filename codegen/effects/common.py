@@ -1,0 +1,34 @@
+"""Small algebra shared by the densities (works on SymPy and CasADi scalars alike)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+EPSILON_0 = 8.8541878128e-12  # F/m, vacuum permittivity
+
+
+def dot(a: Sequence[Any], b: Sequence[Any]) -> Any:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def cross(a: Sequence[Any], b: Sequence[Any]) -> list[Any]:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def membrane_strain(rx: Sequence[Any], ry: Sequence[Any]) -> tuple[Any, Any, Any]:
+    """Green–Lagrange membrane strain [ε_xx, ε_yy, γ_xy] for a flat reference (A = I)."""
+    return (dot(rx, rx) - 1) / 2, (dot(ry, ry) - 1) / 2, dot(rx, ry)
+
+
+def plane_stress_form(a: Sequence[Any], b: Sequence[Any], young: Any, poisson: Any) -> Any:
+    """aᵀ c̄ b with the isotropic plane-stress stiffness c̄ (Voigt, engineering shear)."""
+    c = young / (1 - poisson**2)
+    return c * (a[0] * b[0] + poisson * (a[0] * b[1] + a[1] * b[0]) + a[1] * b[1]
+                + (1 - poisson) / 2 * a[2] * b[2])
+
+
+def piezo_stress_constants(young: Any, poisson: Any, d31: Any, d32: Any) -> tuple[Any, Any]:
+    """ē31, ē32 of the layer from ē = d̄ c̄ (FORMULATION §4)."""
+    c = young / (1 - poisson**2)
+    return c * (d31 + poisson * d32), c * (d32 + poisson * d31)

@@ -1,0 +1,233 @@
+"""Load the generated kernels, C (``piezoancf._kernels``) or numpy, behind one API.
+
+The C extension is compiled from generated/ at install time; the numpy kernels are the
+same CSE'd arithmetic printed as Python. ``load_backend("c")`` with no usable extension is
+an error, never a silent fallback; ``load_backend(None)`` picks C when it is built and
+current, else numpy, and says which in ``Backend.reason``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import json
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from .errors import PiezoError
+from .generated import catalog
+
+GENERATED_DIR = Path(catalog.__file__).resolve().parent
+BACKENDS = ("c", "python")
+
+
+class KernelError(PiezoError):
+    """A kernel returned a non-finite result; ``element`` is the batch index."""
+
+    def __init__(self, effect: str, element: int) -> None:
+        self.effect = effect
+        self.element = element
+        super().__init__(f"{effect} kernel: non-finite energy, force or Jacobian in element "
+                         f"{element} (degenerate or inverted geometry?)")
+
+
+class BackendError(PiezoError):
+    pass
+
+
+@dataclass(frozen=True)
+class EffectInfo:
+    name: str
+    mech: tuple[str, ...]
+    elec: tuple[str, ...]
+    params: tuple[str, ...]
+    nv: int
+    ndof: int
+    ops: dict[str, int]
+
+    @property
+    def uses_mechanical(self) -> bool:
+        return bool(self.mech)
+
+    @property
+    def uses_electric(self) -> bool:
+        return bool(self.elec)
+
+
+EFFECT_INFO: dict[str, EffectInfo] = {
+    name: EffectInfo(name=name, **spec) for name, spec in catalog.EFFECTS.items()
+}
+
+
+def _as_c_array(a: np.ndarray | None) -> np.ndarray | None:
+    if a is None:
+        return None
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+class Kernel:
+    """One effect's element kernel on one backend.
+
+    ``element(tab, wq, param, eP, eE, want_f, want_K)`` evaluates a batch of elements of
+    one size and returns ``(W, f, K)`` (``None`` for what was not asked); ``point(g, p)``
+    evaluates the point density on full 18-vectors (tests).
+    """
+
+    def __init__(self, info: EffectInfo, backend: str) -> None:
+        self.info = info
+        self.backend = backend
+        self.calls = 0  # kernel invocations (one per batch), so tests can count them
+
+    @property
+    def name(self) -> str:
+        return self.info.name
+
+    def element(self, tab: np.ndarray, wq: np.ndarray, param: np.ndarray,
+                eP: np.ndarray | None, eE: np.ndarray | None, want_f: bool = True,
+                want_K: bool = True) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        raise NotImplementedError
+
+    def point(self, g: np.ndarray, param: np.ndarray):
+        raise NotImplementedError
+
+    def _n_elem(self, eP: np.ndarray | None, eE: np.ndarray | None) -> int:
+        if self.info.mech:
+            if eP is None:
+                raise ValueError(f"{self.name} kernel needs mechanical coordinates eP")
+            return int(eP.shape[0])
+        if eE is None:
+            raise ValueError(f"{self.name} kernel needs electric coordinates eE")
+        return int(eE.shape[0])
+
+
+class NumpyKernel(Kernel):
+    def __init__(self, info: EffectInfo, module: ModuleType) -> None:
+        super().__init__(info, "python")
+        self.module = module
+
+    def element(self, tab, wq, param, eP, eE, want_f=True, want_K=True):
+        self.calls += 1
+        n = self._n_elem(eP, eE)
+        w, f, k = self.module.element(tab, wq, np.asarray(param), eP, eE, want_f or want_K, want_K)
+        if not want_f:
+            f = None
+        for arrays in (w, f, k):
+            if arrays is not None and not np.all(np.isfinite(arrays)):
+                bad = ~np.isfinite(arrays.reshape(n, -1)).all(axis=1)
+                raise KernelError(self.name, int(np.argmax(bad)))
+        return w, f, k
+
+    def point(self, g, param):
+        return self.module.point(np.asarray(g), np.asarray(param))
+
+
+class CKernel(Kernel):
+    def __init__(self, info: EffectInfo, ffi: Any, lib: Any) -> None:
+        super().__init__(info, "c")
+        self.ffi = ffi
+        self._element = getattr(lib, f"pz_{info.name}_element")
+        self._point = getattr(lib, f"pz_{info.name}_point")
+
+    def _ptr(self, a: np.ndarray | None) -> Any:
+        return self.ffi.NULL if a is None else self.ffi.cast("double *", a.ctypes.data)
+
+    def element(self, tab, wq, param, eP, eE, want_f=True, want_K=True):
+        self.calls += 1
+        tab = _as_c_array(tab)
+        wq = _as_c_array(wq)
+        param = _as_c_array(param)
+        eP = _as_c_array(eP) if self.info.mech else None
+        eE = _as_c_array(eE) if self.info.elec else None
+        n = self._n_elem(eP, eE)
+        ndof = self.info.ndof
+        w = np.empty(n)
+        f = np.empty((n, ndof)) if want_f else None
+        k = np.empty((n, ndof, ndof)) if want_K else None
+        status = self._element(n, tab.shape[0], self._ptr(tab), self._ptr(wq), self._ptr(param),
+                               self._ptr(eP), self._ptr(eE), self._ptr(w), self._ptr(f),
+                               self._ptr(k))
+        if status:
+            raise KernelError(self.name, status - 1)
+        return w, f, k
+
+    def point(self, g, param):
+        g = _as_c_array(np.atleast_2d(g))
+        param = _as_c_array(param)
+        n = g.shape[0]
+        w, dw, h = np.empty(n), np.empty((n, 18)), np.empty((n, 18, 18))
+        self._point(n, self._ptr(g), self._ptr(param), self._ptr(w), self._ptr(dw), self._ptr(h))
+        return w, dw, h
+
+
+@dataclass
+class Backend:
+    name: str
+    reason: str
+    kernels: dict[str, Kernel] = field(default_factory=dict)
+    build_flags: str = ""
+
+    def __getitem__(self, effect: str) -> Kernel:
+        return self.kernels[effect]
+
+
+def manifest() -> dict:
+    return json.loads((GENERATED_DIR / "manifest.json").read_text())
+
+
+def check_generated_files() -> list[str]:
+    """Generated files whose sha256 differs from the manifest (hand edits)."""
+    files = manifest()["files"]
+    bad = []
+    for name, digest in files.items():
+        path = GENERATED_DIR / name
+        if not path.exists() or hashlib.sha256(path.read_bytes()).hexdigest() != digest:
+            bad.append(name)
+    return bad
+
+
+def _load_c() -> tuple[Any, Any, str]:
+    """The C extension, or a reason it cannot be used."""
+    try:
+        ext = importlib.import_module("piezoancf._kernels")
+    except ImportError as exc:
+        raise BackendError(f"the C kernels are not built ({exc}); install the package with a "
+                           "C compiler (make build) or use --backend python") from exc
+    ffi, lib = ext.ffi, ext.lib
+    compiled = ffi.string(lib.pz_signature()).decode()
+    expected = manifest()["codegen_signature"]
+    if lib.pz_abi_version() != catalog.ABI_VERSION or compiled != expected:
+        raise BackendError(f"the C kernels are stale (built from codegen signature {compiled}, "
+                           f"generated/ is {expected}): rebuild with make build")
+    return ffi, lib, ffi.string(lib.pz_build_flags()).decode()
+
+
+@cache
+def load_backend(name: str | None = None) -> Backend:
+    """The kernels of every effect on backend ``name`` ("c", "python" or None for auto)."""
+    if name not in (None, *BACKENDS):
+        raise BackendError(f"backend: {name!r} is not a backend; allowed: {', '.join(BACKENDS)}")
+    if name in (None, "c"):
+        try:
+            ffi, lib, flags = _load_c()
+        except BackendError as exc:
+            if name == "c":
+                raise
+            reason = f"python kernels: {exc}"
+        else:
+            backend = Backend("c", "C kernels (built)" if name is None else "C kernels (asked)",
+                              build_flags=flags)
+            for info in EFFECT_INFO.values():
+                backend.kernels[info.name] = CKernel(info, ffi, lib)
+            return backend
+    else:
+        reason = "python kernels (asked)"
+    backend = Backend("python", reason)
+    for info in EFFECT_INFO.values():
+        module = importlib.import_module(f"piezoancf.generated.{info.name}")
+        backend.kernels[info.name] = NumpyKernel(info, module)
+    return backend

@@ -1,0 +1,368 @@
+"""A scene turned into numbers: mesh, unknowns, loads, and assembly of residual and Jacobian.
+
+Unknowns per node: 9 mechanical (r, r_x, r_y) and, where the electric field is simulated,
+3 electrical (φ, φ_x, φ_y), interleaved node by node so the matrix stays banded. Fixed
+coordinates (clamps, pins, the in-plane model's out-of-plane coordinates, electrode
+potentials) are eliminated; joints held by Lagrange multipliers add rows.
+
+Every force and Jacobian entry comes from a generated kernel or a constant generated
+integral (mass matrix, load vectors); this module only gathers, scales and scatters.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sps
+
+from .effects import EffectPlan, plan_effects
+from .errors import SceneError
+from .generated import shape
+from .kernels import Backend, load_backend
+from .mesh import PlateMesh
+from .quadrature import area_rule, edge_rule
+from .scene import MECHANICAL_COMPONENTS, Load, Scene
+
+OUT_OF_PLANE = (2, 5, 8)  # uz, rx_z, ry_z of a node's 9 mechanical coordinates
+
+
+@dataclass
+class EdgeMomentLoad:
+    load_index: int
+    elements: np.ndarray
+    rule_tab: np.ndarray
+    rule_wq: np.ndarray
+    params: np.ndarray  # with m = 1 N (per unit length); scaled by the load's value
+
+
+def sine(load: Load, t: float) -> float:
+    return load.amplitude * np.sin(2 * np.pi * load.frequency * t + (load.phase or 0.0))
+
+
+class Problem:
+    """Everything a solver needs about one scene, computed once."""
+
+    def __init__(self, scene: Scene, backend: str | None = None) -> None:
+        self.scene = scene
+        self.plan: EffectPlan = plan_effects(scene)
+        self.backend: Backend = load_backend(backend)
+        self.mesh = PlateMesh.from_plate(scene.plate)
+        self.material = scene.material
+        mesh = self.mesh
+        self.electric = self.plan.electric
+        self.ndpn = 12 if self.electric else 9
+        self.n_full = mesh.n_nodes * self.ndpn
+        self.kernel_seconds: dict[str, float] = defaultdict(float)
+
+        node_base = np.arange(mesh.n_nodes) * self.ndpn
+        conn = mesh.elements
+        self.mech_dofs = (node_base[conn][:, :, None] + np.arange(9)).reshape(-1, 36)
+        self.elec_dofs = (node_base[conn][:, :, None] + 9 + np.arange(3)).reshape(-1, 12) \
+            if self.electric else None
+        self.elem_dofs = self.mech_dofs if not self.electric else \
+            np.concatenate([self.mech_dofs, self.elec_dofs], axis=1)
+        self.nd = self.elem_dofs.shape[1]
+
+        self.rule = area_rule(scene.plate.quadrature, mesh.dx, mesh.dy)
+        self.params = self._kernel_params()
+        self._setup_fixed()
+        self._setup_joints()
+        self._setup_loads()
+        self._setup_pattern()
+        self.mass_full = self._mass_matrix() if "inertia" in self.plan.effects else None
+
+    # ------------------------------------------------------------------ set-up
+    def _kernel_params(self) -> dict[str, np.ndarray]:
+        m, h = self.material, self.scene.plate.thickness
+        params = {"membrane": [h, m.young, m.poisson], "bending": [h, m.young, m.poisson]}
+        if m.is_piezoelectric:
+            params["piezo"] = [m.young, m.poisson, m.d31, m.d32]
+            params["dielectric"] = [h, m.rel_permittivity, m.young, m.poisson, m.d31, m.d32]
+        return {k: np.array(v, dtype=float) for k, v in params.items()}
+
+    def reference_state(self) -> np.ndarray:
+        x = np.zeros((self.mesh.n_nodes, self.ndpn))
+        x[:, :9] = self.mesh.reference_coordinates()
+        return x.ravel()
+
+    def _setup_fixed(self) -> None:
+        """Fixed coordinates and their values (reference, or electrode potentials by load)."""
+        fixed = np.zeros(self.n_full, dtype=bool)
+        for i, bc in enumerate(self.scene.bcs):
+            nodes = self.mesh.select_nodes(bc.at, f"bc.{i}.at")
+            for comp in bc.components:
+                if comp == "phi":
+                    fixed[nodes * self.ndpn + 9] = True
+                else:
+                    fixed[nodes * self.ndpn + MECHANICAL_COMPONENTS.index(comp)] = True
+        if self.plan.in_plane:
+            for c in OUT_OF_PLANE:
+                fixed[np.arange(self.mesh.n_nodes) * self.ndpn + c] = True
+        # electrodes: a voltage load prescribes φ = V and φ_x = φ_y = 0 on its nodes
+        self.voltage_dofs: list[tuple[int, np.ndarray]] = []
+        for i, load in enumerate(self.scene.loads):
+            if load.kind != "voltage":
+                continue
+            elems = self.mesh.select_elements(load.region, f"load.{i}.region")
+            nodes = np.unique(self.mesh.elements[elems])
+            dofs = nodes * self.ndpn + 9
+            fixed[dofs] = fixed[dofs + 1] = fixed[dofs + 2] = True
+            self.voltage_dofs.append((i, dofs))
+        self.fixed = fixed
+        self.free = np.flatnonzero(~fixed)
+        self.full_to_free = np.full(self.n_full, -1)
+        self.full_to_free[self.free] = np.arange(self.free.size)
+        is_elec = np.zeros(self.n_full, dtype=bool)
+        if self.electric:
+            is_elec[(np.arange(self.mesh.n_nodes)[:, None] * self.ndpn + 9 +
+                     np.arange(3)).ravel()] = True
+        self.is_electric_dof = is_elec
+        self.free_is_electric = is_elec[self.free]
+
+    def _setup_joints(self) -> None:
+        """Spherical joints: Φ = r_node − p = 0, three multipliers each (Φ_q constant)."""
+        rows, cols, targets = [], [], []
+        ref = self.reference_state()
+        for i, joint in enumerate(self.scene.joints):
+            nodes = self.mesh.select_nodes(joint.at, f"joint.{i}.at")
+            if nodes.size != 1:
+                raise SceneError(f"joint.{i}.at", f"a spherical joint needs one node, the "
+                                 f"selection matches {nodes.size}", "{ x = ..., y = ... }")
+            for c in range(3):
+                dof = int(nodes[0]) * self.ndpn + c
+                if self.fixed[dof]:
+                    raise SceneError(f"joint.{i}.at", "the joint's node is already fixed by a "
+                                     "bc", "a joint or a pin, not both")
+                rows.append(len(rows))
+                cols.append(dof)
+                targets.append(ref[dof] if joint.position is None else joint.position[c])
+        self.joint_dofs = np.array(cols, dtype=int)
+        self.joint_targets = np.array(targets, dtype=float)
+        self.n_mult = len(rows)
+
+    @property
+    def potential_per_strain(self) -> float:
+        """h |ē31| / χ̄33: the potential (V) a unit membrane strain induces (open circuit)."""
+        m = self.material
+        if not m.is_piezoelectric:
+            return 1.0
+        return self.scene.plate.thickness * max(abs(m.e31), abs(m.e32)) / m.chi33_bar
+
+    @property
+    def n_unknowns(self) -> int:
+        return self.free.size + self.n_mult
+
+    def unknown_counts(self) -> dict[str, int]:
+        return {"mechanical": int((~self.free_is_electric).sum()),
+                "electrical": int(self.free_is_electric.sum()), "multipliers": self.n_mult}
+
+    def _setup_loads(self) -> None:
+        """Per load: a constant generalized-force vector for unit value, or an edge moment."""
+        mesh, h, rho = self.mesh, self.scene.plate.thickness, self.material.density
+        self.load_vectors: dict[int, np.ndarray] = {}
+        self.edge_moments: list[EdgeMomentLoad] = []
+        area = shape.area_vector(mesh.dx, mesh.dy)
+        for i, load in enumerate(self.scene.loads):
+            vec = np.zeros(self.n_full)
+            key = f"load.{i}"
+            if load.kind == "surface_charge":
+                elems = mesh.select_elements(load.region, f"{key}.region")
+                # Π contains +W_q = +∫ q φ dA: its gradient enters the residual with + sign
+                np.add.at(vec, self.elec_dofs[elems], np.broadcast_to(area, (elems.size, 12)))
+            elif load.kind == "gravity":
+                g = np.asarray(load.g, dtype=float)
+                per_elem = -rho * h * np.kron(area, g)  # V_g = −e_Pᵀ Q_g
+                np.add.at(vec, self.mech_dofs, np.broadcast_to(per_elem, (mesh.n_elements, 36)))
+            elif load.kind in ("edge_traction", "edge_force"):
+                elems, edge = mesh.edge_elements(load.at, f"{key}.at")
+                edge_len = mesh.length if edge in ("eta0", "eta1") else mesh.width
+                if load.kind == "edge_traction":
+                    line = np.asarray(load.traction, dtype=float) * h
+                else:
+                    line = np.asarray(load.force, dtype=float) / edge_len
+                ev = shape.edge_vector(edge, mesh.dx, mesh.dy)
+                np.add.at(vec, self.mech_dofs[elems],
+                          np.broadcast_to(-np.kron(ev, line), (elems.size, 36)))
+            elif load.kind == "point_force":
+                nodes = mesh.select_nodes(load.at, f"{key}.at")
+                for c in range(3):
+                    vec[nodes * self.ndpn + c] -= load.force[c]
+            elif load.kind == "edge_moment":
+                self.edge_moments.append(self._edge_moment(i, load))
+                continue
+            elif load.kind == "voltage":
+                continue  # prescribed potentials, see _setup_fixed
+            else:  # pragma: no cover - the scene loader rejects unknown kinds
+                raise SceneError(f"{key}.kind", f"unknown load kind {load.kind!r}")
+            self.load_vectors[i] = vec
+
+    def _edge_moment(self, i: int, load: Load) -> EdgeMomentLoad:
+        mesh = self.mesh
+        elems, edge = mesh.edge_elements(load.at, f"load.{i}.at")
+        edge_len = mesh.length if edge in ("eta0", "eta1") else mesh.width
+        # the slope perpendicular to the edge in the reference: r_x for x-edges, r_y for y-edges
+        cx, cy = (1.0, 0.0) if edge in ("xi0", "xi1") else (0.0, 1.0)
+        t0 = np.array([cx, cy, 0.0])
+        axis = np.asarray(load.axis, dtype=float)
+        if abs(axis @ t0) > 1e-9:
+            raise SceneError(f"load.{i}.axis", "a bending moment's axis must be perpendicular "
+                             f"to the edge's normal slope {tuple(t0)}",
+                             "an axis along the edge or the plate normal")
+        b0 = np.cross(axis, t0)
+        rule = edge_rule(edge, max(self.scene.plate.quadrature, 2), mesh.dx, mesh.dy)
+        params = np.array([1.0 / edge_len, cx, cy, *t0, *b0])
+        return EdgeMomentLoad(i, elems, rule.tab, rule.wq, params)
+
+    def _setup_pattern(self) -> None:
+        """CSR pattern of the free unknowns (+ multipliers) and the scatter map, once."""
+        loc = self.full_to_free[self.elem_dofs]  # (n_elem, nd)
+        rows = np.broadcast_to(loc[:, :, None], (loc.shape[0], self.nd, self.nd))
+        cols = np.broadcast_to(loc[:, None, :], (loc.shape[0], self.nd, self.nd))
+        keep = (rows >= 0) & (cols >= 0)
+        self._elem_keep = keep.ravel()
+        n = self.n_unknowns
+        r = rows.ravel()[self._elem_keep]
+        c = cols.ravel()[self._elem_keep]
+        # joint rows: Φ_q has a 1 at (multiplier, dof) and its transpose
+        jr = self.free.size + np.arange(self.n_mult)
+        jc = self.full_to_free[self.joint_dofs]
+        r = np.concatenate([r, jr, jc])
+        c = np.concatenate([c, jc, jr])
+        keys = r.astype(np.int64) * n + c
+        unique, inverse = np.unique(keys, return_inverse=True)
+        self._scatter = inverse
+        self._n_elem_entries = int(self._elem_keep.sum())
+        self._nnz = unique.size
+        self._indices = (unique % n).astype(np.int32)
+        self._indptr = np.searchsorted(unique // n, np.arange(n + 1)).astype(np.int32)
+        self._joint_values = np.ones(2 * self.n_mult)
+
+    def _mass_matrix(self) -> np.ndarray:
+        """Element mass matrix ρ h ∫ S_Pᵀ S_P dA (36×36), exact, constant."""
+        if self.material.density is None:
+            raise SceneError("material.density", "inertia needs a density", "a value > 0")
+        m12 = self.material.density * self.scene.plate.thickness * \
+            shape.mass_pattern(self.mesh.dx, self.mesh.dy)
+        return np.kron(m12, np.eye(3))
+
+    # ------------------------------------------------------------------ evaluation
+    def prescribed(self, x: np.ndarray, scales: dict[int, float]) -> np.ndarray:
+        """Set electrode potentials for the loads' current values (in place, and return)."""
+        for i, dofs in self.voltage_dofs:
+            x[dofs] = scales.get(i, 0.0)
+            x[dofs + 1] = x[dofs + 2] = 0.0
+        return x
+
+    def load_scales(self, factor: float, t: float | None = None) -> dict[int, float]:
+        """Each load's current value: factor × value (statics), or its sine at time t."""
+        scales = {}
+        for i, load in enumerate(self.scene.loads):
+            if load.kind == "voltage" or load.kind == "surface_charge":
+                base = load.value if load.amplitude is None else (
+                    sine(load, t) if t is not None else 0.0)
+            elif load.kind == "edge_moment":
+                base = load.moment
+            else:
+                base = 1.0
+            scales[i] = factor * base
+        return scales
+
+    def element_arrays(self, x: np.ndarray, want_k: bool = True,
+                       energies: dict[str, float] | None = None):
+        """Element forces (n_elem, nd) and Jacobians (n_elem, nd, nd) of the active kernels."""
+        ep = x[self.mech_dofs]
+        ee = x[self.elec_dofs] if self.electric else None
+        ne = self.mesh.n_elements
+        f = np.zeros((ne, self.nd))
+        k = np.zeros((ne, self.nd, self.nd)) if want_k else None
+        tab, wq = self.rule.tab, self.rule.wq
+        for name in self.plan.kernels():
+            kernel = self.backend[name]
+            start = time.perf_counter()
+            w, fe, ke = kernel.element(tab, wq, self.params[name], ep, ee, True, want_k)
+            self.kernel_seconds[name] += time.perf_counter() - start
+            if energies is not None:
+                energies[name] = float(w.sum())
+            sl = slice(0, 36) if name in ("membrane", "bending") else (
+                slice(36, 48) if name == "dielectric" else slice(0, 48))
+            f[:, sl] += fe
+            if want_k:
+                k[:, sl, sl] += ke
+        return f, k
+
+    def residual_and_jacobian(self, x: np.ndarray, lam: np.ndarray, scales: dict[int, float],
+                              want_k: bool = True, extra_k: np.ndarray | None = None,
+                              extra_f: np.ndarray | None = None):
+        """R over the free unknowns and multiplier rows; K as CSR (None if not wanted).
+
+        ``extra_k`` (nd×nd per element, e.g. β' M) and ``extra_f`` (full vector, e.g. M a)
+        let the dynamic solver add inertia through the same scatter.
+        """
+        f_el, k_el = self.element_arrays(x, want_k)
+        for em in self.edge_moments:
+            scale = scales[em.load_index]
+            kernel = self.backend["edge_moment"]
+            start = time.perf_counter()
+            _, fe, ke = kernel.element(em.rule_tab, em.rule_wq, em.params * np.r_[scale, np.ones(8)],
+                                       x[self.mech_dofs[em.elements]], None, True, want_k)
+            self.kernel_seconds["edge_moment"] += time.perf_counter() - start
+            f_el[em.elements, :36] += fe
+            if want_k:
+                k_el[em.elements, :36, :36] += ke
+        if want_k and extra_k is not None:
+            k_el[:, :36, :36] += extra_k
+        full = np.bincount(self.elem_dofs.ravel(), weights=f_el.ravel(), minlength=self.n_full)
+        for i, vec in self.load_vectors.items():
+            full += scales[i] * vec
+        if extra_f is not None:
+            full += extra_f
+        if self.n_mult:
+            full[self.joint_dofs] += lam
+        r = np.concatenate([full[self.free], x[self.joint_dofs] - self.joint_targets])
+        jac = None
+        if want_k:
+            data = np.bincount(self._scatter, minlength=self._nnz, weights=np.concatenate(
+                [k_el.ravel()[self._elem_keep], self._joint_values]))
+            n = self.n_unknowns
+            jac = sps.csr_matrix((data, self._indices, self._indptr), shape=(n, n))
+        self._last_full_force = full
+        return r, jac
+
+    def reactions(self) -> np.ndarray:
+        """Generalized forces at the fixed coordinates from the last residual evaluation."""
+        return self._last_full_force[self.fixed]
+
+    # ------------------------------------------------------------------ results
+    def nodal(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        nodal = x.reshape(self.mesh.n_nodes, self.ndpn)
+        return nodal[:, :9], (nodal[:, 9:] if self.electric else None)
+
+    def probe_values(self, x: np.ndarray) -> dict[str, dict[str, float]]:
+        q, phi = self.nodal(x)
+        ref = self.mesh.reference_coordinates()
+        out = {}
+        for probe in self.scene.probes:
+            elem, xi, eta = self.mesh.locate(*probe.at, key=f"probe {probe.name}")
+            r = self.mesh.evaluate(q, elem, xi, eta)
+            r0 = self.mesh.evaluate(ref, elem, xi, eta)
+            values = {}
+            for quantity in probe.quantities:
+                if quantity == "phi":
+                    values["phi"] = float(self.mesh.evaluate(phi, elem, xi, eta)[0]) \
+                        if phi is not None else 0.0
+                else:
+                    c = "xyz".index(quantity[1])
+                    values[quantity] = float(r[c] - r0[c])
+            out[probe.name] = values
+        return out
+
+    def energies(self, x: np.ndarray) -> dict[str, float]:
+        """Elastic (membrane + bending) and electric stored energy (FORMULATION §8)."""
+        e: dict[str, float] = {}
+        self.element_arrays(x, want_k=False, energies=e)
+        elastic = e.get("membrane", 0.0) + e.get("bending", 0.0)
+        electric = -e.get("dielectric", 0.0)  # U_e = −H_d
+        return {"elastic": elastic, "electric": electric}

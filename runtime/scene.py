@@ -1,0 +1,961 @@
+"""Scenes: read, override, validate and write back the TOML scene files of SCENES.md.
+
+A scene file is the public interface between a user and the runtime. This module
+turns one into a validated, immutable :class:`Scene` (frozen dataclasses, tuples,
+floats) or explains, in one line naming the dotted key, why it cannot::
+
+    scene = load_scene_file("paper-4.1", overrides=["plate.mesh=[8,8]"])
+
+Conventions:
+
+- Dotted keys count list items from 0: ``load.0.value`` is the first ``[[load]]``.
+- Selections (``at``, ``region``) are in reference coordinates of the plate,
+  ``x ∈ [0, length]``, ``y ∈ [0, width]``, independent of ``plate.origin``.
+  A coordinate is a number (a line) or ``[lo, hi]`` (a range); an absent
+  coordinate means "any". ``region = "all"`` is represented by ``None``.
+- Whether a selection matches mesh nodes is the mesh code's business, not this
+  module's: here it only has to lie on the plate.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import sys
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+from .errors import SceneError
+from .materials import MATERIALS, Material, get_material
+
+__all__ = [
+    "ANALYSES",
+    "COMPONENTS",
+    "DEFAULT_GRAVITY",
+    "EFFECTS",
+    "ELECTRIC_LOADS",
+    "FIX_PRESETS",
+    "JOINT_KINDS",
+    "LOAD_KEYS",
+    "MECHANICAL_COMPONENTS",
+    "PROBE_QUANTITIES",
+    "BoundaryCondition",
+    "DynamicSettings",
+    "Joint",
+    "Load",
+    "OutputSettings",
+    "Plate",
+    "Probe",
+    "Scene",
+    "Selection",
+    "StaticSettings",
+    "apply_overrides",
+    "load_scene_dict",
+    "load_scene_file",
+    "packaged_scenes",
+    "resolve_scene_path",
+    "scene_to_dict",
+]
+
+SCENES_DIR = Path(__file__).resolve().parent / "scenes"
+
+ANALYSES = ("static", "dynamic")
+EFFECTS = ("membrane", "bending", "piezo", "dielectric", "inertia", "gravity")
+#: The 9 mechanical coordinates of a node: position r, slopes r_x and r_y.
+MECHANICAL_COMPONENTS = ("ux", "uy", "uz", "rx_x", "rx_y", "rx_z", "ry_x", "ry_y", "ry_z")
+#: Every name allowed in a ``fix`` list.
+COMPONENTS = (*MECHANICAL_COMPONENTS, "phi")
+#: The named ``fix`` presets and the components they fix.
+FIX_PRESETS: dict[str, tuple[str, ...]] = {
+    "clamp": MECHANICAL_COMPONENTS,
+    "pin": ("ux", "uy", "uz"),
+    "ground": ("phi",),
+}
+PROBE_QUANTITIES = ("ux", "uy", "uz", "phi")
+DEFAULT_PROBE_QUANTITIES: tuple[str, ...] = ("ux", "uy", "uz")
+JOINT_KINDS = ("spherical",)
+#: Keys each load kind accepts (``kind`` included).
+LOAD_KEYS: dict[str, tuple[str, ...]] = {
+    "surface_charge": ("kind", "value", "amplitude", "frequency", "phase", "region", "steps"),
+    "edge_traction": ("kind", "at", "traction", "steps"),
+    "edge_force": ("kind", "at", "force", "steps"),
+    "point_force": ("kind", "at", "force", "steps"),
+    "gravity": ("kind", "g", "steps"),
+    "voltage": ("kind", "value", "amplitude", "frequency", "phase", "region", "steps"),
+    "edge_moment": ("kind", "at", "moment", "axis", "steps"),
+}
+ELECTRIC_LOADS = ("surface_charge", "voltage")
+EDGE_LOADS = ("edge_traction", "edge_force", "edge_moment")
+DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
+
+TOP_KEYS = (
+    "name", "description", "analysis", "effects", "material", "plate",
+    "bc", "joint", "load", "probe", "static", "dynamic", "output",
+)
+PLATE_KEYS = ("length", "width", "thickness", "mesh", "quadrature", "origin")
+MATERIAL_KEYS = (
+    "name", "young", "poisson", "density", "d31", "d32", "d33", "rel_permittivity",
+)
+BC_KEYS = ("at", "fix")
+JOINT_KEYS = ("kind", "at", "position")
+PROBE_KEYS = ("name", "at", "quantities")
+STATIC_KEYS = ("steps", "tolerance", "max_iterations")
+DYNAMIC_KEYS = ("t_end", "dt", "rho_inf", "output_every")
+OUTPUT_KEYS = ("energy", "fields", "plots")
+QUADRATURE_RANGE = (2, 7)
+#: Relative tolerance (times the plate size) for selections and probes on the plate.
+BOUNDS_RTOL = 1e-9
+
+Vec3 = tuple[float, float, float]
+Coord = float | tuple[float, float]
+
+
+# =========================================================================== model
+@dataclass(frozen=True)
+class Selection:
+    """Nodes selected by reference coordinates; ``None`` means any value of that coordinate.
+
+    ``x``/``y`` are a number (the line x = value) or a ``(lo, hi)`` range.
+    """
+
+    x: Coord | None = None
+    y: Coord | None = None
+
+    def __post_init__(self) -> None:
+        if self.x is None and self.y is None:
+            raise SceneError("at", "a selection needs x, y or both", "{ x = ... }, { y = ... }")
+
+    @property
+    def is_node(self) -> bool:
+        """Both coordinates given as single numbers: one node."""
+        return _is_scalar(self.x) and _is_scalar(self.y)
+
+    @property
+    def is_edge(self) -> bool:
+        """Exactly one coordinate given, as a single number: a whole line across the plate."""
+        return (self.x is None) != (self.y is None) and _is_scalar(
+            self.x if self.x is not None else self.y
+        )
+
+
+@dataclass(frozen=True)
+class Plate:
+    """The reference rectangle: ``length`` along x, ``width`` along y, ``thickness`` (m)."""
+
+    length: float
+    width: float
+    thickness: float
+    mesh: tuple[int, int]
+    quadrature: int = 5
+    origin: Vec3 = (0.0, 0.0, 0.0)
+
+    @property
+    def element_size(self) -> tuple[float, float]:
+        """``(length / mesh[0], width / mesh[1])``."""
+        return (self.length / self.mesh[0], self.width / self.mesh[1])
+
+
+@dataclass(frozen=True)
+class BoundaryCondition:
+    """``fix`` is ``"clamp"``, ``"pin"``, ``"ground"`` or a tuple of component names."""
+
+    at: Selection
+    fix: str | tuple[str, ...]
+
+    @property
+    def components(self) -> tuple[str, ...]:
+        """The fixed components (presets expanded), in the order of :data:`COMPONENTS`."""
+        names = FIX_PRESETS[self.fix] if isinstance(self.fix, str) else self.fix
+        return tuple(c for c in COMPONENTS if c in names)
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A joint; ``"spherical"``: the node's position held at ``position`` by a multiplier.
+
+    ``position`` ``None`` means the node's reference position (origin included).
+    """
+
+    kind: str
+    at: Selection
+    position: Vec3 | None = None
+
+
+@dataclass(frozen=True)
+class Load:
+    """One ``[[load]]``; only the fields of its kind (see :data:`LOAD_KEYS`) are set.
+
+    Time-varying sine (``surface_charge``, ``voltage``):
+    ``amplitude · sin(2π frequency t + phase)``; ``phase`` is filled with 0.0 when
+    absent. ``gravity``'s ``g`` is filled with :data:`DEFAULT_GRAVITY`; an
+    ``edge_moment``'s ``axis`` is normalised. ``region`` ``None`` means all.
+    """
+
+    kind: str
+    value: float | None = None
+    region: Selection | None = None
+    steps: int | None = None
+    at: Selection | None = None
+    traction: Vec3 | None = None
+    force: Vec3 | None = None
+    g: Vec3 | None = None
+    amplitude: float | None = None
+    frequency: float | None = None
+    phase: float | None = None
+    moment: float | None = None
+    axis: Vec3 | None = None
+
+    @property
+    def is_electric(self) -> bool:
+        return self.kind in ELECTRIC_LOADS
+
+    @property
+    def is_time_varying(self) -> bool:
+        return self.amplitude is not None
+
+
+@dataclass(frozen=True)
+class Probe:
+    """A named point ``at = (x, y)`` (reference coordinates) and what to report there."""
+
+    name: str
+    at: tuple[float, float]
+    quantities: tuple[str, ...] = DEFAULT_PROBE_QUANTITIES
+
+
+@dataclass(frozen=True)
+class StaticSettings:
+    steps: int = 1
+    tolerance: float = 1e-10
+    max_iterations: int = 30
+
+
+@dataclass(frozen=True)
+class DynamicSettings:
+    t_end: float
+    dt: float
+    rho_inf: float = 0.8
+    output_every: int = 1
+
+
+@dataclass(frozen=True)
+class OutputSettings:
+    energy: bool = False
+    fields: bool = True
+    plots: bool = True
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A validated scene. ``source`` (file path or ``"<dict>"``) is not part of equality."""
+
+    name: str
+    description: str
+    analysis: str
+    effects: tuple[str, ...] | None
+    material: Material
+    plate: Plate
+    bcs: tuple[BoundaryCondition, ...] = ()
+    joints: tuple[Joint, ...] = ()
+    loads: tuple[Load, ...] = ()
+    probes: tuple[Probe, ...] = ()
+    static: StaticSettings = field(default_factory=StaticSettings)
+    dynamic: DynamicSettings | None = None
+    output: OutputSettings = field(default_factory=OutputSettings)
+    source: str = field(default="<dict>", compare=False)
+
+
+# ================================================================ value checkers
+def _is_scalar(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _leaf(key: str) -> str:
+    return key.rsplit(".", 1)[-1]
+
+
+def _a(word: str) -> str:
+    return ("an " if word[:1] in "aeiou" else "a ") + word
+
+
+def _join(prefix: str, name: str | int) -> str:
+    return f"{prefix}.{name}" if prefix else str(name)
+
+
+def _show(value: Any) -> str:
+    """A value as TOML-ish text, for messages."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, Mapping):
+        inner = ", ".join(f"{k} = {_show(v)}" for k, v in value.items())
+        return "{ " + inner + " }" if inner else "{}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_show(v) for v in value) + "]"
+    return repr(value)
+
+
+def _describe(value: Any) -> str:
+    kind = {
+        bool: "boolean", str: "string", int: "integer", float: "float",
+        dict: "table", list: "array", tuple: "array",
+    }.get(type(value), type(value).__name__)
+    return f"{kind} {_show(value)}"
+
+
+def _suggest(name: str, allowed: Iterable[str]) -> str:
+    close = difflib.get_close_matches(name, list(allowed), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _table(value: Any, key: str, what: str = "a table") -> dict[str, Any]:
+    if not isinstance(value, Mapping):
+        raise SceneError(key, f"expected {what}, got {_describe(value)}", what)
+    return dict(value)
+
+
+def _array_of_tables(value: Any, key: str) -> list[dict[str, Any]]:
+    if isinstance(value, Mapping) or not isinstance(value, (list, tuple)):
+        raise SceneError(key, f"expected an array of tables ([[{key}]]), got {_describe(value)}",
+                         f"one [[{key}]] section per item")
+    return [_table(item, _join(key, i)) for i, item in enumerate(value)]
+
+
+def _check_keys(table: Mapping[str, Any], allowed: Sequence[str], prefix: str) -> None:
+    for name in table:
+        if name not in allowed:
+            raise SceneError(_join(prefix, str(name)),
+                             f"unknown key {str(name)!r}{_suggest(str(name), allowed)}",
+                             ", ".join(allowed))
+
+
+def _require(table: Mapping[str, Any], name: str, prefix: str, allowed: str) -> Any:
+    if name not in table:
+        raise SceneError(_join(prefix, name), "missing (required)", allowed)
+    return table[name]
+
+
+def _float(value: Any, key: str, allowed: str = "a finite number") -> float:
+    if not _is_scalar(value):
+        raise SceneError(key, f"expected a number, got {_describe(value)}", allowed)
+    result = float(value)
+    if not math.isfinite(result):
+        raise SceneError(key, f"{_leaf(key)} = {_show(value)} is not finite", allowed)
+    return result
+
+
+def _positive(value: Any, key: str, unit: str = "") -> float:
+    allowed = f"a number > 0{(' ' + unit) if unit else ''}"
+    result = _float(value, key, allowed)
+    if not result > 0.0:
+        raise SceneError(key, f"{_leaf(key)} = {_show(value)} is not positive", allowed)
+    return result
+
+
+def _int(value: Any, key: str, lo: int = 1, hi: int | None = None) -> int:
+    allowed = f"an integer >= {lo}" if hi is None else f"an integer in {lo}..{hi}"
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise SceneError(key, f"expected an integer, got {_describe(value)}", allowed)
+    if value < lo or (hi is not None and value > hi):
+        raise SceneError(key, f"{_leaf(key)} = {value} is out of range", allowed)
+    return int(value)
+
+
+def _bool(value: Any, key: str) -> bool:
+    if not isinstance(value, bool):
+        raise SceneError(key, f"expected a boolean, got {_describe(value)}", "true or false")
+    return value
+
+
+def _str(value: Any, key: str, allowed: str = "a string") -> str:
+    if not isinstance(value, str):
+        raise SceneError(key, f"expected a string, got {_describe(value)}", allowed)
+    return value
+
+
+def _choice(value: Any, key: str, choices: Sequence[str], what: str) -> str:
+    allowed = ", ".join(repr(c) for c in choices)
+    text = _str(value, key, allowed)
+    if text not in choices:
+        raise SceneError(key, f"unknown {what} {text!r}{_suggest(text, choices)}", allowed)
+    return text
+
+
+def _vec3(value: Any, key: str, allowed: str = "an array of 3 numbers") -> Vec3:
+    if (
+        not isinstance(value, (list, tuple))
+        or len(value) != 3
+        or not all(map(_is_scalar, value))
+    ):
+        raise SceneError(key, f"expected 3 numbers, got {_describe(value)}", allowed)
+    x, y, z = (_float(v, key, allowed) for v in value)
+    return (x, y, z)
+
+
+# ================================================================ section parsers
+def _coordinate(value: Any, key: str, size: float, axis: str) -> Coord:
+    tol = BOUNDS_RTOL * size
+    span = f"{axis} in [0, {size:g}]"
+    allowed = f"a number or [lo, hi] with {span} (reference coordinates)"
+    if _is_scalar(value):
+        c = _float(value, key, allowed)
+        if not -tol <= c <= size + tol:
+            raise SceneError(key, f"{axis} = {_show(value)} is outside the plate", allowed)
+        return c
+    if isinstance(value, (list, tuple)) and len(value) == 2 and all(map(_is_scalar, value)):
+        lo, hi = (_float(v, key, allowed) for v in value)
+        if lo > hi:
+            raise SceneError(key, f"range {_show(value)} has lo > hi", allowed)
+        if lo < -tol or hi > size + tol:
+            raise SceneError(key, f"range {axis} = {_show(value)} reaches outside the plate",
+                             allowed)
+        return (lo, hi)
+    raise SceneError(key, f"expected a number or [lo, hi], got {_describe(value)}", allowed)
+
+
+def _selection(value: Any, key: str, plate: Plate) -> Selection:
+    allowed = "{ x = ... }, { y = ... } or { x = ..., y = ... }; numbers or [lo, hi] ranges"
+    table = _table(value, key, "a selection table such as { x = 0.0 }")
+    _check_keys(table, ("x", "y"), key)
+    if not table:
+        raise SceneError(key, "empty selection", allowed)
+    x = _coordinate(table["x"], f"{key}.x", plate.length, "x") if "x" in table else None
+    y = _coordinate(table["y"], f"{key}.y", plate.width, "y") if "y" in table else None
+    return Selection(x=x, y=y)
+
+
+def _region(value: Any, key: str, plate: Plate) -> Selection | None:
+    if value == "all":
+        return None
+    if isinstance(value, str):
+        raise SceneError(key, f"unknown region {value!r}",
+                         '"all" or a selection such as { x = [0.0, 0.05] }')
+    return _selection(value, key, plate)
+
+
+def _material(value: Any, key: str) -> Material:
+    if isinstance(value, str):
+        return get_material(value, key)
+    table = _table(value, key, 'a [material] table or a packaged name such as "pvdf"')
+    _check_keys(table, MATERIAL_KEYS, key)
+    for name in ("young", "poisson"):
+        _require(table, name, key, "a finite number")
+    return Material(**table)
+
+
+def _plate(value: Any) -> Plate:
+    key = "plate"
+    table = _table(value, key, "a [plate] table")
+    _check_keys(table, PLATE_KEYS, key)
+    length = _positive(_require(table, "length", key, "a number > 0 m"), "plate.length", "m")
+    width = _positive(_require(table, "width", key, "a number > 0 m"), "plate.width", "m")
+    thickness = _positive(_require(table, "thickness", key, "a number > 0 m"),
+                          "plate.thickness", "m")
+    mesh_allowed = "two positive integers [nx, ny] (elements along x, y)"
+    mesh_raw = _require(table, "mesh", key, mesh_allowed)
+    if (
+        not isinstance(mesh_raw, (list, tuple))
+        or len(mesh_raw) != 2
+        or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in mesh_raw)
+    ):
+        raise SceneError("plate.mesh", f"mesh = {_show(mesh_raw)} is not two positive integers",
+                         mesh_allowed)
+    mesh = (int(mesh_raw[0]), int(mesh_raw[1]))
+    quadrature = _int(table.get("quadrature", 5), "plate.quadrature", *QUADRATURE_RANGE)
+    origin = _vec3(table.get("origin", (0.0, 0.0, 0.0)), "plate.origin")
+    return Plate(length=length, width=width, thickness=thickness, mesh=mesh,
+                 quadrature=quadrature, origin=origin)
+
+
+def _bc(value: dict[str, Any], key: str, plate: Plate, material: Material) -> BoundaryCondition:
+    _check_keys(value, BC_KEYS, key)
+    fix_allowed = ('"clamp", "pin", "ground" or a list of components from: '
+                   + ", ".join(COMPONENTS))
+    at = _selection(_require(value, "at", key, "a selection such as { x = 0.0 }"),
+                    f"{key}.at", plate)
+    raw = _require(value, "fix", key, fix_allowed)
+    fix: str | tuple[str, ...]
+    fkey = f"{key}.fix"
+    if isinstance(raw, str):
+        fix = _choice(raw, fkey, tuple(FIX_PRESETS), "fix preset")
+    elif isinstance(raw, (list, tuple)):
+        if not raw:
+            raise SceneError(fkey, "empty list of components", fix_allowed)
+        names = [_choice(c, fkey, COMPONENTS, "component") for c in raw]
+        duplicates = sorted({c for c in names if names.count(c) > 1})
+        if duplicates:
+            raise SceneError(fkey, f"duplicate component {duplicates[0]!r}", fix_allowed)
+        fix = tuple(names)
+    else:
+        raise SceneError(fkey, f"expected a string or a list, got {_describe(raw)}", fix_allowed)
+    bc = BoundaryCondition(at=at, fix=fix)
+    if "phi" in bc.components and not material.is_piezoelectric:
+        raise SceneError(fkey, f"fix = {_show(raw)} fixes the potential but material "
+                         f"{material.name!r} is not piezoelectric",
+                         "mechanical components only, or a material with d31, d32, "
+                         "rel_permittivity")
+    return bc
+
+
+def _joint(value: dict[str, Any], key: str, plate: Plate) -> Joint:
+    _check_keys(value, JOINT_KEYS, key)
+    kind = _choice(_require(value, "kind", key, ", ".join(JOINT_KINDS)), f"{key}.kind",
+                   JOINT_KINDS, "joint kind")
+    at = _selection(_require(value, "at", key, "one node, { x = ..., y = ... }"),
+                    f"{key}.at", plate)
+    if not at.is_node:
+        raise SceneError(f"{key}.at", f"{_a(kind)} joint needs one node, got "
+                         f"{_show(value['at'])}", "{ x = number, y = number }")
+    position = _vec3(value["position"], f"{key}.position") if "position" in value else None
+    return Joint(kind=kind, at=at, position=position)
+
+
+def _edge(at: Selection, raw: Any, key: str, kind: str, plate: Plate) -> None:
+    allowed = (f"an edge of the plate: {{ x = 0.0 }}, {{ x = {plate.length:g} }}, "
+               f"{{ y = 0.0 }} or {{ y = {plate.width:g} }}")
+    if not at.is_edge:
+        raise SceneError(key, f"{_a(kind)} load needs an edge (exactly one of x, y, as a "
+                         f"single number), got {_show(raw)}", allowed)
+    coord, size = (at.x, plate.length) if at.x is not None else (at.y, plate.width)
+    assert isinstance(coord, float)
+    tol = BOUNDS_RTOL * size
+    if not (abs(coord) <= tol or abs(coord - size) <= tol):
+        raise SceneError(key, f"{_show(raw)} is a line inside the plate, not an edge", allowed)
+
+
+def _load(value: dict[str, Any], key: str, plate: Plate, material: Material,
+          analysis: str) -> Load:
+    kinds = ", ".join(LOAD_KEYS)
+    kind = _choice(_require(value, "kind", key, kinds), f"{key}.kind", tuple(LOAD_KEYS),
+                   "load kind")
+    allowed_keys = LOAD_KEYS[kind]
+    for name in value:
+        if name not in allowed_keys:
+            known = any(name in keys for keys in LOAD_KEYS.values())
+            what = (f"key {name!r} does not apply to {_a(kind)} load" if known
+                    else f"unknown key {name!r}")
+            raise SceneError(_join(key, name), what + _suggest(name, allowed_keys),
+                             f"for kind = {kind!r}: " + ", ".join(allowed_keys))
+    kw: dict[str, Any] = {"kind": kind}
+
+    def get(name: str, needed: str) -> Any:
+        return _require(value, name, key, needed)
+
+    if "steps" in value:
+        kw["steps"] = _int(value["steps"], f"{key}.steps", 1)
+
+    if kind in ELECTRIC_LOADS:
+        unit = "C/m^2" if kind == "surface_charge" else "V"
+        if not material.is_piezoelectric:
+            raise SceneError(f"{key}.kind", f"{_a(kind)} load needs a piezoelectric material; "
+                             f"material {material.name!r} has no d31, d32, rel_permittivity",
+                             "mechanical loads only, or a piezoelectric material")
+        one_of = f"exactly one of value ({unit}) or amplitude (+ frequency, phase)"
+        if ("value" in value) == ("amplitude" in value):
+            bad = "both value and amplitude given" if "value" in value else "missing"
+            raise SceneError(f"{key}.value", f"{bad} for {_a(kind)} load", one_of)
+        if "value" in value:
+            kw["value"] = _float(value["value"], f"{key}.value", f"a number ({unit})")
+            for name in ("frequency", "phase"):
+                if name in value:
+                    raise SceneError(f"{key}.{name}", f"{name} without amplitude",
+                                     "frequency and phase only with amplitude")
+        else:
+            kw["amplitude"] = _float(value["amplitude"], f"{key}.amplitude",
+                                     f"a number ({unit})")
+            kw["frequency"] = _positive(get("frequency", "a number > 0 Hz, with amplitude"),
+                                        f"{key}.frequency", "Hz")
+            kw["phase"] = _float(value.get("phase", 0.0), f"{key}.phase", "a number (rad)")
+            if analysis != "dynamic":
+                raise SceneError(f"{key}.amplitude", f"a time-varying {kind} load needs "
+                                 f"analysis = 'dynamic' (analysis is {analysis!r})",
+                                 f"value = ... for a static {kind} load")
+        if "region" in value:
+            kw["region"] = _region(value["region"], f"{key}.region", plate)
+    elif kind in EDGE_LOADS:
+        raw_at = get("at", "an edge such as { x = 0.1 }")
+        kw["at"] = _selection(raw_at, f"{key}.at", plate)
+        _edge(kw["at"], raw_at, f"{key}.at", kind, plate)
+        if kind == "edge_traction":
+            kw["traction"] = _vec3(get("traction", "[tx, ty, tz] Pa"), f"{key}.traction",
+                                   "[tx, ty, tz] Pa")
+        elif kind == "edge_force":
+            kw["force"] = _vec3(get("force", "[fx, fy, fz] N"), f"{key}.force",
+                                "[fx, fy, fz] N")
+        else:
+            kw["moment"] = _float(get("moment", "a number, N m over the edge"),
+                                  f"{key}.moment", "a number, N m over the edge")
+            axis_allowed = "a nonzero vector [ax, ay, az]"
+            axis = _vec3(get("axis", axis_allowed), f"{key}.axis", axis_allowed)
+            norm = math.sqrt(sum(a * a for a in axis))
+            if norm == 0.0:
+                raise SceneError(f"{key}.axis", f"axis = {_show(value['axis'])} is zero",
+                                 axis_allowed)
+            if abs(norm - 1.0) > 1e-14:
+                axis = (axis[0] / norm, axis[1] / norm, axis[2] / norm)
+            kw["axis"] = axis
+    elif kind == "point_force":
+        raw_at = get("at", "one node, { x = ..., y = ... }")
+        kw["at"] = _selection(raw_at, f"{key}.at", plate)
+        if not kw["at"].is_node:
+            raise SceneError(f"{key}.at", f"a point_force load needs one node, got "
+                             f"{_show(raw_at)}", "{ x = number, y = number }")
+        kw["force"] = _vec3(get("force", "[fx, fy, fz] N"), f"{key}.force", "[fx, fy, fz] N")
+    else:  # gravity
+        kw["g"] = _vec3(value.get("g", DEFAULT_GRAVITY), f"{key}.g", "[gx, gy, gz] m/s^2")
+        if material.density is None:
+            raise SceneError("material.density", f"missing: the gravity load ({key}) needs "
+                             "the material density", "density > 0 kg/m^3")
+    return Load(**kw)
+
+
+def _probe(value: dict[str, Any], key: str, plate: Plate, material: Material) -> Probe:
+    _check_keys(value, PROBE_KEYS, key)
+    name = _str(_require(value, "name", key, "a non-empty string"), f"{key}.name",
+                "a non-empty string")
+    if not name.strip():
+        raise SceneError(f"{key}.name", "empty probe name", "a non-empty string")
+    if name == "t":
+        raise SceneError(f"{key}.name", "probe name 't' is reserved for the times in "
+                         "summary.json", "any other name")
+    at_allowed = "{ x = number, y = number } on the plate"
+    at_raw = _table(_require(value, "at", key, at_allowed), f"{key}.at", at_allowed)
+    _check_keys(at_raw, ("x", "y"), f"{key}.at")
+    coords: list[float] = []
+    for axis, size in (("x", plate.length), ("y", plate.width)):
+        ckey = f"{key}.at.{axis}"
+        c = _float(_require(at_raw, axis, f"{key}.at", f"a number in [0, {size:g}]"), ckey,
+                   f"a number in [0, {size:g}]")
+        tol = BOUNDS_RTOL * size
+        if not -tol <= c <= size + tol:
+            raise SceneError(ckey, f"probe {name!r} at {axis} = {_show(at_raw[axis])} is "
+                             "outside the plate", f"{axis} in [0, {size:g}]")
+        coords.append(c)
+    quantities: tuple[str, ...] = DEFAULT_PROBE_QUANTITIES
+    qkey = f"{key}.quantities"
+    q_allowed = "a non-empty list from: " + ", ".join(PROBE_QUANTITIES)
+    if "quantities" in value:
+        raw = value["quantities"]
+        if not isinstance(raw, (list, tuple)) or not raw:
+            raise SceneError(qkey, f"expected a non-empty list, got {_describe(raw)}", q_allowed)
+        names = [_choice(q, qkey, PROBE_QUANTITIES, "probe quantity") for q in raw]
+        duplicates = sorted({q for q in names if names.count(q) > 1})
+        if duplicates:
+            raise SceneError(qkey, f"duplicate quantity {duplicates[0]!r}", q_allowed)
+        quantities = tuple(names)
+    if "phi" in quantities and not material.is_piezoelectric:
+        raise SceneError(qkey, f"probe {name!r} asks for 'phi' but material "
+                         f"{material.name!r} is not piezoelectric",
+                         "ux, uy, uz, or a piezoelectric material")
+    return Probe(name=name, at=(coords[0], coords[1]), quantities=quantities)
+
+
+def _static(value: Any) -> StaticSettings:
+    table = _table(value, "static", "a [static] table")
+    _check_keys(table, STATIC_KEYS, "static")
+    return StaticSettings(
+        steps=_int(table.get("steps", 1), "static.steps", 1),
+        tolerance=_positive(table.get("tolerance", 1e-10), "static.tolerance"),
+        max_iterations=_int(table.get("max_iterations", 30), "static.max_iterations", 1),
+    )
+
+
+def _dynamic(value: Any) -> DynamicSettings:
+    table = _table(value, "dynamic", "a [dynamic] table")
+    _check_keys(table, DYNAMIC_KEYS, "dynamic")
+    t_end = _positive(_require(table, "t_end", "dynamic", "a number > 0 s"), "dynamic.t_end",
+                      "s")
+    dt = _positive(_require(table, "dt", "dynamic", "a number > 0 s"), "dynamic.dt", "s")
+    if dt > t_end:
+        raise SceneError("dynamic.dt", f"dt = {_show(table['dt'])} is larger than t_end = "
+                         f"{_show(table['t_end'])}", "0 < dt <= t_end")
+    rho_inf = _float(table.get("rho_inf", 0.8), "dynamic.rho_inf", "a number in [0, 1]")
+    if not 0.0 <= rho_inf <= 1.0:
+        raise SceneError("dynamic.rho_inf", f"rho_inf = {_show(table['rho_inf'])} is out of range",
+                         "a number in [0, 1]")
+    output_every = _int(table.get("output_every", 1), "dynamic.output_every", 1)
+    return DynamicSettings(t_end=t_end, dt=dt, rho_inf=rho_inf, output_every=output_every)
+
+
+def _output(value: Any) -> OutputSettings:
+    table = _table(value, "output", "an [output] table")
+    _check_keys(table, OUTPUT_KEYS, "output")
+    return OutputSettings(**{k: _bool(table.get(k, d), f"output.{k}")
+                             for k, d in (("energy", False), ("fields", True), ("plots", True))})
+
+
+def _default_name(source: str) -> str:
+    if source.startswith("<"):
+        return "scene"
+    return Path(source).stem or "scene"
+
+
+# =================================================================== public API
+def load_scene_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
+    """Validate a parsed scene (the dict ``tomllib`` gives) into a :class:`Scene`.
+
+    Raises :class:`SceneError` naming the dotted key of the first problem found.
+    ``source`` is recorded on the scene and gives the default ``name`` (its stem).
+    """
+    data = _table(data, source, "a scene table")
+    _check_keys(data, TOP_KEYS, "")
+
+    name = _str(data.get("name", _default_name(source)), "name", "a non-empty string")
+    if not name.strip() or any(c in name for c in "/\\") or name in (".", ".."):
+        raise SceneError("name", f"{name!r} cannot name a results folder",
+                         "a non-empty string without / or \\")
+    description = _str(data.get("description", ""), "description")
+    analysis = _choice(data.get("analysis", "static"), "analysis", ANALYSES, "analysis")
+
+    effects: tuple[str, ...] | None = None
+    if "effects" in data:
+        raw = data["effects"]
+        e_allowed = "a non-empty list from: " + ", ".join(EFFECTS)
+        if not isinstance(raw, (list, tuple)) or not raw:
+            raise SceneError("effects", f"expected a non-empty list, got {_describe(raw)}",
+                             e_allowed)
+        names = [_choice(e, "effects", EFFECTS, "effect") for e in raw]
+        duplicates = sorted({e for e in names if names.count(e) > 1})
+        if duplicates:
+            raise SceneError("effects", f"duplicate effect {duplicates[0]!r}", e_allowed)
+        effects = tuple(names)
+
+    material = _material(_require(data, "material", "", 'a [material] table or "pvdf"'),
+                         "material")
+    plate = _plate(_require(data, "plate", "", "a [plate] table"))
+
+    bcs = tuple(_bc(t, _join("bc", i), plate, material)
+                for i, t in enumerate(_array_of_tables(data.get("bc", []), "bc")))
+    joints = tuple(_joint(t, _join("joint", i), plate)
+                   for i, t in enumerate(_array_of_tables(data.get("joint", []), "joint")))
+    loads = tuple(_load(t, _join("load", i), plate, material, analysis)
+                  for i, t in enumerate(_array_of_tables(data.get("load", []), "load")))
+    probes = tuple(_probe(t, _join("probe", i), plate, material)
+                   for i, t in enumerate(_array_of_tables(data.get("probe", []), "probe")))
+    seen: dict[str, int] = {}
+    for i, probe in enumerate(probes):
+        if probe.name in seen:
+            raise SceneError(f"probe.{i}.name", f"duplicate probe name {probe.name!r} "
+                             f"(also probe.{seen[probe.name]}.name)", "unique probe names")
+        seen[probe.name] = i
+
+    static = _static(data.get("static", {}))
+    dynamic = _dynamic(data["dynamic"]) if "dynamic" in data else None
+    if analysis == "dynamic":
+        if dynamic is None:
+            raise SceneError("dynamic", "missing: analysis = 'dynamic' needs a [dynamic] "
+                             "section", "[dynamic] with t_end and dt (s)")
+        if material.density is None:
+            raise SceneError("material.density", "missing: analysis = 'dynamic' needs the "
+                             "material density", "density > 0 kg/m^3")
+    output = _output(data.get("output", {}))
+
+    return Scene(name=name, description=description, analysis=analysis, effects=effects,
+                 material=material, plate=plate, bcs=bcs, joints=joints, loads=loads,
+                 probes=probes, static=static, dynamic=dynamic, output=output, source=source)
+
+
+def packaged_scenes() -> dict[str, Path]:
+    """The scenes shipped with the package: name (file stem) → path, sorted by name."""
+    return {p.stem: p for p in sorted(SCENES_DIR.glob("*.toml"))}
+
+
+def resolve_scene_path(path_or_name: str | Path) -> Path:
+    """An existing ``.toml`` file, else the packaged scene of that name; SceneError if neither."""
+    path = Path(path_or_name)
+    if path.is_file():
+        return path
+    packaged = packaged_scenes()
+    name = path.name[:-5] if path.name.endswith(".toml") else path.name
+    if str(path_or_name) in (name, f"{name}.toml") and name in packaged:
+        return packaged[name]
+    hint = _suggest(name, packaged) if not path.parent.parts else ""
+    raise SceneError(str(path_or_name), f"no such scene file or packaged scene{hint}",
+                     "a path to a .toml file or one of: " + ", ".join(packaged))
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise SceneError(str(path), f"cannot read the file: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise SceneError(str(path), f"not UTF-8 text: {exc}") from exc
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(str(path), f"invalid TOML: {exc}") from exc
+
+
+def load_scene_file(path_or_name: str | Path, overrides: Sequence[str] = ()) -> Scene:
+    """Load a scene file (a path, or a packaged name such as ``"paper-4.1"``).
+
+    ``overrides`` are ``KEY=VALUE`` strings applied before validation
+    (see :func:`apply_overrides`). The scene's default name is the file stem.
+    """
+    path = resolve_scene_path(path_or_name)
+    data = _read_toml(path)
+    if overrides:
+        data = apply_overrides(data, list(overrides))
+    return load_scene_dict(data, source=str(path))
+
+
+def _parse_override_value(text: str) -> Any:
+    try:
+        parsed = tomllib.loads(f"v = {text}")
+    except tomllib.TOMLDecodeError:
+        return text
+    if set(parsed) != {"v"}:
+        return text
+    return parsed["v"]
+
+
+def apply_overrides(data: Mapping[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
+    """A copy of ``data`` with each ``KEY=VALUE`` applied, in order.
+
+    ``KEY`` is a dotted path, list items by 0-based index (``load.0.value``).
+    ``VALUE`` is a TOML value (``[8, 8]``, ``1e-4``, ``"x"``, ``true``); text that is
+    not valid TOML is taken as a bare string (``analysis=dynamic``). New keys, and
+    new tables on the way (``dynamic.dt`` with no ``[dynamic]``), are created;
+    validation catches misspellings later. A packaged material name is expanded
+    into its table when a key inside it is set (``material.young=3e9``) and then
+    is a custom material. Raises SceneError (key: the override's KEY) for a
+    malformed override, an index out of range, or a path through a non-table.
+    """
+    result: dict[str, Any] = copy.deepcopy(dict(data))
+    for override in overrides:
+        if not isinstance(override, str) or "=" not in override:
+            raise SceneError(str(override), "malformed override (no '=')",
+                             "KEY=VALUE, e.g. plate.mesh=[8,8] or load.0.value=0.02")
+        raw_key, raw_value = override.split("=", 1)
+        key = raw_key.strip()
+        parts = [p.strip() for p in key.split(".")]
+        if not key or any(not p for p in parts):
+            raise SceneError(key or override, "malformed override key",
+                             "a dotted path such as plate.mesh or load.0.value")
+        value = _parse_override_value(raw_value.strip())
+        current: Any = result
+        for i, part in enumerate(parts):
+            last = i == len(parts) - 1
+            here = ".".join(parts[: i + 1])
+            if isinstance(current, dict):
+                if last:
+                    current[part] = value
+                    break
+                nxt = current.get(part)
+                if nxt is None:
+                    if parts[i + 1].isdigit():
+                        raise SceneError(key, f"{here} does not exist, so {parts[i + 1]} "
+                                         "cannot index it", "indices of existing arrays")
+                    nxt = current[part] = {}
+                elif i == 0 and part == "material" and isinstance(nxt, str):
+                    nxt = current[part] = dict(get_material(nxt, "material").to_dict())
+                current = nxt
+            elif isinstance(current, list):
+                parent = ".".join(parts[:i])
+                if not part.isdigit():
+                    raise SceneError(key, f"{parent} is an array; {part!r} is not an index",
+                                     f"0..{len(current) - 1}" if current else "no index")
+                index = int(part)
+                if index >= len(current):
+                    raise SceneError(key, f"index {index} out of range: {parent} has "
+                                     f"{len(current)} item(s)",
+                                     f"0..{len(current) - 1}" if current else "no index")
+                if last:
+                    current[index] = value
+                    break
+                current = current[index]
+            else:
+                parent = ".".join(parts[:i])
+                raise SceneError(key, f"{parent} is {_describe(current)}, not a table",
+                                 f"set {parent} itself")
+    return result
+
+
+# ================================================================ writing back
+def _coord_out(c: Coord) -> float | list[float]:
+    return [c[0], c[1]] if isinstance(c, tuple) else c
+
+
+def _selection_out(s: Selection) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    if s.x is not None:
+        out["x"] = _coord_out(s.x)
+    if s.y is not None:
+        out["y"] = _coord_out(s.y)
+    return out
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, Selection):
+        return _selection_out(value)
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def scene_to_dict(scene: Scene) -> dict[str, Any]:
+    """The scene as a plain TOML-ready dict (lists, no None): ``load_scene_dict`` inverts it.
+
+    Everything is written explicitly (defaults included); a packaged material is
+    written by name, any other as a table.
+    """
+    out: dict[str, Any] = {
+        "name": scene.name,
+        "description": scene.description,
+        "analysis": scene.analysis,
+    }
+    if scene.effects is not None:
+        out["effects"] = list(scene.effects)
+    mat = scene.material
+    if MATERIALS.get(mat.name) == mat:
+        out["material"] = mat.name
+    else:
+        table: dict[str, Any] = {"name": mat.name} if mat.name != "custom" else {}
+        table.update(mat.to_dict())
+        out["material"] = table
+    p = scene.plate
+    out["plate"] = {
+        "length": p.length, "width": p.width, "thickness": p.thickness,
+        "mesh": list(p.mesh), "quadrature": p.quadrature, "origin": list(p.origin),
+    }
+    if scene.bcs:
+        out["bc"] = [{"at": _selection_out(b.at), "fix": _plain(b.fix)} for b in scene.bcs]
+    if scene.joints:
+        out["joint"] = [
+            {"kind": j.kind, "at": _selection_out(j.at),
+             **({"position": list(j.position)} if j.position is not None else {})}
+            for j in scene.joints
+        ]
+    if scene.loads:
+        loads = []
+        for load in scene.loads:
+            item: dict[str, Any] = {}
+            for name in LOAD_KEYS[load.kind]:
+                v = getattr(load, name)
+                if v is not None:
+                    item[name] = _plain(v)
+            loads.append(item)
+        out["load"] = loads
+    if scene.probes:
+        out["probe"] = [
+            {"name": pr.name, "at": {"x": pr.at[0], "y": pr.at[1]},
+             "quantities": list(pr.quantities)}
+            for pr in scene.probes
+        ]
+    out["static"] = {f.name: getattr(scene.static, f.name) for f in fields(scene.static)}
+    if scene.dynamic is not None:
+        out["dynamic"] = {f.name: getattr(scene.dynamic, f.name) for f in fields(scene.dynamic)}
+    out["output"] = {f.name: getattr(scene.output, f.name) for f in fields(scene.output)}
+    return out

@@ -1,0 +1,209 @@
+"""Static Newton on the coupled system: load increments, line search, step cutting.
+
+The coupled Jacobian is symmetric indefinite (mechanical block positive, electric block
+negative, multiplier rows zero on the diagonal), so it is factorized by SuperLU (scipy's
+``splu``, COLAMD ordering, partial pivoting) after a symmetric diagonal scaling that
+brings the mechanical (≈ E h) and electric (≈ χ/h, thirteen orders smaller) entries to
+one size. Convergence is judged in physical units for each field.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sps
+import scipy.sparse.linalg as spla
+
+from .errors import SolveError
+from .kernels import KernelError
+from .problem import Problem
+from .scene import StaticSettings
+
+MAX_CUTS = 12  # halvings of the load increment before giving up
+
+
+@dataclass
+class LinearSolver:
+    """Scaled sparse LU of the (symmetric indefinite) Newton matrix."""
+
+    factorizations: int = 0
+    seconds: float = 0.0
+
+    scale: np.ndarray | None = None  # the last symmetric scaling, 1/sqrt|K_ii| (merit norm)
+
+    def solve(self, jac: sps.csr_matrix, rhs: np.ndarray) -> np.ndarray:
+        start = time.perf_counter()
+        diag = np.abs(jac.diagonal())
+        scale = np.ones_like(diag)
+        nonzero = diag > 0
+        scale[nonzero] = 1.0 / np.sqrt(diag[nonzero])
+        if (~nonzero).any():  # multiplier rows: scale by their column's partner
+            coo = jac.tocoo()
+            zero_rows = np.flatnonzero(~nonzero)
+            mask = np.isin(coo.row, zero_rows)
+            partner_scale = np.zeros(jac.shape[0])
+            np.maximum.at(partner_scale, coo.row[mask], np.abs(coo.data[mask]) *
+                          scale[coo.col[mask]])
+            good = partner_scale > 0
+            scale[zero_rows[good[zero_rows]]] = 1.0 / partner_scale[zero_rows[good[zero_rows]]]
+        self.scale = scale
+        d = sps.diags(scale)
+        scaled = (d @ jac @ d).tocsc()
+        try:
+            lu = spla.splu(scaled, permc_spec="COLAMD")
+        except RuntimeError as exc:
+            raise SingularMatrix(str(exc)) from exc
+        self.factorizations += 1
+        y = lu.solve(scale * rhs)
+        self.seconds += time.perf_counter() - start
+        if not np.all(np.isfinite(y)):
+            raise SingularMatrix("the factorization produced non-finite values")
+        # a numerically singular matrix solves to garbage: check the scaled residual
+        err = np.linalg.norm(scaled @ y - scale * rhs)
+        if err > 1e-6 * max(np.linalg.norm(scale * rhs), 1e-300):
+            raise SingularMatrix(f"the linear solve is inaccurate (relative residual "
+                                 f"{err / max(np.linalg.norm(scale * rhs), 1e-300):.1e})")
+        return scale * y
+
+
+class SingularMatrix(Exception):
+    pass
+
+
+@dataclass
+class StaticStep:
+    factor: float
+    x: np.ndarray
+    lam: np.ndarray
+    iterations: int
+
+
+@dataclass
+class StaticResult:
+    steps: list[StaticStep] = field(default_factory=list)
+    newton_iterations: int = 0
+    cuts: int = 0
+    converged: bool = False
+    message: str = ""
+    assembly_seconds: float = 0.0
+    solve_seconds: float = 0.0
+
+
+def _increment_ok(problem: Problem, dx: np.ndarray, x: np.ndarray, tol: float) -> bool:
+    """Increments below tol in physical units: metres (vs the plate size) and volts.
+
+    Volts are measured against the larger of |φ| and the potential a unit membrane strain
+    induces (h ē31/χ̄33): a strain error of tol then allows a potential error of about
+    tol times that, so both fields are converged to the same strain-equivalent accuracy.
+    """
+    n_free = problem.free.size
+    d = dx[:n_free]
+    elec = problem.free_is_electric
+    size = max(problem.mesh.length, problem.mesh.width)
+    mech_ok = np.max(np.abs(d[~elec]), initial=0.0) <= tol * size
+    if not elec.any():
+        return bool(mech_ok)
+    phi = x[problem.free[elec]]
+    phi_scale = max(np.max(np.abs(phi), initial=0.0), problem.potential_per_strain)
+    return bool(mech_ok and np.max(np.abs(d[elec])) <= tol * phi_scale)
+
+
+def newton(problem: Problem, x: np.ndarray, lam: np.ndarray, scales: dict[int, float],
+           settings: StaticSettings, result: StaticResult,
+           linear: LinearSolver) -> tuple[np.ndarray, np.ndarray, int]:
+    """Newton with a backtracking line search on ‖R‖; raises _NewtonFailed."""
+    x = problem.prescribed(x.copy(), scales)
+    lam = lam.copy()
+    n_free = problem.free.size
+    norm0 = None
+    for it in range(1, settings.max_iterations + 1):
+        start = time.perf_counter()
+        try:
+            r, jac = problem.residual_and_jacobian(x, lam, scales)
+        except KernelError as exc:
+            raise _NewtonFailed(str(exc)) from exc
+        result.assembly_seconds += time.perf_counter() - start
+        if not np.all(np.isfinite(r)):
+            raise _NewtonFailed("non-finite residual")
+        try:
+            dx = linear.solve(jac, -r)
+        except SingularMatrix as exc:
+            raise _NewtonFailed(f"singular Newton matrix: {exc}") from exc
+        # merit: the residual in the scaled unknowns (√energy per unknown), so the
+        # mechanical (N) and electric (C) rows are comparable
+        weight = linear.scale
+        norm = np.linalg.norm(weight * r)
+        norm0 = norm if norm0 is None else norm0
+        alpha = 1.0
+        for _ in range(8):  # backtracking: accept when the residual does not blow up
+            x_try = x.copy()
+            x_try[problem.free] += alpha * dx[:n_free]
+            lam_try = lam + alpha * dx[n_free:]
+            try:
+                r_try, _ = problem.residual_and_jacobian(x_try, lam_try, scales, want_k=False)
+                ok = np.all(np.isfinite(r_try)) and np.linalg.norm(weight * r_try) <= 2.0 * norm + 1e-300
+            except KernelError:
+                ok = False
+            if ok or alpha < 1e-2:
+                break
+            alpha *= 0.5
+        if not ok:
+            raise _NewtonFailed("the line search found no acceptable step")
+        x, lam = x_try, lam_try
+        result.newton_iterations += 1
+        if alpha == 1.0 and _increment_ok(problem, dx, x, settings.tolerance):
+            return x, lam, it
+        # or the scaled residual fell by the tolerance from the step's start (the potential
+        # increments of a weakly driven field can sit at round-off above tol·|φ|)
+        if alpha == 1.0 and it >= 2 and np.linalg.norm(weight * r_try) <= settings.tolerance * norm0:
+            return x, lam, it
+    raise _NewtonFailed(f"no convergence in {settings.max_iterations} iterations "
+                        f"(residual {norm:.3e}, started at {norm0:.3e})")
+
+
+class _NewtonFailed(Exception):
+    pass
+
+
+def solve_static(problem: Problem, settings: StaticSettings | None = None,
+                 on_step: Callable[[StaticStep], None] | None = None) -> StaticResult:
+    """Load-stepped Newton; every converged step is passed to ``on_step`` as it finishes."""
+    settings = settings or problem.scene.static
+    steps = max([settings.steps] + [load.steps or 1 for load in problem.scene.loads])
+    result = StaticResult()
+    linear = LinearSolver()
+    x = problem.reference_state()
+    lam = np.zeros(problem.n_mult)
+    factor, increment, cuts_in_row = 0.0, 1.0 / steps, 0
+    step_no = 0
+    while factor < 1.0 - 1e-12:
+        target = min(1.0, factor + increment)
+        scales = problem.load_scales(target)
+        try:
+            x_new, lam_new, its = newton(problem, x, lam, scales, settings, result, linear)
+        except _NewtonFailed as exc:
+            result.cuts += 1
+            cuts_in_row += 1
+            if cuts_in_row > MAX_CUTS:
+                where = f"load step {step_no + 1} (load factor {target:.6g})"
+                result.message = f"{where}: {exc}; gave up after {MAX_CUTS} halvings"
+                result.solve_seconds = linear.seconds
+                raise SolveError(where, f"{exc}; gave up after {MAX_CUTS} halvings of the "
+                                 "load increment") from exc
+            increment /= 2.0
+            continue
+        step_no += 1
+        cuts_in_row = 0
+        factor = target
+        x, lam = x_new, lam_new
+        step = StaticStep(factor, x.copy(), lam.copy(), its)
+        result.steps.append(step)
+        if on_step is not None:
+            on_step(step)
+        increment = min(1.0 / steps, increment * 2.0)  # recover after a cut
+    result.converged = True
+    result.solve_seconds = linear.seconds
+    return result
