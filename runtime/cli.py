@@ -1,0 +1,166 @@
+"""The ``piezoancf`` command line: run, list, explain, bench, paper (SCENES.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import PiezoError, SceneError, SolveError
+
+EXIT_BAD_INPUT = 2
+EXIT_SOLVE_FAILED = 3
+
+
+def _scene(args: argparse.Namespace):
+    from .scene import load_scene_file
+
+    return load_scene_file(args.scene, args.set or ())
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .run import run_scene
+
+    scene = _scene(args)
+    out = Path(args.out) if args.out else Path("results") / scene.name
+    summary = run_scene(scene, out, args.backend)
+    print(json.dumps({k: summary[k] for k in ("scene", "effects", "unknowns", "backend",
+                                              "solver", "wall_time_s")}, indent=2))
+    if scene.analysis == "static":
+        print("probes:", json.dumps(summary.get("probes", {}), indent=2))
+    print(f"results written to {out}/")
+    return 0
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from .scene import load_scene_file, packaged_scenes
+
+    for name, path in packaged_scenes().items():
+        scene = load_scene_file(path)
+        print(f"{name:<16} {scene.analysis:<8} {scene.description}")
+    return 0
+
+
+def cmd_explain(args: argparse.Namespace) -> int:
+    from .kernels import EFFECT_INFO
+    from .problem import Problem
+
+    scene = _scene(args)
+    problem = Problem(scene, args.backend)
+    plan = problem.plan
+    nq = scene.plate.quadrature
+    print(f"scene {scene.name}: {scene.analysis}, {scene.plate.mesh[0]}×{scene.plate.mesh[1]} "
+          f"elements, {nq}×{nq} Gauss points, model: "
+          f"{'in-plane (out-of-plane unknowns dropped)' if plan.in_plane else 'plate'}")
+    print("effects:")
+    from .effects import ORDER
+
+    for effect in ORDER:
+        mark = "+" if effect in plan.effects else "-"
+        print(f"  {mark} {effect:<11} {plan.reasons[effect]}")
+    counts = problem.unknown_counts()
+    print("unknowns: " + ", ".join(f"{k} {v}" for k, v in counts.items()) +
+          f" (total {problem.n_unknowns})")
+    kernels = plan.kernels() + (("edge_moment",) if problem.edge_moments else ())
+    print(f"kernels ({problem.backend.name}: {problem.backend.reason}):")
+    ops_total = 0
+    for name in kernels:
+        info = EFFECT_INFO[name]
+        ops = info.ops["wgh"] * nq * nq
+        ops_total += ops * (problem.mesh.n_elements if name != "edge_moment" else 1)
+        print(f"  pz_{name}_element: {info.ndof} element unknowns, {info.ops['wgh']} point ops "
+              f"(energy+force+Jacobian) × {nq * nq} points")
+    cost = _predicted_cost(problem, kernels)
+    if cost:
+        print(f"predicted kernel time per Newton iteration: {cost * 1e3:.2f} ms "
+              f"(from results/bench/kernels.json)")
+    else:
+        print(f"predicted kernel work per Newton iteration: {ops_total / 1e6:.1f} Mop "
+              "(run make bench for a time estimate)")
+    return 0
+
+
+def _predicted_cost(problem, kernels) -> float | None:
+    path = Path("results/bench/kernels.json")
+    if not path.exists():
+        return None
+    records = json.loads(path.read_text()).get("kernels", [])
+    nq = problem.scene.plate.quadrature
+    total = 0.0
+    for name in kernels:
+        match = [r for r in records if r["effects"] == name and r["backend"] == problem.backend.name
+                 and r["quadrature"] == nq and r["jacobian"]]
+        if not match:
+            return None
+        total += match[0]["us_per_element"] * 1e-6 * problem.mesh.n_elements
+    return total
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import run_kernels
+
+    if args.what == "kernels":
+        run_kernels(Path(args.json) if args.json else None, with_codegen=args.codegen)
+    return 0
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    from .paper import run_paper
+
+    run_paper(Path(args.out), quick=args.quick)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="piezoancf", description=(
+        "Large-deformation piezoelectric ANCF thin plates from generated kernels."))
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def scene_args(p: argparse.ArgumentParser) -> None:
+        p.add_argument("scene", help="a .toml file or a packaged scene name (piezoancf list)")
+        p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                       help="override one key with a TOML value, e.g. plate.mesh=[8,8]")
+        p.add_argument("--backend", choices=("c", "python"), default=None,
+                       help="kernel backend (default: C when built, else Python)")
+
+    run = sub.add_parser("run", help="run a scene and write its results")
+    scene_args(run)
+    run.add_argument("--out", help="output folder (default results/<scene-name>/)")
+    run.set_defaults(func=cmd_run)
+    sub.add_parser("list", help="the scenes that ship with the package").set_defaults(func=cmd_list)
+    explain = sub.add_parser("explain", help="effects, unknowns, kernels, cost; runs nothing")
+    scene_args(explain)
+    explain.set_defaults(func=cmd_explain)
+    bench = sub.add_parser("bench", help="benchmarks")
+    bench.add_argument("what", choices=("kernels",))
+    bench.add_argument("--json", help="write the records to this JSON file")
+    bench.add_argument("--codegen", action="store_true", help="also time a full codegen")
+    bench.set_defaults(func=cmd_bench)
+    paper = sub.add_parser("paper", help="reproduce the paper's tables and figures (4.1, 4.2)")
+    paper.add_argument("--out", default="results/paper")
+    paper.add_argument("--quick", action="store_true", help="coarser sweeps")
+    paper.set_defaults(func=cmd_paper)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except SceneError as exc:
+        print(f"piezoancf: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SolveError as exc:
+        print(f"piezoancf: solve failed: {exc}", file=sys.stderr)
+        return EXIT_SOLVE_FAILED
+    except PiezoError as exc:
+        print(f"piezoancf: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("piezoancf: interrupted; finished steps are on disk", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

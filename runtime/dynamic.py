@@ -1,0 +1,391 @@
+"""Generalized-α time integration of the coupled system (FORMULATION §7, Arnold & Brüls 2007).
+
+Problem form: ``M v̇ + f(q, φ, t) + Φ_qᵀ λ = 0``, Gauss's law ``g(q, φ, t) = 0`` and the
+joints ``Φ(q) = 0``, all enforced at ``t_{n+1}``. The mechanical free unknowns carry the
+Newmark/α relations; electric unknowns and multipliers are algebraic. The Newton matrix is
+scaled after Bottasso, Dopico & Trainelli (2008): the mechanical rows are divided by β' and
+the multipliers are solved for as ``Δλ̃ = Δλ/β'``, so that as ``h → 0`` the matrix tends to
+``[M 0 Φ_qᵀ; G_q G_φ 0; Φ_q 0 0]`` and stays regular. Convergence is judged in physical
+units. A failed step is cut (halved, locally) and the integration recovers to the nominal
+grid; after ``MAX_CUTS`` halvings a :class:`SolveError` names the time and the reason.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sps
+
+from .errors import SolveError
+from .kernels import KernelError
+from .problem import Problem
+from .scene import DynamicSettings
+from .static import LinearSolver, SingularMatrix
+
+__all__ = ["DynamicResult", "DynamicStep", "alpha_parameters", "iteration_matrix",
+           "mass_matrix", "solve_dynamic"]
+
+MAX_CUTS = 10  # halvings of the time step before giving up
+MAX_ITERATIONS = 20
+TOLERANCE = 1e-10
+PROGRESS_MIN_STEPS = 200
+
+
+# ---------------------------------------------------------------------- parameters
+def alpha_parameters(rho_inf: float) -> tuple[float, float, float, float]:
+    """(α_m, α_f, γ, β) for spectral radius at infinity ρ∞ ∈ [0, 1] (§7, Arnold–Brüls)."""
+    if not 0.0 <= rho_inf <= 1.0:
+        raise ValueError(f"rho_inf = {rho_inf} is not in [0, 1]")
+    alpha_m = (2.0 * rho_inf - 1.0) / (rho_inf + 1.0)
+    alpha_f = rho_inf / (rho_inf + 1.0)
+    gamma = 0.5 - alpha_m + alpha_f
+    beta = 0.25 * (gamma + 0.5) ** 2
+    return alpha_m, alpha_f, gamma, beta
+
+
+def beta_prime(rho_inf: float, h: float) -> float:
+    alpha_m, alpha_f, _, beta = alpha_parameters(rho_inf)
+    return (1.0 - alpha_m) / (h * h * beta * (1.0 - alpha_f))
+
+
+def mass_matrix(problem: Problem) -> sps.csr_matrix:
+    """The global mass matrix over the full state vector (zero rows for electric dofs)."""
+    if problem.mass_full is None:
+        raise SolveError("dynamic set-up", "the scene has no inertia (a dynamic analysis "
+                         "needs the material density and the inertia effect)")
+    dofs = problem.mech_dofs
+    ne = dofs.shape[0]
+    rows = np.broadcast_to(dofs[:, :, None], (ne, 36, 36)).ravel()
+    cols = np.broadcast_to(dofs[:, None, :], (ne, 36, 36)).ravel()
+    data = np.broadcast_to(problem.mass_full, (ne, 36, 36)).ravel()
+    n = problem.n_full
+    return sps.csr_matrix((data, (rows, cols)), shape=(n, n))
+
+
+def _scaling(problem: Problem, bp: float) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column scalings of the Bottasso–Dopico–Trainelli scaled Newton matrix."""
+    n_free = problem.free.size
+    row = np.ones(problem.n_unknowns)
+    row[:n_free][~problem.free_is_electric] = 1.0 / bp
+    col = np.ones(problem.n_unknowns)
+    col[n_free:] = bp
+    return row, col
+
+
+def iteration_matrix(problem: Problem, x: np.ndarray, lam: np.ndarray,
+                     scales: dict[int, float], bp: float, scaled: bool = True) -> sps.csr_matrix:
+    """The Newton matrix ``[Mβ' + K_t, K_qφ, Φ_qᵀ; G_q, G_φ, 0; Φ_q, 0, 0]`` at (x, λ).
+
+    With ``scaled`` the mechanical rows are divided by β' and the multiplier columns
+    multiplied by β' (unknown Δλ̃ = Δλ/β'), as the integrator solves it.
+    """
+    _, jac = problem.residual_and_jacobian(x, lam, scales, extra_k=bp * problem.mass_full)
+    if not scaled:
+        return jac
+    row, col = _scaling(problem, bp)
+    return (sps.diags(row) @ jac @ sps.diags(col)).tocsr()
+
+
+# ---------------------------------------------------------------------- results
+@dataclass
+class DynamicStep:
+    """One finished step of the nominal grid (passed to ``on_step``)."""
+
+    index: int
+    t: float
+    x: np.ndarray
+    v: np.ndarray
+    lam: np.ndarray
+    iterations: int  # Newton iterations of the step (all its sub-steps)
+    substeps: int  # 1 unless the step was cut
+
+
+@dataclass
+class DynamicResult:
+    t: list[float] = field(default_factory=list)
+    x: list[np.ndarray] = field(default_factory=list)
+    v: list[np.ndarray] = field(default_factory=list)
+    lam: list[np.ndarray] = field(default_factory=list)
+    probes: list[dict[str, dict[str, float]]] = field(default_factory=list)
+    energy: dict[str, list[float]] = field(default_factory=dict)
+    steps: int = 0
+    newton_iterations: int = 0
+    max_iterations: int = 0  # the most Newton iterations any (sub-)step took
+    step_iterations: list[int] = field(default_factory=list)  # per nominal step
+    cuts: int = 0
+    converged: bool = False
+    message: str = ""
+    wall_seconds: float = 0.0
+    assembly_seconds: float = 0.0
+    solve_seconds: float = 0.0
+    rho_inf: float = 1.0
+    dt: float = 0.0
+
+
+class _NewtonFailed(Exception):
+    pass
+
+
+# ---------------------------------------------------------------------- integrator
+class _Integrator:
+    def __init__(self, problem: Problem, rho_inf: float, tol: float, max_iterations: int,
+                 result: DynamicResult, scaled: bool = True) -> None:
+        self.p = problem
+        self.rho_inf = rho_inf
+        self.alpha_m, self.alpha_f, self.gamma, self.beta = alpha_parameters(rho_inf)
+        self.tol = tol
+        self.max_iterations = max_iterations
+        self.result = result
+        self.scaled = scaled
+        self.linear = LinearSolver()
+        self.M = mass_matrix(problem)
+        p = problem
+        self.mech_free = p.free[~p.free_is_electric]  # full indices
+        self.elec_free = p.free[p.free_is_electric]
+        self.n_free = p.free.size
+        self.size = max(p.mesh.length, p.mesh.width)
+        m = p.material
+        self.force_scale = m.young * p.scene.plate.thickness * self.size * 1e-12
+
+    # -- residual / Jacobian with time accounting
+    def assemble(self, x, lam, scales, vdot, bp=None, want_k=True):
+        start = time.perf_counter()
+        try:
+            r, jac = self.p.residual_and_jacobian(
+                x, lam, scales, want_k=want_k,
+                extra_k=None if bp is None else bp * self.p.mass_full,
+                extra_f=None if vdot is None else self.M @ vdot)
+        except KernelError as exc:
+            raise _NewtonFailed(f"kernel error: {exc}") from exc
+        finally:
+            self.result.assembly_seconds += time.perf_counter() - start
+        if not np.all(np.isfinite(r)):
+            raise _NewtonFailed("non-finite residual")
+        return r, jac
+
+    def solve(self, jac, rhs):
+        try:
+            return self.linear.solve(jac, rhs)
+        except SingularMatrix as exc:
+            raise _NewtonFailed(f"singular Newton matrix: {exc}") from exc
+
+    # -- convergence in physical units
+    def increments_ok(self, dq, dphi, dlam, x, lam) -> bool:
+        if np.max(np.abs(dq), initial=0.0) > self.tol * self.size:
+            return False
+        if dphi.size:
+            phi = x[self.elec_free]
+            phi_scale = max(np.max(np.abs(phi), initial=0.0), self.p.potential_per_strain)
+            if np.max(np.abs(dphi)) > self.tol * phi_scale:
+                return False
+        if dlam.size:
+            lam_scale = max(np.max(np.abs(lam), initial=0.0), self.force_scale)
+            if np.max(np.abs(dlam)) > self.tol * lam_scale:
+                return False
+        return True
+
+    # -- consistent start (§7)
+    def start(self, x, v, t0):
+        p = self.p
+        scales = p.load_scales(1.0, t0)
+        x = p.prescribed(x.copy(), scales)
+        lam = np.zeros(p.n_mult)
+        elec_local = np.flatnonzero(p.free_is_electric)
+        if elec_local.size:  # Gauss's law for φ_0 with q_0 held (linear in φ: 1-2 steps)
+            for _ in range(self.max_iterations):
+                r, jac = self.assemble(x, lam, scales, None)
+                g_phi = jac[elec_local][:, elec_local]
+                dphi = self.solve(g_phi.tocsr(), -r[elec_local])
+                x[self.elec_free] += dphi
+                self.result.newton_iterations += 1
+                phi_scale = max(np.max(np.abs(x[self.elec_free])), p.potential_per_strain)
+                if np.max(np.abs(dphi)) <= self.tol * phi_scale:
+                    break
+            else:
+                raise _NewtonFailed("Gauss's law at t0 did not converge")
+        # [M Φ_qᵀ; Φ_q 0][v̇_0; λ_0] = [−f; 0]
+        r, _ = self.assemble(x, lam, scales, None, want_k=False)
+        mech_local = np.flatnonzero(~p.free_is_electric)
+        nm = mech_local.size
+        m_ff = self.M[self.mech_free][:, self.mech_free]
+        f_m = r[mech_local]
+        if p.n_mult:
+            full_to_mech = np.full(p.n_full, -1)
+            full_to_mech[self.mech_free] = np.arange(nm)
+            jcols = full_to_mech[p.joint_dofs]
+            phi_q = sps.csr_matrix((np.ones(p.n_mult), (np.arange(p.n_mult), jcols)),
+                                   shape=(p.n_mult, nm))
+            mat = sps.bmat([[m_ff, phi_q.T], [phi_q, None]], format="csr")
+            rhs = np.concatenate([-f_m, np.zeros(p.n_mult)])
+        else:
+            mat, rhs = m_ff.tocsr(), -f_m
+        sol = self.solve(mat, rhs)
+        vdot = np.zeros(p.n_full)
+        vdot[self.mech_free] = sol[:nm]
+        lam = sol[nm:].copy()
+        v = v.copy()
+        v[~np.isin(np.arange(p.n_full), self.mech_free)] = 0.0
+        return x, v, vdot, vdot.copy(), lam
+
+    # -- one generalized-α step of size h from the state at t_n
+    def step(self, state, t_new, h):
+        x_n, v_n, vdot_n, a_n, lam_n = state
+        p = self.p
+        am, af, gamma, beta = self.alpha_m, self.alpha_f, self.gamma, self.beta
+        mf = self.mech_free
+        bp = (1.0 - am) / (h * h * beta * (1.0 - af))
+        gp = gamma / (h * beta)
+        a = (af * vdot_n - am * a_n) / (1.0 - am)
+        vdot = np.zeros(p.n_full)
+        v = v_n.copy()
+        x = x_n.copy()
+        v[mf] = v_n[mf] + h * (1.0 - gamma) * a_n[mf] + h * gamma * a[mf]
+        x[mf] = x_n[mf] + h * v_n[mf] + h * h * (0.5 - beta) * a_n[mf] + h * h * beta * a[mf]
+        lam = lam_n.copy()
+        scales = p.load_scales(1.0, t_new)
+        x = p.prescribed(x, scales)
+        row, col = _scaling(p, bp)
+        if not self.scaled:
+            row = col = np.ones_like(row)
+        mech_local = ~p.free_is_electric
+        elec_local = p.free_is_electric
+        for it in range(1, self.max_iterations + 1):
+            r, jac = self.assemble(x, lam, scales, vdot, bp)
+            mat = (sps.diags(row) @ jac @ sps.diags(col)).tocsr()
+            y = self.solve(mat, -row * r)
+            d = col * y
+            if not np.all(np.isfinite(d)):
+                raise _NewtonFailed("non-finite Newton increment")
+            dfree = d[:self.n_free]
+            dq = dfree[mech_local]
+            dphi = dfree[elec_local]
+            dlam = d[self.n_free:]
+            x[p.free] += dfree
+            v[mf] += gp * dq
+            vdot[mf] += bp * dq
+            lam += dlam
+            self.result.newton_iterations += 1
+            if self.increments_ok(dq, dphi, dlam, x, lam):
+                break
+        else:
+            raise _NewtonFailed(f"no convergence in {self.max_iterations} Newton iterations "
+                                f"(last increments |Δq| {np.max(np.abs(dq), initial=0):.2e} m)")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(lam))):
+            raise _NewtonFailed("non-finite state")
+        a_new = a + (1.0 - af) / (1.0 - am) * vdot
+        self.result.max_iterations = max(self.result.max_iterations, it)
+        return (x, v, vdot, a_new, lam), it
+
+
+def _energies(problem: Problem, M, x, v, x0, scales) -> dict[str, float]:
+    kinetic = 0.5 * float(v @ (M @ v))
+    grav = 0.0
+    for i, vec in problem.load_vectors.items():
+        if problem.scene.loads[i].kind == "gravity":
+            grav += scales[i] * float(vec @ (x - x0))
+    e = problem.energies(x)
+    total = kinetic + grav + e["elastic"] + e["electric"]
+    return {"kinetic": kinetic, "gravitational": grav, "elastic": e["elastic"],
+            "electric": e["electric"], "total": total}
+
+
+def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
+                  on_step: Callable[[DynamicStep], None] | None = None, progress: bool = True,
+                  x0: np.ndarray | None = None, v0: np.ndarray | None = None,
+                  tolerance: float = TOLERANCE, max_iterations: int = MAX_ITERATIONS,
+                  scaled: bool = True) -> DynamicResult:
+    """Integrate from t = 0 to ``settings.t_end`` with fixed step ``settings.dt``.
+
+    ``x0``/``v0`` are full-length initial states (default: the reference configuration at
+    rest). Every finished step of the nominal grid is passed to ``on_step``; every
+    ``output_every``-th (and the last) is recorded in the result. Raises SolveError when a
+    step fails after MAX_CUTS halvings (``error.result`` holds the result so far).
+    """
+    wall0 = time.perf_counter()
+    settings = settings or problem.scene.dynamic
+    if settings is None:
+        raise SolveError("dynamic set-up", "no [dynamic] settings (t_end, dt)")
+    result = DynamicResult(rho_inf=settings.rho_inf, dt=settings.dt)
+    integ = _Integrator(problem, settings.rho_inf, tolerance, max_iterations, result, scaled)
+    x_ref = problem.reference_state()
+    x_init = x_ref.copy() if x0 is None else np.asarray(x0, dtype=float).copy()
+    v_init = np.zeros(problem.n_full) if v0 is None else np.asarray(v0, dtype=float).copy()
+    want_energy = problem.scene.output.energy
+    dt = settings.dt
+    n_steps = max(1, int(round(settings.t_end / dt)))
+
+    def fail(where: str, why: str, exc: Exception | None = None):
+        result.message = f"{where}: {why}"
+        result.wall_seconds = time.perf_counter() - wall0
+        result.solve_seconds = integ.linear.seconds
+        err = SolveError(where, why)
+        err.result = result  # type: ignore[attr-defined]
+        raise err from exc
+
+    def record(t: float, state) -> None:
+        x, v, _, _, lam = state
+        result.t.append(t)
+        result.x.append(x.copy())
+        result.v.append(v.copy())
+        result.lam.append(lam.copy())
+        result.probes.append(problem.probe_values(x))
+        if want_energy:
+            e = _energies(problem, integ.M, x, v, x_init, problem.load_scales(1.0, t))
+            for k, val in e.items():
+                result.energy.setdefault(k, []).append(val)
+
+    try:
+        state = integ.start(x_init, v_init, 0.0)
+    except _NewtonFailed as exc:
+        fail("dynamic start (t = 0 s)", f"consistent initial state failed: {exc}", exc)
+    record(0.0, state)
+
+    bar = None
+    if progress and n_steps > PROGRESS_MIN_STEPS:
+        from tqdm import tqdm
+        bar = tqdm(total=n_steps, desc=f"dynamic {problem.scene.name}", unit="step",
+                   file=sys.stderr, disable=not sys.stderr.isatty(), leave=False)
+    try:
+        t = 0.0
+        for k in range(1, n_steps + 1):
+            t_target = k * dt
+            h, level, sub, its_step = dt, 0, 0, 0
+            while t < t_target - 1e-9 * dt:
+                h_try = min(h, t_target - t)
+                try:
+                    new_state, its = integ.step(state, t + h_try, h_try)
+                except _NewtonFailed as exc:
+                    result.cuts += 1
+                    level += 1
+                    if level > MAX_CUTS:
+                        fail(f"dynamic step {k}/{n_steps} (t = {t + h_try:.6g} s)",
+                             f"{exc}; gave up after {MAX_CUTS} halvings of dt = {dt:g} s", exc)
+                    h = h / 2.0
+                    continue
+                state = new_state
+                t = t + h_try
+                sub += 1
+                its_step += its
+            t = t_target
+            result.steps = k
+            result.step_iterations.append(its_step)
+            step = DynamicStep(k, t, state[0], state[1], state[4], its_step, sub)
+            if on_step is not None:
+                on_step(step)
+            if k % settings.output_every == 0 or k == n_steps:
+                record(t, state)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    result.converged = True
+    result.message = f"{n_steps} steps, {result.newton_iterations} Newton iterations, " \
+                     f"{result.cuts} cuts"
+    result.solve_seconds = integ.linear.seconds
+    result.wall_seconds = time.perf_counter() - wall0
+    return result

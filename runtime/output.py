@@ -1,0 +1,114 @@
+"""Results on disk: summary.json, fields.npz, ParaView files, written as the run goes.
+
+Every converged load step (statics) or output time (dynamics) is written and flushed at
+once under ``steps/``, so a run that fails or is interrupted keeps what it finished; the
+summary says where it stopped and why.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .problem import Problem
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
+    os.replace(tmp, path)  # atomic: a reader never sees half a summary
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj)}")
+
+
+def nodal_fields(problem: Problem, x: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-node arrays: reference coordinates, positions, displacements, slopes, potential."""
+    q, e = problem.nodal(x)
+    ref = problem.mesh.reference_coordinates()
+    fields = {
+        "reference": ref[:, :3],
+        "position": q[:, :3],
+        "displacement": q[:, :3] - ref[:, :3],
+        "slope_x": q[:, 3:6],
+        "slope_y": q[:, 6:9],
+        "potential": e[:, 0] if e is not None else np.zeros(problem.mesh.n_nodes),
+    }
+    if e is not None:
+        fields["potential_gradient"] = e[:, 1:3]
+    return fields
+
+
+class ResultWriter:
+    """Writes a run's results into ``out_dir`` step by step."""
+
+    def __init__(self, out_dir: Path, problem: Problem, fields: bool = True) -> None:
+        self.out_dir = Path(out_dir)
+        self.problem = problem
+        self.fields = fields
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.steps_dir = self.out_dir / "steps"
+        self.steps_dir.mkdir(exist_ok=True)
+        for old in self.steps_dir.glob("step_*.npz"):
+            old.unlink()  # a rerun into the same folder must not mix runs
+        self.count = 0
+        self.vtu_files: list[tuple[float, str]] = []
+
+    def write_step(self, label: float, x: np.ndarray, extra: dict[str, Any] | None = None) -> None:
+        """One finished step: the full state (for restart and inspection), flushed."""
+        path = self.steps_dir / f"step_{self.count:05d}.npz"
+        arrays = {"x": x, "label": np.array(label)}
+        for key, value in (extra or {}).items():
+            arrays[key] = np.asarray(value)
+        with open(path, "wb") as fh:
+            np.savez(fh, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        self.count += 1
+
+    def write_fields(self, x: np.ndarray, name: str = "fields") -> None:
+        if not self.fields:
+            return
+        mesh = self.problem.mesh
+        data = nodal_fields(self.problem, x)
+        np.savez(self.out_dir / f"{name}.npz", nodes=mesh.nodes, elements=mesh.elements,
+                 state=x, **data)
+        self.write_vtu(x, self.out_dir / f"{name}.vtu")
+
+    def write_vtu(self, x: np.ndarray, path: Path) -> None:
+        """Quad mesh of the deformed plate with displacement and potential (meshio)."""
+        import meshio
+
+        data = nodal_fields(self.problem, x)
+        mesh = meshio.Mesh(
+            points=data["reference"],
+            cells=[("quad", self.problem.mesh.elements)],
+            point_data={"displacement": data["displacement"], "potential": data["potential"]},
+        )
+        mesh.write(str(path))
+
+    def write_series_frame(self, t: float, x: np.ndarray) -> None:
+        """One frame of a ParaView time series (series/frame_XXXXX.vtu + series.pvd)."""
+        if not self.fields:
+            return
+        series = self.out_dir / "series"
+        series.mkdir(exist_ok=True)
+        name = f"frame_{len(self.vtu_files):05d}.vtu"
+        self.write_vtu(x, series / name)
+        self.vtu_files.append((t, f"series/{name}"))
+        entries = "\n".join(f'    <DataSet timestep="{t:.9g}" file="{f}"/>' for t, f in self.vtu_files)
+        (self.out_dir / "series.pvd").write_text(
+            '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+            f"  <Collection>\n{entries}\n  </Collection>\n</VTKFile>\n")
+
+    def write_summary(self, summary: dict[str, Any]) -> None:
+        _write_json(self.out_dir / "summary.json", summary)

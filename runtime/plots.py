@@ -1,0 +1,104 @@
+"""PNG figures: contour plots over the plate, probe time histories, energy curves."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .output import nodal_fields
+from .problem import Problem
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _grid(problem: Problem, values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nodal values on the (nx+1) × (ny+1) grid of reference coordinates."""
+    mesh = problem.mesh
+    ij = mesh.grid_index
+    grid = np.zeros((mesh.nx + 1, mesh.ny + 1))
+    grid[ij[:, 0], ij[:, 1]] = values
+    xs = np.linspace(0, mesh.length, mesh.nx + 1)
+    ys = np.linspace(0, mesh.width, mesh.ny + 1)
+    return xs, ys, grid
+
+
+def contour_plots(problem: Problem, x: np.ndarray, out_dir: Path, title: str) -> list[Path]:
+    """In-plane displacement magnitude and potential over the (deformed) plate."""
+    plt = _pyplot()
+    data = nodal_fields(problem, x)
+    disp = data["displacement"]
+    panels = [("in-plane displacement |u| (m)", np.hypot(disp[:, 0], disp[:, 1]), "viridis")]
+    if problem.electric:
+        panels.append(("potential difference φ (V)", data["potential"], "coolwarm"))
+    if np.abs(disp[:, 2]).max() > 0:
+        panels.append(("out-of-plane displacement u_z (m)", disp[:, 2], "magma"))
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.3), squeeze=False)
+    for ax, (label, values, cmap) in zip(axes[0], panels, strict=True):
+        xs, ys, grid = _grid(problem, values)
+        pos = np.zeros((2,) + grid.shape)
+        for c in range(2):
+            pos[c] = _grid(problem, data["position"][:, c] - problem.mesh.origin[c])[2]
+        levels = 20 if np.ptp(values) > 1e-14 * max(np.abs(values).max(), 1e-300) else 2
+        cs = ax.contourf(pos[0], pos[1], grid, levels=levels, cmap=cmap)
+        fig.colorbar(cs, ax=ax, label=label)
+        ax.plot(pos[0], pos[1], color="k", lw=0.3)
+        ax.plot(pos[0].T, pos[1].T, color="k", lw=0.3)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_title(label.split(" (")[0])
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(out_dir) / "contours.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]
+
+
+def history_plots(t: list[float], probes: list[dict], energy: dict[str, list[float]] | None,
+                  out_dir: Path, title: str) -> list[Path]:
+    """Probe time histories (one panel per quantity) and, if given, the energy curves."""
+    plt = _pyplot()
+    paths = []
+    if probes:
+        quantities = sorted({q for p in probes[0].values() for q in p})
+        fig, axes = plt.subplots(len(quantities), 1, figsize=(7, 2.4 * len(quantities)),
+                                 sharex=True, squeeze=False)
+        for ax, quantity in zip(axes[:, 0], quantities, strict=True):
+            for name in probes[0]:
+                if quantity in probes[0][name]:
+                    ax.plot(t, [p[name][quantity] for p in probes], label=name)
+            ax.set_ylabel(quantity + (" (V)" if quantity == "phi" else " (m)"))
+            ax.legend(loc="upper right")
+            ax.grid(alpha=0.3)
+        axes[-1, 0].set_xlabel("t (s)")
+        fig.suptitle(title)
+        fig.tight_layout()
+        path = Path(out_dir) / "probes.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    if energy:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for key in ("kinetic", "gravity", "elastic", "electric", "total"):
+            if key in energy:
+                ax.plot(t, energy[key], label=key, lw=2 if key == "total" else 1)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("energy (J)")
+        ax.legend()
+        ax.grid(alpha=0.3)
+        ax.set_title(title + ": energy")
+        fig.tight_layout()
+        path = Path(out_dir) / "energy.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
