@@ -1,0 +1,40 @@
+"""piezoancf: large-deformation ANCF thin plates with two-way piezoelectric coupling.
+
+Build a model in Python (the same thing as a scene file, SCENES.md) and solve it::
+
+    import piezoancf as pz
+    from piezoancf import loads
+
+    model = pz.Model(name="patch")
+    plate = model.add_plate(size=(0.1, 0.1), thickness=1e-3, mesh=(6, 6), material=pz.PVDF)
+    model.clamp(plate.node(0.0, 0.0))
+    model.add_load(loads.SurfaceCharge(0.01))
+    model.add_probe("A", 0.1, 0.1, quantities=("ux", "uy", "phi"))
+    result = model.solve_static()
+
+or load one: ``pz.load_scene("paper-4.1").solve_static()``.
+"""
+
+from __future__ import annotations
+
+from . import materials
+from .errors import PiezoError, SceneError, SolveError
+from .materials import PVDF, Material
+from .model import Model, load_scene, loads
+from .results import Result
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "PVDF",
+    "Material",
+    "Model",
+    "PiezoError",
+    "Result",
+    "SceneError",
+    "SolveError",
+    "__version__",
+    "load_scene",
+    "loads",
+    "materials",
+]

@@ -131,7 +131,8 @@ def print_table(records: list[dict[str, Any]]) -> None:
         print(f"{effects:<36} {nq:>5} {'yes' if jac else 'no':>4} {c_text} {py_text} {ratio}")
 
 
-def run_kernels(json_path: Path | None, with_codegen: bool = False) -> dict[str, Any]:
+def run_kernels(json_path: Path | None, with_codegen: bool = False,
+                with_newton: bool = True) -> dict[str, Any]:
     records = kernel_records()
     print_table(records)
     result: dict[str, Any] = {"kernels": records, "generated_c_bytes": code_size(),
@@ -145,9 +146,45 @@ def run_kernels(json_path: Path | None, with_codegen: bool = False) -> dict[str,
     if with_codegen:
         result["codegen_seconds"] = codegen_seconds()
         print(f"make codegen (full regeneration): {result['codegen_seconds']:.1f} s")
+    if with_newton:
+        result["newton"] = newton_records()
     print("generated C:", ", ".join(f"{k} {v / 1024:.0f} KiB" for k, v in code_size().items()))
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
         json_path.write_text(json.dumps(result, indent=2) + "\n")
         print(f"wrote {json_path}")
     return result
+
+
+def newton_records(meshes: tuple[int, ...] = (6, 20, 40), scene_name: str = "paper-4.1",
+                   backend: str | None = None) -> list[dict[str, Any]]:
+    """Time per Newton iteration of a static scene, split into assembly and factorization."""
+    from .problem import Problem
+    from .scene import load_scene_file
+    from .static import LinearSolver, solve_static
+
+    records = []
+    for n in meshes:
+        scene = load_scene_file(scene_name, [f"plate.mesh=[{n},{n}]"])
+        problem = Problem(scene, backend)
+        result = solve_static(problem)
+        x = result.steps[-1].x
+        lam = result.steps[-1].lam
+        scales = problem.load_scales(1.0)
+        assembly = best_time(lambda p=problem, x=x, lam=lam, s=scales:
+                             p.residual_and_jacobian(x, lam, s), 0.5, 3)
+        r, jac = problem.residual_and_jacobian(x, lam, scales)
+        linear = LinearSolver()
+        solve = best_time(lambda j=jac, r=r, s=linear, o=problem.ordering: s.solve(j, -r, o), 0.5, 3)
+        records.append({"scene": scene_name, "mesh": n, "unknowns": problem.n_unknowns,
+                        "backend": problem.backend.name,
+                        "newton_iterations": result.newton_iterations,
+                        "assembly_ms": assembly * 1e3, "factorization_ms": solve * 1e3,
+                        "iteration_ms": (assembly + solve) * 1e3})
+    print(f"{'scene':<10} {'mesh':>6} {'unknowns':>9} {'its':>4} {'assembly ms':>12} "
+          f"{'factor+solve ms':>16} {'iteration ms':>13}")
+    for r in records:
+        print(f"{r['scene']:<10} {r['mesh']:>3}×{r['mesh']:<2} {r['unknowns']:>9} "
+              f"{r['newton_iterations']:>4} {r['assembly_ms']:>12.2f} {r['factorization_ms']:>16.2f} "
+              f"{r['iteration_ms']:>13.2f}")
+    return records

@@ -149,7 +149,7 @@ class _Integrator:
         self.n_free = p.free.size
         self.size = max(p.mesh.length, p.mesh.width)
         m = p.material
-        self.force_scale = m.young * p.scene.plate.thickness * self.size * 1e-12
+        self.force_scale = m.young * p.scene.plate.thickness * self.size * 1e-6
 
     # -- residual / Jacobian with time accounting
     def assemble(self, x, lam, scales, vdot, bp=None, want_k=True):

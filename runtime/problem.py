@@ -239,6 +239,12 @@ class Problem:
         self._indices = (unique % n).astype(np.int32)
         self._indptr = np.searchsorted(unique // n, np.arange(n + 1)).astype(np.int32)
         self._joint_values = np.ones(2 * self.n_mult)
+        # fill-reducing order of the unknowns: nodes by nested dissection, multipliers last
+        nodes = self.mesh.nested_dissection()
+        full = (nodes[:, None] * self.ndpn + np.arange(self.ndpn)).ravel()
+        order = self.full_to_free[full]
+        self.ordering = np.concatenate([order[order >= 0],
+                                        self.free.size + np.arange(self.n_mult)])
 
     def _mass_matrix(self) -> np.ndarray:
         """Element mass matrix ρ h ∫ S_Pᵀ S_P dA (36×36), exact, constant."""

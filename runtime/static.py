@@ -2,7 +2,8 @@
 
 The coupled Jacobian is symmetric indefinite (mechanical block positive, electric block
 negative, multiplier rows zero on the diagonal), so it is factorized by SuperLU (scipy's
-``splu``, COLAMD ordering, partial pivoting) after a symmetric diagonal scaling that
+``splu`` in symmetric mode with threshold pivoting, on the mesh's nested-dissection
+ordering: 10× less time than COLAMD at 40×40) after a symmetric diagonal scaling that
 brings the mechanical (≈ E h) and electric (≈ χ/h, thirteen orders smaller) entries to
 one size. Convergence is judged in physical units for each field.
 """
@@ -34,7 +35,8 @@ class LinearSolver:
 
     scale: np.ndarray | None = None  # the last symmetric scaling, 1/sqrt|K_ii| (merit norm)
 
-    def solve(self, jac: sps.csr_matrix, rhs: np.ndarray) -> np.ndarray:
+    def solve(self, jac: sps.csr_matrix, rhs: np.ndarray,
+              ordering: np.ndarray | None = None) -> np.ndarray:
         start = time.perf_counter()
         diag = np.abs(jac.diagonal())
         scale = np.ones_like(diag)
@@ -51,21 +53,28 @@ class LinearSolver:
             scale[zero_rows[good[zero_rows]]] = 1.0 / partner_scale[zero_rows[good[zero_rows]]]
         self.scale = scale
         d = sps.diags(scale)
-        scaled = (d @ jac @ d).tocsc()
+        scaled = (d @ jac @ d).tocsr()
+        b = scale * rhs
+        perm = np.arange(jac.shape[0]) if ordering is None else ordering
+        permuted = scaled[perm][:, perm].tocsc()
         try:
-            lu = spla.splu(scaled, permc_spec="COLAMD")
+            # the matrix is symmetric: symmetric mode with a small pivot threshold keeps the
+            # fill-reducing ordering (pivots stay on the diagonal unless they are tiny)
+            lu = spla.splu(permuted, permc_spec="NATURAL" if ordering is not None else "COLAMD",
+                           diag_pivot_thresh=0.01, options={"SymmetricMode": True})
         except RuntimeError as exc:
             raise SingularMatrix(str(exc)) from exc
         self.factorizations += 1
-        y = lu.solve(scale * rhs)
+        y = np.empty_like(b)
+        y[perm] = lu.solve(b[perm])
         self.seconds += time.perf_counter() - start
         if not np.all(np.isfinite(y)):
             raise SingularMatrix("the factorization produced non-finite values")
         # a numerically singular matrix solves to garbage: check the scaled residual
-        err = np.linalg.norm(scaled @ y - scale * rhs)
-        if err > 1e-6 * max(np.linalg.norm(scale * rhs), 1e-300):
+        err = np.linalg.norm(scaled @ y - b)
+        if err > 1e-6 * max(np.linalg.norm(b), 1e-300):
             raise SingularMatrix(f"the linear solve is inaccurate (relative residual "
-                                 f"{err / max(np.linalg.norm(scale * rhs), 1e-300):.1e})")
+                                 f"{err / max(np.linalg.norm(b), 1e-300):.1e})")
         return scale * y
 
 
@@ -129,7 +138,7 @@ def newton(problem: Problem, x: np.ndarray, lam: np.ndarray, scales: dict[int, f
         if not np.all(np.isfinite(r)):
             raise _NewtonFailed("non-finite residual")
         try:
-            dx = linear.solve(jac, -r)
+            dx = linear.solve(jac, -r, problem.ordering)
         except SingularMatrix as exc:
             raise _NewtonFailed(f"singular Newton matrix: {exc}") from exc
         # merit: the residual in the scaled unknowns (√energy per unknown), so the

@@ -1,0 +1,75 @@
+"""The command line as SCENES.md fixes it: run, list, explain, --set, exit codes, summary."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from piezoancf.cli import EXIT_BAD_INPUT, EXIT_SOLVE_FAILED, main
+
+
+def test_run_writes_the_contracted_summary_and_files(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "paper-4.1", "--out", str(out), "--set", "plate.mesh=[3,3]"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("scene", "analysis", "effects", "unknowns", "backend", "probes", "solver",
+                "wall_time_s"):
+        assert key in summary
+    assert summary["scene"] == "paper-4.1" and summary["analysis"] == "static"
+    assert summary["solver"]["converged"] is True
+    # 4×4 nodes × 12 unknowns, minus 9 clamped and the in-plane model's 3 per node
+    assert summary["unknowns"] == {"mechanical": 16 * 9 - 9 - 3 * 15, "electrical": 48,
+                                   "multipliers": 0}
+    fields = np.load(out / "fields.npz")
+    assert fields["displacement"].shape == (16, 3)
+    # the probe at the node A equals the nodal displacement written to fields.npz
+    node_a = int(np.flatnonzero((np.abs(fields["nodes"] - [0.1, 0.1]) < 1e-12).all(axis=1))[0])
+    assert np.isclose(summary["probes"]["A"]["ux"], fields["displacement"][node_a, 0], rtol=1e-12)
+    assert (out / "fields.vtu").exists() and (out / "contours.png").exists()
+    assert len(list((out / "steps").glob("step_*.npz"))) == 1
+
+
+def test_set_override_changes_the_result_linearly(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    main(["run", "paper-4.1", "--out", str(a), "--set", "plate.mesh=[2,2]"])
+    main(["run", "paper-4.1", "--out", str(b), "--set", "plate.mesh=[2,2]",
+          "--set", "load.0.value=0.005"])
+    ua = json.loads((a / "summary.json").read_text())["probes"]["A"]["ux"]
+    ub = json.loads((b / "summary.json").read_text())["probes"]["A"]["ux"]
+    assert np.isclose(ub / ua, 0.5, rtol=1e-3)  # small strain: displacement ∝ charge
+
+
+@pytest.mark.parametrize("override, key", [
+    ("plate.thickness=0", "plate.thickness"),
+    ("plate.thikness=1e-3", "plate.thikness"),
+    ("load.0.kind=\"surface_chrage\"", "load.0.kind"),
+])
+def test_bad_input_exits_2_with_one_line_naming_the_key(tmp_path, capsys, override, key):
+    out = tmp_path / "bad"
+    assert main(["run", "paper-4.1", "--out", str(out), "--set", override]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and key in err and "Traceback" not in err
+    assert not (out / "summary.json").exists()
+
+
+def test_unheld_plate_fails_cleanly_and_says_where(tmp_path, capsys):
+    out = tmp_path / "free"
+    code = main(["run", "paper-4.2", "--out", str(out), "--set", "bc=[]"])
+    assert code == EXIT_SOLVE_FAILED
+    err = capsys.readouterr().err
+    assert "load step 1" in err and "singular" in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["solver"]["converged"] is False and "singular" in summary["solver"]["message"]
+
+
+def test_list_and_explain(capsys):
+    assert main(["list"]) == 0
+    listing = capsys.readouterr().out
+    for name in ("paper-4.1", "paper-4.2", "paper-4.3", "paper-4.4"):
+        assert name in listing
+    assert main(["explain", "paper-4.2"]) == 0
+    text = capsys.readouterr().out
+    assert "+ piezo" in text and "- bending" in text and "in-plane" in text
+    assert "pz_membrane_element" in text and "pz_bending_element" not in text
