@@ -25,8 +25,12 @@ build: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/piezoancf run paper-4.1 --out results/paper-4.1
 
+# mypy checks the public API modules (the rest of the runtime is typed but not yet mypy-clean)
+PUBLIC_API := runtime/__init__.py runtime/model.py runtime/results.py
+
 test: $(STAMP)
-	$(BIN)/ruff check codegen runtime tests bench
+	$(BIN)/ruff check codegen runtime tests
+	$(BIN)/mypy --follow-imports=silent --ignore-missing-imports $(PUBLIC_API)
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
 # Regenerate generated/ (byte-identical when codegen/ did not change), then rebuild the C.
@@ -42,13 +46,13 @@ codegen-check: $(STAMP)
 
 bench: $(STAMP)
 	mkdir -p results/bench
-	$(BIN)/piezoancf bench kernels --json results/bench/kernels.json
+	$(BIN)/piezoancf bench kernels --codegen --json results/bench/kernels.json
 
 paper: $(STAMP)
 	$(BIN)/piezoancf paper --out results/paper
 
 lint: $(STAMP)
-	$(BIN)/ruff check codegen runtime tests bench
+	$(BIN)/ruff check codegen runtime tests
 
 clean:
 	rm -rf $(VENV) build *.egg-info results runtime/_kernels*.so runtime/_kernels.c

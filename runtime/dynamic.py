@@ -255,8 +255,9 @@ class _Integrator:
         elec_local = p.free_is_electric
         for it in range(1, self.max_iterations + 1):
             r, jac = self.assemble(x, lam, scales, vdot, bp)
-            mat = (sps.diags(row) @ jac @ sps.diags(col)).tocsr()
-            y = self.solve(mat, -row * r)
+            if self.scaled:  # in place: D_row J D_col on the CSR data
+                jac.data *= np.repeat(row, np.diff(jac.indptr)) * col[jac.indices]
+            y = self.solve(jac, -row * r)
             d = col * y
             if not np.all(np.isfinite(d)):
                 raise _NewtonFailed("non-finite Newton increment")

@@ -107,7 +107,7 @@ def _as_selection(sel: SelectionLike | None) -> Selection | None:
             return tuple(v) if isinstance(v, (list, tuple)) else v
 
         return Selection(x=conv(sel.get("x")), y=conv(sel.get("y")))
-    return sel  # type: ignore[return-value]  # rejected by _selection_dict later
+    return sel  # not a selection: load_to_dict / the scene loader reject it
 
 
 def load_to_dict(load: Load) -> dict[str, Any]:

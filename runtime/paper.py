@@ -208,8 +208,9 @@ def fig6_large_charge(out_dir: Path) -> list[dict]:
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"4.1, q = {LARGE_CHARGE:g} C/m² (grey: reference), "
-                 f"{result.newton_iterations} Newton its")
+    ax.set_title(f"4.1, q = {LARGE_CHARGE:g} C/m² (grey: reference)\n"
+                 f"{len(result.steps)} load steps, {result.newton_iterations} Newton iterations",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(out_dir / "fig6_large_charge.png", dpi=120)
     plt.close(fig)

@@ -93,11 +93,22 @@ class Problem:
         fixed = np.zeros(self.n_full, dtype=bool)
         for i, bc in enumerate(self.scene.bcs):
             nodes = self.mesh.select_nodes(bc.at, f"bc.{i}.at")
+            # A value held along a whole line also holds its derivative along the line (the
+            # Hermite interpolant would otherwise bulge between nodes): x = c lines fix the
+            # y-derivative (slope r_y, φ_y), y = c lines the x-derivative (r_x, φ_x).
+            along = None
+            if bc.at.is_edge:
+                along = 2 if bc.at.x is not None else 1  # slot of r_y or r_x per node
             for comp in bc.components:
                 if comp == "phi":
                     fixed[nodes * self.ndpn + 9] = True
-                else:
-                    fixed[nodes * self.ndpn + MECHANICAL_COMPONENTS.index(comp)] = True
+                    if along is not None and self.electric:
+                        fixed[nodes * self.ndpn + 9 + along] = True
+                    continue
+                c = MECHANICAL_COMPONENTS.index(comp)
+                fixed[nodes * self.ndpn + c] = True
+                if along is not None and c < 3:
+                    fixed[nodes * self.ndpn + 3 * along + c] = True
         if self.plan.in_plane:
             for c in OUT_OF_PLANE:
                 fixed[np.arange(self.mesh.n_nodes) * self.ndpn + c] = True

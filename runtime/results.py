@@ -13,6 +13,7 @@ the plate without the solver::
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -144,10 +145,8 @@ class Result:
             "wall_time_s": float(wall_time) if wall_time is not None else None,
         }
         if hasattr(result, "statistics"):
-            try:
+            with contextlib.suppress(Exception):  # statistics() is informational
                 stats.update({k: v for k, v in result.statistics().items() if k not in stats})
-            except Exception:  # pragma: no cover - statistics() is informational
-                pass
         out = cls(scene=problem.scene, **cls._arrays(problem, x),
                   multipliers=np.array(result.lam[-1], dtype=float),
                   probes=problem.probe_values(x), energies=problem.energies(x), stats=stats,
