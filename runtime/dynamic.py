@@ -26,7 +26,7 @@ from .problem import Problem
 from .scene import DynamicSettings
 from .static import LinearSolver, SingularMatrix
 
-__all__ = ["DynamicResult", "DynamicStep", "alpha_parameters", "iteration_matrix",
+__all__ = ["DynamicResult", "DynamicStep", "alpha_parameters", "beta_prime", "iteration_matrix",
            "mass_matrix", "solve_dynamic"]
 
 MAX_CUTS = 10  # halvings of the time step before giving up
@@ -167,9 +167,9 @@ class _Integrator:
             raise _NewtonFailed("non-finite residual")
         return r, jac
 
-    def solve(self, jac, rhs):
+    def solve(self, jac, rhs, ordering=None):
         try:
-            return self.linear.solve(jac, rhs)
+            return self.linear.solve(jac, rhs, ordering)
         except SingularMatrix as exc:
             raise _NewtonFailed(f"singular Newton matrix: {exc}") from exc
 
@@ -253,11 +253,16 @@ class _Integrator:
             row = col = np.ones_like(row)
         mech_local = ~p.free_is_electric
         elec_local = p.free_is_electric
-        for it in range(1, self.max_iterations + 1):
+        it, norm0 = 0, 0.0
+        for it in range(1, self.max_iterations + 1):  # noqa: B007 (used after the loop)
             r, jac = self.assemble(x, lam, scales, vdot, bp)
             if self.scaled:  # in place: D_row J D_col on the CSR data
                 jac.data *= np.repeat(row, np.diff(jac.indptr)) * col[jac.indices]
-            y = self.solve(jac, -row * r)
+            y = self.solve(jac, -row * r, p.ordering)
+            # merit: the scaled residual (as in statics); a fallback test for increments
+            # that sit at round-off above the tolerance (weakly driven potentials)
+            norm = np.linalg.norm(self.linear.scale * row * r)
+            norm0 = norm if it == 1 else norm0
             d = col * y
             if not np.all(np.isfinite(d)):
                 raise _NewtonFailed("non-finite Newton increment")
@@ -271,6 +276,8 @@ class _Integrator:
             lam += dlam
             self.result.newton_iterations += 1
             if self.increments_ok(dq, dphi, dlam, x, lam):
+                break
+            if it >= 3 and norm <= self.tol * norm0:
                 break
         else:
             raise _NewtonFailed(f"no convergence in {self.max_iterations} Newton iterations "
@@ -354,23 +361,26 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
         t = 0.0
         for k in range(1, n_steps + 1):
             t_target = k * dt
-            h, level, sub, its_step = dt, 0, 0, 0
+            h, fails, sub, its_step = dt, 0, 0, 0
             while t < t_target - 1e-9 * dt:
                 h_try = min(h, t_target - t)
                 try:
                     new_state, its = integ.step(state, t + h_try, h_try)
                 except _NewtonFailed as exc:
                     result.cuts += 1
-                    level += 1
-                    if level > MAX_CUTS:
-                        fail(f"dynamic step {k}/{n_steps} (t = {t + h_try:.6g} s)",
+                    fails += 1
+                    if fails > MAX_CUTS:
+                        fail(f"dynamic step {k}/{n_steps} (t = {(k - 1) * dt:.6g} s to "
+                             f"{t_target:.6g} s; stuck at t = {t:.6g} s with h = {h_try:.3g} s)",
                              f"{exc}; gave up after {MAX_CUTS} halvings of dt = {dt:g} s", exc)
-                    h = h / 2.0
+                    h = h_try / 2.0
                     continue
                 state = new_state
                 t = t + h_try
                 sub += 1
                 its_step += its
+                fails = 0
+                h = min(2.0 * h_try, dt)  # recover towards the nominal step
             t = t_target
             result.steps = k
             result.step_iterations.append(its_step)

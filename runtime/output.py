@@ -71,8 +71,7 @@ class ResultWriter:
             arrays[key] = np.asarray(value)
         with open(path, "wb") as fh:
             np.savez(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
+            fh.flush()  # readable after a kill; no fsync per step (costly, only for power loss)
         self.count += 1
 
     def write_fields(self, x: np.ndarray, name: str = "fields") -> None:

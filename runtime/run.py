@@ -95,8 +95,6 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
                  start: float) -> dict[str, Any]:
     from .dynamic import solve_dynamic
 
-    history: dict[str, list] = {"t": [], "probes": [], "energy": []}
-
     def on_step(record: Any) -> None:
         t, x = float(record.t), np.asarray(record.x)
         writer.write_step(t, x, {"v": record.v, "lam": record.lam})
@@ -116,7 +114,12 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
     summary["probes"] = probes
     if problem.scene.output.energy:
         summary["energy"] = {k: list(v) for k, v in result.energy.items()}
-    summary["solver"] = result.statistics()
+    summary["solver"] = {
+        "steps": result.steps, "newton_iterations": result.newton_iterations,
+        "max_iterations_per_step": result.max_iterations, "step_cuts": result.cuts,
+        "converged": result.converged, "rho_inf": result.rho_inf, "dt": result.dt,
+        "assembly_seconds": round(result.assembly_seconds, 6),
+        "linear_solve_seconds": round(result.solve_seconds, 6)}
     summary["kernel_seconds"] = _kernel_time(problem)
     if result.x:
         writer.write_fields(result.x[-1])
@@ -128,5 +131,4 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
                       writer.out_dir, problem.scene.name)
     summary["wall_time_s"] = time.perf_counter() - start
     writer.write_summary(summary)
-    del history
     return summary
