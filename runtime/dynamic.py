@@ -297,7 +297,7 @@ def _energies(problem: Problem, M, x, v, x0, scales) -> dict[str, float]:
             grav += scales[i] * float(vec @ (x - x0))
     e = problem.energies(x)
     total = kinetic + grav + e["elastic"] + e["electric"]
-    return {"kinetic": kinetic, "gravitational": grav, "elastic": e["elastic"],
+    return {"kinetic": kinetic, "gravity": grav, "elastic": e["elastic"],
             "electric": e["electric"], "total": total}
 
 

@@ -73,3 +73,18 @@ def test_list_and_explain(capsys):
     text = capsys.readouterr().out
     assert "+ piezo" in text and "- bending" in text and "in-plane" in text
     assert "pz_membrane_element" in text and "pz_bending_element" not in text
+
+
+def test_dynamic_run_writes_histories_energy_and_series(tmp_path):
+    out = tmp_path / "pendulum"
+    assert main(["run", "paper-4.4", "--out", str(out), "--set", "plate.mesh=[2,2]",
+                 "--set", "dynamic.t_end=0.01"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    t = summary["probes"]["t"]
+    assert len(t) == 11 and np.isclose(t[-1], 0.01)
+    assert len(summary["probes"]["C"]["uz"]) == len(t)
+    energy = summary["energy"]
+    assert set(energy) == {"kinetic", "gravity", "elastic", "electric", "total"}
+    assert energy["gravity"][0] == 0.0 and energy["gravity"][-1] < 0  # it falls
+    assert summary["unknowns"]["multipliers"] == 3
+    assert (out / "series.pvd").exists() and (out / "energy.png").exists()

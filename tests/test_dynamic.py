@@ -259,14 +259,14 @@ def test_pendulum_energy_conserved_rho_one() -> None:
     plate, mat = scene.plate, scene.material
     mgl = mat.density * plate.thickness * plate.length * plate.width * 9.81 * plate.length
     total = np.array(res.energy["total"])
-    assert res.energy["gravitational"][0] == 0.0
+    assert res.energy["gravity"][0] == 0.0
     assert abs(total[0]) < 1e-12 * mgl
     assert max(res.energy["kinetic"]) > 0.1 * mgl
     drift = np.max(np.abs(total - total[0])) / mgl
     assert drift < 5e-3, f"energy drift {drift:.3e} of m g L = {mgl:.4f} J"
     # the probe and energies are recorded at every output step
     assert len(res.t) == len(res.probes) == len(total) == 301
-    assert set(res.energy) == {"kinetic", "gravitational", "elastic", "electric", "total"}
+    assert set(res.energy) == {"kinetic", "gravity", "elastic", "electric", "total"}
 
 
 # ----------------------------------------------------------------------------- 5. 4.3
