@@ -22,6 +22,7 @@ import numpy as np
 
 from .errors import SceneError
 from .mesh import PlateMesh
+from .output import json_default as _json_default
 from .scene import Scene, load_scene_dict, scene_to_dict
 
 if TYPE_CHECKING:
@@ -311,10 +312,3 @@ class Result:
             lines.append(f"  probe {name}: {text}")
         return "\n".join(lines)
 
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serialisable: {type(obj)}")
