@@ -42,6 +42,7 @@ class Derived:
     elec_rows: tuple[int, ...]
     density: sp.Expr
     variants: dict[str, Variant]
+    components: tuple[str, ...]  # the effects a fused kernel sums; (name,) for a single effect
 
     @property
     def nv(self) -> int:
@@ -52,7 +53,7 @@ class Derived:
         return (36 if self.mech else 0) + (12 if self.elec else 0)
 
 
-def effect_symbols(effect: ModuleType):
+def effect_symbols(effect: ModuleType | SimpleNamespace):
     """Symbols of the compact variables (and where they sit in the full g) and parameters."""
     g: dict[str, object] = {}
     variables, names, g_index = [], [], []
@@ -84,7 +85,7 @@ def _cse(outputs: list[tuple[str, int, sp.Expr]]) -> Variant:
     )
 
 
-def derive(effect: ModuleType) -> Derived:
+def derive(effect: ModuleType | SimpleNamespace) -> Derived:
     g, params, variables, names, g_index = effect_symbols(effect)
     w = effect.density(g, params, SYMPY_OPS)
     grad = [sp.diff(w, v) for v in variables]
@@ -109,4 +110,5 @@ def derive(effect: ModuleType) -> Derived:
         elec_rows=tuple(TABLE_ROW[q] for q in effect.ELEC),
         density=w,
         variants=variants,
+        components=tuple(getattr(effect, "COMPONENTS", (effect.NAME,))),
     )

@@ -17,6 +17,7 @@ import sympy as sp
 from . import shape
 from .derive import Derived, derive
 from .effects import EFFECTS
+from .effects.bundles import FUSED
 from .printers import c_code, numpy_code
 
 ABI_VERSION = 1
@@ -100,7 +101,7 @@ def _shape_context() -> dict:
 def render_all() -> dict[str, str]:
     """Every generated file's text, by file name (the manifest included)."""
     env = _environment()
-    derived = [derive(effect) for effect in EFFECTS]
+    derived = [derive(effect) for effect in (*EFFECTS, *FUSED)]
     signature = codegen_signature()
     common = {"banner": BANNER, "abi": ABI_VERSION, "signature": signature}
     files: dict[str, str] = {}

@@ -4,7 +4,7 @@ Catalogue of the generated effect kernels, read by the runtime (both backends).
 """
 
 ABI_VERSION = 1
-SIGNATURE = "f54f2131e0c1d348"
+SIGNATURE = "15a9861e18d64da7"
 
 EFFECTS = {
     "membrane": {
@@ -14,6 +14,7 @@ EFFECTS = {
         "nv": 6,
         "ndof": 36,
         "ops": {"w": 36, "wg": 81, "wgh": 212},
+        "components": ('membrane',),
     },
     "bending": {
         "mech": ('rx', 'ry', 'rxx', 'ryy', 'rxy'),
@@ -22,6 +23,7 @@ EFFECTS = {
         "nv": 15,
         "ndof": 36,
         "ops": {"w": 50, "wg": 229, "wgh": 1273},
+        "components": ('bending',),
     },
     "piezo": {
         "mech": ('rx', 'ry'),
@@ -30,6 +32,7 @@ EFFECTS = {
         "nv": 7,
         "ndof": 48,
         "ops": {"w": 26, "wg": 42, "wgh": 57},
+        "components": ('piezo',),
     },
     "dielectric": {
         "mech": (),
@@ -38,6 +41,7 @@ EFFECTS = {
         "nv": 3,
         "ndof": 12,
         "ops": {"w": 25, "wg": 39, "wgh": 41},
+        "components": ('dielectric',),
     },
     "edge_moment": {
         "mech": ('rx', 'ry'),
@@ -46,5 +50,33 @@ EFFECTS = {
         "nv": 6,
         "ndof": 36,
         "ops": {"w": 22, "wg": 49, "wgh": 141},
+        "components": ('edge_moment',),
+    },
+    "coupled": {
+        "mech": ('rx', 'ry', 'rxx', 'ryy', 'rxy'),
+        "elec": ('phi', 'phix', 'phiy'),
+        "params": ('h', 'young', 'poisson', 'd31', 'd32', 'rel_permittivity'),
+        "nv": 18,
+        "ndof": 48,
+        "ops": {"w": 113, "wg": 384, "wgh": 1648},
+        "components": ('membrane', 'bending', 'piezo', 'dielectric'),
+    },
+    "coupled_inplane": {
+        "mech": ('rx', 'ry'),
+        "elec": ('phi', 'phix', 'phiy'),
+        "params": ('h', 'young', 'poisson', 'd31', 'd32', 'rel_permittivity'),
+        "nv": 9,
+        "ndof": 48,
+        "ops": {"w": 67, "wg": 145, "wgh": 310},
+        "components": ('membrane', 'piezo', 'dielectric'),
+    },
+    "shell": {
+        "mech": ('rx', 'ry', 'rxx', 'ryy', 'rxy'),
+        "elec": (),
+        "params": ('h', 'young', 'poisson'),
+        "nv": 15,
+        "ndof": 36,
+        "ops": {"w": 82, "wg": 328, "wgh": 1561},
+        "components": ('membrane', 'bending'),
     },
 }

@@ -13,7 +13,7 @@
 #define PIEZOANCF_KERNELS_H
 
 #define PZ_ABI_VERSION 1
-#define PZ_SIGNATURE "f54f2131e0c1d348"
+#define PZ_SIGNATURE "15a9861e18d64da7"
 
 /* membrane: 6 point variables, 3 parameters, 36 element unknowns */
 #define PZ_MEMBRANE_NV 6
@@ -40,6 +40,21 @@
 #define PZ_EDGE_MOMENT_NPARAM 9
 #define PZ_EDGE_MOMENT_NDOF 36
 
+/* coupled: 18 point variables, 6 parameters, 48 element unknowns */
+#define PZ_COUPLED_NV 18
+#define PZ_COUPLED_NPARAM 6
+#define PZ_COUPLED_NDOF 48
+
+/* coupled_inplane: 9 point variables, 6 parameters, 48 element unknowns */
+#define PZ_COUPLED_INPLANE_NV 9
+#define PZ_COUPLED_INPLANE_NPARAM 6
+#define PZ_COUPLED_INPLANE_NDOF 48
+
+/* shell: 15 point variables, 3 parameters, 36 element unknowns */
+#define PZ_SHELL_NV 15
+#define PZ_SHELL_NPARAM 3
+#define PZ_SHELL_NDOF 36
+
 /* cdef-begin (read by runtime/_build.py: plain prototypes only) */
 int pz_abi_version(void);
 const char *pz_signature(void);
@@ -53,6 +68,12 @@ int pz_dielectric_element(int n_elem, int n_qp, const double *tab, const double 
 int pz_dielectric_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
 int pz_edge_moment_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
 int pz_edge_moment_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
+int pz_coupled_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
+int pz_coupled_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
+int pz_coupled_inplane_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
+int pz_coupled_inplane_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
+int pz_shell_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
+int pz_shell_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
 /* cdef-end */
 
 #endif

@@ -62,7 +62,10 @@ def cmd_explain(args: argparse.Namespace) -> int:
     counts = problem.unknown_counts()
     print("unknowns: " + ", ".join(f"{k} {v}" for k, v in counts.items()) +
           f" (total {problem.n_unknowns})")
-    kernels = plan.kernels() + (("edge_moment",) if problem.edge_moments else ())
+    kernels = problem.element_kernels + (("edge_moment",) if problem.edge_moments else ())
+    if len(problem.element_kernels) == 1 and EFFECT_INFO[kernels[0]].fused:
+        print(f"fused kernel {kernels[0]} = {' + '.join(EFFECT_INFO[kernels[0]].components)} "
+              "(one contraction; energies per effect from the single kernels)")
     print(f"kernels ({problem.backend.name}: {problem.backend.reason}):")
     ops_total = 0
     for name in kernels:
@@ -90,10 +93,13 @@ def _predicted_cost(problem, kernels) -> float | None:
     total = 0.0
     for name in kernels:
         match = [r for r in records if r["effects"] == name and r["backend"] == problem.backend.name
-                 and r["quadrature"] == nq and r["jacobian"]]
+                 and r["jacobian"]]
         if not match:
             return None
-        total += match[0]["us_per_element"] * 1e-6 * problem.mesh.n_elements
+        # the benchmarked rule nearest to this scene's, scaled by the number of points
+        best = min(match, key=lambda r: abs(r["quadrature"] - nq))
+        total += (best["us_per_element"] * (nq / best["quadrature"]) ** 2 * 1e-6 *
+                  problem.mesh.n_elements)
     return total
 
 

@@ -1,41 +1,26 @@
 """Effect registry: what each effect needs, and which effects a scene calls for (and why).
 
-A scene pays only for the effects it calls for, but dropping one must never change its
-physics silently: every decision carries a reason that ``piezoancf explain`` prints.
+Each effect declares, as data, the unknowns it needs, the kernels it calls and the scene
+ingredients that call for it (SCENES.md 'Effects'); :func:`plan_effects` reads the registry
+and ``piezoancf explain`` prints it. A scene pays only for the effects it calls for, but
+dropping one must never change its physics silently: every decision carries a reason.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from .errors import SceneError
 from .scene import Scene
 
-# kernels: the generated element kernels the effect calls (constant matrices have none).
-# fields: the unknowns it needs ("mechanical", "electric").
-EFFECTS: dict[str, dict] = {
-    "membrane": {"kernels": ("membrane",), "fields": ("mechanical",)},
-    "bending": {"kernels": ("bending",), "fields": ("mechanical",)},
-    "piezo": {"kernels": ("piezo",), "fields": ("mechanical", "electric")},
-    "dielectric": {"kernels": ("dielectric",), "fields": ("electric",)},
-    "inertia": {"kernels": (), "fields": ("mechanical",)},  # constant mass matrix
-    "gravity": {"kernels": (), "fields": ("mechanical",)},  # constant force vector
-}
-ORDER = tuple(EFFECTS)
-
-
-@dataclass(frozen=True)
-class EffectPlan:
-    effects: tuple[str, ...]
-    reasons: dict[str, str]  # effect -> why it is on, or why it is off
-    in_plane: bool  # out-of-plane unknowns dropped (flat scene, in-plane loads only)
-    electric: bool  # electric unknowns exist
-
-    def kernels(self) -> tuple[str, ...]:
-        return tuple(k for e in self.effects for k in EFFECTS[e]["kernels"])
+#: Unknown groups per node: the in-plane mechanical coordinates (x, y of r, r_x, r_y: 6),
+#: the out-of-plane ones (z of r, r_x, r_y: 3) and the electric ones (φ, φ_x, φ_y: 3).
+UNKNOWN_GROUPS: dict[str, int] = {"in-plane": 6, "out-of-plane": 3, "electric": 3}
 
 
 def _out_of_plane_reasons(scene: Scene) -> list[str]:
+    """Ingredients that move the plate out of its plane (and so call for bending)."""
     reasons = []
     for i, load in enumerate(scene.loads):
         for name in ("traction", "force", "g"):
@@ -50,52 +35,97 @@ def _out_of_plane_reasons(scene: Scene) -> list[str]:
     return reasons
 
 
+def _electric_reasons(scene: Scene) -> list[str]:
+    """Ingredients that call for the electric field (piezo + dielectric)."""
+    if not scene.material.is_piezoelectric:
+        return []
+    why = [f"load.{i} is {load.kind}" for i, load in enumerate(scene.loads) if load.is_electric]
+    why += [f"bc.{i} grounds the potential" for i, bc in enumerate(scene.bcs)
+            if "phi" in bc.components]
+    why += [f"probe {p.name} reports the potential" for p in scene.probes if "phi" in p.quantities]
+    if not why:
+        # kept although nothing electric is asked for: dropping it would change the answer
+        why.append("the material is piezoelectric and the plate is open-circuit: "
+                   "the induced potential stiffens it (open-circuit stiffening), so dropping "
+                   "the electric field would change the displacements")
+    return why
+
+
+@dataclass(frozen=True)
+class Effect:
+    name: str
+    unknowns: tuple[str, ...]  # unknown groups it needs (UNKNOWN_GROUPS)
+    kernels: tuple[str, ...]  # generated element kernels it calls (constant matrices: none)
+    called_for_by: str  # the scene ingredients that call for it, in words (SCENES.md)
+    ingredients: Callable[[Scene], list[str]]  # this scene's ingredients that call for it
+    off: Callable[[Scene], str]  # why it is off when the scene has none of them
+
+    @property
+    def fields(self) -> tuple[str, ...]:
+        """The fields it acts on: "mechanical" and/or "electric"."""
+        mech = ("mechanical",) if {"in-plane", "out-of-plane"} & set(self.unknowns) else ()
+        return mech + (("electric",) if "electric" in self.unknowns else ())
+
+    def __getitem__(self, key: str):  # EFFECTS[name]["kernels"], as before the dataclass
+        return getattr(self, key)
+
+
+_NOT_PIEZO = "off: the material is not piezoelectric (no electric unknowns)"
+
+EFFECTS: dict[str, Effect] = {e.name: e for e in (
+    Effect("membrane", ("in-plane",), ("membrane",), "always (the plate's in-plane stiffness)",
+           lambda s: ["the plate's in-plane stiffness (always)"], lambda s: "off"),
+    Effect("bending", ("in-plane", "out-of-plane"), ("bending",),
+           "out-of-plane loads, bending moments, a non-flat reference",
+           _out_of_plane_reasons,
+           lambda s: ("off (exact): flat plate with in-plane loads only, so the deformation "
+                      "stays in its plane, the curvature is zero and the out-of-plane unknowns "
+                      "are dropped (in-plane model)")),
+    Effect("piezo", ("in-plane", "electric"), ("piezo",),
+           "a piezoelectric material with an electric load, an electrode, a grounded "
+           "potential, a potential probe, or open circuit (stiffening)",
+           _electric_reasons, lambda s: _NOT_PIEZO),
+    Effect("dielectric", ("electric",), ("dielectric",),
+           "the same as piezo (Gauss's law for the potential)",
+           _electric_reasons, lambda s: _NOT_PIEZO),
+    Effect("inertia", ("in-plane",), (), "a dynamic analysis (constant mass matrix)",
+           lambda s: ["dynamic analysis"] if s.analysis == "dynamic" else [],
+           lambda s: "off: static analysis (no mass matrix)"),
+    Effect("gravity", ("in-plane",), (), "a gravity load (constant force vector)",
+           lambda s: ["a gravity load"] if any(ld.kind == "gravity" for ld in s.loads) else [],
+           lambda s: "off: no gravity load"),
+)}
+ORDER = tuple(EFFECTS)
+
+
+@dataclass(frozen=True)
+class EffectPlan:
+    effects: tuple[str, ...]
+    reasons: dict[str, str]  # effect -> why it is on, or why it is off
+    in_plane: bool  # out-of-plane unknowns dropped (flat scene, in-plane loads only)
+    electric: bool  # electric unknowns exist
+
+    def kernels(self) -> tuple[str, ...]:
+        return tuple(k for e in self.effects for k in EFFECTS[e].kernels)
+
+    def unknown_groups(self) -> tuple[str, ...]:
+        """The unknown groups per node (UNKNOWN_GROUPS) that exist in this plan."""
+        groups = {"in-plane"} | ({"electric"} if self.electric else set()) | \
+            (set() if self.in_plane else {"out-of-plane"})
+        return tuple(g for g in UNKNOWN_GROUPS if g in groups)
+
+
 def plan_effects(scene: Scene) -> EffectPlan:
     """The effects a scene calls for (SCENES.md 'Effects'), or its explicit ``effects``."""
     reasons: dict[str, str] = {}
-    on: set[str] = {"membrane"}
-    reasons["membrane"] = "on: the plate's in-plane stiffness (always)"
-
-    bending_why = _out_of_plane_reasons(scene)
-    if bending_why:
-        on.add("bending")
-        reasons["bending"] = "on: " + "; ".join(bending_why)
-    else:
-        reasons["bending"] = ("off (exact): flat plate with in-plane loads only, so the "
-                              "deformation stays in its plane, the curvature is zero and the "
-                              "out-of-plane unknowns are dropped (in-plane model)")
-
-    material = scene.material
-    electric_why = []
-    if material.is_piezoelectric:
-        for i, load in enumerate(scene.loads):
-            if load.is_electric:
-                electric_why.append(f"load.{i} is {load.kind}")
-        for i, bc in enumerate(scene.bcs):
-            if "phi" in bc.components:
-                electric_why.append(f"bc.{i} grounds the potential")
-        for probe in scene.probes:
-            if "phi" in probe.quantities:
-                electric_why.append(f"probe {probe.name} reports the potential")
-        if not electric_why:
-            electric_why.append("the material is piezoelectric and the plate is open-circuit: "
-                                "the induced potential stiffens it (open-circuit stiffening)")
-    if electric_why:
-        on |= {"piezo", "dielectric"}
-        reasons["piezo"] = reasons["dielectric"] = "on: " + "; ".join(electric_why)
-    else:
-        reasons["piezo"] = reasons["dielectric"] = "off: the material is not piezoelectric"
-
-    if scene.analysis == "dynamic":
-        on.add("inertia")
-        reasons["inertia"] = "on: dynamic analysis"
-    else:
-        reasons["inertia"] = "off: static analysis"
-    if any(load.kind == "gravity" for load in scene.loads):
-        on.add("gravity")
-        reasons["gravity"] = "on: a gravity load"
-    else:
-        reasons["gravity"] = "off: no gravity load"
+    on: set[str] = set()
+    for name, effect in EFFECTS.items():
+        why = effect.ingredients(scene)
+        if why:
+            on.add(name)
+            reasons[name] = "on: " + "; ".join(why)
+        else:
+            reasons[name] = effect.off(scene)
 
     if scene.effects is not None:
         explicit = set(scene.effects)
@@ -108,11 +138,11 @@ def plan_effects(scene: Scene) -> EffectPlan:
         on = explicit
 
     effects = tuple(e for e in ORDER if e in on)
-    in_plane = "bending" not in on
-    if in_plane and bending_why:
-        # asked for explicitly without bending, but the scene has out-of-plane loads
-        in_plane = False
-    return EffectPlan(effects, reasons, in_plane=in_plane, electric="dielectric" in on)
+    groups = {g for e in effects for g in EFFECTS[e].unknowns}
+    # out-of-plane ingredients need the out-of-plane unknowns even with bending left out
+    # explicitly (a membrane under an out-of-plane load)
+    in_plane = "out-of-plane" not in groups and not _out_of_plane_reasons(scene)
+    return EffectPlan(effects, reasons, in_plane=in_plane, electric="electric" in groups)
 
 
 def _check_explicit(scene: Scene, explicit: set[str]) -> None:

@@ -49,6 +49,11 @@ class EffectInfo:
     nv: int
     ndof: int
     ops: dict[str, int]
+    components: tuple[str, ...]  # a fused kernel's effects; (name,) for a single effect
+
+    @property
+    def fused(self) -> bool:
+        return len(self.components) > 1
 
     @property
     def uses_mechanical(self) -> bool:

@@ -21,7 +21,7 @@ import scipy.sparse as sps
 from .effects import EffectPlan, plan_effects
 from .errors import SceneError
 from .generated import shape
-from .kernels import Backend, load_backend
+from .kernels import EFFECT_INFO, Backend, load_backend
 from .mesh import PlateMesh
 from .quadrature import area_rule, edge_rule
 from .scene import MECHANICAL_COMPONENTS, Load, Scene
@@ -45,7 +45,7 @@ def sine(load: Load, t: float) -> float:
 class Problem:
     """Everything a solver needs about one scene, computed once."""
 
-    def __init__(self, scene: Scene, backend: str | None = None) -> None:
+    def __init__(self, scene: Scene, backend: str | None = None, fused: bool = True) -> None:
         self.scene = scene
         self.plan: EffectPlan = plan_effects(scene)
         self.backend: Backend = load_backend(backend)
@@ -68,6 +68,7 @@ class Problem:
 
         self.rule = area_rule(scene.plate.quadrature, mesh.dx, mesh.dy)
         self.params = self._kernel_params()
+        self.element_kernels = self._element_kernels(fused)
         self._setup_fixed()
         self._setup_joints()
         self._setup_loads()
@@ -76,12 +77,23 @@ class Problem:
 
     # ------------------------------------------------------------------ set-up
     def _kernel_params(self) -> dict[str, np.ndarray]:
+        """Each kernel's parameter vector, in the order its catalogue entry names them."""
         m, h = self.material, self.scene.plate.thickness
-        params = {"membrane": [h, m.young, m.poisson], "bending": [h, m.young, m.poisson]}
-        if m.is_piezoelectric:
-            params["piezo"] = [m.young, m.poisson, m.d31, m.d32]
-            params["dielectric"] = [h, m.rel_permittivity, m.young, m.poisson, m.d31, m.d32]
-        return {k: np.array(v, dtype=float) for k, v in params.items()}
+        values = {"h": h, "young": m.young, "poisson": m.poisson, "d31": m.d31, "d32": m.d32,
+                  "rel_permittivity": m.rel_permittivity}
+        return {name: np.array([values[p] for p in info.params], dtype=float)
+                for name, info in EFFECT_INFO.items()
+                if name != "edge_moment" and all(values.get(p) is not None for p in info.params)}
+
+    def _element_kernels(self, fused: bool) -> tuple[str, ...]:
+        """The kernels one assembly calls: a fused kernel when its effects are exactly the
+        active ones (same energy, force and Jacobian, one contraction instead of several)."""
+        active = self.plan.kernels()
+        if fused:
+            for name, info in EFFECT_INFO.items():
+                if info.fused and set(info.components) == set(active):
+                    return (name,)
+        return active
 
     def reference_state(self) -> np.ndarray:
         x = np.zeros((self.mesh.n_nodes, self.ndpn))
@@ -289,22 +301,29 @@ class Problem:
 
     def element_arrays(self, x: np.ndarray, want_k: bool = True,
                        energies: dict[str, float] | None = None):
-        """Element forces (n_elem, nd) and Jacobians (n_elem, nd, nd) of the active kernels."""
+        """Element forces (n_elem, nd) and Jacobians (n_elem, nd, nd) of the active kernels.
+
+        With ``energies``, only energies are evaluated, effect by effect (never fused, so
+        each effect's share is known), and written into the dict.
+        """
         ep = x[self.mech_dofs]
         ee = x[self.elec_dofs] if self.electric else None
         ne = self.mesh.n_elements
+        tab, wq = self.rule.tab, self.rule.wq
+        if energies is not None:
+            for name in self.plan.kernels():
+                w, _, _ = self.backend[name].element(tab, wq, self.params[name], ep, ee,
+                                                     False, False)
+                energies[name] = float(w.sum())
+            return None, None
         f = np.zeros((ne, self.nd))
         k = np.zeros((ne, self.nd, self.nd)) if want_k else None
-        tab, wq = self.rule.tab, self.rule.wq
-        for name in self.plan.kernels():
-            kernel = self.backend[name]
+        for name in self.element_kernels:
+            info = EFFECT_INFO[name]
             start = time.perf_counter()
-            w, fe, ke = kernel.element(tab, wq, self.params[name], ep, ee, True, want_k)
+            _, fe, ke = self.backend[name].element(tab, wq, self.params[name], ep, ee, True, want_k)
             self.kernel_seconds[name] += time.perf_counter() - start
-            if energies is not None:
-                energies[name] = float(w.sum())
-            sl = slice(0, 36) if name in ("membrane", "bending") else (
-                slice(36, 48) if name == "dielectric" else slice(0, 48))
+            sl = slice(0 if info.mech else 36, 36 + (12 if info.elec else 0))
             f[:, sl] += fe
             if want_k:
                 k[:, sl, sl] += ke

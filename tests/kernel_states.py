@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from piezoancf.kernels import EFFECT_INFO
+
 L, W_ = 0.1, 0.05  # element size (m): deliberately not square
 H = 1e-3
 PVDF = {"young": 2.0e9, "poisson": 0.29, "d31": 23e-12, "d32": 3e-12, "rel_permittivity": 12.0}
@@ -17,6 +19,11 @@ PARAMS = {
     # m, (cx, cy), t0, b0 = a × t0 with a = e_y, t0 = e_x: b0 = -e_z
     "edge_moment": [2.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0],
 }
+# fused kernels: parameters by name, in the order the catalogue gives
+_VALUES = {"h": H, **PVDF}
+for _name, _info in EFFECT_INFO.items():
+    if _info.fused:
+        PARAMS[_name] = [_VALUES[p] for p in _info.params]
 NODES = np.array([[0.0, 0.0], [L, 0.0], [L, W_], [0.0, W_]])
 
 

@@ -72,7 +72,8 @@ def test_list_and_explain(capsys):
     assert main(["explain", "paper-4.2"]) == 0
     text = capsys.readouterr().out
     assert "+ piezo" in text and "- bending" in text and "in-plane" in text
-    assert "pz_membrane_element" in text and "pz_bending_element" not in text
+    assert "pz_coupled_inplane_element" in text and "membrane + piezo + dielectric" in text
+    assert "pz_bending_element" not in text and "pz_coupled_element" not in text
 
 
 def test_dynamic_run_writes_histories_energy_and_series(tmp_path):

@@ -16,7 +16,7 @@ from piezoancf.kernels import EFFECT_INFO, load_backend
 from piezoancf.quadrature import area_rule, edge_rule
 
 EFFECTS = list(EFFECT_INFO)
-AREA_EFFECTS = [e for e in EFFECTS if e != "edge_moment"]
+AREA_EFFECTS = [e for e in EFFECTS if e != "edge_moment" and not EFFECT_INFO[e].fused]
 PY = load_backend("python")
 RULE = area_rule(5, L, W_)
 
@@ -226,3 +226,32 @@ def test_reference_state_is_stress_free():
         w, f, k = evaluate(effect, e)
         w_tol, f_tol = roundoff(k, e)
         assert abs(w[0]) < w_tol and np.abs(f).max() < f_tol
+
+
+FUSED = [name for name, info in EFFECT_INFO.items() if info.fused]
+
+
+@pytest.mark.parametrize("backend_name", ["python", "c"])
+@pytest.mark.parametrize("fused", FUSED)
+def test_fused_kernel_equals_the_sum_of_its_effects(fused, backend_name):
+    """A fused kernel is an optimization only: same W, f, K as its components summed."""
+    if backend_name == "c" and not have_c():
+        pytest.skip("C kernels not built")
+    backend = load_backend(backend_name)
+    info = EFFECT_INFO[fused]
+    values = {"h": H, **PVDF}
+    param = np.array([values[p] for p in info.params])
+    ep, ee = states()["stretch"]
+    nd = info.ndof
+    w, f, k = backend[fused].element(RULE.tab, RULE.wq, param, ep, ee)
+    w_sum, f_sum, k_sum = np.zeros_like(w), np.zeros((len(w), nd)), np.zeros((len(w), nd, nd))
+    for name in info.components:
+        comp = EFFECT_INFO[name]
+        wc, fc, kc = backend[name].element(RULE.tab, RULE.wq, np.array(PARAMS[name]), ep, ee)
+        sl = slice(0 if comp.mech else 36, 36 + (12 if comp.elec else 0))
+        w_sum += wc
+        f_sum[:, sl] += fc
+        k_sum[:, sl, sl] += kc
+    np.testing.assert_allclose(w, w_sum, rtol=1e-12, atol=1e-14 * np.abs(w_sum).max())
+    np.testing.assert_allclose(f, f_sum, rtol=1e-11, atol=1e-12 * np.abs(f_sum).max())
+    np.testing.assert_allclose(k, k_sum, rtol=1e-11, atol=1e-12 * np.abs(k_sum).max())
