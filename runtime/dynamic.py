@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sps
 
+from .checkpoint import Checkpoint
 from .errors import SolveError
 from .kernels import KernelError
 from .problem import Problem
@@ -32,6 +33,10 @@ __all__ = ["DynamicResult", "DynamicStep", "alpha_parameters", "beta_prime", "it
 MAX_CUTS = 10  # halvings of the time step before giving up
 MAX_ITERATIONS = 20
 TOLERANCE = 1e-10
+NEWTON_VARIANTS = ("modified", "full")
+# modified Newton refactorizes when the scaled residual falls by less than this per iteration
+CONTRACTION_LIMIT = 0.25
+ROUNDOFF_FLOOR = 1e-6  # ... unless the residual is already this far below the step's first
 PROGRESS_MIN_STEPS = 200
 
 
@@ -102,6 +107,8 @@ class DynamicStep:
     lam: np.ndarray
     iterations: int  # Newton iterations of the step (all its sub-steps)
     substeps: int  # 1 unless the step was cut
+    vdot: np.ndarray | None = None  # v̇ and the acceleration-like a (checkpoints)
+    a: np.ndarray | None = None
 
 
 @dataclass
@@ -133,7 +140,12 @@ class _NewtonFailed(Exception):
 # ---------------------------------------------------------------------- integrator
 class _Integrator:
     def __init__(self, problem: Problem, rho_inf: float, tol: float, max_iterations: int,
-                 result: DynamicResult, scaled: bool = True) -> None:
+                 result: DynamicResult, scaled: bool = True, newton: str = "modified") -> None:
+        if newton not in NEWTON_VARIANTS:
+            raise ValueError(f"newton: {newton!r}; allowed: {', '.join(NEWTON_VARIANTS)}")
+        self.newton = newton
+        self.kept = None  # the factorization modified Newton carries between steps
+        self.kept_h: float | None = None
         self.p = problem
         self.rho_inf = rho_inf
         self.alpha_m, self.alpha_f, self.gamma, self.beta = alpha_parameters(rho_inf)
@@ -172,6 +184,21 @@ class _Integrator:
             return self.linear.solve(jac, rhs, ordering)
         except SingularMatrix as exc:
             raise _NewtonFailed(f"singular Newton matrix: {exc}") from exc
+
+    def factorize(self, jac, ordering=None):
+        try:
+            return self.linear.factorize(jac, ordering)
+        except SingularMatrix as exc:
+            raise _NewtonFailed(f"singular Newton matrix: {exc}") from exc
+
+    def solve_with(self, factorization, rhs):
+        start = time.perf_counter()
+        try:
+            return factorization.solve(rhs)
+        except SingularMatrix as exc:
+            raise _NewtonFailed(f"singular Newton matrix: {exc}") from exc
+        finally:
+            self.linear.seconds += time.perf_counter() - start
 
     # -- convergence in physical units
     def increments_ok(self, dq, dphi, dlam, x, lam) -> bool:
@@ -253,16 +280,30 @@ class _Integrator:
             row = col = np.ones_like(row)
         mech_local = ~p.free_is_electric
         elec_local = p.free_is_electric
-        it, norm0 = 0, 0.0
+        it, norm0, previous = 0, 0.0, np.inf
+        same_h = self.kept_h is not None and abs(self.kept_h - h) <= 1e-9 * h
+        factorization = self.kept if same_h else None
+        self.kept = None  # dropped if this step fails
         for it in range(1, self.max_iterations + 1):  # noqa: B007 (used after the loop)
-            r, jac = self.assemble(x, lam, scales, vdot, bp)
-            if self.scaled:  # in place: D_row J D_col on the CSR data
-                jac.data *= np.repeat(row, np.diff(jac.indptr)) * col[jac.indices]
-            y = self.solve(jac, -row * r, p.ordering)
+            # modified Newton: a factorization is kept, within the step and into the next
+            # ones of the same size, while the residual falls by CONTRACTION_LIMIT per
+            # iteration; full Newton refactorizes every iteration. The kept factorization is
+            # dropped at every checkpoint, so a resumed run repeats the original exactly.
+            r, jac = self.assemble(x, lam, scales, vdot, bp, want_k=factorization is None)
+            if factorization is None:
+                if self.scaled:  # in place: D_row J D_col on the CSR data
+                    jac.data *= np.repeat(row, np.diff(jac.indptr)) * col[jac.indices]
+                factorization = self.factorize(jac, p.ordering)
+            y = self.solve_with(factorization, -row * r)
             # merit: the scaled residual (as in statics); a fallback test for increments
             # that sit at round-off above the tolerance (weakly driven potentials)
-            norm = np.linalg.norm(self.linear.scale * row * r)
+            norm = np.linalg.norm(factorization.scale * row * r)
             norm0 = norm if it == 1 else norm0
+            # (near round-off the contraction says nothing: keep the factorization there)
+            if self.newton == "full" or (norm > CONTRACTION_LIMIT * previous
+                                         and norm > ROUNDOFF_FLOOR * norm0):
+                factorization = None
+            previous = norm
             d = col * y
             if not np.all(np.isfinite(d)):
                 raise _NewtonFailed("non-finite Newton increment")
@@ -284,6 +325,8 @@ class _Integrator:
                                 f"(last increments |Δq| {np.max(np.abs(dq), initial=0):.2e} m)")
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(lam))):
             raise _NewtonFailed("non-finite state")
+        if self.newton == "modified":
+            self.kept, self.kept_h = factorization, h
         a_new = a + (1.0 - af) / (1.0 - am) * vdot
         self.result.max_iterations = max(self.result.max_iterations, it)
         return (x, v, vdot, a_new, lam), it
@@ -305,8 +348,18 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
                   on_step: Callable[[DynamicStep], None] | None = None, progress: bool = True,
                   x0: np.ndarray | None = None, v0: np.ndarray | None = None,
                   tolerance: float = TOLERANCE, max_iterations: int = MAX_ITERATIONS,
-                  scaled: bool = True) -> DynamicResult:
+                  scaled: bool = True, resume: Checkpoint | None = None,
+                  on_checkpoint: Callable[[Checkpoint], None] | None = None,
+                  checkpoint_every: int = 0, newton: str = "modified") -> DynamicResult:
     """Integrate from t = 0 to ``settings.t_end`` with fixed step ``settings.dt``.
+
+    ``newton``: "modified" (default: keeps each step's first factorization while the
+    residual contracts by CONTRACTION_LIMIT per iteration) or "full" (refactorizes every
+    iteration); both converge to the same tolerance.
+
+    ``resume`` continues from a :class:`~piezoancf.checkpoint.Checkpoint` (its state and
+    history; the result is the uninterrupted run's, bit for bit). ``on_checkpoint`` receives
+    one after every ``checkpoint_every``-th nominal step (0: every output step).
 
     ``x0``/``v0`` are full-length initial states (default: the reference configuration at
     rest). Every finished step of the nominal grid is passed to ``on_step``; every
@@ -318,9 +371,12 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     if settings is None:
         raise SolveError("dynamic set-up", "no [dynamic] settings (t_end, dt)")
     result = DynamicResult(rho_inf=settings.rho_inf, dt=settings.dt)
-    integ = _Integrator(problem, settings.rho_inf, tolerance, max_iterations, result, scaled)
+    integ = _Integrator(problem, settings.rho_inf, tolerance, max_iterations, result, scaled,
+                        newton)
     x_ref = problem.reference_state()
     x_init = x_ref.copy() if x0 is None else np.asarray(x0, dtype=float).copy()
+    if resume is not None:
+        x_init = resume.x_init.copy()
     v_init = np.zeros(problem.n_full) if v0 is None else np.asarray(v0, dtype=float).copy()
     want_energy = problem.scene.output.energy
     dt = settings.dt
@@ -346,11 +402,34 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
             for k, val in e.items():
                 result.energy.setdefault(k, []).append(val)
 
-    try:
-        state = integ.start(x_init, v_init, 0.0)
-    except _NewtonFailed as exc:
-        fail("dynamic start (t = 0 s)", f"consistent initial state failed: {exc}", exc)
-    record(0.0, state)
+    every = checkpoint_every or settings.output_every
+    k_start = 0
+    if resume is not None:  # the state and the history of the interrupted run
+        state, k_start = resume.state, int(resume.step)
+        hist = resume.history
+        result.t = [float(t) for t in hist.get("t", [])]
+        result.probes = list(hist.get("probes", []))
+        result.energy = {k: list(v) for k, v in hist.get("energy", {}).items()}
+        result.steps = int(hist.get("steps", k_start))
+        result.newton_iterations = int(hist.get("newton_iterations", 0))
+        result.max_iterations = int(hist.get("max_iterations", 0))
+        result.step_iterations = [int(i) for i in hist.get("step_iterations", [])]
+        result.cuts = int(hist.get("cuts", 0))
+    else:
+        try:
+            state = integ.start(x_init, v_init, 0.0)
+        except _NewtonFailed as exc:
+            fail("dynamic start (t = 0 s)", f"consistent initial state failed: {exc}", exc)
+        record(0.0, state)
+
+    def checkpoint(k: int, t: float) -> None:
+        x, v, vdot, a, lam = state
+        history = {"t": result.t, "probes": result.probes, "energy": result.energy,
+                   "steps": result.steps, "newton_iterations": result.newton_iterations,
+                   "max_iterations": result.max_iterations,
+                   "step_iterations": result.step_iterations, "cuts": result.cuts}
+        on_checkpoint(Checkpoint(step=k, t=t, x=x, v=v, vdot=vdot, a=a, lam=lam,
+                                 x_init=x_init, history=history))
 
     bar = None
     if progress and n_steps > PROGRESS_MIN_STEPS:
@@ -358,8 +437,8 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
         bar = tqdm(total=n_steps, desc=f"dynamic {problem.scene.name}", unit="step",
                    file=sys.stderr, disable=not sys.stderr.isatty(), leave=False)
     try:
-        t = 0.0
-        for k in range(1, n_steps + 1):
+        t = k_start * dt
+        for k in range(k_start + 1, n_steps + 1):
             t_target = k * dt
             h, fails, sub, its_step = dt, 0, 0, 0
             while t < t_target - 1e-9 * dt:
@@ -384,11 +463,15 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
             t = t_target
             result.steps = k
             result.step_iterations.append(its_step)
-            step = DynamicStep(k, t, state[0], state[1], state[4], its_step, sub)
+            step = DynamicStep(k, t, state[0], state[1], state[4], its_step, sub,
+                               state[2], state[3])
             if on_step is not None:
                 on_step(step)
             if k % settings.output_every == 0 or k == n_steps:
                 record(t, state)
+            if on_checkpoint is not None and (k % every == 0 or k == n_steps):
+                checkpoint(k, t)
+                integ.kept = None  # a resumed run starts here with no factorization either
             if bar is not None:
                 bar.update(1)
     finally:

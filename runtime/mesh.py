@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -180,6 +180,11 @@ class PlateMesh:
                          f"{{ x = 0 }}, {{ x = {self.length:g} }}, {{ y = 0 }} or "
                          f"{{ y = {self.width:g} }}")
 
+    @lru_cache(maxsize=256)  # noqa: B019 (meshes are few, immutable and long-lived)
+    def _point_table(self, xi: float, eta: float) -> np.ndarray:
+        """Shape table (6, 12) at one point; probes ask for the same points every step."""
+        return shape.table(np.array([xi]), np.array([eta]), self.dx, self.dy)[0]
+
     def locate(self, x: float, y: float, key: str = "probe") -> tuple[int, float, float]:
         """(element, xi, eta) of a reference point; outside the plate is an error."""
         tol = 1e-9 * max(self.length, self.width)
@@ -195,7 +200,7 @@ class PlateMesh:
     def evaluate(self, field: np.ndarray, element: int, xi: float, eta: float,
                  row: int = 0) -> np.ndarray:
         """Interpolate nodal coordinates (n_nodes, 3k) at a point: value (row 0) or derivative."""
-        tab = shape.table(np.array([xi]), np.array([eta]), self.dx, self.dy)[0, row]
+        tab = self._point_table(xi, eta)[row]
         nodal = field[self.elements[element]]  # (4, 3k)
         width = nodal.shape[1] // 3
         coeffs = nodal.reshape(4, 3, width).reshape(12, width)

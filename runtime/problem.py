@@ -74,6 +74,7 @@ class Problem:
         self._setup_loads()
         self._setup_pattern()
         self.mass_full = self._mass_matrix() if "inertia" in self.plan.effects else None
+        self._reference_nodal = self.mesh.reference_coordinates()
 
     # ------------------------------------------------------------------ set-up
     def _kernel_params(self) -> dict[str, np.ndarray]:
@@ -263,11 +264,12 @@ class Problem:
         self._indptr = np.searchsorted(unique // n, np.arange(n + 1)).astype(np.int32)
         self._joint_values = np.ones(2 * self.n_mult)
         # fill-reducing order of the unknowns: nodes by nested dissection, multipliers last
+        # (also on small meshes: on 4.4 at 6×6 it beat SuperLU's minimum degree by 20 %)
         nodes = self.mesh.nested_dissection()
         full = (nodes[:, None] * self.ndpn + np.arange(self.ndpn)).ravel()
         order = self.full_to_free[full]
-        self.ordering = np.concatenate([order[order >= 0],
-                                        self.free.size + np.arange(self.n_mult)])
+        self.ordering: np.ndarray | None = np.concatenate(
+            [order[order >= 0], self.free.size + np.arange(self.n_mult)])
 
     def _mass_matrix(self) -> np.ndarray:
         """Element mass matrix ρ h ∫ S_Pᵀ S_P dA (36×36), exact, constant."""
@@ -378,7 +380,7 @@ class Problem:
 
     def probe_values(self, x: np.ndarray) -> dict[str, dict[str, float]]:
         q, phi = self.nodal(x)
-        ref = self.mesh.reference_coordinates()
+        ref = self._reference_nodal
         out = {}
         for probe in self.scene.probes:
             elem, xi, eta = self.mesh.locate(*probe.at, key=f"probe {probe.name}")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sps
@@ -24,58 +25,102 @@ from .problem import Problem
 from .scene import StaticSettings
 
 MAX_CUTS = 12  # halvings of the load increment before giving up
+RESIDUAL_GROWTH_LIMIT = 1e3  # a Newton step may raise the scaled residual this much
+
+
+class Factorization:
+    """A scaled, permuted SuperLU factorization; ``solve`` can be called many times
+    (modified Newton reuses it while the iteration contracts)."""
+
+    def __init__(self, lu: Any, scale: np.ndarray, perm: np.ndarray,
+                 scaled: sps.csr_matrix) -> None:
+        self.lu = lu
+        self.scale = scale
+        self.perm = perm
+        self.scaled = scaled
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        b = self.scale * rhs
+        y = np.empty_like(b)
+        y[self.perm] = self.lu.solve(b[self.perm])
+        if not np.all(np.isfinite(y)):
+            raise SingularMatrix("the factorization produced non-finite values")
+        # a numerically singular matrix solves to garbage: check the scaled residual
+        err = np.linalg.norm(self.scaled @ y - b)
+        if err > 1e-6 * max(np.linalg.norm(b), 1e-300):
+            raise SingularMatrix(f"the linear solve is inaccurate (relative residual "
+                                 f"{err / max(np.linalg.norm(b), 1e-300):.1e})")
+        return self.scale * y
 
 
 @dataclass
 class LinearSolver:
-    """Scaled sparse LU of the (symmetric indefinite) Newton matrix."""
+    """Scaled sparse LU of the (symmetric indefinite) Newton matrix.
+
+    The symmetric scaling 1/sqrt|K_ii| (multiplier rows: by their partner column) and the
+    permutation to the fill-reducing order are applied to the CSR data through index maps
+    computed once per sparsity pattern, not by sparse matrix products.
+    """
 
     factorizations: int = 0
     seconds: float = 0.0
-
     scale: np.ndarray | None = None  # the last symmetric scaling, 1/sqrt|K_ii| (merit norm)
+    last: Factorization | None = None
+    _pattern: tuple | None = None
+    _maps: tuple | None = None
 
-    def solve(self, jac: sps.csr_matrix, rhs: np.ndarray,
-              ordering: np.ndarray | None = None) -> np.ndarray:
+    def _pattern_maps(self, jac: sps.csr_matrix, perm: np.ndarray) -> tuple:
+        key = (jac.shape, jac.nnz, jac.indptr.tobytes(), jac.indices.tobytes(), perm.tobytes())
+        if self._pattern != key:
+            rows = np.repeat(np.arange(jac.shape[0]), np.diff(jac.indptr))
+            tagged = sps.csr_matrix((np.arange(1, jac.nnz + 1, dtype=float), jac.indices,
+                                     jac.indptr), shape=jac.shape)
+            permuted = tagged[perm][:, perm].tocsc()
+            data_map = permuted.data.astype(np.int64) - 1
+            self._maps = (rows, data_map, permuted.indices, permuted.indptr)
+            self._pattern = key
+        return self._maps
+
+    def factorize(self, jac: sps.csr_matrix, ordering: np.ndarray | None = None) -> Factorization:
         start = time.perf_counter()
+        jac = jac.tocsr()
+        jac.sort_indices()
+        n = jac.shape[0]
+        perm = np.arange(n) if ordering is None else np.asarray(ordering)
+        rows, data_map, p_indices, p_indptr = self._pattern_maps(jac, perm)
         diag = np.abs(jac.diagonal())
         scale = np.ones_like(diag)
         nonzero = diag > 0
         scale[nonzero] = 1.0 / np.sqrt(diag[nonzero])
-        if (~nonzero).any():  # multiplier rows: scale by their column's partner
-            coo = jac.tocoo()
-            zero_rows = np.flatnonzero(~nonzero)
-            mask = np.isin(coo.row, zero_rows)
-            partner_scale = np.zeros(jac.shape[0])
-            np.maximum.at(partner_scale, coo.row[mask], np.abs(coo.data[mask]) *
-                          scale[coo.col[mask]])
-            good = partner_scale > 0
-            scale[zero_rows[good[zero_rows]]] = 1.0 / partner_scale[zero_rows[good[zero_rows]]]
+        for i in np.flatnonzero(~nonzero):  # multiplier rows: scale by their partner column
+            lo, hi = jac.indptr[i], jac.indptr[i + 1]
+            partner = np.max(np.abs(jac.data[lo:hi]) * scale[jac.indices[lo:hi]], initial=0.0)
+            if partner > 0:
+                scale[i] = 1.0 / partner
         self.scale = scale
-        d = sps.diags(scale)
-        scaled = (d @ jac @ d).tocsr()
-        b = scale * rhs
-        perm = np.arange(jac.shape[0]) if ordering is None else ordering
-        permuted = scaled[perm][:, perm].tocsc()
+        data = jac.data * scale[rows] * scale[jac.indices]
+        scaled = sps.csr_matrix((data, jac.indices, jac.indptr), shape=jac.shape)
+        permuted = sps.csc_matrix((data[data_map], p_indices, p_indptr), shape=jac.shape)
         try:
             # the matrix is symmetric: symmetric mode with a small pivot threshold keeps the
             # fill-reducing ordering (pivots stay on the diagonal unless they are tiny)
-            lu = spla.splu(permuted, permc_spec="NATURAL" if ordering is not None else "COLAMD",
+            lu = spla.splu(permuted,
+                           permc_spec="NATURAL" if ordering is not None else "MMD_AT_PLUS_A",
                            diag_pivot_thresh=0.01, options={"SymmetricMode": True})
         except RuntimeError as exc:
             raise SingularMatrix(str(exc)) from exc
         self.factorizations += 1
-        y = np.empty_like(b)
-        y[perm] = lu.solve(b[perm])
+        self.last = Factorization(lu, scale, perm, scaled)
         self.seconds += time.perf_counter() - start
-        if not np.all(np.isfinite(y)):
-            raise SingularMatrix("the factorization produced non-finite values")
-        # a numerically singular matrix solves to garbage: check the scaled residual
-        err = np.linalg.norm(scaled @ y - b)
-        if err > 1e-6 * max(np.linalg.norm(b), 1e-300):
-            raise SingularMatrix(f"the linear solve is inaccurate (relative residual "
-                                 f"{err / max(np.linalg.norm(b), 1e-300):.1e})")
-        return scale * y
+        return self.last
+
+    def solve(self, jac: sps.csr_matrix, rhs: np.ndarray,
+              ordering: np.ndarray | None = None) -> np.ndarray:
+        factorization = self.factorize(jac, ordering)
+        start = time.perf_counter()
+        y = factorization.solve(rhs)
+        self.seconds += time.perf_counter() - start
+        return y
 
 
 class SingularMatrix(Exception):
@@ -147,13 +192,18 @@ def newton(problem: Problem, x: np.ndarray, lam: np.ndarray, scales: dict[int, f
         norm = np.linalg.norm(weight * r)
         norm0 = norm if norm0 is None else norm0
         alpha = 1.0
-        for _ in range(8):  # backtracking: accept when the residual does not blow up
+        # backtracking: accept unless the residual explodes. A Newton step may raise the
+        # residual for a while (a stiff membrane turns a tiny misplacement into a large
+        # force, e.g. after a large rotation increment) and still converge; halving such a
+        # step only slows it down (measured on the roll-up: 17 iterations a load step).
+        for _ in range(8):
             x_try = x.copy()
             x_try[problem.free] += alpha * dx[:n_free]
             lam_try = lam + alpha * dx[n_free:]
             try:
                 r_try, _ = problem.residual_and_jacobian(x_try, lam_try, scales, want_k=False)
-                ok = np.all(np.isfinite(r_try)) and np.linalg.norm(weight * r_try) <= 2.0 * norm + 1e-300
+                ok = bool(np.all(np.isfinite(r_try))) and \
+                    np.linalg.norm(weight * r_try) <= RESIDUAL_GROWTH_LIMIT * norm + 1e-300
             except KernelError:
                 ok = False
             if ok or alpha < 1e-2:

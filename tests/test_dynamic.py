@@ -310,11 +310,22 @@ def test_newton_bounded_for_tiny_steps_and_scaling_keeps_condition() -> None:
     iteration matrix (mechanical 1×1 pendulum): unscaled they grow like dt⁻⁴ (Bottasso et
     al. 2008: (q,q) block ~ 1/h², Φ_q ~ 1), the scaled ones stay bounded."""
     problem = pendulum(mesh=(2, 2))
+    modified_iterations: list[int] = []
     for dt in (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
+        # full Newton: the bound is about the iteration matrix, not the reuse policy
         res = solve_dynamic(problem, DynamicSettings(t_end=3 * dt, dt=dt, rho_inf=0.9),
-                            progress=False)
+                            progress=False, newton="full")
         assert res.converged and res.cuts == 0
         assert res.max_iterations <= 6, f"dt = {dt:g}: {res.step_iterations}"
+        modified = solve_dynamic(problem, DynamicSettings(t_end=3 * dt, dt=dt, rho_inf=0.9),
+                                 progress=False)
+        assert modified.converged and modified.cuts == 0
+        modified_iterations.append(modified.max_iterations)
+        # both variants converge to the same states (to the Newton tolerance)
+        np.testing.assert_allclose(problem.nodal(modified.x[-1])[0], problem.nodal(res.x[-1])[0],
+                                   rtol=0, atol=1e-8 * 0.3)
+    # the scaled iteration matrix keeps modified Newton as cheap at 1e-7 as at 1e-2
+    assert modified_iterations[-1] <= modified_iterations[0], modified_iterations
 
     mech = pendulum(mesh=(1, 1), material={"young": 2e9, "poisson": 0.29, "density": 1780})
     x = mech.reference_state()
