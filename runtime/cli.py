@@ -1,4 +1,4 @@
-"""The ``piezoancf`` command line: run, list, explain, bench, paper (SCENES.md)."""
+"""The ``piezoancf`` command line: run, list, explain, study, bench, paper (SCENES.md)."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from .errors import PiezoError, SceneError, SolveError
 
 EXIT_BAD_INPUT = 2
 EXIT_SOLVE_FAILED = 3
+EXIT_INTERRUPTED = 130
 
 
 def _scene(args: argparse.Namespace):
@@ -23,8 +24,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .run import run_scene
 
     scene = _scene(args)
-    out = Path(args.out) if args.out else Path("results") / scene.name
-    summary = run_scene(scene, out, args.backend)
+    if args.resume and args.out and Path(args.out) != Path(args.resume):
+        raise PiezoError("--resume DIR continues in DIR; drop --out or give the same folder")
+    out = Path(args.resume or args.out or Path("results") / scene.name)
+    summary = run_scene(scene, out, args.backend, resume=bool(args.resume))
     print(json.dumps({k: summary[k] for k in ("scene", "effects", "unknowns", "backend",
                                               "solver", "wall_time_s")}, indent=2))
     if scene.analysis == "static":
@@ -103,6 +106,25 @@ def _predicted_cost(problem, kernels) -> float | None:
     return total
 
 
+def cmd_study(args: argparse.Namespace) -> int:
+    from .study import parse_vary, run_study
+
+    reference = args.reference or None
+    if reference and len(reference) == 1 and "=" not in reference[0]:
+        reference = reference[0]  # a closed form, "module:function"
+    result = run_study(args.scene, parse_vary(args.vary), reference=reference,
+                       repeats=args.repeats, scheduler=args.scheduler, workers=args.workers,
+                       overrides=args.set or (), backend=args.backend,
+                       quantities=args.error_of)
+    out = Path(args.out) if args.out else Path("results") / f"study-{result.scene}"
+    paths = result.write(out)
+    from .study import markdown
+
+    print(markdown(result))
+    print("written: " + ", ".join(str(p) for p in paths))
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_kernels
 
@@ -133,11 +155,31 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a scene and write its results")
     scene_args(run)
     run.add_argument("--out", help="output folder (default results/<scene-name>/)")
+    run.add_argument("--resume", metavar="DIR", help="continue the interrupted dynamic run "
+                     "in DIR from its checkpoint (same scene, --set options and backend)")
     run.set_defaults(func=cmd_run)
     sub.add_parser("list", help="the scenes that ship with the package").set_defaults(func=cmd_list)
     explain = sub.add_parser("explain", help="effects, unknowns, kernels, cost; runs nothing")
     scene_args(explain)
     explain.set_defaults(func=cmd_explain)
+    study = sub.add_parser("study", help="accuracy against time over a grid of knobs (or a "
+                           "parameter sweep), on Dask")
+    scene_args(study)
+    study.add_argument("--vary", action="append", required=True, metavar="KEY=V1,V2,...",
+                       help="values of one key (a scene key, or backend=c,python, "
+                       "model=in-plane,plate); the grid is the product of all --vary")
+    study.add_argument("--reference", action="append", metavar="KEY=V",
+                       help="errors against a reference run with these overrides (default: "
+                       "the finest run of the grid), or a closed form module:function")
+    study.add_argument("--repeats", type=int, default=3, help="wall time = best of N runs")
+    study.add_argument("--out", help="output folder (default results/study-<scene-name>/)")
+    study.add_argument("--scheduler", metavar="ADDRESS",
+                       help="an existing Dask scheduler (default: a local cluster)")
+    study.add_argument("--workers", type=int, default=2,
+                       help="local cluster workers, one run each at a time (0: serial)")
+    study.add_argument("--error-of", action="append", metavar="PROBE.Q",
+                       help="headline error of these probe quantities only (e.g. A.ux)")
+    study.set_defaults(func=cmd_study)
     bench = sub.add_parser("bench", help="benchmarks")
     bench.add_argument("what", choices=("kernels",))
     bench.add_argument("--json", help="write the records to this JSON file")
@@ -150,14 +192,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _sigterm(signum, frame) -> None:
+    raise KeyboardInterrupt("SIGTERM")  # the run writes where it stopped, then exits 130
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    import signal
+
+    try:  # only the main thread may install handlers (main() may run inside a worker)
+        previous = signal.signal(signal.SIGTERM, _sigterm)
+    except ValueError:
+        previous = False
     try:
         return int(args.func(args))
     except SceneError as exc:
         print(f"piezoancf: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except SolveError as exc:
+        from .run import RunInterrupted
+
+        if isinstance(exc, RunInterrupted):
+            print(f"piezoancf: {exc}", file=sys.stderr)
+            return EXIT_INTERRUPTED
         print(f"piezoancf: solve failed: {exc}", file=sys.stderr)
         return EXIT_SOLVE_FAILED
     except PiezoError as exc:
@@ -165,7 +222,10 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("piezoancf: interrupted; finished steps are on disk", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    finally:
+        if previous is not False:
+            signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
 
 
 if __name__ == "__main__":

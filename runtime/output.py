@@ -48,20 +48,36 @@ def nodal_fields(problem: Problem, x: np.ndarray) -> dict[str, np.ndarray]:
     return fields
 
 
+def _index(path: Path) -> int:
+    try:
+        return int(path.name.split(".")[0].split("_")[1])
+    except (IndexError, ValueError):
+        return -1
+
+
 class ResultWriter:
     """Writes a run's results into ``out_dir`` step by step."""
 
-    def __init__(self, out_dir: Path, problem: Problem, fields: bool = True) -> None:
+    def __init__(self, out_dir: Path, problem: Problem, fields: bool = True,
+                 keep_steps: int | None = None, step_times: list[float] | None = None) -> None:
+        """``keep_steps``: resume after that many written steps (``step_times`` their labels):
+        those files and series frames are kept, later ones removed; else a fresh start."""
         self.out_dir = Path(out_dir)
         self.problem = problem
         self.fields = fields
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.steps_dir = self.out_dir / "steps"
         self.steps_dir.mkdir(exist_ok=True)
-        for old in self.steps_dir.glob("step_*.npz"):
-            old.unlink()  # a rerun into the same folder must not mix runs
-        self.count = 0
+        keep = keep_steps or 0
+        for old in self.steps_dir.glob("step_*.npz*"):
+            if keep_steps is None or _index(old) >= keep:
+                old.unlink()  # a rerun into the same folder must not mix runs
+        self.count = keep
         self.vtu_files: list[tuple[float, str]] = []
+        if keep and self.fields and step_times is not None:
+            for i, t in enumerate(step_times[:keep]):
+                if (self.out_dir / "series" / f"frame_{i:05d}.vtu").exists():
+                    self.vtu_files.append((t, f"series/frame_{i:05d}.vtu"))
 
     def write_step(self, label: float, x: np.ndarray, extra: dict[str, Any] | None = None) -> None:
         """One finished step: the full state (for restart and inspection), flushed."""
@@ -69,9 +85,11 @@ class ResultWriter:
         arrays = {"x": x, "label": np.array(label)}
         for key, value in (extra or {}).items():
             arrays[key] = np.asarray(value)
-        with open(path, "wb") as fh:
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
             fh.flush()  # readable after a kill; no fsync per step (costly, only for power loss)
+        os.replace(tmp, path)  # atomic: a kill mid-write never leaves half a step file
         self.count += 1
 
     def write_fields(self, x: np.ndarray, name: str = "fields") -> None:

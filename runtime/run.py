@@ -29,19 +29,76 @@ def base_summary(problem: Problem) -> dict[str, Any]:
     }
 
 
-def run_scene(scene: Scene, out_dir: Path, backend: str | None = None) -> dict[str, Any]:
+def run_scene(scene: Scene, out_dir: Path, backend: str | None = None,
+              resume: bool = False) -> dict[str, Any]:
     """Solve ``scene``; write summary.json, fields, ParaView files and plots to ``out_dir``.
 
     On a failed solve, the summary (``converged: false``, where and why) and every finished
-    step are written before the SolveError propagates.
+    step are written before the SolveError propagates; an interrupt (Ctrl-C, SIGTERM as
+    KeyboardInterrupt) writes the summary with ``"message": "interrupted at ..."`` and
+    re-raises. A dynamic run writes ``checkpoint.npz`` as it goes; ``resume`` continues
+    from the one in ``out_dir`` (same scene and backend), bit for bit.
     """
     start = time.perf_counter()
     problem = Problem(scene, backend)
-    writer = ResultWriter(Path(out_dir), problem, fields=scene.output.fields)
+    ck = None
+    if resume:
+        from .checkpoint import CheckpointError, read_checkpoint
+
+        if scene.analysis != "dynamic" or scene.dynamic is None:
+            raise CheckpointError("--resume: only a dynamic run can be resumed")
+        ck = read_checkpoint(out_dir, scene, problem.backend.name)
+        dt = scene.dynamic.dt
+        writer = ResultWriter(Path(out_dir), problem, fields=scene.output.fields,
+                              keep_steps=ck.step, step_times=[i * dt for i in
+                                                              range(1, ck.step + 1)])
+    else:
+        writer = ResultWriter(Path(out_dir), problem, fields=scene.output.fields)
+        (writer.out_dir / "checkpoint.npz").unlink(missing_ok=True)
     summary = base_summary(problem)
     if scene.analysis == "static":
         return _run_static(problem, writer, summary, start)
-    return _run_dynamic(problem, writer, summary, start)
+    return _run_dynamic(problem, writer, summary, start, ck)
+
+
+#: a converged state whose area stretch sqrt(det a_ab) (= |r_x × r_y|) falls below this at a
+#: Gauss point is a collapsed (inverted) element, not a result
+MIN_AREA_STRETCH = 1e-3
+
+
+def gauss_normals(problem: Problem, x: np.ndarray) -> np.ndarray:
+    """``n = r_x × r_y`` at every element's Gauss points: shape (elements, points, 3)."""
+    e = x[problem.mech_dofs].reshape(-1, 12, 3)
+    tab = problem.rule.tab
+    rx = np.einsum("qk,ekc->eqc", tab[:, 1, :], e)
+    ry = np.einsum("qk,ekc->eqc", tab[:, 2, :], e)
+    return np.cross(rx, ry)
+
+
+def check_not_inverted(problem: Problem, x: np.ndarray, x_prev: np.ndarray, where: str) -> None:
+    """Raise SolveError naming the element when the state ``x`` is collapsed or folded.
+
+    Collapsed: |n| = sqrt(det a_ab) ≤ MIN_AREA_STRETCH at a Gauss point (stretch → 0; a
+    Green–Lagrange material does not resist that). Folded: n turned against its direction
+    in the previous converged state ``x_prev`` (n·n_prev ≤ 0; a load step cannot
+    legitimately turn a material element by 90° or more).
+    """
+    n = gauss_normals(problem, x)
+    n_prev = gauss_normals(problem, x_prev)
+    area = np.linalg.norm(n, axis=2)
+    turn = np.einsum("eqc,eqc->eq", n, n_prev)
+    bad = ~np.isfinite(area) | (area <= MIN_AREA_STRETCH) | (turn <= 0.0)
+    if not bad.any():
+        return
+    elem = int(np.flatnonzero(bad.any(axis=1))[0])
+    count = int(bad.any(axis=1).sum())
+    cx, cy = problem.mesh.nodes[problem.mesh.elements[elem]].mean(axis=0)
+    raise SolveError(where, f"element {elem} (centre x = {cx:.4g} m, y = {cy:.4g} m; "
+                     f"{count} element(s) in all) inverted: area stretch sqrt(det a) = "
+                     f"{np.nanmin(area[elem]):.3g}, normal turned by "
+                     f"{'≥ 90°' if (turn[elem] <= 0).any() else '< 90°'} in one load step; "
+                     "the material has collapsed (stretch → 0), not a result (if the plate "
+                     "really turns that far in one step, use more load steps)")
 
 
 def _kernel_time(problem: Problem) -> dict[str, float]:
@@ -51,8 +108,14 @@ def _kernel_time(problem: Problem) -> dict[str, float]:
 def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
                 start: float) -> dict[str, Any]:
     finished: list[StaticStep] = []
+    x_ref = problem.reference_state()
 
     def on_step(step: StaticStep) -> None:
+        load = ", ".join(f"load.{i}: {load_value(problem, i, step.factor)}"
+                         for i in range(len(problem.scene.loads)))
+        check_not_inverted(problem, step.x, finished[-1].x if finished else x_ref,
+                           f"load step {len(finished) + 1} (load factor {step.factor:.6g}"
+                           + (f"; {load}" if load else "") + ")")
         finished.append(step)
         writer.write_step(step.factor, step.x, {"lam": step.lam})
         summary["probes"] = problem.probe_values(step.x)
@@ -61,7 +124,12 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
         writer.write_summary(summary)
 
     try:
-        result = solve_static(problem, on_step=on_step)
+        try:
+            result = solve_static(problem, on_step=on_step)
+        except KeyboardInterrupt as exc:
+            raise RunInterrupted(f"load step {len(finished) + 1}", "interrupted at load factor "
+                             f"{finished[-1].factor if finished else 0.0:.6g} "
+                             f"({_why(exc)})") from exc
     except SolveError as exc:
         summary["solver"] = {"converged": False, "load_steps": len(finished),
                              "load_factor": finished[-1].factor if finished else 0.0,
@@ -91,20 +159,64 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
     return summary
 
 
+class RunInterrupted(SolveError):
+    """Ctrl-C or SIGTERM during a run: the summary says where it stopped (exit 130)."""
+
+
+def _why(exc: BaseException) -> str:
+    return str(exc) or "Ctrl-C"
+
+
+def load_value(problem: Problem, i: int, factor: float) -> str:
+    """The i-th load's magnitude at a load factor, for messages (``q = 2.3 C/m^2``)."""
+    load = problem.scene.loads[i]
+    for name, unit in (("value", ""), ("moment", " N m"), ("force", " N"),
+                       ("traction", " Pa"), ("g", " m/s^2")):
+        v = getattr(load, name, None)
+        if v is not None:
+            v = np.asarray(v, dtype=float) * factor
+            shown = f"{float(v):.6g}" if v.ndim == 0 else "[" + ", ".join(f"{c:.6g}" for c in v) + "]"
+            return f"{load.kind} {name} = {shown}{unit}"
+    return f"{load.kind} × {factor:.6g}"
+
+
 def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
-                 start: float) -> dict[str, Any]:
+                 start: float, resume: Any = None) -> dict[str, Any]:
+    from .checkpoint import checkpoint_interval, scene_fingerprint, write_checkpoint
     from .dynamic import solve_dynamic
+
+    last = {"t": resume.t if resume is not None else 0.0,
+            "step": resume.step if resume is not None else 0}
 
     def on_step(record: Any) -> None:
         t, x = float(record.t), np.asarray(record.x)
         writer.write_step(t, x, {"v": record.v, "lam": record.lam})
         writer.write_series_frame(t, x)
+        last["t"], last["step"] = t, record.index
 
+    fingerprint = scene_fingerprint(problem.scene)
+
+    def on_checkpoint(ck: Any) -> None:
+        ck.scene, ck.backend = fingerprint, problem.backend.name
+        write_checkpoint(writer.out_dir, ck)
+
+    settings = problem.scene.dynamic
+    n_steps = max(1, int(round(settings.t_end / settings.dt))) if settings else 1
+    every = checkpoint_interval(n_steps, settings.output_every if settings else 1)
+    if resume is not None:
+        summary["resumed_from"] = {"step": resume.step, "t": resume.t}
     try:
-        result = solve_dynamic(problem, on_step=on_step, progress=True)
+        try:
+            result = solve_dynamic(problem, on_step=on_step, progress=True, resume=resume,
+                                   on_checkpoint=on_checkpoint, checkpoint_every=every)
+        except KeyboardInterrupt as exc:
+            raise RunInterrupted(f"dynamic step {last['step'] + 1}/{n_steps}",
+                             f"interrupted at t = {last['t']:.6g} s after step {last['step']} "
+                             f"({_why(exc)}); resume with --resume {writer.out_dir}") from exc
     except SolveError as exc:
         summary["solver"] = {"converged": False, "message": str(exc),
-                             "output_steps": writer.count}
+                             "output_steps": writer.count, "steps": last["step"],
+                             "t": last["t"]}
         summary["wall_time_s"] = time.perf_counter() - start
         writer.write_summary(summary)
         raise
@@ -121,8 +233,8 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
         "assembly_seconds": round(result.assembly_seconds, 6),
         "linear_solve_seconds": round(result.solve_seconds, 6)}
     summary["kernel_seconds"] = _kernel_time(problem)
-    if result.x:
-        writer.write_fields(result.x[-1])
+    if result.x or resume is not None:
+        writer.write_fields(result.x[-1] if result.x else resume.x)
     if problem.scene.output.plots:
         from .plots import history_plots
 
