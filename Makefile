@@ -6,7 +6,7 @@ STAMP := $(VENV)/.piezoancf-installed
 GENERATED := $(wildcard generated/*.c generated/*.h generated/*.py)
 PYTEST_ARGS ?=
 
-.PHONY: all demo test codegen codegen-check build bench paper lint clean
+.PHONY: all demo test codegen codegen-check build bench bench-peers paper lint clean
 
 all: test
 
@@ -46,7 +46,13 @@ codegen-check: $(STAMP)
 
 bench: $(STAMP)
 	mkdir -p results/bench
-	$(BIN)/piezoancf bench kernels --codegen --json results/bench/kernels.json
+	$(BIN)/piezoancf bench all --codegen --json results/bench/kernels.json --plot docs/scaling.png
+
+# piezoancf against Exudyn (optional extra "peers"): results/bench/peers.json, docs/peers.md
+bench-peers: $(STAMP)
+	$(BIN)/python -m pip install -q --no-build-isolation -e ".[peers]"
+	mkdir -p results/bench
+	$(BIN)/python bench/peers/run_peers.py --json results/bench/peers.json --md docs/peers.md
 
 paper: $(STAMP)
 	$(BIN)/piezoancf paper --out results/paper

@@ -112,6 +112,7 @@ def render_all() -> dict[str, str]:
         files[f"{d.name}.py"] = env.get_template("effect.py.j2").render(d=d, py=py, **common)
     files["kernels.h"] = env.get_template("kernels.h.j2").render(effects=derived, **common)
     files["signature.c"] = env.get_template("signature.c.j2").render(**common)
+    files["scatter.c"] = env.get_template("scatter.c.j2").render(**common)
     files["catalog.py"] = env.get_template("catalog.py.j2").render(effects=derived, **common)
     files["shape.py"] = env.get_template("shape.py.j2").render(**_shape_context(), **common)
     files["README.md"] = env.get_template("README.md.j2").render(effects=derived, **common)

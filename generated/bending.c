@@ -567,7 +567,10 @@ int pz_bending_element(int n_elem, int n_qp, const double *restrict tab, const d
         double fe[NDOF];
         double *ke = K ? K + (ptrdiff_t)NDOF * NDOF * e : NULL;
         for (int i = 0; i < NDOF; ++i) fe[i] = 0.0;
-        if (ke) for (int i = 0; i < NDOF * NDOF; ++i) ke[i] = 0.0;
+        /* K_PP blocks of the 6 component pairs c <= d, [k][m] over the shape functions */
+        static const int pair[3][3] = { {0, 1, 2}, {1, 3, 4}, {2, 4, 5} };
+        double kpp[6][12][12];
+        if (ke) for (int i = 0; i < 6 * 144; ++i) (&kpp[0][0][0])[i] = 0.0;
         for (int q = 0; q < n_qp; ++q) {
             const double *tq = tab + 72 * (ptrdiff_t)q;
             const double wt = wq[q];
@@ -593,38 +596,46 @@ int pz_bending_element(int n_elem, int n_qp, const double *restrict tab, const d
                     for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c];
             }
             if (!ke) continue;
-            /* K += w Bᵀ H B, block by block; the electric-mechanical block is mirrored below */
+            /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
+             * blocks whose innermost index runs over the 12 shape functions (contiguous, so
+             * the compiler vectorizes it); written into K once per element, below. */
             for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
             {
-                /* dt[k][a] = D_a[k]; g3[k][b][c][d] = sum_a D_a[k] H[3a+c][3b+d] */
-                double dt[12][NM], g3[12][NM][3][3];
+                double dT[NM][12]; /* dT[a][k] = D_a[k] */
                 for (int a = 0; a < NM; ++a)
-                    for (int k = 0; k < 12; ++k) dt[k][a] = tq[12 * mech_row[a] + k];
-                for (int k = 0; k < 12; ++k)
-                    for (int b = 0; b < NM; ++b)
-                        for (int c = 0; c < 3; ++c)
-                            for (int d = 0; d < 3; ++d) {
-                                double s = 0.0;
-                                for (int a = 0; a < NM; ++a) s += dt[k][a] * h[(3 * a + c) * NV + 3 * b + d];
-                                g3[k][b][c][d] = s;
+                    for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
+                /* g3[b][c][d][k] = sum_a H[3a+c][3b+d] D_a[k] */
+                double g3[NM][3][3][12];
+                for (int b = 0; b < NM; ++b)
+                    for (int c = 0; c < 3; ++c)
+                        for (int d = 0; d < 3; ++d) {
+                            double acc[12] = {0.0};
+                            for (int a = 0; a < NM; ++a) {
+                                const double hv = h[(3 * a + c) * NV + 3 * b + d];
+                                for (int k = 0; k < 12; ++k) acc[k] += hv * dT[a][k];
                             }
-                /* upper blocks m >= k of K_PP (K is symmetric: the rest is mirrored below) */
-                for (int k = 0; k < 12; ++k)
-                    for (int m = k; m < 12; ++m)
-                        for (int c = 0; c < 3; ++c)
-                            for (int d = 0; d < 3; ++d) {
-                                double s = 0.0;
-                                for (int b = 0; b < NM; ++b) s += dt[m][b] * g3[k][b][c][d];
-                                ke[(ptrdiff_t)(3 * k + c) * NDOF + 3 * m + d] += s;
+                            for (int k = 0; k < 12; ++k) g3[b][c][d][k] = acc[k];
+                        }
+                /* kpp[c<=d][k][m] += sum_b g3[b][c][d][k] D_b[m]  (c > d follows by symmetry) */
+                for (int c = 0; c < 3; ++c)
+                    for (int d = c; d < 3; ++d) {
+                        double (*blk)[12] = kpp[pair[c][d]];
+                        for (int b = 0; b < NM; ++b)
+                            for (int k = 0; k < 12; ++k) {
+                                const double gv = g3[b][c][d][k];
+                                for (int m = 0; m < 12; ++m) blk[k][m] += gv * dT[b][m];
                             }
+                    }
             }
         }
-        if (ke)
-            for (int k = 0; k < 12; ++k)
-                for (int m = k + 1; m < 12; ++m)
-                    for (int c = 0; c < 3; ++c)
-                        for (int d = 0; d < 3; ++d)
-                            ke[(ptrdiff_t)(3 * m + d) * NDOF + 3 * k + c] = ke[(ptrdiff_t)(3 * k + c) * NDOF + 3 * m + d];
+        if (ke) {
+            for (int c = 0; c < 3; ++c)
+                for (int d = 0; d < 3; ++d)
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            ke[(ptrdiff_t)(3 * k + c) * NDOF + 3 * m + d] =
+                                c <= d ? kpp[pair[c][d]][k][m] : kpp[pair[d][c]][m][k];
+        }
         /* any NaN or Inf turns the check into NaN (x * 0 is NaN only for non-finite x) */
         double check = we;
         for (int i = 0; i < NDOF; ++i) check += 0.0 * fe[i];

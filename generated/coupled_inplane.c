@@ -294,7 +294,14 @@ int pz_coupled_inplane_element(int n_elem, int n_qp, const double *restrict tab,
         double fe[NDOF];
         double *ke = K ? K + (ptrdiff_t)NDOF * NDOF * e : NULL;
         for (int i = 0; i < NDOF; ++i) fe[i] = 0.0;
-        if (ke) for (int i = 0; i < NDOF * NDOF; ++i) ke[i] = 0.0;
+        /* K_PP blocks of the 6 component pairs c <= d, [k][m] over the shape functions */
+        static const int pair[3][3] = { {0, 1, 2}, {1, 3, 4}, {2, 4, 5} };
+        double kpp[6][12][12];
+        if (ke) for (int i = 0; i < 6 * 144; ++i) (&kpp[0][0][0])[i] = 0.0;
+        double kpe[3][12][12];
+        if (ke) for (int i = 0; i < 3 * 144; ++i) (&kpe[0][0][0])[i] = 0.0;
+        double kee[12][12];
+        if (ke) for (int i = 0; i < 144; ++i) (&kee[0][0])[i] = 0.0;
         for (int q = 0; q < n_qp; ++q) {
             const double *tq = tab + 72 * (ptrdiff_t)q;
             const double wt = wq[q];
@@ -330,71 +337,76 @@ int pz_coupled_inplane_element(int n_elem, int n_qp, const double *restrict tab,
                 for (int k = 0; k < 12; ++k) fe[NP + k] += wt * db[k] * dw[3 * NM + b];
             }
             if (!ke) continue;
-            /* K += w Bᵀ H B, block by block; the electric-mechanical block is mirrored below */
+            /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
+             * blocks whose innermost index runs over the 12 shape functions (contiguous, so
+             * the compiler vectorizes it); written into K once per element, below. */
             for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
             {
-                /* dt[k][a] = D_a[k]; g3[k][b][c][d] = sum_a D_a[k] H[3a+c][3b+d] */
-                double dt[12][NM], g3[12][NM][3][3];
+                double dT[NM][12]; /* dT[a][k] = D_a[k] */
                 for (int a = 0; a < NM; ++a)
-                    for (int k = 0; k < 12; ++k) dt[k][a] = tq[12 * mech_row[a] + k];
-                for (int k = 0; k < 12; ++k)
-                    for (int b = 0; b < NM; ++b)
-                        for (int c = 0; c < 3; ++c)
-                            for (int d = 0; d < 3; ++d) {
-                                double s = 0.0;
-                                for (int a = 0; a < NM; ++a) s += dt[k][a] * h[(3 * a + c) * NV + 3 * b + d];
-                                g3[k][b][c][d] = s;
+                    for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
+                /* g3[b][c][d][k] = sum_a H[3a+c][3b+d] D_a[k] */
+                double g3[NM][3][3][12];
+                for (int b = 0; b < NM; ++b)
+                    for (int c = 0; c < 3; ++c)
+                        for (int d = 0; d < 3; ++d) {
+                            double acc[12] = {0.0};
+                            for (int a = 0; a < NM; ++a) {
+                                const double hv = h[(3 * a + c) * NV + 3 * b + d];
+                                for (int k = 0; k < 12; ++k) acc[k] += hv * dT[a][k];
                             }
-                /* upper blocks m >= k of K_PP (K is symmetric: the rest is mirrored below) */
-                for (int k = 0; k < 12; ++k)
-                    for (int m = k; m < 12; ++m)
-                        for (int c = 0; c < 3; ++c)
-                            for (int d = 0; d < 3; ++d) {
-                                double s = 0.0;
-                                for (int b = 0; b < NM; ++b) s += dt[m][b] * g3[k][b][c][d];
-                                ke[(ptrdiff_t)(3 * k + c) * NDOF + 3 * m + d] += s;
+                            for (int k = 0; k < 12; ++k) g3[b][c][d][k] = acc[k];
+                        }
+                /* kpp[c<=d][k][m] += sum_b g3[b][c][d][k] D_b[m]  (c > d follows by symmetry) */
+                for (int c = 0; c < 3; ++c)
+                    for (int d = c; d < 3; ++d) {
+                        double (*blk)[12] = kpp[pair[c][d]];
+                        for (int b = 0; b < NM; ++b)
+                            for (int k = 0; k < 12; ++k) {
+                                const double gv = g3[b][c][d][k];
+                                for (int m = 0; m < 12; ++m) blk[k][m] += gv * dT[b][m];
                             }
-                /* K_PE[3k+c][m] = sum_{a,b} D_a[k] H[3a+c][3NM+b] E_b[m] */
-                for (int k = 0; k < 12; ++k)
-                    for (int c = 0; c < 3; ++c) {
-                        double ge[NE];
-                        for (int b = 0; b < NE; ++b) {
-                            double s = 0.0;
-                            for (int a = 0; a < NM; ++a) s += dt[k][a] * h[(3 * a + c) * NV + 3 * NM + b];
-                            ge[b] = s;
+                    }
+                /* kpe[c][k][m] += sum_{a,b} D_a[k] H[3a+c][3NM+b] E_b[m] */
+                for (int c = 0; c < 3; ++c)
+                    for (int b = 0; b < NE; ++b) {
+                        double ge[12] = {0.0};
+                        for (int a = 0; a < NM; ++a) {
+                            const double hv = h[(3 * a + c) * NV + 3 * NM + b];
+                            for (int k = 0; k < 12; ++k) ge[k] += hv * dT[a][k];
                         }
-                        for (int m = 0; m < 12; ++m) {
-                            double s = 0.0;
-                            for (int b = 0; b < NE; ++b) s += ge[b] * tq[12 * elec_row[b] + m];
-                            ke[(ptrdiff_t)(3 * k + c) * NDOF + NP + m] += s;
-                        }
+                        const double *eb = tq + 12 * elec_row[b];
+                        for (int k = 0; k < 12; ++k)
+                            for (int m = 0; m < 12; ++m) kpe[c][k][m] += ge[k] * eb[m];
                     }
             }
-            {
-                double be[12][NE]; /* be[k][b] = sum_c E_c[k] H[3NM+c][3NM+b] */
+            /* kee[k][m] += sum_{b,c} E_c[k] H[3NM+c][3NM+b] E_b[m] */
+            for (int b = 0; b < NE; ++b) {
+                double be[12] = {0.0};
+                for (int c = 0; c < NE; ++c) {
+                    const double hv = h[(3 * NM + c) * NV + 3 * NM + b];
+                    for (int k = 0; k < 12; ++k) be[k] += hv * tq[12 * elec_row[c] + k];
+                }
+                const double *eb = tq + 12 * elec_row[b];
                 for (int k = 0; k < 12; ++k)
-                    for (int b = 0; b < NE; ++b) {
-                        double s = 0.0;
-                        for (int c = 0; c < NE; ++c) s += tq[12 * elec_row[c] + k] * h[(3 * NM + c) * NV + 3 * NM + b];
-                        be[k][b] = s;
-                    }
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m) {
-                        double s = 0.0;
-                        for (int b = 0; b < NE; ++b) s += be[k][b] * tq[12 * elec_row[b] + m];
-                        ke[(ptrdiff_t)(NP + k) * NDOF + NP + m] += s;
-                    }
+                    for (int m = 0; m < 12; ++m) kee[k][m] += be[k] * eb[m];
             }
         }
-        if (ke)
+        if (ke) {
+            for (int c = 0; c < 3; ++c)
+                for (int d = 0; d < 3; ++d)
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            ke[(ptrdiff_t)(3 * k + c) * NDOF + 3 * m + d] =
+                                c <= d ? kpp[pair[c][d]][k][m] : kpp[pair[d][c]][m][k];
+            for (int c = 0; c < 3; ++c)
+                for (int k = 0; k < 12; ++k)
+                    for (int m = 0; m < 12; ++m)
+                        ke[(ptrdiff_t)(3 * k + c) * NDOF + NP + m] =
+                            ke[(ptrdiff_t)(NP + m) * NDOF + 3 * k + c] = kpe[c][k][m];
             for (int k = 0; k < 12; ++k)
-                for (int m = k + 1; m < 12; ++m)
-                    for (int c = 0; c < 3; ++c)
-                        for (int d = 0; d < 3; ++d)
-                            ke[(ptrdiff_t)(3 * m + d) * NDOF + 3 * k + c] = ke[(ptrdiff_t)(3 * k + c) * NDOF + 3 * m + d];
-        if (ke)
-            for (int i = 0; i < 36; ++i)
-                for (int m = 0; m < 12; ++m) ke[(ptrdiff_t)(NP + m) * NDOF + i] = ke[(ptrdiff_t)i * NDOF + NP + m];
+                for (int m = 0; m < 12; ++m) ke[(ptrdiff_t)(NP + k) * NDOF + NP + m] = kee[k][m];
+        }
         /* any NaN or Inf turns the check into NaN (x * 0 is NaN only for non-finite x) */
         double check = we;
         for (int i = 0; i < NDOF; ++i) check += 0.0 * fe[i];

@@ -158,7 +158,8 @@ int pz_dielectric_element(int n_elem, int n_qp, const double *restrict tab, cons
         double fe[NDOF];
         double *ke = K ? K + (ptrdiff_t)NDOF * NDOF * e : NULL;
         for (int i = 0; i < NDOF; ++i) fe[i] = 0.0;
-        if (ke) for (int i = 0; i < NDOF * NDOF; ++i) ke[i] = 0.0;
+        double kee[12][12];
+        if (ke) for (int i = 0; i < 144; ++i) (&kee[0][0])[i] = 0.0;
         for (int q = 0; q < n_qp; ++q) {
             const double *tq = tab + 72 * (ptrdiff_t)q;
             const double wt = wq[q];
@@ -181,23 +182,25 @@ int pz_dielectric_element(int n_elem, int n_qp, const double *restrict tab, cons
                 for (int k = 0; k < 12; ++k) fe[NP + k] += wt * db[k] * dw[3 * NM + b];
             }
             if (!ke) continue;
-            /* K += w Bᵀ H B, block by block; the electric-mechanical block is mirrored below */
+            /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
+             * blocks whose innermost index runs over the 12 shape functions (contiguous, so
+             * the compiler vectorizes it); written into K once per element, below. */
             for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
-            {
-                double be[12][NE]; /* be[k][b] = sum_c E_c[k] H[3NM+c][3NM+b] */
+            /* kee[k][m] += sum_{b,c} E_c[k] H[3NM+c][3NM+b] E_b[m] */
+            for (int b = 0; b < NE; ++b) {
+                double be[12] = {0.0};
+                for (int c = 0; c < NE; ++c) {
+                    const double hv = h[(3 * NM + c) * NV + 3 * NM + b];
+                    for (int k = 0; k < 12; ++k) be[k] += hv * tq[12 * elec_row[c] + k];
+                }
+                const double *eb = tq + 12 * elec_row[b];
                 for (int k = 0; k < 12; ++k)
-                    for (int b = 0; b < NE; ++b) {
-                        double s = 0.0;
-                        for (int c = 0; c < NE; ++c) s += tq[12 * elec_row[c] + k] * h[(3 * NM + c) * NV + 3 * NM + b];
-                        be[k][b] = s;
-                    }
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m) {
-                        double s = 0.0;
-                        for (int b = 0; b < NE; ++b) s += be[k][b] * tq[12 * elec_row[b] + m];
-                        ke[(ptrdiff_t)(NP + k) * NDOF + NP + m] += s;
-                    }
+                    for (int m = 0; m < 12; ++m) kee[k][m] += be[k] * eb[m];
             }
+        }
+        if (ke) {
+            for (int k = 0; k < 12; ++k)
+                for (int m = 0; m < 12; ++m) ke[(ptrdiff_t)(NP + k) * NDOF + NP + m] = kee[k][m];
         }
         /* any NaN or Inf turns the check into NaN (x * 0 is NaN only for non-finite x) */
         double check = we;

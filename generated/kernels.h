@@ -13,7 +13,7 @@
 #define PIEZOANCF_KERNELS_H
 
 #define PZ_ABI_VERSION 1
-#define PZ_SIGNATURE "15a9861e18d64da7"
+#define PZ_SIGNATURE "235ef5736fd7abba"
 
 /* membrane: 6 point variables, 3 parameters, 36 element unknowns */
 #define PZ_MEMBRANE_NV 6
@@ -58,6 +58,7 @@
 /* cdef-begin (read by runtime/_build.py: plain prototypes only) */
 int pz_abi_version(void);
 const char *pz_signature(void);
+int pz_scatter_add(long long n, const long long *map, const double *values, double *out);
 int pz_membrane_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
 int pz_membrane_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
 int pz_bending_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);

@@ -24,14 +24,11 @@ COUPLED = ("membrane", "bending", "piezo", "dielectric")
 
 
 def effect_parameters(effect: str, thickness: float = 1e-3) -> np.ndarray:
+    """PVDF parameters in the order the kernel's catalogue entry names them."""
     m = PVDF
-    values = {
-        "membrane": [thickness, m.young, m.poisson],
-        "bending": [thickness, m.young, m.poisson],
-        "piezo": [m.young, m.poisson, m.d31, m.d32],
-        "dielectric": [thickness, m.rel_permittivity, m.young, m.poisson, m.d31, m.d32],
-    }
-    return np.array(values[effect], dtype=float)
+    values = {"h": thickness, "young": m.young, "poisson": m.poisson, "d31": m.d31,
+              "d32": m.d32, "rel_permittivity": m.rel_permittivity}
+    return np.array([values[p] for p in EFFECT_INFO[effect].params], dtype=float)
 
 
 def _states(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -63,8 +60,26 @@ def best_time(fn: Callable[[], Any], min_time: float = 0.2, repeats: int = 5) ->
     return best
 
 
+def contraction_flops(effect: str, jacobian: bool) -> int:
+    """Flops per point outside the generated point code (the template C): the gather
+    g = B e, f += Bᵀ dW and, with the Jacobian, the D ⊗ I3 contraction as the template
+    does it (6 component pairs of 12×12 blocks, transposed accumulators)."""
+    info = EFFECT_INFO[effect]
+    nm, ne = len(info.mech), len(info.elec)
+    nv = 3 * nm + ne
+    flops = 2 * 12 * nv * 2  # gather and force: one multiply-add per term
+    if jacobian:
+        flops += nv * nv  # h *= weight
+        flops += 2 * (nm * 9 * nm * 12 + 6 * nm * 144)  # g3 and the K_PP blocks
+        if nm and ne:
+            flops += 2 * (3 * ne * nm * 12 + 3 * ne * 144)  # K_PE
+        flops += 2 * (ne * ne * 12 + ne * 144)  # K_EE
+    return flops
+
+
 def kernel_records(elements: int = 400, quadratures: tuple[int, ...] = (4, 5),
                    min_time: float = 0.2) -> list[dict[str, Any]]:
+    """µs per element for each effect, the fused coupled kernel and the four separately."""
     backends = []
     for name in BACKENDS:
         try:
@@ -77,20 +92,25 @@ def kernel_records(elements: int = 400, quadratures: tuple[int, ...] = (4, 5),
         for nq in quadratures:
             rule = area_rule(nq, *ELEMENT)
             for jacobian in (False, True):
-                total = 0.0
-                for effect in COUPLED:
+                separate = 0.0
+                for effect in (*COUPLED, "coupled", "coupled_inplane"):
                     kernel = backend[effect]
                     p = effect_parameters(effect)
                     seconds = best_time(lambda k=kernel, p=p, r=rule, j=jacobian: k.element(
                         r.tab, r.wq, p, ep, ee, True, j), min_time)
-                    total += seconds
-                    records.append({"effects": effect, "backend": backend.name,
-                                    "quadrature": nq, "jacobian": jacobian,
-                                    "elements": elements,
-                                    "us_per_element": seconds / elements * 1e6})
+                    info = EFFECT_INFO[effect]
+                    flops = (info.ops["wgh" if jacobian else "wg"]
+                             + contraction_flops(effect, jacobian)) * nq * nq
+                    if effect in COUPLED:
+                        separate += seconds
+                    records.append({"effects": "+".join(info.components), "backend": backend.name,
+                                    "quadrature": nq, "jacobian": jacobian, "elements": elements,
+                                    "fused": info.fused,
+                                    "us_per_element": seconds / elements * 1e6,
+                                    "gflops": flops * elements / seconds / 1e9})
                 records.append({"effects": "+".join(COUPLED), "backend": backend.name,
                                 "quadrature": nq, "jacobian": jacobian, "elements": elements,
-                                "us_per_element": total / elements * 1e6})
+                                "fused": False, "us_per_element": separate / elements * 1e6})
     return records
 
 
@@ -111,54 +131,62 @@ def codegen_seconds() -> float:
         return time.perf_counter() - start
 
 
-def flops_per_element(effect: str, nq: int, jacobian: bool) -> float:
-    """Point-code operations (SymPy count) times points: a floor for the achieved rate."""
-    ops = EFFECT_INFO[effect].ops["wgh" if jacobian else "wg"]
-    return float(ops * nq * nq)
-
-
 def print_table(records: list[dict[str, Any]]) -> None:
-    rows: dict[tuple, dict[str, float]] = {}
+    rows: dict[tuple, dict[str, dict]] = {}
     for r in records:
-        rows.setdefault((r["effects"], r["quadrature"], r["jacobian"]), {})[r["backend"]] = \
-            r["us_per_element"]
-    print(f"{'effects':<36} {'gauss':>5} {'jac':>4} {'C µs/el':>9} {'Py µs/el':>9} {'Py/C':>6}")
-    for (effects, nq, jac), by_backend in rows.items():
+        label = r["effects"] + (" (fused)" if r["fused"] else "") if "+" in r["effects"] else r["effects"]
+        rows.setdefault((label, r["quadrature"], r["jacobian"]), {})[r["backend"]] = r
+    print(f"{'effects':<42} {'gauss':>5} {'jac':>4} {'C µs/el':>9} {'C GFLOP/s':>9} "
+          f"{'Py µs/el':>9} {'Py/C':>6}")
+    for (label, nq, jac), by_backend in rows.items():
         c, py = by_backend.get("c"), by_backend.get("python")
-        ratio = f"{py / c:6.1f}" if c and py else "     -"
-        c_text = f"{c:9.2f}" if c else "        -"
-        py_text = f"{py:9.2f}" if py else "        -"
-        print(f"{effects:<36} {nq:>5} {'yes' if jac else 'no':>4} {c_text} {py_text} {ratio}")
+        c_us = c["us_per_element"] if c else None
+        py_us = py["us_per_element"] if py else None
+        ratio = f"{py_us / c_us:6.1f}" if c_us and py_us else "     -"
+        rate = f"{c['gflops']:9.2f}" if c and "gflops" in c else "        -"
+        print(f"{label:<42} {nq:>5} {'yes' if jac else 'no':>4} "
+              f"{c_us if c_us else float('nan'):9.2f} {rate} "
+              f"{py_us if py_us else float('nan'):9.2f} {ratio}")
 
 
-def run_kernels(json_path: Path | None, with_codegen: bool = False,
-                with_newton: bool = True) -> dict[str, Any]:
-    records = kernel_records()
-    print_table(records)
-    result: dict[str, Any] = {"kernels": records, "generated_c_bytes": code_size(),
-                              "machine": {"platform": platform.platform(),
+def run_bench(what: str, json_path: Path | None, with_codegen: bool = False,
+              plot: Path | None = None) -> dict[str, Any]:
+    """``what``: kernels, newton, dynamic, scaling or all; everything lands in one JSON."""
+    result: dict[str, Any] = {"machine": {"platform": platform.platform(),
                                           "processor": platform.processor(),
                                           "python": platform.python_version()}}
     try:
         result["build_flags"] = load_backend("c").build_flags
     except BackendError:
         result["build_flags"] = None
+    if what in ("kernels", "all"):
+        result["kernels"] = kernel_records()
+        print_table(result["kernels"])
+        result["generated_c_bytes"] = code_size()
+        print("generated C:", ", ".join(f"{k} {v / 1024:.0f} KiB" for k, v in code_size().items()))
     if with_codegen:
         result["codegen_seconds"] = codegen_seconds()
         print(f"make codegen (full regeneration): {result['codegen_seconds']:.1f} s")
-    if with_newton:
+    if what in ("newton", "all"):
         result["newton"] = newton_records()
-    print("generated C:", ", ".join(f"{k} {v / 1024:.0f} KiB" for k, v in code_size().items()))
+    if what in ("dynamic", "all"):
+        result["dynamic"] = dynamic_records()
+    if what in ("scaling", "all"):
+        result["scaling"] = scaling_records(plot=plot)
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(result, indent=2) + "\n")
+        previous = json.loads(json_path.read_text()) if json_path.exists() else {}
+        previous.update(result)
+        json_path.write_text(json.dumps(previous, indent=2) + "\n")
         print(f"wrote {json_path}")
     return result
 
 
 def newton_records(meshes: tuple[int, ...] = (6, 20, 40), scene_name: str = "paper-4.1",
-                   backend: str | None = None) -> list[dict[str, Any]]:
-    """Time per Newton iteration of a static scene, split into assembly and factorization."""
+                   backend: str | None = None, min_time: float = 0.5,
+                   verbose: bool = True) -> list[dict[str, Any]]:
+    """Time per Newton iteration of a static scene: assembly (kernels, and the gather and
+    scatter outside them) and the scaled sparse LU, at the converged state."""
     from .problem import Problem
     from .scene import load_scene_file
     from .static import LinearSolver, solve_static
@@ -172,19 +200,101 @@ def newton_records(meshes: tuple[int, ...] = (6, 20, 40), scene_name: str = "pap
         lam = result.steps[-1].lam
         scales = problem.load_scales(1.0)
         assembly = best_time(lambda p=problem, x=x, lam=lam, s=scales:
-                             p.residual_and_jacobian(x, lam, s), 0.5, 3)
+                             p.residual_and_jacobian(x, lam, s), min_time, 3)
+        ep = x[problem.mech_dofs]
+        ee = x[problem.elec_dofs] if problem.electric else None
+        rule = problem.rule
+        kernels = sum(best_time(lambda k=problem.backend[name], p=problem.params[name], r=rule,
+                                ep=ep, ee=ee: k.element(r.tab, r.wq, p, ep, ee, True, True),
+                                min_time / 2, 3)
+                      for name in problem.element_kernels)
         r, jac = problem.residual_and_jacobian(x, lam, scales)
         linear = LinearSolver()
-        solve = best_time(lambda j=jac, r=r, s=linear, o=problem.ordering: s.solve(j, -r, o), 0.5, 3)
+        solve = best_time(lambda j=jac, r=r, s=linear, o=problem.ordering: s.solve(j, -r, o),
+                          min_time, 3)
         records.append({"scene": scene_name, "mesh": n, "unknowns": problem.n_unknowns,
                         "backend": problem.backend.name,
                         "newton_iterations": result.newton_iterations,
-                        "assembly_ms": assembly * 1e3, "factorization_ms": solve * 1e3,
+                        "assembly_ms": assembly * 1e3, "kernel_ms": kernels * 1e3,
+                        "outside_kernels_ms": (assembly - kernels) * 1e3,
+                        "factorization_ms": solve * 1e3,
                         "iteration_ms": (assembly + solve) * 1e3})
-    print(f"{'scene':<10} {'mesh':>6} {'unknowns':>9} {'its':>4} {'assembly ms':>12} "
-          f"{'factor+solve ms':>16} {'iteration ms':>13}")
-    for r in records:
-        print(f"{r['scene']:<10} {r['mesh']:>3}×{r['mesh']:<2} {r['unknowns']:>9} "
-              f"{r['newton_iterations']:>4} {r['assembly_ms']:>12.2f} {r['factorization_ms']:>16.2f} "
-              f"{r['iteration_ms']:>13.2f}")
+    if verbose:
+        print(f"{'scene':<10} {'mesh':>6} {'unknowns':>9} {'its':>4} {'assembly':>9} "
+              f"{'(kernels':>9} {'outside)':>9} {'LU+solve':>9} {'iteration':>10}  [ms]")
+        for r in records:
+            print(f"{r['scene']:<10} {r['mesh']:>3}×{r['mesh']:<2} {r['unknowns']:>9} "
+                  f"{r['newton_iterations']:>4} {r['assembly_ms']:>9.2f} {r['kernel_ms']:>9.2f} "
+                  f"{r['outside_kernels_ms']:>9.2f} {r['factorization_ms']:>9.2f} "
+                  f"{r['iteration_ms']:>10.2f}")
     return records
+
+
+def dynamic_records(cases: tuple[tuple[int, float], ...] = ((6, 1.0), (12, 0.1)),
+                    scene_name: str = "paper-4.4",
+                    backend: str | None = None) -> list[dict[str, Any]]:
+    """Seconds per time step and Newton iterations per step, full and modified Newton."""
+    from .dynamic import NEWTON_VARIANTS, solve_dynamic
+    from .problem import Problem
+    from .scene import load_scene_file
+
+    records = []
+    for n, t_end in cases:
+        for newton in NEWTON_VARIANTS:
+            scene = load_scene_file(scene_name, [f"plate.mesh=[{n},{n}]",
+                                                 f"dynamic.t_end={t_end}"])
+            problem = Problem(scene, backend)
+            start = time.perf_counter()
+            result = solve_dynamic(problem, progress=False, newton=newton)
+            wall = time.perf_counter() - start
+            records.append({"scene": scene_name, "mesh": n, "t_end": t_end,
+                            "steps": result.steps, "newton": newton,
+                            "unknowns": problem.n_unknowns, "wall_s": wall,
+                            "ms_per_step": wall / result.steps * 1e3,
+                            "iterations_per_step": result.newton_iterations / result.steps,
+                            "assembly_s": result.assembly_seconds,
+                            "linear_solve_s": result.solve_seconds})
+    print(f"{'scene':<10} {'mesh':>6} {'steps':>6} {'newton':>9} {'wall s':>8} {'ms/step':>8} "
+          f"{'its/step':>9} {'assembly s':>11} {'LU s':>7}")
+    for r in records:
+        print(f"{r['scene']:<10} {r['mesh']:>3}×{r['mesh']:<2} {r['steps']:>6} {r['newton']:>9} "
+              f"{r['wall_s']:>8.2f} {r['ms_per_step']:>8.2f} {r['iterations_per_step']:>9.2f} "
+              f"{r['assembly_s']:>11.2f} {r['linear_solve_s']:>7.2f}")
+    return records
+
+
+def scaling_records(meshes: tuple[int, ...] = (4, 8, 16, 32, 64),
+                    plot: Path | None = None) -> dict[str, Any]:
+    """Time per Newton iteration against unknowns (4.1), with fitted power laws."""
+    records = newton_records(meshes, min_time=0.3, verbose=True)
+    n = np.array([r["unknowns"] for r in records], dtype=float)
+    fits = {}
+    for key in ("assembly_ms", "factorization_ms"):
+        t = np.array([r[key] for r in records])
+        big = n >= n[len(n) // 2]  # fit the larger half, where the asymptotics show
+        fits[key] = float(np.polyfit(np.log(n[big]), np.log(t[big]), 1)[0])
+    print("fitted exponents (time ∝ unknowns^p): " +
+          ", ".join(f"{k.split('_')[0]} p = {v:.2f}" for k, v in fits.items()))
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+        for key, label in (("assembly_ms", "assembly"), ("factorization_ms", "LU + solve")):
+            ax.loglog(n, [r[key] for r in records], "o-", label=f"{label} (p = {fits[key]:.2f})")
+        for r in records:
+            ax.annotate(f"{r['mesh']}×{r['mesh']}", (r["unknowns"], r["factorization_ms"]),
+                        textcoords="offset points", xytext=(4, -10), fontsize=8)
+        ax.set_xlabel("unknowns")
+        ax.set_ylabel("time per Newton iteration (ms)")
+        ax.set_title("paper-4.1 (coupled, in-plane model): cost growth")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend()
+        fig.tight_layout()
+        plot.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(plot, dpi=110)
+        plt.close(fig)
+        print(f"wrote {plot}")
+    return {"records": records, "exponents": fits}

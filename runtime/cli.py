@@ -126,10 +126,10 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import run_kernels
+    from .bench import run_bench
 
-    if args.what == "kernels":
-        run_kernels(Path(args.json) if args.json else None, with_codegen=args.codegen)
+    run_bench(args.what, Path(args.json) if args.json else None, with_codegen=args.codegen,
+              plot=Path(args.plot) if args.plot else None)
     return 0
 
 
@@ -181,9 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="headline error of these probe quantities only (e.g. A.ux)")
     study.set_defaults(func=cmd_study)
     bench = sub.add_parser("bench", help="benchmarks")
-    bench.add_argument("what", choices=("kernels",))
+    bench.add_argument("what", choices=("kernels", "newton", "dynamic", "scaling", "all"))
     bench.add_argument("--json", help="write the records to this JSON file")
     bench.add_argument("--codegen", action="store_true", help="also time a full codegen")
+    bench.add_argument("--plot", help="scaling: write the log-log figure here (PNG)")
     bench.set_defaults(func=cmd_bench)
     paper = sub.add_parser("paper", help="reproduce the paper's tables and figures (4.1, 4.2)")
     paper.add_argument("--out", default="results/paper")

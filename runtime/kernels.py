@@ -175,9 +175,23 @@ class Backend:
     reason: str
     kernels: dict[str, Kernel] = field(default_factory=dict)
     build_flags: str = ""
+    _c: tuple[Any, Any] | None = None  # (ffi, lib) of the C extension
 
     def __getitem__(self, effect: str) -> Kernel:
         return self.kernels[effect]
+
+    def scatter_add(self, index: np.ndarray, values: np.ndarray, out: np.ndarray) -> None:
+        """out[index[i]] += values[i] for index[i] >= 0 (element matrices into CSR data)."""
+        if self._c is not None:
+            ffi, lib = self._c
+            index = np.ascontiguousarray(index, dtype=np.int64)
+            values = np.ascontiguousarray(values, dtype=np.float64)
+            lib.pz_scatter_add(index.size, ffi.cast("long long *", index.ctypes.data),
+                               ffi.cast("double *", values.ctypes.data),
+                               ffi.cast("double *", out.ctypes.data))
+            return
+        keep = index >= 0
+        out += np.bincount(index[keep], weights=values[keep], minlength=out.size)
 
 
 def manifest() -> dict:
@@ -225,7 +239,7 @@ def load_backend(name: str | None = None) -> Backend:
             reason = f"python kernels: {exc}"
         else:
             backend = Backend("c", "C kernels (built)" if name is None else "C kernels (asked)",
-                              build_flags=flags)
+                              build_flags=flags, _c=(ffi, lib))
             for info in EFFECT_INFO.values():
                 backend.kernels[info.name] = CKernel(info, ffi, lib)
             return backend

@@ -257,8 +257,12 @@ class Problem:
         c = np.concatenate([c, jc, jr])
         keys = r.astype(np.int64) * n + c
         unique, inverse = np.unique(keys, return_inverse=True)
-        self._scatter = inverse
-        self._n_elem_entries = int(self._elem_keep.sum())
+        n_kept = int(self._elem_keep.sum())
+        # position in the CSR data of every element-matrix entry (-1: a fixed unknown's),
+        # and of the joint entries (constant 1s)
+        self._k_map = np.full(self._elem_keep.size, -1, dtype=np.int64)
+        self._k_map[self._elem_keep] = inverse[:n_kept]
+        self._joint_positions = inverse[n_kept:]
         self._nnz = unique.size
         self._indices = (unique % n).astype(np.int32)
         self._indptr = np.searchsorted(unique // n, np.arange(n + 1)).astype(np.int32)
@@ -318,13 +322,18 @@ class Problem:
                                                      False, False)
                 energies[name] = float(w.sum())
             return None, None
-        f = np.zeros((ne, self.nd))
-        k = np.zeros((ne, self.nd, self.nd)) if want_k else None
+        f = k = None
         for name in self.element_kernels:
             info = EFFECT_INFO[name]
             start = time.perf_counter()
             _, fe, ke = self.backend[name].element(tab, wq, self.params[name], ep, ee, True, want_k)
             self.kernel_seconds[name] += time.perf_counter() - start
+            if info.ndof == self.nd and f is None:  # one kernel covers every unknown: no copy
+                f, k = fe, ke
+                continue
+            if f is None:
+                f = np.zeros((ne, self.nd))
+                k = np.zeros((ne, self.nd, self.nd)) if want_k else None
             sl = slice(0 if info.mech else 36, 36 + (12 if info.elec else 0))
             f[:, sl] += fe
             if want_k:
@@ -362,8 +371,9 @@ class Problem:
         r = np.concatenate([full[self.free], x[self.joint_dofs] - self.joint_targets])
         jac = None
         if want_k:
-            data = np.bincount(self._scatter, minlength=self._nnz, weights=np.concatenate(
-                [k_el.ravel()[self._elem_keep], self._joint_values]))
+            data = np.zeros(self._nnz)
+            self.backend.scatter_add(self._k_map, k_el.reshape(-1), data)
+            data[self._joint_positions] += self._joint_values
             n = self.n_unknowns
             jac = sps.csr_matrix((data, self._indices, self._indptr), shape=(n, n))
         self._last_full_force = full

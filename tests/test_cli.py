@@ -59,9 +59,10 @@ def test_unheld_plate_fails_cleanly_and_says_where(tmp_path, capsys):
     code = main(["run", "paper-4.2", "--out", str(out), "--set", "bc=[]"])
     assert code == EXIT_SOLVE_FAILED
     err = capsys.readouterr().err
-    assert "load step 1" in err and "singular" in err
+    assert "rigid-body motion" in err and "translation along x" in err
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["solver"]["converged"] is False and "singular" in summary["solver"]["message"]
+    assert summary["solver"]["converged"] is False
+    assert "rigid-body motion" in summary["solver"]["message"]
 
 
 def test_list_and_explain(capsys):
