@@ -24,7 +24,7 @@ from .checkpoint import Checkpoint
 from .errors import SolveError
 from .kernels import KernelError
 from .problem import Problem
-from .scene import DynamicSettings
+from .scene import NEWTON_VARIANTS, DynamicSettings
 from .static import LinearSolver, SingularMatrix
 
 __all__ = ["DynamicResult", "DynamicStep", "alpha_parameters", "beta_prime", "iteration_matrix",
@@ -33,9 +33,8 @@ __all__ = ["DynamicResult", "DynamicStep", "alpha_parameters", "beta_prime", "it
 MAX_CUTS = 10  # halvings of the time step before giving up
 MAX_ITERATIONS = 20
 TOLERANCE = 1e-10
-NEWTON_VARIANTS = ("modified", "full")
 # modified Newton refactorizes when the scaled residual falls by less than this per iteration
-CONTRACTION_LIMIT = 0.25
+CONTRACTION_LIMIT = 0.5
 ROUNDOFF_FLOOR = 1e-6  # ... unless the residual is already this far below the step's first
 PROGRESS_MIN_STEPS = 200
 
@@ -350,12 +349,13 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
                   tolerance: float = TOLERANCE, max_iterations: int = MAX_ITERATIONS,
                   scaled: bool = True, resume: Checkpoint | None = None,
                   on_checkpoint: Callable[[Checkpoint], None] | None = None,
-                  checkpoint_every: int = 0, newton: str = "modified") -> DynamicResult:
+                  checkpoint_every: int = 0, newton: str | None = None) -> DynamicResult:
     """Integrate from t = 0 to ``settings.t_end`` with fixed step ``settings.dt``.
 
-    ``newton``: "modified" (default: keeps each step's first factorization while the
-    residual contracts by CONTRACTION_LIMIT per iteration) or "full" (refactorizes every
-    iteration); both converge to the same tolerance.
+    ``newton`` (default: the scene's ``dynamic.newton``): "modified" (keeps a factorization,
+    also into the next steps of the same size, while the residual contracts by
+    CONTRACTION_LIMIT per iteration) or "full" (refactorizes every iteration); both converge
+    to the same tolerance.
 
     ``resume`` continues from a :class:`~piezoancf.checkpoint.Checkpoint` (its state and
     history; the result is the uninterrupted run's, bit for bit). ``on_checkpoint`` receives
@@ -372,7 +372,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
         raise SolveError("dynamic set-up", "no [dynamic] settings (t_end, dt)")
     result = DynamicResult(rho_inf=settings.rho_inf, dt=settings.dt)
     integ = _Integrator(problem, settings.rho_inf, tolerance, max_iterations, result, scaled,
-                        newton)
+                        newton or settings.newton)
     x_ref = problem.reference_state()
     x_init = x_ref.copy() if x0 is None else np.asarray(x0, dtype=float).copy()
     if resume is not None:

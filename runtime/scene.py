@@ -108,11 +108,16 @@ BC_KEYS = ("at", "fix")
 JOINT_KEYS = ("kind", "at", "position")
 PROBE_KEYS = ("name", "at", "quantities")
 STATIC_KEYS = ("steps", "tolerance", "max_iterations")
-DYNAMIC_KEYS = ("t_end", "dt", "rho_inf", "output_every")
+DYNAMIC_KEYS = ("t_end", "dt", "rho_inf", "output_every", "newton")
+NEWTON_VARIANTS = ("modified", "full")
 OUTPUT_KEYS = ("energy", "fields", "plots")
 QUADRATURE_RANGE = (2, 7)
 #: Relative tolerance (times the plate size) for selections and probes on the plate.
 BOUNDS_RTOL = 1e-9
+#: no SI input of a plate simulation is this large; beyond it, set-up products overflow
+MAX_MAGNITUDE = 1e30
+#: plate dimensions (m): element areas, h^3 and the like stay in the float range
+PLATE_SIZE_RANGE = (1e-9, 1e6)
 
 Vec3 = tuple[float, float, float]
 Coord = float | tuple[float, float]
@@ -244,6 +249,7 @@ class DynamicSettings:
     dt: float
     rho_inf: float = 0.8
     output_every: int = 1
+    newton: str = "modified"  # "modified": keep the factorization while Newton contracts
 
 
 @dataclass(frozen=True)
@@ -349,9 +355,15 @@ def _require(table: Mapping[str, Any], name: str, prefix: str, allowed: str) -> 
 def _float(value: Any, key: str, allowed: str = "a finite number") -> float:
     if not _is_scalar(value):
         raise SceneError(key, f"expected a number, got {_describe(value)}", allowed)
-    result = float(value)
+    try:
+        result = float(value)
+    except OverflowError:  # an integer beyond the float range
+        result = math.inf
     if not math.isfinite(result):
         raise SceneError(key, f"{_leaf(key)} = {_show(value)} is not finite", allowed)
+    if abs(result) > MAX_MAGNITUDE:
+        raise SceneError(key, f"{_leaf(key)} = {_show(value)} is too large (products of such "
+                         "numbers overflow)", f"{allowed}, |value| <= {MAX_MAGNITUDE:g}")
     return result
 
 
@@ -451,6 +463,9 @@ def _material(value: Any, key: str) -> Material:
     _check_keys(table, MATERIAL_KEYS, key)
     for name in ("young", "poisson"):
         _require(table, name, key, "a finite number")
+    for name, v in table.items():
+        if name != "name" and _is_scalar(v):
+            _float(v, f"{key}.{name}")  # finite and not absurdly large (the rest: Material)
     return Material(**table)
 
 
@@ -462,6 +477,11 @@ def _plate(value: Any) -> Plate:
     width = _positive(_require(table, "width", key, "a number > 0 m"), "plate.width", "m")
     thickness = _positive(_require(table, "thickness", key, "a number > 0 m"),
                           "plate.thickness", "m")
+    lo, hi = PLATE_SIZE_RANGE
+    for name, v in (("length", length), ("width", width), ("thickness", thickness)):
+        if not lo <= v <= hi:
+            raise SceneError(f"plate.{name}", f"{name} = {_show(table[name])} m is out of range",
+                             f"{lo:g} m <= {name} <= {hi:g} m")
     mesh_allowed = "two positive integers [nx, ny] (elements along x, y)"
     mesh_raw = _require(table, "mesh", key, mesh_allowed)
     if (
@@ -685,7 +705,10 @@ def _dynamic(value: Any) -> DynamicSettings:
         raise SceneError("dynamic.rho_inf", f"rho_inf = {_show(table['rho_inf'])} is out of range",
                          "a number in [0, 1]")
     output_every = _int(table.get("output_every", 1), "dynamic.output_every", 1)
-    return DynamicSettings(t_end=t_end, dt=dt, rho_inf=rho_inf, output_every=output_every)
+    newton = _choice(table.get("newton", "modified"), "dynamic.newton", NEWTON_VARIANTS,
+                     "Newton variant")
+    return DynamicSettings(t_end=t_end, dt=dt, rho_inf=rho_inf, output_every=output_every,
+                           newton=newton)
 
 
 def _output(value: Any) -> OutputSettings:
