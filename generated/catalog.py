@@ -4,7 +4,7 @@ Catalogue of the generated effect kernels, read by the runtime (both backends).
 """
 
 ABI_VERSION = 1
-SIGNATURE = "235ef5736fd7abba"
+SIGNATURE = "bb500ead036f5af8"
 
 EFFECTS = {
     "membrane": {

@@ -180,6 +180,12 @@ int pz_piezo_element(int n_elem, int n_qp, const double *restrict tab, const dou
                        const double *restrict param, const double *restrict eP, const double *restrict eE,
                        double *restrict W, double *restrict f, double *restrict K)
 {
+    int bad = n_elem; /* the first element with a non-finite result */
+    /* elements write only their own slots: with -fopenmp (PIEZOANCF_OPENMP=1) they are
+     * shared out among threads with no races */
+#ifdef _OPENMP
+#pragma omp parallel for schedule(static) reduction(min:bad)
+#endif
     for (int e = 0; e < n_elem; ++e) {
         const double *xp = eP + 36 * (ptrdiff_t)e;
         const double *xe = eE + 12 * (ptrdiff_t)e;
@@ -306,7 +312,7 @@ int pz_piezo_element(int n_elem, int n_qp, const double *restrict tab, const dou
         if (ke) for (int i = 0; i < NDOF * NDOF; ++i) check += 0.0 * ke[i];
         if (W) W[e] = we;
         if (f) for (int i = 0; i < NDOF; ++i) f[(ptrdiff_t)NDOF * e + i] = fe[i];
-        if (!isfinite(check)) return 1 + e;
+        if (!isfinite(check) && e < bad) bad = e;
     }
-    return 0;
+    return bad < n_elem ? 1 + bad : 0;
 }

@@ -21,6 +21,8 @@ def compile_flags() -> list[str]:
     flags = ["-O3", "-std=c99", "-fno-math-errno", "-ffp-contract=fast"]
     if os.environ.get("PIEZOANCF_PORTABLE", "") not in ("1", "true", "yes"):
         flags.append("-march=native")
+    if os.environ.get("PIEZOANCF_OPENMP", "") in ("1", "true", "yes"):
+        flags.append("-fopenmp")  # element loops over threads (OMP_NUM_THREADS)
     flags += os.environ.get("PIEZOANCF_CFLAGS", "").split()
     return flags
 
@@ -43,6 +45,7 @@ ffibuilder.set_source(
     sources=[os.path.relpath(p) for p in sorted(GENERATED.glob("*.c"))],
     include_dirs=[os.path.relpath(GENERATED)],
     extra_compile_args=_flags,
+    extra_link_args=["-fopenmp"] if "-fopenmp" in _flags else [],
 )
 
 if __name__ == "__main__":

@@ -35,7 +35,10 @@ MAX_ITERATIONS = 20
 TOLERANCE = 1e-10
 # modified Newton refactorizes when the scaled residual falls by less than this per iteration
 CONTRACTION_LIMIT = 0.5
-ROUNDOFF_FLOOR = 1e-6  # ... unless the residual is already this far below the step's first
+REFACTOR_BUDGET = 1.0  # refactorize when the rate predicts more than this share of the
+#                          iteration budget
+FRESH_STEPS_AFTER_STALL = 20  # steps that start with a fresh factorization after a stall
+ROUNDOFF_FLOOR = 1e-10  # ... unless the residual is already this far below the step's first
 PROGRESS_MIN_STEPS = 200
 
 
@@ -123,6 +126,7 @@ class DynamicResult:
     max_iterations: int = 0  # the most Newton iterations any (sub-)step took
     step_iterations: list[int] = field(default_factory=list)  # per nominal step
     cuts: int = 0
+    full_newton_retries: int = 0  # modified-Newton steps that were redone with full Newton
     converged: bool = False
     message: str = ""
     wall_seconds: float = 0.0
@@ -144,6 +148,7 @@ class _Integrator:
             raise ValueError(f"newton: {newton!r}; allowed: {', '.join(NEWTON_VARIANTS)}")
         self.newton = newton
         self.kept = None  # the factorization modified Newton carries between steps
+        self.fresh_steps_left = 0  # steps that start with a fresh factorization
         self.kept_h: float | None = None
         self.p = problem
         self.rho_inf = rho_inf
@@ -183,6 +188,21 @@ class _Integrator:
             return self.linear.solve(jac, rhs, ordering)
         except SingularMatrix as exc:
             raise _NewtonFailed(f"singular Newton matrix: {exc}") from exc
+
+    def _refactorize(self, norm: float, previous: float, norm0: float, it: int) -> bool:
+        """Modified Newton: drop the factorization when the residual contracts too slowly
+        to converge within the iteration budget (or not at all). Near round-off the rate
+        says nothing, so the factorization is kept there."""
+        if norm <= ROUNDOFF_FLOOR * norm0 or not np.isfinite(previous):
+            return False
+        rate = norm / previous
+        if rate > CONTRACTION_LIMIT:
+            return True
+        target = self.tol * norm0
+        if norm <= target or rate <= 0.0:
+            return False
+        needed = np.log(target / norm) / np.log(rate)  # iterations left at this rate
+        return it + needed > REFACTOR_BUDGET * self.max_iterations
 
     def factorize(self, jac, ordering=None):
         try:
@@ -259,6 +279,24 @@ class _Integrator:
 
     # -- one generalized-α step of size h from the state at t_n
     def step(self, state, t_new, h):
+        """One step; with modified Newton, a step that fails is first retried with full
+        Newton (a stale factorization can stall where fresh ones converge) before the
+        caller cuts it."""
+        if self.newton == "full":
+            return self._step(state, t_new, h, full=True)
+        if self.fresh_steps_left > 0:  # no factorization carried into these steps
+            self.fresh_steps_left -= 1
+            self.kept = None
+        try:
+            return self._step(state, t_new, h, full=False)
+        except _NewtonFailed:
+            # where a carried factorization stalled once it tends to stall again: start
+            # the next steps with fresh ones (measured on 4.4: cheaper than full Newton)
+            self.result.full_newton_retries += 1
+            self.fresh_steps_left = FRESH_STEPS_AFTER_STALL
+            return self._step(state, t_new, h, full=True)
+
+    def _step(self, state, t_new, h, full: bool):
         x_n, v_n, vdot_n, a_n, lam_n = state
         p = self.p
         am, af, gamma, beta = self.alpha_m, self.alpha_f, self.gamma, self.beta
@@ -298,9 +336,7 @@ class _Integrator:
             # that sit at round-off above the tolerance (weakly driven potentials)
             norm = np.linalg.norm(factorization.scale * row * r)
             norm0 = norm if it == 1 else norm0
-            # (near round-off the contraction says nothing: keep the factorization there)
-            if self.newton == "full" or (norm > CONTRACTION_LIMIT * previous
-                                         and norm > ROUNDOFF_FLOOR * norm0):
+            if full or self._refactorize(norm, previous, norm0, it):
                 factorization = None
             previous = norm
             d = col * y
@@ -324,7 +360,7 @@ class _Integrator:
                                 f"(last increments |Δq| {np.max(np.abs(dq), initial=0):.2e} m)")
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(lam))):
             raise _NewtonFailed("non-finite state")
-        if self.newton == "modified":
+        if not full:
             self.kept, self.kept_h = factorization, h
         a_new = a + (1.0 - af) / (1.0 - am) * vdot
         self.result.max_iterations = max(self.result.max_iterations, it)

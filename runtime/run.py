@@ -61,46 +61,6 @@ def run_scene(scene: Scene, out_dir: Path, backend: str | None = None,
     return _run_dynamic(problem, writer, summary, start, ck)
 
 
-#: a converged state whose area stretch sqrt(det a_ab) (= |r_x × r_y|) falls below this at a
-#: Gauss point is a collapsed (inverted) element, not a result
-MIN_AREA_STRETCH = 1e-3
-
-
-def gauss_normals(problem: Problem, x: np.ndarray) -> np.ndarray:
-    """``n = r_x × r_y`` at every element's Gauss points: shape (elements, points, 3)."""
-    e = x[problem.mech_dofs].reshape(-1, 12, 3)
-    tab = problem.rule.tab
-    rx = np.einsum("qk,ekc->eqc", tab[:, 1, :], e)
-    ry = np.einsum("qk,ekc->eqc", tab[:, 2, :], e)
-    return np.cross(rx, ry)
-
-
-def check_not_inverted(problem: Problem, x: np.ndarray, x_prev: np.ndarray, where: str) -> None:
-    """Raise SolveError naming the element when the state ``x`` is collapsed or folded.
-
-    Collapsed: |n| = sqrt(det a_ab) ≤ MIN_AREA_STRETCH at a Gauss point (stretch → 0; a
-    Green–Lagrange material does not resist that). Folded: n turned against its direction
-    in the previous converged state ``x_prev`` (n·n_prev ≤ 0; a load step cannot
-    legitimately turn a material element by 90° or more).
-    """
-    n = gauss_normals(problem, x)
-    n_prev = gauss_normals(problem, x_prev)
-    area = np.linalg.norm(n, axis=2)
-    turn = np.einsum("eqc,eqc->eq", n, n_prev)
-    bad = ~np.isfinite(area) | (area <= MIN_AREA_STRETCH) | (turn <= 0.0)
-    if not bad.any():
-        return
-    elem = int(np.flatnonzero(bad.any(axis=1))[0])
-    count = int(bad.any(axis=1).sum())
-    cx, cy = problem.mesh.nodes[problem.mesh.elements[elem]].mean(axis=0)
-    raise SolveError(where, f"element {elem} (centre x = {cx:.4g} m, y = {cy:.4g} m; "
-                     f"{count} element(s) in all) inverted: area stretch sqrt(det a) = "
-                     f"{np.nanmin(area[elem]):.3g}, normal turned by "
-                     f"{'≥ 90°' if (turn[elem] <= 0).any() else '< 90°'} in one load step; "
-                     "the material has collapsed (stretch → 0), not a result (if the plate "
-                     "really turns that far in one step, use more load steps)")
-
-
 def _kernel_time(problem: Problem) -> dict[str, float]:
     return {k: round(v, 6) for k, v in sorted(problem.kernel_seconds.items())}
 
@@ -108,14 +68,8 @@ def _kernel_time(problem: Problem) -> dict[str, float]:
 def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
                 start: float) -> dict[str, Any]:
     finished: list[StaticStep] = []
-    x_ref = problem.reference_state()
 
     def on_step(step: StaticStep) -> None:
-        load = ", ".join(f"load.{i}: {load_value(problem, i, step.factor)}"
-                         for i in range(len(problem.scene.loads)))
-        check_not_inverted(problem, step.x, finished[-1].x if finished else x_ref,
-                           f"load step {len(finished) + 1} (load factor {step.factor:.6g}"
-                           + (f"; {load}" if load else "") + ")")
         finished.append(step)
         writer.write_step(step.factor, step.x, {"lam": step.lam})
         summary["probes"] = problem.probe_values(step.x)
@@ -165,19 +119,6 @@ class RunInterrupted(SolveError):
 
 def _why(exc: BaseException) -> str:
     return str(exc) or "Ctrl-C"
-
-
-def load_value(problem: Problem, i: int, factor: float) -> str:
-    """The i-th load's magnitude at a load factor, for messages (``q = 2.3 C/m^2``)."""
-    load = problem.scene.loads[i]
-    for name, unit in (("value", ""), ("moment", " N m"), ("force", " N"),
-                       ("traction", " Pa"), ("g", " m/s^2")):
-        v = getattr(load, name, None)
-        if v is not None:
-            v = np.asarray(v, dtype=float) * factor
-            shown = f"{float(v):.6g}" if v.ndim == 0 else "[" + ", ".join(f"{c:.6g}" for c in v) + "]"
-            return f"{load.kind} {name} = {shown}{unit}"
-    return f"{load.kind} × {factor:.6g}"
 
 
 def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any],

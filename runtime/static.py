@@ -19,13 +19,17 @@ import numpy as np
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
+from .checks import inverted_element, load_value, rigid_body_modes
 from .errors import SolveError
 from .kernels import KernelError
 from .problem import Problem
 from .scene import StaticSettings
 
 MAX_CUTS = 12  # halvings of the load increment before giving up
-RESIDUAL_GROWTH_LIMIT = 1e3  # a Newton step may raise the scaled residual this much
+# a Newton step may raise the scaled residual this much (measured: the first step of an
+# h/L = 1e-4 plate raises it ~3e4 and converges); NaN, kernel errors and inverted
+# elements are what the line search and the inversion check are for
+RESIDUAL_GROWTH_LIMIT = 1e8
 
 
 class Factorization:
@@ -185,7 +189,8 @@ def newton(problem: Problem, x: np.ndarray, lam: np.ndarray, scales: dict[int, f
         try:
             dx = linear.solve(jac, -r, problem.ordering)
         except SingularMatrix as exc:
-            raise _NewtonFailed(f"singular Newton matrix: {exc}") from exc
+            raise _NewtonFailed(f"singular Newton matrix (rigid-body motion or a mechanism): "
+                                f"{exc}") from exc
         # merit: the residual in the scaled unknowns (√energy per unknown), so the
         # mechanical (N) and electric (C) rows are comparable
         weight = linear.scale
@@ -232,6 +237,12 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
     """Load-stepped Newton; every converged step is passed to ``on_step`` as it finishes."""
     settings = settings or problem.scene.static
     steps = max([settings.steps] + [load.steps or 1 for load in problem.scene.loads])
+    free_motions = rigid_body_modes(problem)
+    if free_motions:
+        raise SolveError("static set-up (reference state)", "the plate has rigid-body motion: "
+                         f"{', '.join(free_motions)} not held by any bc or joint (the Newton "
+                         'matrix is singular); add a [[bc]] (e.g. fix = "clamp" on an edge, '
+                         "or pins) or a [[joint]]")
     result = StaticResult()
     linear = LinearSolver()
     x = problem.reference_state()
@@ -243,11 +254,19 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
         scales = problem.load_scales(target)
         try:
             x_new, lam_new, its = newton(problem, x, lam, scales, settings, result, linear)
+            # a converged but collapsed or folded plate is not a result: cut the increment
+            # (a real fold is then caught with a smaller step), and name the element if not
+            inverted = inverted_element(problem, x_new, x)
+            if inverted is not None:
+                raise _NewtonFailed(inverted)
         except _NewtonFailed as exc:
             result.cuts += 1
             cuts_in_row += 1
             if cuts_in_row > MAX_CUTS:
-                where = f"load step {step_no + 1} (load factor {target:.6g})"
+                loads = "; ".join(f"load.{i}: {load_value(problem, i, target)}"
+                                  for i in range(len(problem.scene.loads)))
+                where = f"load step {step_no + 1} (load factor {target:.6g}" + \
+                    (f"; {loads})" if loads else ")")
                 result.message = f"{where}: {exc}; gave up after {MAX_CUTS} halvings"
                 result.solve_seconds = linear.seconds
                 raise SolveError(where, f"{exc}; gave up after {MAX_CUTS} halvings of the "

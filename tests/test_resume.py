@@ -153,6 +153,30 @@ def test_keyboard_interrupt_writes_where_it_stopped(scene_file: Path, tmp_path: 
     assert summary["solver"]["steps"] >= 1
 
 
+def test_static_interrupt_keeps_finished_load_steps(tmp_path: Path, monkeypatch):
+    scene = load_scene_file("hard-rollup", ["static.steps=8", "load.0.moment=0.2"])
+    calls = {"n": 0}
+    original = Problem.residual_and_jacobian
+
+    def interrupt_later(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 30:
+            raise KeyboardInterrupt
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(Problem, "residual_and_jacobian", interrupt_later)
+    with pytest.raises(SolveError, match="interrupted at load factor"):
+        run_scene(scene, tmp_path / "static")
+    summary = json.loads((tmp_path / "static" / "summary.json").read_text())
+    assert summary["solver"]["converged"] is False
+    done = summary["solver"]["load_steps"]
+    assert done >= 1 and f"load step {done + 1}" in summary["solver"]["message"]
+    steps = sorted((tmp_path / "static" / "steps").glob("step_*.npz"))
+    assert len(steps) == done
+    for path in steps:
+        assert np.all(np.isfinite(np.load(path)["x"]))
+
+
 def _poison(monkeypatch, bad_calls):
     original = Problem.residual_and_jacobian
     calls = {"n": 0}

@@ -18,11 +18,13 @@ import datetime
 import math
 import subprocess
 import sys
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import hypothesis.strategies as st
+import numpy as np
+import pytest
+import tomllib
 from hypothesis import HealthCheck, given, settings
 
 from piezoancf.errors import SceneError
@@ -34,7 +36,7 @@ MAX_ELEMENTS_TO_BUILD = 64  # Problem() only for small meshes (huge meshes are l
 
 BAD_VALUES: list[Any] = [
     math.nan, math.inf, -math.inf, 0, 0.0, -1, -1.0, -1e-300, 1e300, 10**30, -(10**30),
-    1e-320, 2**63, True, False, "", "x", "clamp", "all", "pvdf", "nan", [], [0], [1, 2],
+    1e-320, 2**63, 10**400, 1e31, -1e29, True, False, "", "x", "clamp", "all", "pvdf", "nan", [], [0], [1, 2],
     [0.0, 0.0, 0.0], [1, 2, 3, 4], [math.nan, 0, 0], ["a", "b"], [[1, 2], [3, 4]], {},
     {"x": 0.0}, {"x": [0.0, 0.05]}, {"y": -1.0}, {"x": 5.0, "y": 5.0}, {"x": [0.1, 0.0]},
     {"x": "0"}, {"z": 1}, {"a": {"b": 1}}, [{"x": 0.0}], 0.5, 1.0, 0.1, 1, 2, 3, 7, 8,
@@ -106,9 +108,12 @@ def mutated_scenes(draw) -> dict:
         elif how == "scale" and isinstance(parent[last], (int, float)) \
                 and not isinstance(parent[last], bool):
             factor = draw(st.sampled_from([-1, 0, 1e-12, 0.5, 2, 10, 1e6, 1e12, math.inf]))
-            value = parent[last] * factor
-            parent[last] = int(value) if isinstance(parent[last], int) and math.isfinite(
-                value) else value
+            try:
+                value = parent[last] * factor
+                parent[last] = int(value) if isinstance(parent[last], int) and math.isfinite(
+                    value) else value
+            except OverflowError:  # an integer too large for a float
+                parent[last] = -parent[last]
         else:
             parent[last] = bad_value(draw)
     return doc
@@ -118,7 +123,8 @@ def n_elements(scene) -> int:
     return scene.plate.mesh[0] * scene.plate.mesh[1]
 
 
-@settings(max_examples=2500, deadline=None, derandomize=True,
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # an overflow or NaN in set-up is a bug
+@settings(max_examples=10000, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(mutated_scenes())
 def test_mutated_scenes_are_accepted_or_rejected_cleanly(doc):
@@ -130,9 +136,14 @@ def test_mutated_scenes_are_accepted_or_rejected_cleanly(doc):
         return
     if n_elements(scene) <= MAX_ELEMENTS_TO_BUILD:
         try:
-            Problem(scene, "python")
+            problem = Problem(scene, "python")
         except SceneError as exc:
             assert exc.key and "\n" not in str(exc)
+            return
+        for vec in problem.load_vectors.values():  # the set-up's numbers are numbers
+            assert np.all(np.isfinite(vec))
+        if problem.mass_full is not None:
+            assert np.all(np.isfinite(problem.mass_full))
 
 
 def test_every_packaged_scene_builds():
@@ -147,6 +158,8 @@ BAD_CLI = [  # (override, key named in the message)
     ("plate.mesh=[0,4]", "plate.mesh"),
     ("load.0.value=nan", "load.0.value"),
     ("bc.0.at={x=5.0}", "bc.0.at.x"),
+    ("bc.0.at={x=0.055,y=0.0}", "bc.0.at"),  # a mesh-level check: matches no node
+    ("plate.length=1e300", "plate.length"),  # found by the fuzzer: overflowed the set-up
 ]
 
 
