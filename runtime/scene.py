@@ -112,6 +112,7 @@ DYNAMIC_KEYS = ("t_end", "dt", "rho_inf", "output_every", "newton")
 NEWTON_VARIANTS = ("modified", "full")
 OUTPUT_KEYS = ("energy", "fields", "plots")
 QUADRATURE_RANGE = (2, 7)
+MAX_ELEMENTS = 1_000_000  # 1000×1000: the element Jacobians alone already need ~18 GB
 #: Relative tolerance (times the plate size) for selections and probes on the plate.
 BOUNDS_RTOL = 1e-9
 #: no SI input of a plate simulation is this large; beyond it, set-up products overflow
@@ -492,6 +493,10 @@ def _plate(value: Any) -> Plate:
         raise SceneError("plate.mesh", f"mesh = {_show(mesh_raw)} is not two positive integers",
                          mesh_allowed)
     mesh = (int(mesh_raw[0]), int(mesh_raw[1]))
+    if mesh[0] * mesh[1] > MAX_ELEMENTS:
+        raise SceneError("plate.mesh", f"mesh = {_show(mesh_raw)} has {mesh[0] * mesh[1]} "
+                         "elements, more than piezoancf accepts",
+                         f"at most {MAX_ELEMENTS} elements (e.g. [1000, 1000])")
     quadrature = _int(table.get("quadrature", 5), "plate.quadrature", *QUADRATURE_RANGE)
     origin = _vec3(table.get("origin", (0.0, 0.0, 0.0)), "plate.origin")
     return Plate(length=length, width=width, thickness=thickness, mesh=mesh,

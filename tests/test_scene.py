@@ -500,3 +500,12 @@ def test_material_table_in_scene_is_validated_by_material() -> None:
         load_scene_dict(data)
     assert info.value.key == "material.d32"
     assert isinstance(load_scene_dict(base()).material, Material)
+
+
+def test_a_mesh_too_large_for_any_machine_is_a_scene_error():
+    from piezoancf.errors import SceneError as Error
+    from piezoancf.scene import load_scene_file as load
+
+    with pytest.raises(Error) as info:
+        load("paper-4.1", ["plate.mesh=[100000,100000]"])
+    assert info.value.key == "plate.mesh" and "1000000" in str(info.value)
