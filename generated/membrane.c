@@ -246,11 +246,11 @@ int pz_membrane_element(int n_elem, int n_qp, const double *restrict tab, const 
                 double dT[NM][12]; /* dT[a][k] = D_a[k] */
                 for (int a = 0; a < NM; ++a)
                     for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
-                /* g3[b][c][d][k] = sum_a H[3a+c][3b+d] D_a[k] */
+                /* g3[b][c][d][k] = sum_a H[3a+c][3b+d] D_a[k], for the pairs c <= d used below */
                 double g3[NM][3][3][12];
                 for (int b = 0; b < NM; ++b)
                     for (int c = 0; c < 3; ++c)
-                        for (int d = 0; d < 3; ++d) {
+                        for (int d = c; d < 3; ++d) {
                             double acc[12] = {0.0};
                             for (int a = 0; a < NM; ++a) {
                                 const double hv = h[(3 * a + c) * NV + 3 * b + d];

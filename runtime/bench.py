@@ -70,7 +70,7 @@ def contraction_flops(effect: str, jacobian: bool) -> int:
     flops = 2 * 12 * nv * 2  # gather and force: one multiply-add per term
     if jacobian:
         flops += nv * nv  # h *= weight
-        flops += 2 * (nm * 9 * nm * 12 + 6 * nm * 144)  # g3 and the K_PP blocks
+        flops += 2 * (nm * 6 * nm * 12 + 6 * nm * 144)  # g3 and K_PP, 6 component pairs
         if nm and ne:
             flops += 2 * (3 * ne * nm * 12 + 3 * ne * 144)  # K_PE
         flops += 2 * (ne * ne * 12 + ne * 144)  # K_EE
