@@ -171,6 +171,7 @@ def run_bench(what: str, json_path: Path | None, with_codegen: bool = False,
         result["newton"] = newton_records()
     if what in ("dynamic", "all"):
         result["dynamic"] = dynamic_records()
+        result["static_newton"] = static_newton_records()
     if what in ("scaling", "all"):
         result["scaling"] = scaling_records(plot=plot)
     if json_path is not None:
@@ -260,6 +261,40 @@ def dynamic_records(cases: tuple[tuple[int, float], ...] = ((6, 1.0), (12, 0.1))
         print(f"{r['scene']:<10} {r['mesh']:>3}×{r['mesh']:<2} {r['steps']:>6} {r['newton']:>9} "
               f"{r['wall_s']:>8.2f} {r['ms_per_step']:>8.2f} {r['iterations_per_step']:>9.2f} "
               f"{r['assembly_s']:>11.2f} {r['linear_solve_s']:>7.2f}")
+    return records
+
+
+def static_newton_records(meshes: tuple[tuple[int, int], ...] = ((16, 1), (32, 2))
+                          ) -> list[dict[str, Any]]:
+    """Full against modified Newton on the end-shear cantilever (L = 10, b = 1, h = 0.1,
+    E = 1.2e6, ν = 0, tip force 4 in 10 load steps; the tip rises to about 0.67 L)."""
+    from .problem import Problem
+    from .scene import NEWTON_VARIANTS, load_scene_dict
+    from .static import solve_static
+
+    records = []
+    for mesh in meshes:
+        for newton in NEWTON_VARIANTS:
+            scene = load_scene_dict({
+                "name": "end-shear", "material": {"young": 1.2e6, "poisson": 0.0},
+                "plate": {"length": 10.0, "width": 1.0, "thickness": 0.1, "mesh": list(mesh)},
+                "bc": [{"at": {"x": 0.0}, "fix": "clamp"}],
+                "load": [{"kind": "edge_force", "at": {"x": 10.0}, "force": [0.0, 0.0, 4.0]}],
+                "probe": [{"name": "tip", "at": {"x": 10.0, "y": 0.5}}],
+                "static": {"steps": 10, "newton": newton}})
+            problem = Problem(scene)
+            start = time.perf_counter()
+            result = solve_static(problem)
+            wall = time.perf_counter() - start
+            tip = problem.probe_values(result.steps[-1].x)["tip"]
+            records.append({"scene": "end-shear", "mesh": f"{mesh[0]}x{mesh[1]}",
+                            "newton": newton, "iterations": result.newton_iterations,
+                            "wall_ms": wall * 1e3, "tip_ux": tip["ux"], "tip_uz": tip["uz"]})
+    print(f"{'scene':<10} {'mesh':>6} {'newton':>9} {'its':>5} {'wall ms':>8} {'tip ux':>12} "
+          f"{'tip uz':>12}")
+    for r in records:
+        print(f"{r['scene']:<10} {r['mesh']:>6} {r['newton']:>9} {r['iterations']:>5} "
+              f"{r['wall_ms']:>8.1f} {r['tip_ux']:>12.8f} {r['tip_uz']:>12.8f}")
     return records
 
 

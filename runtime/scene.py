@@ -107,7 +107,7 @@ MATERIAL_KEYS = (
 BC_KEYS = ("at", "fix")
 JOINT_KEYS = ("kind", "at", "position")
 PROBE_KEYS = ("name", "at", "quantities")
-STATIC_KEYS = ("steps", "tolerance", "max_iterations")
+STATIC_KEYS = ("steps", "tolerance", "max_iterations", "newton")
 DYNAMIC_KEYS = ("t_end", "dt", "rho_inf", "output_every", "newton")
 NEWTON_VARIANTS = ("modified", "full")
 OUTPUT_KEYS = ("energy", "fields", "plots")
@@ -242,6 +242,7 @@ class StaticSettings:
     steps: int = 1
     tolerance: float = 1e-10
     max_iterations: int = 30
+    newton: str = "full"  # "modified": keep the factorization while Newton contracts
 
 
 @dataclass(frozen=True)
@@ -693,6 +694,8 @@ def _static(value: Any) -> StaticSettings:
         steps=_int(table.get("steps", 1), "static.steps", 1),
         tolerance=_positive(table.get("tolerance", 1e-10), "static.tolerance"),
         max_iterations=_int(table.get("max_iterations", 30), "static.max_iterations", 1),
+        newton=_choice(table.get("newton", "full"), "static.newton", NEWTON_VARIANTS,
+                       "Newton variant"),
     )
 
 

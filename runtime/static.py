@@ -26,6 +26,7 @@ from .problem import Problem
 from .scene import StaticSettings
 
 MAX_CUTS = 12  # halvings of the load increment before giving up
+CONTRACTION_LIMIT = 0.25  # modified Newton refactorizes when the residual falls slower
 # a Newton step may raise the scaled residual this much (measured: the first step of an
 # h/L = 1e-4 plate raises it ~3e4 and converges); NaN, kernel errors and inverted
 # elements are what the line search and the inversion check are for
@@ -172,28 +173,42 @@ def _increment_ok(problem: Problem, dx: np.ndarray, x: np.ndarray, tol: float) -
 def newton(problem: Problem, x: np.ndarray, lam: np.ndarray, scales: dict[int, float],
            settings: StaticSettings, result: StaticResult,
            linear: LinearSolver) -> tuple[np.ndarray, np.ndarray, int]:
-    """Newton with a backtracking line search on ‖R‖; raises _NewtonFailed."""
+    """Newton with a backtracking line search on ‖R‖; raises _NewtonFailed.
+
+    ``settings.newton == "modified"`` keeps the factorization (``linear.last``, also from
+    the previous load step) while the scaled residual falls by CONTRACTION_LIMIT per
+    iteration, and then needs only force evaluations; "full" refactorizes every iteration.
+    """
     x = problem.prescribed(x.copy(), scales)
     lam = lam.copy()
     n_free = problem.free.size
+    modified = settings.newton == "modified"
+    factorization = linear.last if modified else None
+    r: np.ndarray | None = None  # the residual at x, when the line search already has it
     norm0 = None
     for it in range(1, settings.max_iterations + 1):
         start = time.perf_counter()
         try:
-            r, jac = problem.residual_and_jacobian(x, lam, scales)
+            if factorization is None or r is None:
+                r, jac = problem.residual_and_jacobian(x, lam, scales,
+                                                       want_k=factorization is None)
         except KernelError as exc:
             raise _NewtonFailed(str(exc)) from exc
         result.assembly_seconds += time.perf_counter() - start
         if not np.all(np.isfinite(r)):
             raise _NewtonFailed("non-finite residual")
         try:
-            dx = linear.solve(jac, -r, problem.ordering)
+            if factorization is None:
+                factorization = linear.factorize(jac, problem.ordering)
+            solve_start = time.perf_counter()
+            dx = factorization.solve(-r)
+            linear.seconds += time.perf_counter() - solve_start
         except SingularMatrix as exc:
             raise _NewtonFailed(f"singular Newton matrix (rigid-body motion or a mechanism): "
                                 f"{exc}") from exc
         # merit: the residual in the scaled unknowns (√energy per unknown), so the
         # mechanical (N) and electric (C) rows are comparable
-        weight = linear.scale
+        weight = factorization.scale
         norm = np.linalg.norm(weight * r)
         norm0 = norm if norm0 is None else norm0
         alpha = 1.0
@@ -216,14 +231,17 @@ def newton(problem: Problem, x: np.ndarray, lam: np.ndarray, scales: dict[int, f
             alpha *= 0.5
         if not ok:
             raise _NewtonFailed("the line search found no acceptable step")
-        x, lam = x_try, lam_try
+        x, lam, r = x_try, lam_try, r_try
         result.newton_iterations += 1
+        norm_new = np.linalg.norm(weight * r_try)
         if alpha == 1.0 and _increment_ok(problem, dx, x, settings.tolerance):
             return x, lam, it
         # or the scaled residual fell by the tolerance from the step's start (the potential
         # increments of a weakly driven field can sit at round-off above tol·|φ|)
-        if alpha == 1.0 and it >= 2 and np.linalg.norm(weight * r_try) <= settings.tolerance * norm0:
+        if alpha == 1.0 and it >= 2 and norm_new <= settings.tolerance * norm0:
             return x, lam, it
+        if not modified or alpha < 1.0 or norm_new > CONTRACTION_LIMIT * norm:
+            factorization = None  # a fresh Jacobian next iteration
     raise _NewtonFailed(f"no convergence in {settings.max_iterations} iterations "
                         f"(residual {norm:.3e}, started at {norm0:.3e})")
 

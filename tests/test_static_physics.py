@@ -301,3 +301,26 @@ def test_c_and_python_backends_agree_on_41():
     assert np.max(np.abs(f_py[:, :36] - f_c[:, :36])) <= 1e-12 * f_scale
     assert np.max(np.abs(f_py[:, 36:] - f_c[:, 36:])) <= 1e-12 * q * L_PATCH**2
     assert np.max(np.abs(k_py - k_c)) <= 1e-12 * np.max(np.abs(k_c))
+
+
+def test_modified_newton_converges_to_the_full_newton_answer():
+    """Both Newton variants stop at the same tolerance, so they agree to it (the reference
+    is the full-Newton run; large rotation: the end-shear cantilever, tip ~0.67 L up)."""
+    results = {}
+    for newton in ("full", "modified"):
+        scene = load_scene_dict({
+            "name": "endshear", "material": {"young": 1.2e6, "poisson": 0.0},
+            "plate": {"length": 10.0, "width": 1.0, "thickness": 0.1, "mesh": [16, 1]},
+            "bc": [{"at": {"x": 0.0}, "fix": "clamp"}],
+            "load": [{"kind": "edge_force", "at": {"x": 10.0}, "force": [0.0, 0.0, 4.0]}],
+            "probe": [{"name": "tip", "at": {"x": 10.0, "y": 0.5}}],
+            "static": {"steps": 10, "newton": newton}})
+        problem = Problem(scene)
+        result = solve_static(problem)
+        results[newton] = (problem.probe_values(result.steps[-1].x)["tip"], result)
+    (full, full_run), (modified, modified_run) = results["full"], results["modified"]
+    assert modified_run.converged and modified_run.cuts == 0
+    for q in ("ux", "uz"):
+        assert abs(modified[q] - full[q]) <= 1e-8 * 10.0, (q, modified[q], full[q])
+    # modified Newton iterates more, each iteration mostly without a factorization
+    assert modified_run.newton_iterations >= full_run.newton_iterations
