@@ -22,7 +22,7 @@ from .effects import EffectPlan, plan_effects
 from .errors import SceneError
 from .generated import shape
 from .kernels import EFFECT_INFO, Backend, load_backend
-from .mesh import PlateMesh
+from .mesh import LOCAL_EDGES, PlateMesh
 from .quadrature import area_rule, edge_rule
 from .scene import MECHANICAL_COMPONENTS, Load, Scene
 
@@ -36,6 +36,25 @@ class EdgeMomentLoad:
     rule_tab: np.ndarray
     rule_wq: np.ndarray
     params: np.ndarray  # with m = 1 N (per unit length); scaled by the load's value
+
+
+def _edge_slope_table(edge: str, xi: np.ndarray, eta: np.ndarray) -> np.ndarray:
+    """Shape table for the edge moment: the edge-normal slope along an element edge,
+    interpolated linearly from the two edge nodes' own slope coordinates.
+
+    The element's own s_x on the edge ξ = 1 also weighs the opposite nodes' r_y (the ANCF
+    plate has no r_xy, so its slopes are not conforming along an edge); integrated against
+    the moment's rotation that coupling warps a one-element-wide loaded edge (measured:
+    ±0.064 in r_y,z at one turn on 16×1, 1.26 % tip error at two turns). The nodal slopes
+    carry the rotation exactly, and a rigid rotation stays exact.
+    """
+    tab = np.zeros((xi.size, 6, 12))
+    (a, b), slot = LOCAL_EDGES[edge], (1 if edge in ("xi0", "xi1") else 2)
+    along = eta if edge in ("xi0", "xi1") else xi
+    row = slot  # row 1 (s_x) feeds r_x, row 2 (s_y) feeds r_y in the kernel
+    tab[:, row, 3 * a + slot] = 1.0 - along
+    tab[:, row, 3 * b + slot] = along
+    return tab
 
 
 def sine(load: Load, t: float) -> float:
@@ -238,7 +257,8 @@ class Problem:
         b0 = np.cross(axis, t0)
         rule = edge_rule(edge, max(self.scene.plate.quadrature, 2), mesh.dx, mesh.dy)
         params = np.array([1.0 / edge_len, cx, cy, *t0, *b0])
-        return EdgeMomentLoad(i, elems, rule.tab, rule.wq, params)
+        return EdgeMomentLoad(i, elems, _edge_slope_table(edge, rule.xi, rule.eta), rule.wq,
+                              params)
 
     def _setup_pattern(self) -> None:
         """CSR pattern of the free unknowns (+ multipliers) and the scatter map, once."""

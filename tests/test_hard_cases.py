@@ -74,10 +74,12 @@ def test_rollup_twice_around_within_one_percent(mesh):
 
 
 def test_rollup_single_element_wide_strip():
-    """16×1: within 1 % up to 1.5 turns; at 2 turns the one-element-wide loaded edge warps
-    (r_y at its two nodes gains opposite z components, ±0.06 at one turn) and the error is
-    1.26 % (measured; 32×1 is worse, 16×2 is 0.24 %): a width effect of the edge moment on
-    an ny = 1 mesh, reported in issue 6. Pinned here so it cannot silently grow."""
+    """16×1: within 1 % up to 1.5 turns; at 2 turns the error is 1.23 % (measured), above the
+    1 % issue 6 asks for. The one-element-wide strip curls across its width all along
+    (r_y,z = ±0.0065 at mid-length at one turn; 16×2: ±0.0017, 0.23 % at 2 turns). The
+    edge moment now acts on the edge nodes' own slopes (problem._edge_slope_table), which
+    removed the warping of the loaded edge (r_y,z ±0.064 → ±0.003) but not this. Pinned
+    here so it cannot silently grow; the 1 % case is open in issue 6."""
     errors, _, _ = rollup_errors((16, 1))
     assert max(errors[t] for t in (0.5, 1.0, 1.5)) <= 1e-2, errors
     assert errors[2.0] <= 1.3e-2, errors
