@@ -56,12 +56,9 @@ class EffectInfo:
         return len(self.components) > 1
 
     @property
-    def uses_mechanical(self) -> bool:
-        return bool(self.mech)
-
-    @property
-    def uses_electric(self) -> bool:
-        return bool(self.elec)
+    def slot(self) -> slice:
+        """Where the kernel's unknowns sit in an element's [e_P (36); e_E (12)]."""
+        return slice(0 if self.mech else 36, 36 + (12 if self.elec else 0))
 
 
 EFFECT_INFO: dict[str, EffectInfo] = {

@@ -354,7 +354,7 @@ class Problem:
             if f is None:
                 f = np.zeros((ne, self.nd))
                 k = np.zeros((ne, self.nd, self.nd)) if want_k else None
-            sl = slice(0 if info.mech else 36, 36 + (12 if info.elec else 0))
+            sl = info.slot
             f[:, sl] += fe
             if want_k:
                 k[:, sl, sl] += ke

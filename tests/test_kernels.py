@@ -248,7 +248,7 @@ def test_fused_kernel_equals_the_sum_of_its_effects(fused, backend_name):
     for name in info.components:
         comp = EFFECT_INFO[name]
         wc, fc, kc = backend[name].element(RULE.tab, RULE.wq, np.array(PARAMS[name]), ep, ee)
-        sl = slice(0 if comp.mech else 36, 36 + (12 if comp.elec else 0))
+        sl = comp.slot
         w_sum += wc
         f_sum[:, sl] += fc
         k_sum[:, sl, sl] += kc
