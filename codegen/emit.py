@@ -79,6 +79,48 @@ def _assignments(d: Derived, key: str, printer, c_style: bool) -> dict:
     return {"temporaries": temps, "outputs": outputs}
 
 
+def _contraction_plan(d: Derived) -> dict:
+    """Which Hessian entries the C contraction K = Σ w Bᵀ H B has to touch.
+
+    The Hessian's structural zeros are known symbolically (curvatures do not couple to
+    r_xy's twist in the isotropic density, the potential couples only to the slopes, the
+    dielectric block is diagonal), so the template unrolls the sums over quantities over
+    the nonzero terms only. Entries are flat indices into the compact NV×NV Hessian.
+    """
+    nv, nm, ne = d.nv, len(d.mech), len(d.elec)
+    nonzero = set()
+    for kind, index, _ in d.variants["wgh"].outputs:
+        if kind == "H":
+            i, j = divmod(index, nv)
+            nonzero |= {(i, j), (j, i)}
+    # g3[b][c][e][k] = Σ_a H[3a+c][3b+e] D_a[k]: (b, c, e, [(a, flat H index)]), c <= e
+    g3 = []
+    for b in range(nm):
+        for c in range(3):
+            for e in range(c, 3):
+                terms = [(a, (3 * a + c) * nv + 3 * b + e) for a in range(nm)
+                         if (3 * a + c, 3 * b + e) in nonzero]
+                g3.append((b, c, e, terms))
+    # K_PP pair (c, e) sums g3[b][c][e] D_b over the b whose g3 row is not identically zero
+    kpp = [(c, e, [b for b, cc, ee, terms in g3 if (cc, ee) == (c, e) and terms])
+           for c in range(3) for e in range(c, 3)]
+    # K_PE: per component c, the electric b and their mechanical sources a
+    kpe = []
+    for c in range(3):
+        for b in range(ne):
+            terms = [(a, (3 * a + c) * nv + 3 * nm + b) for a in range(nm)
+                     if (3 * a + c, 3 * nm + b) in nonzero]
+            if terms:
+                kpe.append((c, b, terms))
+    kee = []
+    for b in range(ne):
+        terms = [(c, (3 * nm + c) * nv + 3 * nm + b) for c in range(ne)
+                 if (3 * nm + c, 3 * nm + b) in nonzero]
+        if terms:
+            kee.append((b, terms))
+    return {"g3": g3, "kpp": kpp, "kpe": kpe, "kee": kee}
+
+
 def _shape_context() -> dict:
     table = shape.table_expressions()
     rows = []
@@ -108,7 +150,8 @@ def render_all() -> dict[str, str]:
     for d in derived:
         c = {k: _assignments(d, k, c_code, True) for k in ("w", "wg", "wgh")}
         py = {k: _assignments(d, k, numpy_code, False) for k in ("w", "wg", "wgh")}
-        files[f"{d.name}.c"] = env.get_template("effect.c.j2").render(d=d, c=c, **common)
+        files[f"{d.name}.c"] = env.get_template("effect.c.j2").render(
+            d=d, c=c, x=_contraction_plan(d), **common)
         files[f"{d.name}.py"] = env.get_template("effect.py.j2").render(d=d, py=py, **common)
     files["kernels.h"] = env.get_template("kernels.h.j2").render(effects=derived, **common)
     files["signature.c"] = env.get_template("signature.c.j2").render(**common)

@@ -606,32 +606,111 @@ int pz_bending_element(int n_elem, int n_qp, const double *restrict tab, const d
              * blocks whose innermost index runs over the 12 shape functions (contiguous, so
              * the compiler vectorizes it); written into K once per element, below. */
             for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
-            {
-                double dT[NM][12]; /* dT[a][k] = D_a[k] */
-                for (int a = 0; a < NM; ++a)
-                    for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
-                /* g3[b][c][d][k] = sum_a H[3a+c][3b+d] D_a[k], for the pairs c <= d used below */
-                double g3[NM][3][3][12];
-                for (int b = 0; b < NM; ++b)
-                    for (int c = 0; c < 3; ++c)
-                        for (int d = c; d < 3; ++d) {
-                            double acc[12] = {0.0};
-                            for (int a = 0; a < NM; ++a) {
-                                const double hv = h[(3 * a + c) * NV + 3 * b + d];
-                                for (int k = 0; k < 12; ++k) acc[k] += hv * dT[a][k];
-                            }
-                            for (int k = 0; k < 12; ++k) g3[b][c][d][k] = acc[k];
-                        }
-                /* kpp[c<=d][k][m] += sum_b g3[b][c][d][k] D_b[m]  (c > d follows by symmetry) */
-                for (int c = 0; c < 3; ++c)
-                    for (int d = c; d < 3; ++d) {
-                        double (*blk)[12] = kpp[pair[c][d]];
-                        for (int b = 0; b < NM; ++b)
-                            for (int k = 0; k < 12; ++k) {
-                                const double gv = g3[b][c][d][k];
-                                for (int m = 0; m < 12; ++m) blk[k][m] += gv * dT[b][m];
-                            }
-                    }
+            double dT[NM][12]; /* dT[a][k] = D_a[k] */
+            for (int a = 0; a < NM; ++a)
+                for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
+            /* g3[b][c][e][k] = sum_a H[3a+c][3b+e] D_a[k] for the pairs c <= e, unrolled over
+             * the structurally nonzero H entries only (codegen knows them) */
+            double g3[NM][3][3][12];
+            for (int k = 0; k < 12; ++k)
+                g3[0][0][0][k] = h[0] * dT[0][k] + h[45] * dT[1][k] + h[90] * dT[2][k] + h[135] * dT[3][k] + h[180] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][0][1][k] = h[1] * dT[0][k] + h[46] * dT[1][k] + h[91] * dT[2][k] + h[136] * dT[3][k] + h[181] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][0][2][k] = h[2] * dT[0][k] + h[47] * dT[1][k] + h[92] * dT[2][k] + h[137] * dT[3][k] + h[182] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][1][1][k] = h[16] * dT[0][k] + h[61] * dT[1][k] + h[106] * dT[2][k] + h[151] * dT[3][k] + h[196] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][1][2][k] = h[17] * dT[0][k] + h[62] * dT[1][k] + h[107] * dT[2][k] + h[152] * dT[3][k] + h[197] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][2][2][k] = h[32] * dT[0][k] + h[77] * dT[1][k] + h[122] * dT[2][k] + h[167] * dT[3][k] + h[212] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][0][0][k] = h[3] * dT[0][k] + h[48] * dT[1][k] + h[93] * dT[2][k] + h[138] * dT[3][k] + h[183] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][0][1][k] = h[4] * dT[0][k] + h[49] * dT[1][k] + h[94] * dT[2][k] + h[139] * dT[3][k] + h[184] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][0][2][k] = h[5] * dT[0][k] + h[50] * dT[1][k] + h[95] * dT[2][k] + h[140] * dT[3][k] + h[185] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][1][1][k] = h[19] * dT[0][k] + h[64] * dT[1][k] + h[109] * dT[2][k] + h[154] * dT[3][k] + h[199] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][1][2][k] = h[20] * dT[0][k] + h[65] * dT[1][k] + h[110] * dT[2][k] + h[155] * dT[3][k] + h[200] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][2][2][k] = h[35] * dT[0][k] + h[80] * dT[1][k] + h[125] * dT[2][k] + h[170] * dT[3][k] + h[215] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[2][0][0][k] = h[6] * dT[0][k] + h[51] * dT[1][k] + h[96] * dT[2][k] + h[141] * dT[3][k];
+            for (int k = 0; k < 12; ++k)
+                g3[2][0][1][k] = h[7] * dT[0][k] + h[52] * dT[1][k] + h[97] * dT[2][k] + h[142] * dT[3][k];
+            for (int k = 0; k < 12; ++k)
+                g3[2][0][2][k] = h[8] * dT[0][k] + h[53] * dT[1][k] + h[98] * dT[2][k] + h[143] * dT[3][k];
+            for (int k = 0; k < 12; ++k)
+                g3[2][1][1][k] = h[22] * dT[0][k] + h[67] * dT[1][k] + h[112] * dT[2][k] + h[157] * dT[3][k];
+            for (int k = 0; k < 12; ++k)
+                g3[2][1][2][k] = h[23] * dT[0][k] + h[68] * dT[1][k] + h[113] * dT[2][k] + h[158] * dT[3][k];
+            for (int k = 0; k < 12; ++k)
+                g3[2][2][2][k] = h[38] * dT[0][k] + h[83] * dT[1][k] + h[128] * dT[2][k] + h[173] * dT[3][k];
+            for (int k = 0; k < 12; ++k)
+                g3[3][0][0][k] = h[9] * dT[0][k] + h[54] * dT[1][k] + h[99] * dT[2][k] + h[144] * dT[3][k];
+            for (int k = 0; k < 12; ++k)
+                g3[3][0][1][k] = h[10] * dT[0][k] + h[55] * dT[1][k] + h[100] * dT[2][k] + h[145] * dT[3][k];
+            for (int k = 0; k < 12; ++k)
+                g3[3][0][2][k] = h[11] * dT[0][k] + h[56] * dT[1][k] + h[101] * dT[2][k] + h[146] * dT[3][k];
+            for (int k = 0; k < 12; ++k)
+                g3[3][1][1][k] = h[25] * dT[0][k] + h[70] * dT[1][k] + h[115] * dT[2][k] + h[160] * dT[3][k];
+            for (int k = 0; k < 12; ++k)
+                g3[3][1][2][k] = h[26] * dT[0][k] + h[71] * dT[1][k] + h[116] * dT[2][k] + h[161] * dT[3][k];
+            for (int k = 0; k < 12; ++k)
+                g3[3][2][2][k] = h[41] * dT[0][k] + h[86] * dT[1][k] + h[131] * dT[2][k] + h[176] * dT[3][k];
+            for (int k = 0; k < 12; ++k)
+                g3[4][0][0][k] = h[12] * dT[0][k] + h[57] * dT[1][k] + h[192] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[4][0][1][k] = h[13] * dT[0][k] + h[58] * dT[1][k] + h[193] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[4][0][2][k] = h[14] * dT[0][k] + h[59] * dT[1][k] + h[194] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[4][1][1][k] = h[28] * dT[0][k] + h[73] * dT[1][k] + h[208] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[4][1][2][k] = h[29] * dT[0][k] + h[74] * dT[1][k] + h[209] * dT[4][k];
+            for (int k = 0; k < 12; ++k)
+                g3[4][2][2][k] = h[44] * dT[0][k] + h[89] * dT[1][k] + h[224] * dT[4][k];
+            /* kpp[c<=e][k][m] += sum_b g3[b][c][e][k] D_b[m]  (c > e follows by symmetry).
+             * The sum over b runs innermost on a row held in registers, so each accumulator
+             * row is loaded and stored once per point. The diagonal blocks (c = e) are
+             * symmetric: only m >= 4*floor(k/4) is accumulated (whole 4-wide chunks). */
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[0][k];
+                const int m0 = 4 * (k / 4);
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][0][0][k] * dT[0][m] + g3[1][0][0][k] * dT[1][m] + g3[2][0][0][k] * dT[2][m] + g3[3][0][0][k] * dT[3][m] + g3[4][0][0][k] * dT[4][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[1][k];
+                const int m0 = 0;
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][0][1][k] * dT[0][m] + g3[1][0][1][k] * dT[1][m] + g3[2][0][1][k] * dT[2][m] + g3[3][0][1][k] * dT[3][m] + g3[4][0][1][k] * dT[4][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[2][k];
+                const int m0 = 0;
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][0][2][k] * dT[0][m] + g3[1][0][2][k] * dT[1][m] + g3[2][0][2][k] * dT[2][m] + g3[3][0][2][k] * dT[3][m] + g3[4][0][2][k] * dT[4][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[3][k];
+                const int m0 = 4 * (k / 4);
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][1][1][k] * dT[0][m] + g3[1][1][1][k] * dT[1][m] + g3[2][1][1][k] * dT[2][m] + g3[3][1][1][k] * dT[3][m] + g3[4][1][1][k] * dT[4][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[4][k];
+                const int m0 = 0;
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][1][2][k] * dT[0][m] + g3[1][1][2][k] * dT[1][m] + g3[2][1][2][k] * dT[2][m] + g3[3][1][2][k] * dT[3][m] + g3[4][1][2][k] * dT[4][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[5][k];
+                const int m0 = 4 * (k / 4);
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][2][2][k] * dT[0][m] + g3[1][2][2][k] * dT[1][m] + g3[2][2][2][k] * dT[2][m] + g3[3][2][2][k] * dT[3][m] + g3[4][2][2][k] * dT[4][m];
             }
         }
         if (ke) {
@@ -640,7 +719,8 @@ int pz_bending_element(int n_elem, int n_qp, const double *restrict tab, const d
                     for (int k = 0; k < 12; ++k)
                         for (int m = 0; m < 12; ++m)
                             ke[(ptrdiff_t)(3 * k + c) * NDOF + 3 * m + d] =
-                                c <= d ? kpp[pair[c][d]][k][m] : kpp[pair[d][c]][m][k];
+                                c < d || (c == d && k <= m) ? kpp[pair[c][d]][k][m]
+                                                            : kpp[pair[d][c]][m][k];
         }
         /* any NaN or Inf turns the check into NaN (x * 0 is NaN only for non-finite x) */
         double check = we;

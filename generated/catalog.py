@@ -4,7 +4,7 @@ Catalogue of the generated effect kernels, read by the runtime (both backends).
 """
 
 ABI_VERSION = 1
-SIGNATURE = "d46b785cc593cbe0"
+SIGNATURE = "6299444847fb592e"
 
 EFFECTS = {
     "membrane": {

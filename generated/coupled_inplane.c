@@ -347,55 +347,110 @@ int pz_coupled_inplane_element(int n_elem, int n_qp, const double *restrict tab,
              * blocks whose innermost index runs over the 12 shape functions (contiguous, so
              * the compiler vectorizes it); written into K once per element, below. */
             for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
-            {
-                double dT[NM][12]; /* dT[a][k] = D_a[k] */
-                for (int a = 0; a < NM; ++a)
-                    for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
-                /* g3[b][c][d][k] = sum_a H[3a+c][3b+d] D_a[k], for the pairs c <= d used below */
-                double g3[NM][3][3][12];
-                for (int b = 0; b < NM; ++b)
-                    for (int c = 0; c < 3; ++c)
-                        for (int d = c; d < 3; ++d) {
-                            double acc[12] = {0.0};
-                            for (int a = 0; a < NM; ++a) {
-                                const double hv = h[(3 * a + c) * NV + 3 * b + d];
-                                for (int k = 0; k < 12; ++k) acc[k] += hv * dT[a][k];
-                            }
-                            for (int k = 0; k < 12; ++k) g3[b][c][d][k] = acc[k];
-                        }
-                /* kpp[c<=d][k][m] += sum_b g3[b][c][d][k] D_b[m]  (c > d follows by symmetry) */
-                for (int c = 0; c < 3; ++c)
-                    for (int d = c; d < 3; ++d) {
-                        double (*blk)[12] = kpp[pair[c][d]];
-                        for (int b = 0; b < NM; ++b)
-                            for (int k = 0; k < 12; ++k) {
-                                const double gv = g3[b][c][d][k];
-                                for (int m = 0; m < 12; ++m) blk[k][m] += gv * dT[b][m];
-                            }
-                    }
-                /* kpe[c][k][m] += sum_{a,b} D_a[k] H[3a+c][3NM+b] E_b[m] */
-                for (int c = 0; c < 3; ++c)
-                    for (int b = 0; b < NE; ++b) {
-                        double ge[12] = {0.0};
-                        for (int a = 0; a < NM; ++a) {
-                            const double hv = h[(3 * a + c) * NV + 3 * NM + b];
-                            for (int k = 0; k < 12; ++k) ge[k] += hv * dT[a][k];
-                        }
-                        const double *eb = tq + 12 * elec_row[b];
-                        for (int k = 0; k < 12; ++k)
-                            for (int m = 0; m < 12; ++m) kpe[c][k][m] += ge[k] * eb[m];
-                    }
+            double dT[NM][12]; /* dT[a][k] = D_a[k] */
+            for (int a = 0; a < NM; ++a)
+                for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
+            /* g3[b][c][e][k] = sum_a H[3a+c][3b+e] D_a[k] for the pairs c <= e, unrolled over
+             * the structurally nonzero H entries only (codegen knows them) */
+            double g3[NM][3][3][12];
+            for (int k = 0; k < 12; ++k)
+                g3[0][0][0][k] = h[0] * dT[0][k] + h[27] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][0][1][k] = h[1] * dT[0][k] + h[28] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][0][2][k] = h[2] * dT[0][k] + h[29] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][1][1][k] = h[10] * dT[0][k] + h[37] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][1][2][k] = h[11] * dT[0][k] + h[38] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][2][2][k] = h[20] * dT[0][k] + h[47] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][0][0][k] = h[3] * dT[0][k] + h[30] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][0][1][k] = h[4] * dT[0][k] + h[31] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][0][2][k] = h[5] * dT[0][k] + h[32] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][1][1][k] = h[13] * dT[0][k] + h[40] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][1][2][k] = h[14] * dT[0][k] + h[41] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][2][2][k] = h[23] * dT[0][k] + h[50] * dT[1][k];
+            /* kpp[c<=e][k][m] += sum_b g3[b][c][e][k] D_b[m]  (c > e follows by symmetry).
+             * The sum over b runs innermost on a row held in registers, so each accumulator
+             * row is loaded and stored once per point. The diagonal blocks (c = e) are
+             * symmetric: only m >= 4*floor(k/4) is accumulated (whole 4-wide chunks). */
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[0][k];
+                const int m0 = 4 * (k / 4);
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][0][0][k] * dT[0][m] + g3[1][0][0][k] * dT[1][m];
             }
-            /* kee[k][m] += sum_{b,c} E_c[k] H[3NM+c][3NM+b] E_b[m] */
-            for (int b = 0; b < NE; ++b) {
-                double be[12] = {0.0};
-                for (int c = 0; c < NE; ++c) {
-                    const double hv = h[(3 * NM + c) * NV + 3 * NM + b];
-                    for (int k = 0; k < 12; ++k) be[k] += hv * tq[12 * elec_row[c] + k];
-                }
-                const double *eb = tq + 12 * elec_row[b];
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[1][k];
+                const int m0 = 0;
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][0][1][k] * dT[0][m] + g3[1][0][1][k] * dT[1][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[2][k];
+                const int m0 = 0;
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][0][2][k] * dT[0][m] + g3[1][0][2][k] * dT[1][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[3][k];
+                const int m0 = 4 * (k / 4);
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][1][1][k] * dT[0][m] + g3[1][1][1][k] * dT[1][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[4][k];
+                const int m0 = 0;
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][1][2][k] * dT[0][m] + g3[1][1][2][k] * dT[1][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[5][k];
+                const int m0 = 4 * (k / 4);
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][2][2][k] * dT[0][m] + g3[1][2][2][k] * dT[1][m];
+            }
+            double eT[NE][12]; /* eT[b][m] = E_b[m] */
+            for (int b = 0; b < NE; ++b)
+                for (int m = 0; m < 12; ++m) eT[b][m] = tq[12 * elec_row[b] + m];
+            /* kpe[c][k][m] += sum_{a,b} D_a[k] H[3a+c][3NM+b] E_b[m], nonzero terms only */
+            {
+                double ge[3][NE][12];
                 for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m) kee[k][m] += be[k] * eb[m];
+                    ge[0][0][k] = h[6] * dT[0][k] + h[33] * dT[1][k];
+                for (int k = 0; k < 12; ++k)
+                    ge[1][0][k] = h[15] * dT[0][k] + h[42] * dT[1][k];
+                for (int k = 0; k < 12; ++k)
+                    ge[2][0][k] = h[24] * dT[0][k] + h[51] * dT[1][k];
+                for (int k = 0; k < 12; ++k)
+                    for (int m = 0; m < 12; ++m)
+                        kpe[0][k][m] += ge[0][0][k] * eT[0][m];
+                for (int k = 0; k < 12; ++k)
+                    for (int m = 0; m < 12; ++m)
+                        kpe[1][k][m] += ge[1][0][k] * eT[0][m];
+                for (int k = 0; k < 12; ++k)
+                    for (int m = 0; m < 12; ++m)
+                        kpe[2][k][m] += ge[2][0][k] * eT[0][m];
+            }
+            /* kee[k][m] += sum_{b,c} E_c[k] H[3NM+c][3NM+b] E_b[m], nonzero terms only */
+            {
+                double be[NE][12];
+                for (int k = 0; k < 12; ++k)
+                    be[0][k] = h[60] * eT[0][k];
+                for (int k = 0; k < 12; ++k)
+                    be[1][k] = h[70] * eT[1][k];
+                for (int k = 0; k < 12; ++k)
+                    be[2][k] = h[80] * eT[2][k];
+                for (int k = 0; k < 12; ++k)
+                    for (int m = 0; m < 12; ++m)
+                        kee[k][m] += be[0][k] * eT[0][m] + be[1][k] * eT[1][m] + be[2][k] * eT[2][m];
             }
         }
         if (ke) {
@@ -404,7 +459,8 @@ int pz_coupled_inplane_element(int n_elem, int n_qp, const double *restrict tab,
                     for (int k = 0; k < 12; ++k)
                         for (int m = 0; m < 12; ++m)
                             ke[(ptrdiff_t)(3 * k + c) * NDOF + 3 * m + d] =
-                                c <= d ? kpp[pair[c][d]][k][m] : kpp[pair[d][c]][m][k];
+                                c < d || (c == d && k <= m) ? kpp[pair[c][d]][k][m]
+                                                            : kpp[pair[d][c]][m][k];
             for (int c = 0; c < 3; ++c)
                 for (int k = 0; k < 12; ++k)
                     for (int m = 0; m < 12; ++m)

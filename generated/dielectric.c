@@ -192,16 +192,21 @@ int pz_dielectric_element(int n_elem, int n_qp, const double *restrict tab, cons
              * blocks whose innermost index runs over the 12 shape functions (contiguous, so
              * the compiler vectorizes it); written into K once per element, below. */
             for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
-            /* kee[k][m] += sum_{b,c} E_c[k] H[3NM+c][3NM+b] E_b[m] */
-            for (int b = 0; b < NE; ++b) {
-                double be[12] = {0.0};
-                for (int c = 0; c < NE; ++c) {
-                    const double hv = h[(3 * NM + c) * NV + 3 * NM + b];
-                    for (int k = 0; k < 12; ++k) be[k] += hv * tq[12 * elec_row[c] + k];
-                }
-                const double *eb = tq + 12 * elec_row[b];
+            double eT[NE][12]; /* eT[b][m] = E_b[m] */
+            for (int b = 0; b < NE; ++b)
+                for (int m = 0; m < 12; ++m) eT[b][m] = tq[12 * elec_row[b] + m];
+            /* kee[k][m] += sum_{b,c} E_c[k] H[3NM+c][3NM+b] E_b[m], nonzero terms only */
+            {
+                double be[NE][12];
                 for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m) kee[k][m] += be[k] * eb[m];
+                    be[0][k] = h[0] * eT[0][k];
+                for (int k = 0; k < 12; ++k)
+                    be[1][k] = h[4] * eT[1][k];
+                for (int k = 0; k < 12; ++k)
+                    be[2][k] = h[8] * eT[2][k];
+                for (int k = 0; k < 12; ++k)
+                    for (int m = 0; m < 12; ++m)
+                        kee[k][m] += be[0][k] * eT[0][m] + be[1][k] * eT[1][m] + be[2][k] * eT[2][m];
             }
         }
         if (ke) {

@@ -242,32 +242,75 @@ int pz_membrane_element(int n_elem, int n_qp, const double *restrict tab, const 
              * blocks whose innermost index runs over the 12 shape functions (contiguous, so
              * the compiler vectorizes it); written into K once per element, below. */
             for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
-            {
-                double dT[NM][12]; /* dT[a][k] = D_a[k] */
-                for (int a = 0; a < NM; ++a)
-                    for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
-                /* g3[b][c][d][k] = sum_a H[3a+c][3b+d] D_a[k], for the pairs c <= d used below */
-                double g3[NM][3][3][12];
-                for (int b = 0; b < NM; ++b)
-                    for (int c = 0; c < 3; ++c)
-                        for (int d = c; d < 3; ++d) {
-                            double acc[12] = {0.0};
-                            for (int a = 0; a < NM; ++a) {
-                                const double hv = h[(3 * a + c) * NV + 3 * b + d];
-                                for (int k = 0; k < 12; ++k) acc[k] += hv * dT[a][k];
-                            }
-                            for (int k = 0; k < 12; ++k) g3[b][c][d][k] = acc[k];
-                        }
-                /* kpp[c<=d][k][m] += sum_b g3[b][c][d][k] D_b[m]  (c > d follows by symmetry) */
-                for (int c = 0; c < 3; ++c)
-                    for (int d = c; d < 3; ++d) {
-                        double (*blk)[12] = kpp[pair[c][d]];
-                        for (int b = 0; b < NM; ++b)
-                            for (int k = 0; k < 12; ++k) {
-                                const double gv = g3[b][c][d][k];
-                                for (int m = 0; m < 12; ++m) blk[k][m] += gv * dT[b][m];
-                            }
-                    }
+            double dT[NM][12]; /* dT[a][k] = D_a[k] */
+            for (int a = 0; a < NM; ++a)
+                for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
+            /* g3[b][c][e][k] = sum_a H[3a+c][3b+e] D_a[k] for the pairs c <= e, unrolled over
+             * the structurally nonzero H entries only (codegen knows them) */
+            double g3[NM][3][3][12];
+            for (int k = 0; k < 12; ++k)
+                g3[0][0][0][k] = h[0] * dT[0][k] + h[18] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][0][1][k] = h[1] * dT[0][k] + h[19] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][0][2][k] = h[2] * dT[0][k] + h[20] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][1][1][k] = h[7] * dT[0][k] + h[25] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][1][2][k] = h[8] * dT[0][k] + h[26] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[0][2][2][k] = h[14] * dT[0][k] + h[32] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][0][0][k] = h[3] * dT[0][k] + h[21] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][0][1][k] = h[4] * dT[0][k] + h[22] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][0][2][k] = h[5] * dT[0][k] + h[23] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][1][1][k] = h[10] * dT[0][k] + h[28] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][1][2][k] = h[11] * dT[0][k] + h[29] * dT[1][k];
+            for (int k = 0; k < 12; ++k)
+                g3[1][2][2][k] = h[17] * dT[0][k] + h[35] * dT[1][k];
+            /* kpp[c<=e][k][m] += sum_b g3[b][c][e][k] D_b[m]  (c > e follows by symmetry).
+             * The sum over b runs innermost on a row held in registers, so each accumulator
+             * row is loaded and stored once per point. The diagonal blocks (c = e) are
+             * symmetric: only m >= 4*floor(k/4) is accumulated (whole 4-wide chunks). */
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[0][k];
+                const int m0 = 4 * (k / 4);
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][0][0][k] * dT[0][m] + g3[1][0][0][k] * dT[1][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[1][k];
+                const int m0 = 0;
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][0][1][k] * dT[0][m] + g3[1][0][1][k] * dT[1][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[2][k];
+                const int m0 = 0;
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][0][2][k] * dT[0][m] + g3[1][0][2][k] * dT[1][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[3][k];
+                const int m0 = 4 * (k / 4);
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][1][1][k] * dT[0][m] + g3[1][1][1][k] * dT[1][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[4][k];
+                const int m0 = 0;
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][1][2][k] * dT[0][m] + g3[1][1][2][k] * dT[1][m];
+            }
+            for (int k = 0; k < 12; ++k) {
+                double *row = kpp[5][k];
+                const int m0 = 4 * (k / 4);
+                for (int m = m0; m < 12; ++m)
+                    row[m] += g3[0][2][2][k] * dT[0][m] + g3[1][2][2][k] * dT[1][m];
             }
         }
         if (ke) {
@@ -276,7 +319,8 @@ int pz_membrane_element(int n_elem, int n_qp, const double *restrict tab, const 
                     for (int k = 0; k < 12; ++k)
                         for (int m = 0; m < 12; ++m)
                             ke[(ptrdiff_t)(3 * k + c) * NDOF + 3 * m + d] =
-                                c <= d ? kpp[pair[c][d]][k][m] : kpp[pair[d][c]][m][k];
+                                c < d || (c == d && k <= m) ? kpp[pair[c][d]][k][m]
+                                                            : kpp[pair[d][c]][m][k];
         }
         /* any NaN or Inf turns the check into NaN (x * 0 is NaN only for non-finite x) */
         double check = we;
