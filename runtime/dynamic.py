@@ -132,6 +132,7 @@ class DynamicResult:
     wall_seconds: float = 0.0
     assembly_seconds: float = 0.0
     solve_seconds: float = 0.0
+    linear_backends: dict[str, int] = field(default_factory=dict)  # factorizations by backend
     rho_inf: float = 1.0
     dt: float = 0.0
 
@@ -422,6 +423,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
         result.message = f"{where}: {why}"
         result.wall_seconds = time.perf_counter() - wall0
         result.solve_seconds = integ.linear.seconds
+        result.linear_backends = integ.linear.backend_counts
         err = SolveError(where, why)
         err.result = result  # type: ignore[attr-defined]
         raise err from exc
@@ -517,5 +519,6 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     result.message = f"{n_steps} steps, {result.newton_iterations} Newton iterations, " \
                      f"{result.cuts} cuts"
     result.solve_seconds = integ.linear.seconds
+    result.linear_backends = integ.linear.backend_counts
     result.wall_seconds = time.perf_counter() - wall0
     return result

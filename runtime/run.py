@@ -100,7 +100,8 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
                          "load_steps": len(result.steps), "step_cuts": result.cuts,
                          "converged": True,
                          "assembly_seconds": round(result.assembly_seconds, 6),
-                         "linear_solve_seconds": round(result.solve_seconds, 6)}
+                         "linear_solve_seconds": round(result.solve_seconds, 6),
+        "linear_solver": dict(result.linear_backends)}
     summary["energy"] = problem.energies(x)
     summary["kernel_seconds"] = _kernel_time(problem)
     writer.write_fields(x)
@@ -172,7 +173,8 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
         "max_iterations_per_step": result.max_iterations, "step_cuts": result.cuts,
         "converged": result.converged, "rho_inf": result.rho_inf, "dt": result.dt,
         "assembly_seconds": round(result.assembly_seconds, 6),
-        "linear_solve_seconds": round(result.solve_seconds, 6)}
+        "linear_solve_seconds": round(result.solve_seconds, 6),
+        "linear_solver": dict(result.linear_backends)}
     summary["kernel_seconds"] = _kernel_time(problem)
     if result.x or resume is not None:
         writer.write_fields(result.x[-1] if result.x else resume.x)

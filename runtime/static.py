@@ -1,11 +1,12 @@
 """Static Newton on the coupled system: load increments, line search, step cutting.
 
 The coupled Jacobian is symmetric indefinite (mechanical block positive, electric block
-negative, multiplier rows zero on the diagonal), so it is factorized by SuperLU (scipy's
-``splu`` in symmetric mode with threshold pivoting, on the mesh's nested-dissection
-ordering: 10× less time than COLAMD at 40×40) after a symmetric diagonal scaling that
-brings the mechanical (≈ E h) and electric (≈ χ/h, thirteen orders smaller) entries to
-one size. Convergence is judged in physical units for each field.
+negative, multiplier rows zero on the diagonal). ``linear.LinearSolver`` scales it
+symmetrically (the mechanical ≈ E h and electric ≈ χ/h entries, thirteen orders apart,
+to one size) and factorizes it by banded Cholesky when it is positive definite (purely
+mechanical), bordered Cholesky with a few multipliers, else SuperLU (or PARDISO when
+installed) on the mesh's nested-dissection ordering. Convergence is judged in physical
+units for each field.
 """
 
 from __future__ import annotations
@@ -13,15 +14,13 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
-import scipy.sparse as sps
-import scipy.sparse.linalg as spla
 
 from .checks import inverted_element, load_value, rigid_body_modes
 from .errors import SolveError
 from .kernels import KernelError
+from .linear import Factorization, LinearSolver, SingularMatrix  # noqa: F401 (re-exported)
 from .problem import Problem
 from .scene import StaticSettings
 
@@ -31,105 +30,6 @@ CONTRACTION_LIMIT = 0.25  # modified Newton refactorizes when the residual falls
 # h/L = 1e-4 plate raises it ~3e4 and converges); NaN, kernel errors and inverted
 # elements are what the line search and the inversion check are for
 RESIDUAL_GROWTH_LIMIT = 1e8
-
-
-class Factorization:
-    """A scaled, permuted SuperLU factorization; ``solve`` can be called many times
-    (modified Newton reuses it while the iteration contracts)."""
-
-    def __init__(self, lu: Any, scale: np.ndarray, perm: np.ndarray,
-                 scaled: sps.csr_matrix) -> None:
-        self.lu = lu
-        self.scale = scale
-        self.perm = perm
-        self.scaled = scaled
-
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
-        b = self.scale * rhs
-        y = np.empty_like(b)
-        y[self.perm] = self.lu.solve(b[self.perm])
-        if not np.all(np.isfinite(y)):
-            raise SingularMatrix("the factorization produced non-finite values")
-        # a numerically singular matrix solves to garbage: check the scaled residual
-        err = np.linalg.norm(self.scaled @ y - b)
-        if err > 1e-6 * max(np.linalg.norm(b), 1e-300):
-            raise SingularMatrix(f"the linear solve is inaccurate (relative residual "
-                                 f"{err / max(np.linalg.norm(b), 1e-300):.1e})")
-        return self.scale * y
-
-
-@dataclass
-class LinearSolver:
-    """Scaled sparse LU of the (symmetric indefinite) Newton matrix.
-
-    The symmetric scaling 1/sqrt|K_ii| (multiplier rows: by their partner column) and the
-    permutation to the fill-reducing order are applied to the CSR data through index maps
-    computed once per sparsity pattern, not by sparse matrix products.
-    """
-
-    factorizations: int = 0
-    seconds: float = 0.0
-    scale: np.ndarray | None = None  # the last symmetric scaling, 1/sqrt|K_ii| (merit norm)
-    last: Factorization | None = None
-    _pattern: tuple | None = None
-    _maps: tuple | None = None
-
-    def _pattern_maps(self, jac: sps.csr_matrix, perm: np.ndarray) -> tuple:
-        key = (jac.shape, jac.nnz, jac.indptr.tobytes(), jac.indices.tobytes(), perm.tobytes())
-        if self._pattern != key:
-            rows = np.repeat(np.arange(jac.shape[0]), np.diff(jac.indptr))
-            tagged = sps.csr_matrix((np.arange(1, jac.nnz + 1, dtype=float), jac.indices,
-                                     jac.indptr), shape=jac.shape)
-            permuted = tagged[perm][:, perm].tocsc()
-            data_map = permuted.data.astype(np.int64) - 1
-            self._maps = (rows, data_map, permuted.indices, permuted.indptr)
-            self._pattern = key
-        return self._maps
-
-    def factorize(self, jac: sps.csr_matrix, ordering: np.ndarray | None = None) -> Factorization:
-        start = time.perf_counter()
-        jac = jac.tocsr()
-        jac.sort_indices()
-        n = jac.shape[0]
-        perm = np.arange(n) if ordering is None else np.asarray(ordering)
-        rows, data_map, p_indices, p_indptr = self._pattern_maps(jac, perm)
-        diag = np.abs(jac.diagonal())
-        scale = np.ones_like(diag)
-        nonzero = diag > 0
-        scale[nonzero] = 1.0 / np.sqrt(diag[nonzero])
-        for i in np.flatnonzero(~nonzero):  # multiplier rows: scale by their partner column
-            lo, hi = jac.indptr[i], jac.indptr[i + 1]
-            partner = np.max(np.abs(jac.data[lo:hi]) * scale[jac.indices[lo:hi]], initial=0.0)
-            if partner > 0:
-                scale[i] = 1.0 / partner
-        self.scale = scale
-        data = jac.data * scale[rows] * scale[jac.indices]
-        scaled = sps.csr_matrix((data, jac.indices, jac.indptr), shape=jac.shape)
-        permuted = sps.csc_matrix((data[data_map], p_indices, p_indptr), shape=jac.shape)
-        try:
-            # the matrix is symmetric: symmetric mode with a small pivot threshold keeps the
-            # fill-reducing ordering (pivots stay on the diagonal unless they are tiny)
-            lu = spla.splu(permuted,
-                           permc_spec="NATURAL" if ordering is not None else "MMD_AT_PLUS_A",
-                           diag_pivot_thresh=0.01, options={"SymmetricMode": True})
-        except RuntimeError as exc:
-            raise SingularMatrix(str(exc)) from exc
-        self.factorizations += 1
-        self.last = Factorization(lu, scale, perm, scaled)
-        self.seconds += time.perf_counter() - start
-        return self.last
-
-    def solve(self, jac: sps.csr_matrix, rhs: np.ndarray,
-              ordering: np.ndarray | None = None) -> np.ndarray:
-        factorization = self.factorize(jac, ordering)
-        start = time.perf_counter()
-        y = factorization.solve(rhs)
-        self.seconds += time.perf_counter() - start
-        return y
-
-
-class SingularMatrix(Exception):
-    pass
 
 
 @dataclass
@@ -149,6 +49,7 @@ class StaticResult:
     message: str = ""
     assembly_seconds: float = 0.0
     solve_seconds: float = 0.0
+    linear_backends: dict[str, int] = field(default_factory=dict)  # factorizations by backend
 
 
 def _increment_ok(problem: Problem, dx: np.ndarray, x: np.ndarray, tol: float) -> bool:
@@ -286,7 +187,7 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
                 where = f"load step {step_no + 1} (load factor {target:.6g}" + \
                     (f"; {loads})" if loads else ")")
                 result.message = f"{where}: {exc}; gave up after {MAX_CUTS} halvings"
-                result.solve_seconds = linear.seconds
+                result.solve_seconds, result.linear_backends = linear.seconds, linear.backend_counts
                 raise SolveError(where, f"{exc}; gave up after {MAX_CUTS} halvings of the "
                                  "load increment") from exc
             increment /= 2.0
@@ -301,5 +202,5 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
             on_step(step)
         increment = min(1.0 / steps, increment * 2.0)  # recover after a cut
     result.converged = True
-    result.solve_seconds = linear.seconds
+    result.solve_seconds, result.linear_backends = linear.seconds, linear.backend_counts
     return result

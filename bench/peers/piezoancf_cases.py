@@ -2,7 +2,8 @@
 
 Times: ``wall_s`` is the whole solve (set-up of the Problem excluded, reported as
 ``setup_s``); ``iteration_ms`` is one full Newton iteration at the converged state —
-residual + exact Jacobian assembly and one scaled sparse LU solve — timed best-of-N the
+residual + exact Jacobian assembly and one scaled factorization + solve
+(``LinearSolver``: banded Cholesky for these positive definite plates) — timed best-of-N the
 way ``piezoancf.bench.newton_records`` does.
 """
 
@@ -63,6 +64,7 @@ def cantilever(length: float, width: float, thickness: float, nx: int, ny: int, 
         "converged": result.converged, "wall_s": wall, "setup_s": setup,
         "newton_iterations": result.newton_iterations, "load_steps": load_steps,
         "cuts": result.cuts, "unknowns": problem.n_unknowns, "backend": problem.backend.name,
+        "linear_solver": result.linear_backends,
         "effects": list(problem.plan.effects),
         "tip": [probes["tip"][q] for q in ("ux", "uy", "uz")],
         "corner": [probes["corner"][q] for q in ("ux", "uy", "uz")],
@@ -100,5 +102,6 @@ def pendulum(size: float, thickness: float, n: int, young: float, poisson: float
         out_p.append([size + p["ux"], size + p["uy"], p["uz"]])  # position = reference + u
     return {"converged": dyn.converged, "wall_s": wall, "setup_s": setup, "steps": dyn.steps,
             "newton_iterations": dyn.newton_iterations, "unknowns": problem.n_unknowns,
+            "linear_solver": dyn.linear_backends,
             "backend": problem.backend.name, "effects": list(problem.plan.effects),
             "newton": newton, "times": out_t, "positions": out_p}

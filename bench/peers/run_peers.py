@@ -212,7 +212,9 @@ def markdown(result: dict[str, Any]) -> str:
             "- **Quadrature.** 5×5 Gauss in both for stiffness; Exudyn integrates the mass "
             "matrix with 5×5 Gauss (exact), piezoancf exactly.", ""]
     out += ["ms/it: solve wall time / Newton iterations (piezoancf: also one iteration at the "
-            "converged state, residual + exact Jacobian + sparse LU, best of 3, in brackets); "
+            "converged state, residual + exact Jacobian + factorization and solve, best of 3, in "
+            "brackets; piezoancf's linear solver: banded Cholesky for the cantilevers and the "
+            "square plate, bordered Cholesky for the pendulum, one BLAS thread); "
             "ratio = Exudyn / piezoancf ms/it. Iteration counts differ because the stopping "
             "tests differ (piezoancf: increments ≤ 1e-10 × plate size; Exudyn: residual ≤ 1e-8 × "
             "its initial value, its default, since 1e-10 does not converge there).", ""]

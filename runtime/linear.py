@@ -1,0 +1,513 @@
+"""Factorizations of the Newton matrix: banded Cholesky, bordered Cholesky, SuperLU, PARDISO.
+
+Every matrix is first scaled symmetrically (1/sqrt|K_ii|, multiplier rows by their partner
+column), so the mechanical (≈ E h) and electric (≈ χ/h) entries have one size. Then:
+
+- ``banded``: symmetric, positive diagonal, no multipliers (mechanical statics, the
+  dynamic matrix M/(βh²) + K): LAPACK banded Cholesky (dpbtrf/dpbtrs) on the smaller band
+  of the natural (mesh) order and reverse Cuthill–McKee.
+- ``bordered``: the same with a few multiplier rows [A Cᵀ; C 0] (joints): A banded, the
+  multipliers through the m×m Schur complement S = C A⁻¹ Cᵀ.
+- ``pardiso``: the rest (indefinite: electric unknowns, many multipliers) when
+  ``pypardiso`` is installed and the system is large enough to gain (symmetric indefinite
+  mode on the upper triangle, the analysis kept per sparsity pattern).
+- ``superlu``: scipy's splu in symmetric mode on the mesh's nested-dissection ordering.
+
+A matrix the Cholesky rejects (not positive definite, or a pivot so small the matrix is
+numerically singular) is factorized by SuperLU/PARDISO instead. PIEZOANCF_SOLVER forces a
+choice (auto, superlu, banded, pardiso).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import glob
+import os
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sps
+import scipy.sparse.csgraph as csgraph
+import scipy.sparse.linalg as spla
+from scipy.linalg import lapack
+
+SOLVER_ENV = "PIEZOANCF_SOLVER"
+SOLVER_CHOICES = ("auto", "superlu", "banded", "pardiso")
+# Banded Cholesky costs ≈ n b² flops. Measured on the square cantilever plate (one OpenBLAS
+# thread, best of 3, ms, banded dpbtrf+dpbtrs against SuperLU on nested dissection):
+#   4×4  n=180   b=62:  0.06 vs 1.3;   16×16 n=2448  b=170: 3.6 vs 44;
+#   32×32 n=9504 b=314: 39 vs 141;     40×40 n=14760 b=386: 77 vs 296 (n b² = 2.2e9).
+# The banded path wins at every size measured; the cost grows as n b² ∝ N⁴ against
+# SuperLU's ∝ N³, so beyond about twice the largest measured work SuperLU is kept.
+BANDED_MAX_WORK = 5e9
+MAX_BORDER = 64  # multiplier rows solved through a dense Schur complement
+# A scaled (unit-diagonal) SPD matrix with a Cholesky pivot below this is numerically
+# singular (a free rigid-body motion gives ≈ 1e-16; thin plates h/L = 1e-4 ≈ 1e-8)
+PIVOT_FLOOR = 1e-12
+# after the Cholesky rejected a matrix, the next RETRY_AFTER factorizations go straight to
+# SuperLU/PARDISO (an indefinite problem does not pay a failed Cholesky every iteration);
+# then the Cholesky is tried again, so a problem that becomes positive again uses it
+RETRY_AFTER = 8
+SYMMETRY_TOL = 1e-10  # |a_ij - a_ji| on the scaled matrix (entries ≤ 1)
+# PARDISO against SuperLU on paper-4.1 (coupled; ms per factorization + solve, best of 3):
+#   16×16 n=2595: 10 vs 34;  40×40 n=15123: 83 vs 304. Below PARDISO_MIN_SIZE SuperLU.
+PARDISO_MIN_SIZE = 1000
+
+
+class SingularMatrix(Exception):
+    pass
+
+
+def solver_choice(value: str | None = None) -> str:
+    """The solver named by ``value`` or the environment (PIEZOANCF_SOLVER), checked."""
+    choice = (os.environ.get(SOLVER_ENV, "auto") if value is None else value).strip().lower()
+    choice = choice or "auto"
+    if choice not in SOLVER_CHOICES:
+        raise ValueError(f"{SOLVER_ENV}={choice!r}: allowed values are "
+                         f"{', '.join(SOLVER_CHOICES)}")
+    if choice == "pardiso" and not pardiso_available():
+        raise ValueError(f"{SOLVER_ENV}=pardiso needs the pypardiso package "
+                         "(pip install piezoancf[fast])")
+    return choice
+
+
+def pardiso_available() -> bool:
+    try:
+        import pypardiso  # noqa: F401
+    except (ImportError, OSError):
+        return False
+    return True
+
+
+# ---------------------------------------------------------------- one BLAS thread
+def _openblas_threads() -> tuple[Any, Any] | None:
+    """scipy's bundled OpenBLAS (set/get number of threads), or None."""
+    root = Path(scipy.__file__).resolve().parent.parent / "scipy.libs"
+    for path in glob.glob(str(root / "libscipy_openblas*.so*")):
+        try:
+            lib = ctypes.CDLL(path)
+            return lib.scipy_openblas_set_num_threads, lib.scipy_openblas_get_num_threads
+        except (OSError, AttributeError):
+            continue
+    return None
+
+
+_BLAS_THREADS: tuple[Any, Any] | None | bool = False  # False: not looked up yet
+
+
+@contextlib.contextmanager
+def _one_blas_thread() -> Iterator[None]:
+    """The banded factorization on one OpenBLAS thread: its blocks (≤ the bandwidth) are
+    too small to share, and two threads on this 2-core machine under load measured 3-4×
+    slower (16×16: 14 ms against 3.6 ms; once 290 ms at 8×8)."""
+    global _BLAS_THREADS
+    if _BLAS_THREADS is False:
+        _BLAS_THREADS = _openblas_threads()
+    if not _BLAS_THREADS:
+        yield
+        return
+    set_threads, get_threads = _BLAS_THREADS  # type: ignore[misc]
+    before = get_threads()
+    set_threads(1)
+    try:
+        yield
+    finally:
+        set_threads(before)
+
+
+# ---------------------------------------------------------------- factorizations
+class Factorization:
+    """A scaled factorization; ``solve`` can be called many times (modified Newton reuses
+    it while the iteration contracts). Subclasses solve the scaled system."""
+
+    backend = "none"
+
+    def __init__(self, scale: np.ndarray, scaled: sps.csr_matrix) -> None:
+        self.scale = scale
+        self.scaled = scaled
+
+    def _solve_scaled(self, b: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        b = self.scale * rhs
+        with np.errstate(all="ignore"):
+            y = self._solve_scaled(b)
+        if not np.all(np.isfinite(y)):
+            raise SingularMatrix("the factorization produced non-finite values")
+        # a numerically singular matrix solves to garbage: check the scaled residual
+        err = float(np.linalg.norm(self.scaled @ y - b))
+        size = max(float(np.linalg.norm(b)), 1e-300)
+        if err > 1e-6 * size:
+            raise SingularMatrix(f"the linear solve is inaccurate (relative residual "
+                                 f"{err / size:.1e})")
+        return self.scale * y
+
+
+class SuperLUFactorization(Factorization):
+    backend = "superlu"
+
+    def __init__(self, lu: Any, scale: np.ndarray, perm: np.ndarray,
+                 scaled: sps.csr_matrix) -> None:
+        super().__init__(scale, scaled)
+        self.lu = lu
+        self.perm = perm
+
+    def _solve_scaled(self, b: np.ndarray) -> np.ndarray:
+        y = np.empty_like(b)
+        y[self.perm] = self.lu.solve(b[self.perm])
+        return y
+
+
+class BandedFactorization(Factorization):
+    """Cholesky of the positive block A (band storage, in band order ``order``); with
+    multipliers (rows ``border``) the bordered system through S = C A⁻¹ Cᵀ."""
+
+    def __init__(self, chol: np.ndarray, order: np.ndarray, border: np.ndarray,
+                 c: np.ndarray | None, scale: np.ndarray, scaled: sps.csr_matrix) -> None:
+        super().__init__(scale, scaled)
+        self.chol = chol
+        self.order = order
+        self.border = border
+        self.c = c
+        self.backend = "bordered" if border.size else "banded"
+        if c is not None:
+            self.x_c = self._a_solve(c.T)  # A⁻¹ Cᵀ
+            s = c @ self.x_c
+            d = np.sqrt(np.abs(np.diag(s)))
+            if not np.all(d > 0):
+                raise _NotPositive("a multiplier acts on no unknown")
+            try:  # S is positive definite when the multipliers are independent
+                self.s_chol = scipy.linalg.cho_factor(s / np.outer(d, d))
+            except np.linalg.LinAlgError as exc:
+                raise _NotPositive("dependent multipliers") from exc
+            if np.min(np.diag(self.s_chol[0])) ** 2 < PIVOT_FLOOR:
+                raise _NotPositive("dependent multipliers")
+            self.s_d = d
+
+    def _a_solve(self, b: np.ndarray) -> np.ndarray:
+        with _one_blas_thread():
+            x, info = lapack.dpbtrs(self.chol, b, lower=1)
+        if info != 0:
+            raise SingularMatrix(f"LAPACK dpbtrs: info {info}")
+        return x
+
+    def _solve_scaled(self, b: np.ndarray) -> np.ndarray:
+        y = np.empty_like(b)
+        u = self._a_solve(b[self.order])
+        if self.c is not None:
+            d = self.s_d
+            lam = scipy.linalg.cho_solve(self.s_chol, (self.c @ u - b[self.border]) / d) / d
+            u = u - self.x_c @ lam
+            y[self.border] = lam
+        y[self.order] = u
+        return y
+
+
+class PardisoFactorization(Factorization):
+    backend = "pardiso"
+
+    def __init__(self, handle: _Pardiso, upper: sps.csr_matrix, scale: np.ndarray,
+                 scaled: sps.csr_matrix) -> None:
+        super().__init__(scale, scaled)
+        self.handle = handle
+        self.upper = upper
+        self.generation = handle.factorize(upper)
+
+    def _solve_scaled(self, b: np.ndarray) -> np.ndarray:
+        if self.handle.generation != self.generation:  # the handle holds a newer matrix
+            self.generation = self.handle.factorize(self.upper)
+        return self.handle.solve(self.upper, b)
+
+
+class _Pardiso:
+    """One PARDISO handle (real symmetric indefinite, upper triangle): the analysis
+    (ordering, symbolic factorization) once per pattern, the numeric factorization per
+    matrix. A newer factorization replaces the numbers in the handle (``generation``)."""
+
+    def __init__(self) -> None:
+        import pypardiso
+
+        self.solver = pypardiso.PyPardisoSolver(mtype=-2)
+        self.solver.set_iparm(12, 0)  # CSR input (as pypardiso's own check sets it)
+        self.generation = 0
+        self._analysed = False
+
+    def _call(self, phase: int, a: sps.csr_matrix, b: np.ndarray) -> np.ndarray:
+        import pypardiso
+
+        self.solver.set_phase(phase)
+        # one MKL thread, as for the banded Cholesky (two spin-waiting threads on the shared
+        # 2-core machine measured 160 ms against 10 ms at 16×16)
+        threads = self.solver.libmkl.MKL_Set_Num_Threads_Local(1)
+        try:
+            return self.solver._call_pardiso(a, b)
+        except pypardiso.pardiso_wrapper.PyPardisoError as exc:
+            raise SingularMatrix(f"PARDISO: {exc}") from exc
+        finally:
+            self.solver.libmkl.MKL_Set_Num_Threads_Local(threads)
+
+    def factorize(self, a: sps.csr_matrix) -> int:
+        dummy = np.zeros(a.shape[0])
+        self._call(22 if self._analysed else 12, a, dummy)
+        self._analysed = True
+        self.generation += 1
+        return self.generation
+
+    def solve(self, a: sps.csr_matrix, b: np.ndarray) -> np.ndarray:
+        return self._call(33, a, np.asfortranarray(b))
+
+    def __del__(self) -> None:
+        with contextlib.suppress(Exception):
+            self.solver.free_memory(everything=True)
+
+
+class _NotPositive(Exception):
+    """The Cholesky path cannot take this matrix (SuperLU/PARDISO will)."""
+
+
+# ---------------------------------------------------------------- per-pattern data
+@dataclass
+class _BandPlan:
+    """Index maps from the CSR data to the band storage of A and the dense C."""
+
+    order: np.ndarray  # A's unknowns in band order
+    border: np.ndarray  # multiplier rows
+    bandwidth: int
+    band_src: np.ndarray  # CSR data positions → ...
+    band_dst: np.ndarray  # ... flat positions in the (b+1, nA) Fortran band array
+    c_src: np.ndarray
+    c_dst: np.ndarray  # flat positions in the (m, nA) C
+    zero_block: np.ndarray  # CSR data positions of the multiplier-multiplier block
+
+
+def _bandwidth(rows: np.ndarray, cols: np.ndarray, pos: np.ndarray) -> int:
+    return int(np.max(np.abs(pos[rows] - pos[cols]), initial=0))
+
+
+def _band_plan(jac: sps.csr_matrix, rows: np.ndarray, border: np.ndarray) -> _BandPlan:
+    n = jac.shape[0]
+    inner = np.ones(n, dtype=bool)
+    inner[border] = False
+    a_idx = np.flatnonzero(inner)
+    sub = jac[a_idx][:, a_idx]
+    # natural order (the mesh's node numbering, along the short side) or RCM: smaller band
+    sub_coo = sub.tocoo()
+    best = np.arange(a_idx.size)
+    best_band = _bandwidth(sub_coo.row, sub_coo.col, best)
+    rcm = csgraph.reverse_cuthill_mckee(sub.tocsr(), symmetric_mode=True)
+    pos = np.empty_like(rcm)
+    pos[rcm] = np.arange(rcm.size)
+    if _bandwidth(sub_coo.row, sub_coo.col, pos) < best_band:
+        best, best_band = rcm.astype(np.int64), _bandwidth(sub_coo.row, sub_coo.col, pos)
+    order = a_idx[best]
+    where = np.full(n, -1, dtype=np.int64)  # band position of each unknown (-1: multiplier)
+    where[order] = np.arange(order.size)
+    wr, wc = where[rows], where[jac.indices]
+    lower = (wr >= 0) & (wc >= 0) & (wr >= wc)
+    band_src = np.flatnonzero(lower)
+    # lower band storage ab[i - j, j] = A[i, j], Fortran order: flat = (i - j) + j (b + 1)
+    band_dst = (wr - wc)[lower] + wc[lower] * (best_band + 1)
+    m_row = np.full(n, -1, dtype=np.int64)
+    m_row[border] = np.arange(border.size)
+    mr = m_row[rows]
+    in_c = (mr >= 0) & (wc >= 0)
+    c_src = np.flatnonzero(in_c)
+    c_dst = mr[in_c] * order.size + wc[in_c]
+    zero_block = np.flatnonzero((mr >= 0) & (wc < 0))
+    return _BandPlan(order, border, best_band, band_src, band_dst, c_src, c_dst, zero_block)
+
+
+@dataclass
+class _Pattern:
+    """What depends only on the sparsity pattern (computed once per pattern)."""
+
+    rows: np.ndarray  # row of every CSR entry
+    diag: np.ndarray  # CSR data position of every diagonal entry (-1: none)
+    transpose: np.ndarray | None  # CSR data position of the (j, i) entry (None: unsymmetric)
+    perm: np.ndarray
+    data_map: np.ndarray  # the permuted CSC matrix's data from the CSR data (SuperLU)
+    p_indices: np.ndarray
+    p_indptr: np.ndarray
+    bands: dict[bytes, _BandPlan] = field(default_factory=dict)  # by multiplier rows
+    upper: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None  # PARDISO
+
+
+def _pattern(jac: sps.csr_matrix, perm: np.ndarray) -> _Pattern:
+    n = jac.shape[0]
+    rows = np.repeat(np.arange(n), np.diff(jac.indptr))
+    diag = np.full(n, -1, dtype=np.int64)
+    on_diag = np.flatnonzero(rows == jac.indices)
+    diag[rows[on_diag]] = on_diag
+    tagged = sps.csr_matrix((np.arange(1, jac.nnz + 1, dtype=float), jac.indices,
+                             jac.indptr), shape=jac.shape)
+    flipped = tagged.T.tocsr()
+    flipped.sort_indices()
+    symmetric = flipped.nnz == jac.nnz and np.array_equal(flipped.indptr, jac.indptr) and \
+        np.array_equal(flipped.indices, jac.indices)
+    transpose = flipped.data.astype(np.int64) - 1 if symmetric else None
+    permuted = tagged[perm][:, perm].tocsc()
+    return _Pattern(rows, diag, transpose, perm, permuted.data.astype(np.int64) - 1,
+                    permuted.indices, permuted.indptr)
+
+
+def _upper_maps(jac: sps.csr_matrix,
+                pattern: _Pattern) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The upper triangle with every diagonal entry present (PARDISO needs them, zero or
+    not): CSR data positions (-1: an added zero diagonal), indices, indptr."""
+    n = jac.shape[0]
+    keep = jac.indices >= pattern.rows
+    src = np.flatnonzero(keep)
+    missing = np.flatnonzero(pattern.diag < 0)
+    r = np.concatenate([pattern.rows[src], missing])
+    c = np.concatenate([jac.indices[src], missing])
+    s = np.concatenate([src, np.full(missing.size, -1)])
+    order = np.lexsort((c, r))
+    r, c, s = r[order], c[order], s[order]
+    indptr = np.searchsorted(r, np.arange(n + 1)).astype(np.int32)
+    return s, c.astype(np.int32), indptr, missing
+
+
+# ---------------------------------------------------------------- the solver
+@dataclass
+class LinearSolver:
+    """Scaled factorization of the (symmetric) Newton matrix by the fastest path that
+    takes it (see the module docstring); ``backend`` names the last one used."""
+
+    factorizations: int = 0
+    seconds: float = 0.0
+    scale: np.ndarray | None = None  # the last symmetric scaling, 1/sqrt|K_ii| (merit norm)
+    last: Factorization | None = None
+    choice: str = field(default_factory=solver_choice)  # auto, superlu, banded, pardiso
+    backend: str = ""  # the backend of the last factorization
+    backend_counts: dict[str, int] = field(default_factory=dict)
+    _key: tuple | None = None
+    _pattern: _Pattern | None = None
+    _skip_cholesky: int = 0  # factorizations left before the Cholesky is tried again
+    _pardiso: _Pardiso | None = None
+
+    def __post_init__(self) -> None:
+        self.choice = solver_choice(self.choice)
+
+    def _pattern_for(self, jac: sps.csr_matrix, perm: np.ndarray) -> _Pattern:
+        key = (jac.shape, jac.nnz, jac.indptr.tobytes(), jac.indices.tobytes(), perm.tobytes())
+        if self._key != key or self._pattern is None:
+            self._pattern = _pattern(jac, perm)
+            self._key = key
+            self._skip_cholesky = 0
+            self._pardiso = None  # its analysis belongs to the old pattern
+        return self._pattern
+
+    def factorize(self, jac: sps.csr_matrix, ordering: np.ndarray | None = None) -> Factorization:
+        start = time.perf_counter()
+        jac = jac.tocsr()
+        jac.sort_indices()
+        n = jac.shape[0]
+        perm = np.arange(n) if ordering is None else np.asarray(ordering)
+        pattern = self._pattern_for(jac, perm)
+        values = np.where(pattern.diag >= 0, jac.data[pattern.diag], 0.0)
+        diag = np.abs(values)
+        scale = np.ones_like(diag)
+        nonzero = diag > 0
+        scale[nonzero] = 1.0 / np.sqrt(diag[nonzero])
+        for i in np.flatnonzero(~nonzero):  # multiplier rows: scale by their partner column
+            lo, hi = jac.indptr[i], jac.indptr[i + 1]
+            partner = np.max(np.abs(jac.data[lo:hi]) * scale[jac.indices[lo:hi]], initial=0.0)
+            if partner > 0:
+                scale[i] = 1.0 / partner
+        self.scale = scale
+        data = jac.data * scale[pattern.rows] * scale[jac.indices]
+        scaled = sps.csr_matrix((data, jac.indices, jac.indptr), shape=jac.shape)
+        factorization: Factorization | None = None
+        if self.choice in ("auto", "banded"):
+            factorization = self._cholesky(jac, pattern, values, data, scale, scaled)
+        if factorization is None and (self.choice == "pardiso" or (
+                self.choice == "auto" and n >= PARDISO_MIN_SIZE and pardiso_available())):
+            factorization = self._pardiso_factorize(jac, pattern, data, scale, scaled)
+        if factorization is None:
+            factorization = self._superlu(pattern, data, scale, scaled, ordering is not None)
+        self.factorizations += 1
+        self.backend = factorization.backend
+        self.backend_counts[self.backend] = self.backend_counts.get(self.backend, 0) + 1
+        self.last = factorization
+        self.seconds += time.perf_counter() - start
+        return factorization
+
+    def _cholesky(self, jac: sps.csr_matrix, pattern: _Pattern, values: np.ndarray,
+                  data: np.ndarray, scale: np.ndarray,
+                  scaled: sps.csr_matrix) -> Factorization | None:
+        """The banded or bordered Cholesky, or None when it does not apply."""
+        if self._skip_cholesky > 0:
+            self._skip_cholesky -= 1
+            return None
+        border = np.flatnonzero(values == 0.0)
+        if pattern.transpose is None or np.any(values < 0.0) or border.size > MAX_BORDER \
+                or border.size == values.size:
+            return None  # unsymmetric pattern, indefinite (electric), many multipliers
+        if np.max(np.abs(data - data[pattern.transpose]), initial=0.0) > SYMMETRY_TOL:
+            return None  # unsymmetric values (e.g. a dynamic electric coupling's scaling)
+        key = border.tobytes()
+        plan = pattern.bands.get(key)
+        if plan is None:
+            plan = pattern.bands[key] = _band_plan(jac, pattern.rows, border)
+        n_a = plan.order.size
+        if self.choice == "auto" and n_a * (plan.bandwidth + 1) ** 2 > BANDED_MAX_WORK:
+            return None
+        if plan.zero_block.size and np.any(data[plan.zero_block] != 0.0):
+            return None  # a multiplier-multiplier block: not [A Cᵀ; C 0]
+        ab = np.zeros((plan.bandwidth + 1, n_a), order="F")
+        ab.T.reshape(-1)[plan.band_dst] = data[plan.band_src]
+        c = None
+        if border.size:
+            c = np.zeros((border.size, n_a))
+            c.reshape(-1)[plan.c_dst] = data[plan.c_src]
+        try:
+            with _one_blas_thread():
+                chol, info = lapack.dpbtrf(ab, lower=1, overwrite_ab=1)
+            if info != 0 or np.min(chol[0]) ** 2 < PIVOT_FLOOR:
+                raise _NotPositive(f"dpbtrf info {info}")
+            return BandedFactorization(chol, plan.order, border, c, scale, scaled)
+        except _NotPositive:
+            self._skip_cholesky = RETRY_AFTER
+            return None
+
+    def _pardiso_factorize(self, jac: sps.csr_matrix, pattern: _Pattern, data: np.ndarray,
+                           scale: np.ndarray, scaled: sps.csr_matrix) -> Factorization | None:
+        if pattern.transpose is None or \
+                np.max(np.abs(data - data[pattern.transpose]), initial=0.0) > SYMMETRY_TOL:
+            return None  # the symmetric mode reads the upper triangle only
+        if pattern.upper is None:
+            pattern.upper = _upper_maps(jac, pattern)
+        src, indices, indptr, _ = pattern.upper
+        upper = sps.csr_matrix((np.where(src >= 0, data[src], 0.0), indices, indptr),
+                               shape=jac.shape)
+        if self._pardiso is None:
+            self._pardiso = _Pardiso()
+        return PardisoFactorization(self._pardiso, upper, scale, scaled)
+
+    def _superlu(self, pattern: _Pattern, data: np.ndarray, scale: np.ndarray,
+                 scaled: sps.csr_matrix, ordered: bool) -> Factorization:
+        permuted = sps.csc_matrix((data[pattern.data_map], pattern.p_indices, pattern.p_indptr),
+                                  shape=scaled.shape)
+        try:
+            # the matrix is symmetric: symmetric mode with a small pivot threshold keeps the
+            # fill-reducing ordering (pivots stay on the diagonal unless they are tiny)
+            lu = spla.splu(permuted, permc_spec="NATURAL" if ordered else "MMD_AT_PLUS_A",
+                           diag_pivot_thresh=0.01, options={"SymmetricMode": True})
+        except RuntimeError as exc:
+            raise SingularMatrix(str(exc)) from exc
+        return SuperLUFactorization(lu, scale, pattern.perm, scaled)
+
+    def solve(self, jac: sps.csr_matrix, rhs: np.ndarray,
+              ordering: np.ndarray | None = None) -> np.ndarray:
+        factorization = self.factorize(jac, ordering)
+        start = time.perf_counter()
+        y = factorization.solve(rhs)
+        self.seconds += time.perf_counter() - start
+        return y

@@ -1,0 +1,174 @@
+"""The linear-solver paths (banded, bordered, SuperLU, PARDISO) against scipy's spsolve on
+real Newton matrices."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sps
+import scipy.sparse.linalg as spla
+
+import piezoancf as pz
+from piezoancf import linear
+from piezoancf.dynamic import alpha_parameters, iteration_matrix
+from piezoancf.linear import RETRY_AFTER, LinearSolver, SingularMatrix, pardiso_available
+from piezoancf.problem import Problem
+from piezoancf.scene import load_scene_file
+
+
+def plate_problem(n: int, clamp: bool = True, joint: bool = False) -> Problem:
+    model = pz.Model(name="linear-solver", analysis="dynamic" if joint else "static")
+    plate = model.add_plate(size=(0.3, 0.3), thickness=0.01, mesh=(n, n), quadrature=5,
+                            material=pz.Material(young=1e6, poisson=0.3, density=7810.0))
+    if clamp:
+        model.clamp(plate.edge(x=0.0))
+    if joint:
+        model.add_joint(plate.node(0.0, 0.0), kind="spherical")
+    model.add_load(pz.loads.Gravity((0.0, 0.0, -9.81)))
+    if joint:
+        model.set_dynamic(t_end=0.01, dt=1e-3)
+    return Problem(model.to_scene())
+
+
+def static_matrix(problem: Problem) -> tuple[sps.csr_matrix, np.ndarray]:
+    scales = problem.load_scales(1.0)
+    x = problem.prescribed(problem.reference_state(), scales)
+    x[problem.free] += 1e-6 * np.sin(np.arange(problem.free.size))  # slightly deformed
+    r, jac = problem.residual_and_jacobian(x, np.zeros(problem.n_mult), scales)
+    return jac.tocsr(), -r
+
+
+def pendulum_matrix(n: int = 4) -> tuple[Problem, sps.csr_matrix, np.ndarray]:
+    """The dynamic Newton matrix M/(βh²) + K with the spherical joint's three multipliers."""
+    problem = plate_problem(n, clamp=False, joint=True)
+    _, _, _, beta = alpha_parameters(0.9)
+    bp = 1.0 / (beta * 1e-3 ** 2)  # the β' of a step h = 1 ms (order of magnitude)
+    scales = problem.load_scales(1.0, 0.0)
+    x = problem.prescribed(problem.reference_state(), scales)
+    jac = iteration_matrix(problem, x, np.zeros(problem.n_mult), scales, bp)
+    rhs = np.cos(np.arange(jac.shape[0]))
+    return problem, jac.tocsr(), rhs
+
+
+def reference(jac: sps.csr_matrix, rhs: np.ndarray) -> np.ndarray:
+    """spsolve on the Jacobi-scaled matrix (unscaled, the electric rows are 13 orders
+    smaller than the mechanical ones and spsolve loses digits)."""
+    d = np.abs(jac.diagonal())
+    s = 1.0 / np.sqrt(np.where(d > 0, d, 1.0))
+    scaled = sps.diags(s) @ jac @ sps.diags(s)
+    return s * spla.spsolve(scaled.tocsc(), s * rhs)
+
+
+def rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def test_banded_path_matches_spsolve() -> None:
+    problem = plate_problem(8)
+    jac, rhs = static_matrix(problem)
+    solver = LinearSolver(choice="auto")
+    x = solver.solve(jac, rhs, problem.ordering)
+    assert solver.backend == "banded"
+    assert rel(x, reference(jac, rhs)) < 1e-10
+    # the factorization is reused for another right-hand side
+    rhs2 = np.sin(np.arange(rhs.size) * 0.37)
+    assert rel(solver.last.solve(rhs2), reference(jac, rhs2)) < 1e-10
+
+
+def test_bordered_path_on_a_pendulum_matches_spsolve() -> None:
+    problem, jac, rhs = pendulum_matrix(4)
+    assert problem.n_mult == 3
+    solver = LinearSolver(choice="auto")
+    x = solver.solve(jac, rhs, problem.ordering)
+    assert solver.backend == "bordered"
+    assert rel(x, reference(jac, rhs)) < 1e-10
+    superlu = LinearSolver(choice="superlu")
+    assert rel(x, superlu.solve(jac, rhs, problem.ordering)) < 1e-10
+    assert superlu.backend == "superlu"
+
+
+def test_electric_matrix_stays_on_superlu() -> None:
+    problem = Problem(load_scene_file("paper-4.1", ["plate.mesh=[4,4]"]))
+    jac, rhs = static_matrix(problem)
+    solver = LinearSolver(choice="banded")  # forced, but the matrix is indefinite
+    x = solver.solve(jac, rhs, problem.ordering)
+    assert solver.backend == "superlu"
+    assert rel(x, reference(jac, rhs)) < 1e-10
+
+
+def test_indefinite_mechanical_matrix_falls_back_and_recovers() -> None:
+    problem = plate_problem(6)
+    jac, rhs = static_matrix(problem)
+    # positive diagonal but indefinite: K - 0.05 diag(K) (the scaled K's smallest
+    # eigenvalues are far below 0.05)
+    shifted = (jac - 0.05 * sps.diags(jac.diagonal())).tocsr()
+    assert np.all(shifted.diagonal() > 0)
+    solver = LinearSolver(choice="auto")
+    x = solver.solve(shifted, rhs, problem.ordering)
+    assert solver.backend == "superlu"
+    assert rel(x, reference(shifted, rhs)) < 1e-10
+    # the rule: the next RETRY_AFTER factorizations skip the Cholesky, then it is tried again
+    for _ in range(RETRY_AFTER):
+        solver.factorize(jac, problem.ordering)
+        assert solver.backend == "superlu"
+    x = solver.solve(jac, rhs, problem.ordering)
+    assert solver.backend == "banded"
+    assert rel(x, reference(jac, rhs)) < 1e-10
+
+
+def test_singular_plate_is_not_solved_by_the_cholesky() -> None:
+    """A free plate's stiffness is singular (positive semidefinite): the Cholesky must not
+    return a solution for it."""
+    problem = plate_problem(4, clamp=False)
+    jac, _ = static_matrix(problem)
+    rhs = np.cos(np.arange(jac.shape[0]))  # not orthogonal to the rigid-body motions
+    with pytest.raises(SingularMatrix):
+        LinearSolver(choice="banded").solve(jac, rhs, problem.ordering)
+
+
+def test_env_var_forces_the_solver(monkeypatch: pytest.MonkeyPatch) -> None:
+    problem = plate_problem(6)
+    jac, rhs = static_matrix(problem)
+    monkeypatch.setenv("PIEZOANCF_SOLVER", "superlu")
+    solver = LinearSolver()
+    assert solver.choice == "superlu"
+    x = solver.solve(jac, rhs, problem.ordering)
+    assert solver.backend == "superlu"
+    assert rel(x, reference(jac, rhs)) < 1e-10
+    monkeypatch.setenv("PIEZOANCF_SOLVER", "banded")
+    solver = LinearSolver()
+    x = solver.solve(jac, rhs, problem.ordering)
+    assert solver.backend == "banded"
+    assert rel(x, reference(jac, rhs)) < 1e-10
+
+
+def test_bad_env_value_names_the_variable(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PIEZOANCF_SOLVER", "cholmod")
+    with pytest.raises(ValueError, match="PIEZOANCF_SOLVER.*auto, superlu, banded, pardiso"):
+        LinearSolver()
+
+
+def test_pardiso_needs_pypardiso(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(linear, "pardiso_available", lambda: False)
+    monkeypatch.setenv("PIEZOANCF_SOLVER", "pardiso")
+    with pytest.raises(ValueError, match="pypardiso"):
+        LinearSolver()
+
+
+@pytest.mark.skipif(not pardiso_available(), reason="pypardiso is not installed")
+def test_pardiso_path_matches_spsolve() -> None:
+    problem = Problem(load_scene_file("paper-4.1", ["plate.mesh=[4,4]"]))
+    jac, rhs = static_matrix(problem)
+    solver = LinearSolver(choice="pardiso")
+    first = solver.factorize(jac, problem.ordering)
+    assert solver.backend == "pardiso"
+    assert rel(first.solve(rhs), reference(jac, rhs)) < 1e-10
+    # a second matrix in the same handle; the first factorization still solves its own
+    other = (jac + sps.diags(0.5 * jac.diagonal())).tocsr()
+    second = solver.factorize(other, problem.ordering)
+    assert rel(second.solve(rhs), reference(other, rhs)) < 1e-10
+    assert rel(first.solve(rhs), reference(jac, rhs)) < 1e-10
+    # and the bordered pendulum system (multipliers with a zero diagonal)
+    problem, jac, rhs = pendulum_matrix(4)
+    assert rel(LinearSolver(choice="pardiso").solve(jac, rhs, problem.ordering),
+               reference(jac, rhs)) < 1e-10
