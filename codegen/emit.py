@@ -66,13 +66,13 @@ def _assignments(d: Derived, key: str, printer, c_style: bool) -> dict:
     for kind, index, expr in variant.outputs:
         code = printer(expr)
         if kind == "W":
-            lhs = "*W" if c_style else "W"
+            lhs = "W[lane]" if c_style else "W"
         elif kind == "dW":
-            lhs = f"dW[{index}]" if c_style else f"dW[..., {index}]"
+            lhs = f"dW[{index}][lane]" if c_style else f"dW[..., {index}]"
         else:
             i, j = divmod(index, nv)
-            if c_style:
-                lhs = f"H[{i * nv + j}]" if i == j else f"H[{i * nv + j}] = H[{j * nv + i}]"
+            if c_style:  # the C contraction reads the upper triangle only
+                lhs = f"H[{i * nv + j}][lane]"
             else:
                 lhs = f"H[..., {i}, {j}]" if i == j else f"H[..., {i}, {j}] = H[..., {j}, {i}]"
         outputs.append((lhs, code))
@@ -85,9 +85,14 @@ def _contraction_plan(d: Derived) -> dict:
     The Hessian's structural zeros are known symbolically (curvatures do not couple to
     r_xy's twist in the isotropic density, the potential couples only to the slopes, the
     dielectric block is diagonal), so the template unrolls the sums over quantities over
-    the nonzero terms only. Entries are flat indices into the compact NV×NV Hessian.
+    the nonzero terms only. Entries are flat upper-triangle indices into the compact NV×NV
+    Hessian.
     """
     nv, nm, ne = d.nv, len(d.mech), len(d.elec)
+
+    def upper(i: int, j: int) -> int:  # the C point code stores the upper triangle only
+        return min(i, j) * nv + max(i, j)
+
     nonzero = set()
     for kind, index, _ in d.variants["wgh"].outputs:
         if kind == "H":
@@ -98,27 +103,26 @@ def _contraction_plan(d: Derived) -> dict:
     for b in range(nm):
         for c in range(3):
             for e in range(c, 3):
-                terms = [(a, (3 * a + c) * nv + 3 * b + e) for a in range(nm)
+                terms = [(a, upper(3 * a + c, 3 * b + e)) for a in range(nm)
                          if (3 * a + c, 3 * b + e) in nonzero]
                 g3.append((b, c, e, terms))
-    # K_PP pair (c, e) sums g3[b][c][e] D_b over the b whose g3 row is not identically zero
-    kpp = [(c, e, [b for b, cc, ee, terms in g3 if (cc, ee) == (c, e) and terms])
-           for c in range(3) for e in range(c, 3)]
     # K_PE: per component c, the electric b and their mechanical sources a
     kpe = []
     for c in range(3):
         for b in range(ne):
-            terms = [(a, (3 * a + c) * nv + 3 * nm + b) for a in range(nm)
+            terms = [(a, upper(3 * a + c, 3 * nm + b)) for a in range(nm)
                      if (3 * a + c, 3 * nm + b) in nonzero]
             if terms:
                 kpe.append((c, b, terms))
     kee = []
     for b in range(ne):
-        terms = [(c, (3 * nm + c) * nv + 3 * nm + b) for c in range(ne)
+        terms = [(c, upper(3 * nm + c, 3 * nm + b)) for c in range(ne)
                  if (3 * nm + c, 3 * nm + b) in nonzero]
         if terms:
             kee.append((b, terms))
-    return {"g3": g3, "kpp": kpp, "kpe": kpe, "kee": kee}
+    pairs = [(c, e) for c in range(3) for e in range(c, 3)]
+    return {"g3": g3, "kpe": kpe, "kee": kee, "pairs": pairs,
+            "pair_index": {pair: i for i, pair in enumerate(pairs)}}
 
 
 def _shape_context() -> dict:

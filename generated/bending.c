@@ -21,537 +21,556 @@
 #define NV 15
 #define NP 36
 #define NDOF 36
+/* Gauss points evaluated together: the point code below runs across LANES points at once,
+ * which the compiler vectorizes (one 256-bit register of doubles) */
+#define LANES 4
 
 /* rows of the shape table (s, s_x, s_y, s_xx, s_yy, s_xy) of rx, ry, rxx, ryy, rxy */
 static const int mech_row[NM] = { 1, 2, 3, 4, 5 };
 
 
-static inline void point_w(const double *restrict v, const double *restrict p, double *restrict W)
+/* W at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_w(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W)
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double rxx_0 = v[6];
-    const double rxx_1 = v[7];
-    const double rxx_2 = v[8];
-    const double ryy_0 = v[9];
-    const double ryy_1 = v[10];
-    const double ryy_2 = v[11];
-    const double rxy_0 = v[12];
-    const double rxy_1 = v[13];
-    const double rxy_2 = v[14];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)rxx_0;
-    (void)rxx_1;
-    (void)rxx_2;
-    (void)ryy_0;
-    (void)ryy_1;
-    (void)ryy_2;
-    (void)rxy_0;
-    (void)rxy_1;
-    (void)rxy_2;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
-    const double t0 = rx_0*ry_1 - rx_1*ry_0;
-    const double t1 = rx_0*ry_2 - rx_2*ry_0;
-    const double t2 = rx_1*ry_2 - rx_2*ry_1;
-    const double t3 = rxx_0*t2 - rxx_1*t1 + rxx_2*t0;
-    const double t4 = ryy_0*t2 - ryy_1*t1 + ryy_2*t0;
-    *W = -0.041666666666666664*(p_h*p_h*p_h)*p_young*(2*p_poisson*t3*t4 + (t3*t3) + (t4*t4) - 2*(p_poisson - 1)*((rxy_0*t2 - rxy_1*t1 + rxy_2*t0)*(rxy_0*t2 - rxy_1*t1 + rxy_2*t0)))/(((p_poisson*p_poisson) - 1)*((t0*t0) + (t1*t1) + (t2*t2)));
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double rxx_0 = v[6][lane];
+        const double rxx_1 = v[7][lane];
+        const double rxx_2 = v[8][lane];
+        const double ryy_0 = v[9][lane];
+        const double ryy_1 = v[10][lane];
+        const double ryy_2 = v[11][lane];
+        const double rxy_0 = v[12][lane];
+        const double rxy_1 = v[13][lane];
+        const double rxy_2 = v[14][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)rxx_0;
+        (void)rxx_1;
+        (void)rxx_2;
+        (void)ryy_0;
+        (void)ryy_1;
+        (void)ryy_2;
+        (void)rxy_0;
+        (void)rxy_1;
+        (void)rxy_2;
+        const double t0 = rx_0*ry_1 - rx_1*ry_0;
+        const double t1 = rx_0*ry_2 - rx_2*ry_0;
+        const double t2 = rx_1*ry_2 - rx_2*ry_1;
+        const double t3 = rxx_0*t2 - rxx_1*t1 + rxx_2*t0;
+        const double t4 = ryy_0*t2 - ryy_1*t1 + ryy_2*t0;
+        W[lane] = -0.041666666666666664*(p_h*p_h*p_h)*p_young*(2*p_poisson*t3*t4 + (t3*t3) + (t4*t4) - 2*(p_poisson - 1)*((rxy_0*t2 - rxy_1*t1 + rxy_2*t0)*(rxy_0*t2 - rxy_1*t1 + rxy_2*t0)))/(((p_poisson*p_poisson) - 1)*((t0*t0) + (t1*t1) + (t2*t2)));
+    }
 }
 
-static inline void point_wg(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW)
+/* W and dW at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wg(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double rxx_0 = v[6];
-    const double rxx_1 = v[7];
-    const double rxx_2 = v[8];
-    const double ryy_0 = v[9];
-    const double ryy_1 = v[10];
-    const double ryy_2 = v[11];
-    const double rxy_0 = v[12];
-    const double rxy_1 = v[13];
-    const double rxy_2 = v[14];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)rxx_0;
-    (void)rxx_1;
-    (void)rxx_2;
-    (void)ryy_0;
-    (void)ryy_1;
-    (void)ryy_2;
-    (void)rxy_0;
-    (void)rxy_1;
-    (void)rxy_2;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
-    const double t0 = rx_0*ry_1 - rx_1*ry_0;
-    const double t1 = rx_0*ry_2 - rx_2*ry_0;
-    const double t2 = rx_1*ry_2 - rx_2*ry_1;
-    const double t3 = (1.0/((t0*t0) + (t1*t1) + (t2*t2)));
-    const double t4 = rxx_0*t2 - rxx_1*t1 + rxx_2*t0;
-    const double t5 = ryy_0*t2 - ryy_1*t1 + ryy_2*t0;
-    const double t6 = rxy_0*t2 - rxy_1*t1 + rxy_2*t0;
-    const double t7 = p_poisson - 1;
-    const double t8 = 2*t7;
-    const double t9 = p_poisson*t5;
-    const double t10 = (t4*t4) + 2*t4*t9 + (t5*t5) - (t6*t6)*t8;
-    const double t11 = t10*t3;
-    const double t12 = (p_h*p_h*p_h)*p_young/((p_poisson*p_poisson) - 1);
-    const double t13 = rxx_1*ry_2 - rxx_2*ry_1;
-    const double t14 = ry_1*ryy_2 - ry_2*ryy_1;
-    const double t15 = p_poisson*t4;
-    const double t16 = t6*t8;
-    const double t17 = t12*t3;
-    const double t18 = (0.08333333333333333)*t17;
-    const double t19 = rxx_0*ry_2 - rxx_2*ry_0;
-    const double t20 = ry_0*ryy_2 - ry_2*ryy_0;
-    const double t21 = ry_0*ryy_1 - ry_1*ryy_0;
-    const double t22 = rxx_0*ry_1 - rxx_1*ry_0;
-    const double t23 = rx_1*rxx_2 - rx_2*rxx_1;
-    const double t24 = rx_1*ryy_2 - rx_2*ryy_1;
-    const double t25 = rx_0*rxx_2 - rx_2*rxx_0;
-    const double t26 = rx_0*ryy_2 - rx_2*ryy_0;
-    const double t27 = rx_0*rxx_1 - rx_1*rxx_0;
-    const double t28 = rx_0*ryy_1 - rx_1*ryy_0;
-    const double t29 = t18*(t4 + t9);
-    const double t30 = t18*(t15 + t5);
-    const double t31 = (0.16666666666666666)*t17*t6*t7;
-    *W = -0.041666666666666664*t11*t12;
-    dW[0] = t18*(t11*(ry_1*t0 + ry_2*t1) + t13*t4 + t13*t9 - t14*t15 - t14*t5 - t16*(rxy_1*ry_2 - rxy_2*ry_1));
-    dW[1] = -t18*(t11*(ry_0*t0 - ry_2*t2) - t15*t20 - t16*(rxy_0*ry_2 - rxy_2*ry_0) + t19*t4 + t19*t9 - t20*t5);
-    dW[2] = -t18*(t11*(ry_0*t1 + ry_1*t2) + t15*t21 + t16*(rxy_0*ry_1 - rxy_1*ry_0) + t21*t5 - t22*t4 - t22*t9);
-    dW[3] = -t18*(t10*t3*(rx_1*t0 + rx_2*t1) - t15*t24 - t23*t4 - t23*t9 - t24*t5 + 2*t6*t7*(rx_1*rxy_2 - rx_2*rxy_1));
-    dW[4] = t18*(t10*t3*(rx_0*t0 - rx_2*t2) - t15*t26 - t25*t4 - t25*t9 - t26*t5 + 2*t6*t7*(rx_0*rxy_2 - rx_2*rxy_0));
-    dW[5] = t18*(t11*(rx_0*t1 + rx_1*t2) + t15*t28 - t16*(rx_0*rxy_1 - rx_1*rxy_0) + t27*t4 + t27*t9 + t28*t5);
-    dW[6] = -t2*t29;
-    dW[7] = t1*t29;
-    dW[8] = -t0*t29;
-    dW[9] = -t2*t30;
-    dW[10] = t1*t30;
-    dW[11] = -t0*t30;
-    dW[12] = t2*t31;
-    dW[13] = -t1*t31;
-    dW[14] = t0*t31;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double rxx_0 = v[6][lane];
+        const double rxx_1 = v[7][lane];
+        const double rxx_2 = v[8][lane];
+        const double ryy_0 = v[9][lane];
+        const double ryy_1 = v[10][lane];
+        const double ryy_2 = v[11][lane];
+        const double rxy_0 = v[12][lane];
+        const double rxy_1 = v[13][lane];
+        const double rxy_2 = v[14][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)rxx_0;
+        (void)rxx_1;
+        (void)rxx_2;
+        (void)ryy_0;
+        (void)ryy_1;
+        (void)ryy_2;
+        (void)rxy_0;
+        (void)rxy_1;
+        (void)rxy_2;
+        const double t0 = rx_0*ry_1 - rx_1*ry_0;
+        const double t1 = rx_0*ry_2 - rx_2*ry_0;
+        const double t2 = rx_1*ry_2 - rx_2*ry_1;
+        const double t3 = (1.0/((t0*t0) + (t1*t1) + (t2*t2)));
+        const double t4 = rxx_0*t2 - rxx_1*t1 + rxx_2*t0;
+        const double t5 = ryy_0*t2 - ryy_1*t1 + ryy_2*t0;
+        const double t6 = rxy_0*t2 - rxy_1*t1 + rxy_2*t0;
+        const double t7 = p_poisson - 1;
+        const double t8 = 2*t7;
+        const double t9 = p_poisson*t5;
+        const double t10 = (t4*t4) + 2*t4*t9 + (t5*t5) - (t6*t6)*t8;
+        const double t11 = t10*t3;
+        const double t12 = (p_h*p_h*p_h)*p_young/((p_poisson*p_poisson) - 1);
+        const double t13 = rxx_1*ry_2 - rxx_2*ry_1;
+        const double t14 = ry_1*ryy_2 - ry_2*ryy_1;
+        const double t15 = p_poisson*t4;
+        const double t16 = t6*t8;
+        const double t17 = t12*t3;
+        const double t18 = (0.08333333333333333)*t17;
+        const double t19 = rxx_0*ry_2 - rxx_2*ry_0;
+        const double t20 = ry_0*ryy_2 - ry_2*ryy_0;
+        const double t21 = ry_0*ryy_1 - ry_1*ryy_0;
+        const double t22 = rxx_0*ry_1 - rxx_1*ry_0;
+        const double t23 = rx_1*rxx_2 - rx_2*rxx_1;
+        const double t24 = rx_1*ryy_2 - rx_2*ryy_1;
+        const double t25 = rx_0*rxx_2 - rx_2*rxx_0;
+        const double t26 = rx_0*ryy_2 - rx_2*ryy_0;
+        const double t27 = rx_0*rxx_1 - rx_1*rxx_0;
+        const double t28 = rx_0*ryy_1 - rx_1*ryy_0;
+        const double t29 = t18*(t4 + t9);
+        const double t30 = t18*(t15 + t5);
+        const double t31 = (0.16666666666666666)*t17*t6*t7;
+        W[lane] = -0.041666666666666664*t11*t12;
+        dW[0][lane] = t18*(t11*(ry_1*t0 + ry_2*t1) + t13*t4 + t13*t9 - t14*t15 - t14*t5 - t16*(rxy_1*ry_2 - rxy_2*ry_1));
+        dW[1][lane] = -t18*(t11*(ry_0*t0 - ry_2*t2) - t15*t20 - t16*(rxy_0*ry_2 - rxy_2*ry_0) + t19*t4 + t19*t9 - t20*t5);
+        dW[2][lane] = -t18*(t11*(ry_0*t1 + ry_1*t2) + t15*t21 + t16*(rxy_0*ry_1 - rxy_1*ry_0) + t21*t5 - t22*t4 - t22*t9);
+        dW[3][lane] = -t18*(t10*t3*(rx_1*t0 + rx_2*t1) - t15*t24 - t23*t4 - t23*t9 - t24*t5 + 2*t6*t7*(rx_1*rxy_2 - rx_2*rxy_1));
+        dW[4][lane] = t18*(t10*t3*(rx_0*t0 - rx_2*t2) - t15*t26 - t25*t4 - t25*t9 - t26*t5 + 2*t6*t7*(rx_0*rxy_2 - rx_2*rxy_0));
+        dW[5][lane] = t18*(t11*(rx_0*t1 + rx_1*t2) + t15*t28 - t16*(rx_0*rxy_1 - rx_1*rxy_0) + t27*t4 + t27*t9 + t28*t5);
+        dW[6][lane] = -t2*t29;
+        dW[7][lane] = t1*t29;
+        dW[8][lane] = -t0*t29;
+        dW[9][lane] = -t2*t30;
+        dW[10][lane] = t1*t30;
+        dW[11][lane] = -t0*t30;
+        dW[12][lane] = t2*t31;
+        dW[13][lane] = -t1*t31;
+        dW[14][lane] = t0*t31;
+    }
 }
 
-static inline void point_wgh(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW, double *restrict H)
+/* W, dW and the upper triangle of H (structural zeros are not written) at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wgh(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES], double (*restrict H)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double rxx_0 = v[6];
-    const double rxx_1 = v[7];
-    const double rxx_2 = v[8];
-    const double ryy_0 = v[9];
-    const double ryy_1 = v[10];
-    const double ryy_2 = v[11];
-    const double rxy_0 = v[12];
-    const double rxy_1 = v[13];
-    const double rxy_2 = v[14];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)rxx_0;
-    (void)rxx_1;
-    (void)rxx_2;
-    (void)ryy_0;
-    (void)ryy_1;
-    (void)ryy_2;
-    (void)rxy_0;
-    (void)rxy_1;
-    (void)rxy_2;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
-    for (int i = 0; i < NV * NV; ++i) H[i] = 0.0;
-    const double t0 = rx_0*ry_1;
-    const double t1 = rx_1*ry_0;
-    const double t2 = -t1;
-    const double t3 = t0 + t2;
-    const double t4 = (t3*t3);
-    const double t5 = rx_0*ry_2;
-    const double t6 = rx_2*ry_0;
-    const double t7 = -t6;
-    const double t8 = t5 + t7;
-    const double t9 = (t8*t8);
-    const double t10 = rx_1*ry_2;
-    const double t11 = rx_2*ry_1;
-    const double t12 = -t11;
-    const double t13 = t10 + t12;
-    const double t14 = (t13*t13);
-    const double t15 = t14 + t4 + t9;
-    const double t16 = (1.0/t15);
-    const double t17 = rxx_0*t13 + rxx_2*t3;
-    const double t18 = -rxx_1*t8 + t17;
-    const double t19 = ryy_0*t13 + ryy_2*t3;
-    const double t20 = -ryy_1*t8 + t19;
-    const double t21 = rxy_0*t13 + rxy_2*t3;
-    const double t22 = -rxy_1*t8 + t21;
-    const double t23 = p_poisson - 1;
-    const double t24 = 2*t23;
-    const double t25 = p_poisson*t20;
-    const double t26 = (t18*t18) + 2*t18*t25 + (t20*t20) - (t22*t22)*t24;
-    const double t27 = t16*t26;
-    const double t28 = (p_h*p_h*p_h)*p_young/((p_poisson*p_poisson) - 1);
-    const double t29 = rxx_2*ry_1;
-    const double t30 = rxx_1*ry_2 - t29;
-    const double t31 = t18*t30;
-    const double t32 = ry_1*ryy_2;
-    const double t33 = ry_2*ryy_1;
-    const double t34 = t32 - t33;
-    const double t35 = t20*t34;
-    const double t36 = t25*t30;
-    const double t37 = p_poisson*t18;
-    const double t38 = t34*t37;
-    const double t39 = rxy_1*ry_2 - rxy_2*ry_1;
-    const double t40 = t22*t24;
-    const double t41 = t39*t40;
-    const double t42 = ry_1*t3;
-    const double t43 = ry_2*t8 + t42;
-    const double t44 = t16*t28;
-    const double t45 = (0.08333333333333333)*t44;
-    const double t46 = rxx_2*ry_0;
-    const double t47 = rxx_0*ry_2 - t46;
-    const double t48 = ry_0*ryy_2;
-    const double t49 = ry_2*ryy_0;
-    const double t50 = t48 - t49;
-    const double t51 = t20*t50;
-    const double t52 = t37*t50;
-    const double t53 = rxy_0*ry_2 - rxy_2*ry_0;
-    const double t54 = t40*t53;
-    const double t55 = ry_0*t3 - ry_2*t13;
-    const double t56 = ry_1*t13;
-    const double t57 = ry_0*t8 + t56;
-    const double t58 = ry_0*ryy_1;
-    const double t59 = ry_1*ryy_0;
-    const double t60 = t58 - t59;
-    const double t61 = rxx_0*ry_1;
-    const double t62 = rxx_1*ry_0;
-    const double t63 = t61 - t62;
-    const double t64 = rxy_0*ry_1 - rxy_1*ry_0;
-    const double t65 = -t18*t63 + t20*t60 - t25*t63 + t37*t60 + t40*t64;
-    const double t66 = rx_1*t3 + rx_2*t8;
-    const double t67 = rx_1*rxx_2 - rx_2*rxx_1;
-    const double t68 = rx_1*ryy_2 - rx_2*ryy_1;
-    const double t69 = rx_1*rxy_2;
-    const double t70 = rx_2*rxy_1;
-    const double t71 = t69 - t70;
-    const double t72 = t18*t67 + t20*t68 - 2*t22*t23*t71 + t25*t67 + t37*t68;
-    const double t73 = rx_0*t3 - rx_2*t13;
-    const double t74 = rx_0*rxx_2 - rx_2*rxx_0;
-    const double t75 = rx_0*ryy_2 - rx_2*ryy_0;
-    const double t76 = rx_0*rxy_2;
-    const double t77 = rx_2*rxy_0;
-    const double t78 = t76 - t77;
-    const double t79 = t18*t74 + t20*t75 + t25*t74 + t37*t75 - t40*t78;
-    const double t80 = rx_0*t8 + rx_1*t13;
-    const double t81 = rx_0*rxx_1 - rx_1*rxx_0;
-    const double t82 = rx_0*ryy_1 - rx_1*ryy_0;
-    const double t83 = rx_0*rxy_1 - rx_1*rxy_0;
-    const double t84 = t18*t81 + t20*t82 + t25*t81 + t37*t82 - t40*t83;
-    const double t85 = t18 + t25;
-    const double t86 = t45*t85;
-    const double t87 = t20 + t37;
-    const double t88 = t45*t87;
-    const double t89 = (0.16666666666666666)*t44;
-    const double t90 = t23*t89;
-    const double t91 = t22*t90;
-    const double t92 = t22*t8;
-    const double t93 = p_poisson*t34;
-    const double t94 = (ry_1*ry_1);
-    const double t95 = (ry_2*ry_2);
-    const double t96 = (1.0/(t15*t15));
-    const double t97 = 4*t26*t96;
-    const double t98 = -t31 + t35 - t36 + t38 + t41;
-    const double t99 = t16*t98;
-    const double t100 = p_poisson*t30;
-    const double t101 = t24*t39;
-    const double t102 = ry_0*t27;
-    const double t103 = -t8;
-    const double t104 = -ry_2*t103 + t42;
-    const double t105 = 2*t99;
-    const double t106 = p_poisson*t20*t47 + t18*t47 - t51 - t52 - t54;
-    const double t107 = ry_0*t103 - t56;
-    const double t108 = t104*t97;
-    const double t109 = 2*t16;
-    const double t110 = t104*t109;
-    const double t111 = rx_1*ry_1;
-    const double t112 = rx_2*ry_2;
-    const double t113 = -t72;
-    const double t114 = t43*t97;
-    const double t115 = t109*t43;
-    const double t116 = rxx_1*t18 + rxx_1*t25 - rxy_1*t40 + ryy_1*t20 + ryy_1*t37;
-    const double t117 = t13*t45;
-    const double t118 = t30*t8;
-    const double t119 = ry_2*t18 + ry_2*t25;
-    const double t120 = ry_1*t18 + ry_1*t25;
-    const double t121 = t115*t87;
-    const double t122 = ry_2*t20 + ry_2*t37;
-    const double t123 = ry_1*t20 + ry_1*t37;
-    const double t124 = t110*t22;
-    const double t125 = t13*t90;
-    const double t126 = ry_2*t22;
-    const double t127 = (ry_0*ry_0);
-    const double t128 = 4*t16;
-    const double t129 = p_poisson*t50;
-    const double t130 = p_poisson*t47;
-    const double t131 = t24*t53;
-    const double t132 = t109*t55;
-    const double t133 = -t67;
-    const double t134 = -t68;
-    const double t135 = -t50;
-    const double t136 = -t23;
-    const double t137 = rxx_1*t103 + t17;
-    const double t138 = ryy_1*t103 + t19;
-    const double t139 = rxy_1*t103 + t21;
-    const double t140 = t55*t97;
-    const double t141 = t106*t109;
-    const double t142 = rx_0*ry_0;
-    const double t143 = -t84;
-    const double t144 = rxx_0*t18 + rxx_0*t25 - rxy_0*t40 + ryy_0*t20 + ryy_0*t37;
-    const double t145 = t13*t47;
-    const double t146 = t132*t85;
-    const double t147 = t45*t8;
-    const double t148 = t3*t47;
-    const double t149 = t135*t3;
-    const double t150 = t132*t87;
-    const double t151 = t132*t22;
-    const double t152 = t8*t90;
-    const double t153 = ry_0*t22;
-    const double t154 = p_poisson*t63;
-    const double t155 = t109*t65;
-    const double t156 = p_poisson*t60;
-    const double t157 = t109*t57;
-    const double t158 = t24*t64;
-    const double t159 = t73*t97;
-    const double t160 = t107*t109;
-    const double t161 = t13*t63;
-    const double t162 = t157*t85;
-    const double t163 = t63*t8;
-    const double t164 = t3*t45;
-    const double t165 = t157*t87;
-    const double t166 = t16*t40;
-    const double t167 = t13*t166;
-    const double t168 = t3*t90;
-    const double t169 = p_poisson*t68;
-    const double t170 = (rx_1*rx_1);
-    const double t171 = (rx_2*rx_2);
-    const double t172 = p_poisson*t67;
-    const double t173 = rx_0*t27;
-    const double t174 = t109*t66;
-    const double t175 = t174*t85;
-    const double t176 = t67*t8;
-    const double t177 = rx_2*t18 + rx_2*t25;
-    const double t178 = t133*t3;
-    const double t179 = t134*t3;
-    const double t180 = t174*t87;
-    const double t181 = rx_2*t20 + rx_2*t37;
-    const double t182 = t174*t22;
-    const double t183 = rx_1*t22;
-    const double t184 = p_poisson*t75;
-    const double t185 = (rx_0*rx_0);
-    const double t186 = p_poisson*t74;
-    const double t187 = t109*t80;
-    const double t188 = t109*t73;
-    const double t189 = t13*t74;
-    const double t190 = t188*t85;
-    const double t191 = t3*t74;
-    const double t192 = t188*t87;
-    const double t193 = t188*t22;
-    const double t194 = p_poisson*t82;
-    const double t195 = t13*t81;
-    const double t196 = t187*t85;
-    const double t197 = -t103*t81;
-    const double t198 = -t103*t82;
-    const double t199 = t187*t87;
-    const double t200 = t187*t22;
-    const double t201 = t14*t45;
-    const double t202 = -t201;
-    const double t203 = t117*t8;
-    const double t204 = t117*t3;
-    const double t205 = -t204;
-    const double t206 = p_poisson*t203;
-    const double t207 = -p_poisson*t204;
-    const double t208 = t45*t9;
-    const double t209 = -t208;
-    const double t210 = t147*t3;
-    const double t211 = p_poisson*t210;
-    const double t212 = t4*t45;
-    const double t213 = -t212;
-    *W = -0.041666666666666664*t27*t28;
-    dW[0] = t45*(t27*t43 + t31 - t35 + t36 - t38 - t41);
-    dW[1] = -t45*(t18*t47 + t25*t47 + t27*t55 - t51 - t52 - t54);
-    dW[2] = -t45*(t27*t57 + t65);
-    dW[3] = -t45*(t16*t26*t66 - t72);
-    dW[4] = t45*(t16*t26*t73 - t79);
-    dW[5] = t45*(t27*t80 + t84);
-    dW[6] = -t13*t86;
-    dW[7] = t8*t86;
-    dW[8] = -t3*t86;
-    dW[9] = -t13*t88;
-    dW[10] = t8*t88;
-    dW[11] = -t3*t88;
-    dW[12] = t13*t91;
-    dW[13] = -t90*t92;
-    dW[14] = t3*t91;
-    H[0] = t45*(t24*(t39*t39) + t27*(t94 + t95) - (t30*t30) + 2*t30*t93 - (t34*t34) - (t43*t43)*t97 + 4*t43*t99);
-    H[1] = H[15] = t45*(-ry_1*t102 - t100*t50 - t101*t53 + 2*t104*t106*t16 + 4*t104*t26*t55*t96 - t105*t55 + t30*t47 + t34*t50 - t47*t93);
-    H[2] = H[30] = t45*(-ry_2*t102 + t100*t60 + t101*t64 + t105*t107 - t107*t108 + t110*t65 - t30*t63 - t34*t60 + t63*t93);
-    H[3] = H[45] = t45*(-t100*t68 + t101*t71 - t105*t66 + t108*t66 + t110*t113 - t27*(t111 + t112) - t30*t67 + t34*t68 + t67*t93);
-    H[4] = H[60] = t45*(p_poisson*t30*t75 - rxx_2*t18 - rxx_2*t25 + 2*rxy_2*t22*t23 - ryy_2*t20 - ryy_2*t37 - t101*t78 - t114*t73 + t16*t26*(2*t0 + t2) + 2*t16*t43*t79 + 2*t16*t73*t98 + t30*t74 - t34*t75 - t74*t93);
-    H[5] = H[75] = t45*(-t100*t82 + t101*t83 + t105*t80 - t114*t80 - t115*t84 + t116 + t27*(2*t5 + t7) - t30*t81 + t34*t82 + t81*t93);
-    H[6] = H[90] = t117*(rxx_1*ry_2 + 2*t16*t43*t85 - t29 - t93);
-    H[7] = H[105] = t45*(-t115*t8*t85 - t118 + t119 + t8*t93);
-    H[8] = H[120] = t45*(-t120 + 2*t16*t3*t43*t85 + t3*t30 - t3*t93);
-    H[9] = H[135] = t117*(t100 + t121 - t32 + t33);
-    H[10] = H[150] = t45*(-p_poisson*t118 - t121*t8 + t122 + t34*t8);
-    H[11] = H[165] = t45*(p_poisson*t3*t30 - t123 + 2*t16*t3*t43*t87 - t3*t34);
-    H[12] = H[180] = -t125*(t124 + t39);
-    H[13] = H[195] = t90*(t115*t92 - t126 + t39*t8);
-    H[14] = H[210] = -t90*(-ry_1*t22 + t124*t3 + t3*t39);
-    H[16] = t45*(2*p_poisson*t47*t50 - t106*t128*t55 + t16*t26*(t127 + t95) + 2*t23*(t53*t53) - (t47*t47) - (t50*t50) - (t55*t55)*t97);
-    H[17] = H[31] = t45*(-ry_1*ry_2*t27 + 2*t106*t107*t16 + 4*t107*t26*t55*t96 - t129*t63 - t130*t60 - t131*t64 - t132*t65 + t47*t63 + t50*t60);
-    H[18] = H[46] = t45*(p_poisson*rxx_2*t138 + p_poisson*ryy_2*t137 - p_poisson*t133*t135 + rxx_2*t137 + 2*rxy_2*t136*t139 + ryy_2*t138 - t113*t132 - t130*t134 - t133*t47 - t134*t135 + 2*t136*t53*t71 - t140*t66 - t141*t66 - t27*(t0 - 2*t1));
-    H[19] = H[61] = t45*(t129*t74 - t130*t75 + t131*t78 - t132*t79 + t140*t73 + t141*t73 - t27*(t112 + t142) - t47*t74 + t50*t75);
-    H[20] = H[76] = t45*(p_poisson*t47*t82 + 2*t106*t16*t80 - t129*t81 - t131*t83 - t132*t143 - t144 + t16*t26*(2*t10 + t12) + 4*t26*t55*t80*t96 + t47*t81 - t50*t82);
-    H[21] = H[91] = -t45*(t119 - t129*t13 + t13*t146 + t145);
-    H[22] = H[106] = t147*(rxx_0*ry_2 - t129 + 2*t16*t55*t85 - t46);
-    H[23] = H[121] = t45*(p_poisson*ry_0*t138 - p_poisson*t149 + ry_0*t137 - t146*t3 - t148);
-    H[24] = H[136] = -t45*(p_poisson*t145 + t122 + t13*t150 - t13*t50);
-    H[25] = H[151] = t147*(t130 + t150 - t48 + t49);
-    H[26] = H[166] = t45*(p_poisson*ry_0*t137 - p_poisson*t148 + ry_0*t138 - t149 - t150*t3);
-    H[27] = H[181] = t90*(t126 + t13*t151 + t13*t53);
-    H[28] = H[196] = -t152*(t151 + t53);
-    H[29] = H[211] = t90*(t151*t3 - t153 + t3*t53);
-    H[32] = t45*(2*p_poisson*t60*t63 - t128*t57*t65 + t16*t26*(t127 + t94) + 2*t23*(t64*t64) - (t57*t57)*t97 - (t60*t60) - (t63*t63));
-    H[33] = H[47] = t45*(p_poisson*t60*t67 + 2*t107*t113*t16 + 4*t107*t26*t66*t96 - t116 - t154*t68 - t155*t66 + 2*t23*t64*t71 - t27*(t5 - 2*t6) + t60*t68 - t63*t67);
-    H[34] = H[62] = t45*(t144 + t154*t75 + t155*t73 - t156*t74 - t157*t79 - t158*t78 + t159*t57 - t27*(t10 - 2*t11) - t60*t75 + t63*t74);
-    H[35] = H[77] = t45*(-t107*t80*t97 + t143*t160 - t154*t82 + t155*t80 + t156*t81 + t158*t83 - t27*(t111 + t142) + t60*t82 - t63*t81);
-    H[36] = H[92] = t45*(t120 - t13*t156 - t13*t162 + t161);
-    H[37] = H[107] = t45*(p_poisson*t60*t8 - ry_0*t18 - ry_0*t25 + 2*t16*t57*t8*t85 - t163);
-    H[38] = H[122] = -t164*(t156 + t162 - t61 + t62);
-    H[39] = H[137] = t45*(p_poisson*t161 + t123 - t13*t165 - t13*t60);
-    H[40] = H[152] = t45*(-p_poisson*t163 - ry_0*t20 - ry_0*t37 + 2*t16*t57*t8*t87 + t60*t8);
-    H[41] = H[167] = t164*(t154 - t165 - t58 + t59);
-    H[42] = H[182] = t89*(-t107*t167 + t136*(ry_1*t139 + t13*t64));
-    H[43] = H[197] = t90*(t153 - t157*t92 + t64*t8);
-    H[44] = H[212] = -t168*(t160*t22 + t64);
-    H[48] = t45*(-t113*t128*t66 + t16*t26*(t170 + t171) - 2*t169*t67 + 2*t23*(t71*t71) - (t66*t66)*t97 - (t67*t67) - (t68*t68));
-    H[49] = H[63] = t45*(-rx_1*t173 + t109*t113*t73 + t159*t66 + t169*t74 + t172*t75 - t174*t79 - t24*t71*t78 + t67*t74 + t68*t75);
-    H[50] = H[78] = t45*(-rx_2*t173 + 2*t113*t16*t80 - t143*t174 - t169*t81 - t172*t82 + 2*t23*t71*t83 + 4*t26*t66*t80*t96 - t67*t81 - t68*t82);
-    H[51] = H[93] = t117*(t169 - t175 + t67);
-    H[52] = H[108] = t45*(2*t16*t66*t8*t85 - t169*t8 - t176 - t177);
-    H[53] = H[123] = t45*(p_poisson*rx_1*t138 - p_poisson*t179 + rx_1*t137 - t175*t3 - t178);
-    H[54] = H[138] = t117*(t172 - t180 + t68);
-    H[55] = H[153] = t45*(-p_poisson*t176 + 2*t16*t66*t8*t87 - t181 - t68*t8);
-    H[56] = H[168] = t45*(p_poisson*rx_1*t137 - p_poisson*t178 + rx_1*t138 - t179 - t180*t3);
-    H[57] = H[183] = t125*(t182 - t69 + t70);
-    H[58] = H[198] = t90*(rx_2*t22 - t182*t8 + t71*t8);
-    H[59] = H[213] = t90*(2*t16*t22*t3*t66 - t183 - t3*t71);
-    H[64] = t45*(t16*t26*(t171 + t185) + 4*t16*t73*t79 - 2*t184*t74 + 2*t23*(t78*t78) - (t73*t73)*t97 - (t74*t74) - (t75*t75));
-    H[65] = H[79] = t45*(-rx_1*rx_2*t27 + t143*t188 - t159*t80 + t184*t81 + t186*t82 + t187*t79 - t24*t78*t83 + t74*t81 + t75*t82);
-    H[66] = H[94] = t45*(-t13*t184 + t13*t190 + t177 - t189);
-    H[67] = H[109] = t147*(t184 - t190 + t74);
-    H[68] = H[124] = t45*(-rx_0*t18 - rx_0*t25 + 2*t16*t3*t73*t85 - t184*t3 - t191);
-    H[69] = H[139] = t45*(-p_poisson*t189 + t13*t192 - t13*t75 + t181);
-    H[70] = H[154] = t147*(t186 - t192 + t75);
-    H[71] = H[169] = t45*(-p_poisson*t191 - rx_0*t20 - rx_0*t37 + 2*t16*t3*t73*t87 - t3*t75);
-    H[72] = H[184] = t89*(t136*(rx_2*t139 - t13*t78) - t167*t73);
-    H[73] = H[199] = t152*(t193 - t76 + t77);
-    H[74] = H[214] = t90*(rx_0*t22 - t193*t3 + t3*t78);
-    H[80] = t45*(4*t143*t16*t80 + t16*t26*(t170 + t185) - 2*t194*t81 + 2*t23*(t83*t83) - (t80*t80)*t97 - (t81*t81) - (t82*t82));
-    H[81] = H[95] = t45*(-rx_1*t18 - rx_1*t25 + t13*t194 + t13*t196 + t195);
-    H[82] = H[110] = t45*(p_poisson*rx_0*t138 - p_poisson*t198 + rx_0*t137 - t196*t8 - t197);
-    H[83] = H[125] = t164*(t194 + t196 + t81);
-    H[84] = H[140] = t45*(p_poisson*t195 - rx_1*t20 - rx_1*t37 + t13*t199 + t13*t82);
-    H[85] = H[155] = t45*(p_poisson*rx_0*t137 - p_poisson*t197 + rx_0*t138 - t198 - t199*t8);
-    H[86] = H[170] = t164*(p_poisson*t81 + t199 + t82);
-    H[87] = H[185] = t90*(-t13*t200 - t13*t83 + t183);
-    H[88] = H[200] = t89*(t136*(rx_0*t139 + t103*t83) + t166*t8*t80);
-    H[89] = H[215] = -t168*(t200 + t83);
-    H[96] = t202;
-    H[97] = H[111] = t203;
-    H[98] = H[126] = t205;
-    H[99] = H[141] = -p_poisson*t201;
-    H[100] = H[156] = t206;
-    H[101] = H[171] = t207;
-    H[112] = t209;
-    H[113] = H[127] = t210;
-    H[114] = H[142] = t206;
-    H[115] = H[157] = -p_poisson*t208;
-    H[116] = H[172] = t211;
-    H[128] = t213;
-    H[129] = H[143] = t207;
-    H[130] = H[158] = t211;
-    H[131] = H[173] = -p_poisson*t212;
-    H[144] = t202;
-    H[145] = H[159] = t203;
-    H[146] = H[174] = t205;
-    H[160] = t209;
-    H[161] = H[175] = t210;
-    H[176] = t213;
-    H[192] = t14*t90;
-    H[193] = H[207] = -t125*t8;
-    H[194] = H[222] = t125*t3;
-    H[208] = t9*t90;
-    H[209] = H[223] = -t152*t3;
-    H[224] = t4*t90;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double rxx_0 = v[6][lane];
+        const double rxx_1 = v[7][lane];
+        const double rxx_2 = v[8][lane];
+        const double ryy_0 = v[9][lane];
+        const double ryy_1 = v[10][lane];
+        const double ryy_2 = v[11][lane];
+        const double rxy_0 = v[12][lane];
+        const double rxy_1 = v[13][lane];
+        const double rxy_2 = v[14][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)rxx_0;
+        (void)rxx_1;
+        (void)rxx_2;
+        (void)ryy_0;
+        (void)ryy_1;
+        (void)ryy_2;
+        (void)rxy_0;
+        (void)rxy_1;
+        (void)rxy_2;
+        const double t0 = rx_0*ry_1;
+        const double t1 = rx_1*ry_0;
+        const double t2 = -t1;
+        const double t3 = t0 + t2;
+        const double t4 = (t3*t3);
+        const double t5 = rx_0*ry_2;
+        const double t6 = rx_2*ry_0;
+        const double t7 = -t6;
+        const double t8 = t5 + t7;
+        const double t9 = (t8*t8);
+        const double t10 = rx_1*ry_2;
+        const double t11 = rx_2*ry_1;
+        const double t12 = -t11;
+        const double t13 = t10 + t12;
+        const double t14 = (t13*t13);
+        const double t15 = t14 + t4 + t9;
+        const double t16 = (1.0/t15);
+        const double t17 = rxx_0*t13 + rxx_2*t3;
+        const double t18 = -rxx_1*t8 + t17;
+        const double t19 = ryy_0*t13 + ryy_2*t3;
+        const double t20 = -ryy_1*t8 + t19;
+        const double t21 = rxy_0*t13 + rxy_2*t3;
+        const double t22 = -rxy_1*t8 + t21;
+        const double t23 = p_poisson - 1;
+        const double t24 = 2*t23;
+        const double t25 = p_poisson*t20;
+        const double t26 = (t18*t18) + 2*t18*t25 + (t20*t20) - (t22*t22)*t24;
+        const double t27 = t16*t26;
+        const double t28 = (p_h*p_h*p_h)*p_young/((p_poisson*p_poisson) - 1);
+        const double t29 = rxx_2*ry_1;
+        const double t30 = rxx_1*ry_2 - t29;
+        const double t31 = t18*t30;
+        const double t32 = ry_1*ryy_2;
+        const double t33 = ry_2*ryy_1;
+        const double t34 = t32 - t33;
+        const double t35 = t20*t34;
+        const double t36 = t25*t30;
+        const double t37 = p_poisson*t18;
+        const double t38 = t34*t37;
+        const double t39 = rxy_1*ry_2 - rxy_2*ry_1;
+        const double t40 = t22*t24;
+        const double t41 = t39*t40;
+        const double t42 = ry_1*t3;
+        const double t43 = ry_2*t8 + t42;
+        const double t44 = t16*t28;
+        const double t45 = (0.08333333333333333)*t44;
+        const double t46 = rxx_2*ry_0;
+        const double t47 = rxx_0*ry_2 - t46;
+        const double t48 = ry_0*ryy_2;
+        const double t49 = ry_2*ryy_0;
+        const double t50 = t48 - t49;
+        const double t51 = t20*t50;
+        const double t52 = t37*t50;
+        const double t53 = rxy_0*ry_2 - rxy_2*ry_0;
+        const double t54 = t40*t53;
+        const double t55 = ry_0*t3 - ry_2*t13;
+        const double t56 = ry_1*t13;
+        const double t57 = ry_0*t8 + t56;
+        const double t58 = ry_0*ryy_1;
+        const double t59 = ry_1*ryy_0;
+        const double t60 = t58 - t59;
+        const double t61 = rxx_0*ry_1;
+        const double t62 = rxx_1*ry_0;
+        const double t63 = t61 - t62;
+        const double t64 = rxy_0*ry_1 - rxy_1*ry_0;
+        const double t65 = -t18*t63 + t20*t60 - t25*t63 + t37*t60 + t40*t64;
+        const double t66 = rx_1*t3 + rx_2*t8;
+        const double t67 = rx_1*rxx_2 - rx_2*rxx_1;
+        const double t68 = rx_1*ryy_2 - rx_2*ryy_1;
+        const double t69 = rx_1*rxy_2;
+        const double t70 = rx_2*rxy_1;
+        const double t71 = t69 - t70;
+        const double t72 = t18*t67 + t20*t68 - 2*t22*t23*t71 + t25*t67 + t37*t68;
+        const double t73 = rx_0*t3 - rx_2*t13;
+        const double t74 = rx_0*rxx_2 - rx_2*rxx_0;
+        const double t75 = rx_0*ryy_2 - rx_2*ryy_0;
+        const double t76 = rx_0*rxy_2;
+        const double t77 = rx_2*rxy_0;
+        const double t78 = t76 - t77;
+        const double t79 = t18*t74 + t20*t75 + t25*t74 + t37*t75 - t40*t78;
+        const double t80 = rx_0*t8 + rx_1*t13;
+        const double t81 = rx_0*rxx_1 - rx_1*rxx_0;
+        const double t82 = rx_0*ryy_1 - rx_1*ryy_0;
+        const double t83 = rx_0*rxy_1 - rx_1*rxy_0;
+        const double t84 = t18*t81 + t20*t82 + t25*t81 + t37*t82 - t40*t83;
+        const double t85 = t18 + t25;
+        const double t86 = t45*t85;
+        const double t87 = t20 + t37;
+        const double t88 = t45*t87;
+        const double t89 = (0.16666666666666666)*t44;
+        const double t90 = t23*t89;
+        const double t91 = t22*t90;
+        const double t92 = t22*t8;
+        const double t93 = p_poisson*t34;
+        const double t94 = (ry_1*ry_1);
+        const double t95 = (ry_2*ry_2);
+        const double t96 = (1.0/(t15*t15));
+        const double t97 = 4*t26*t96;
+        const double t98 = -t31 + t35 - t36 + t38 + t41;
+        const double t99 = t16*t98;
+        const double t100 = p_poisson*t30;
+        const double t101 = t24*t39;
+        const double t102 = ry_0*t27;
+        const double t103 = -t8;
+        const double t104 = -ry_2*t103 + t42;
+        const double t105 = 2*t99;
+        const double t106 = p_poisson*t20*t47 + t18*t47 - t51 - t52 - t54;
+        const double t107 = ry_0*t103 - t56;
+        const double t108 = t104*t97;
+        const double t109 = 2*t16;
+        const double t110 = t104*t109;
+        const double t111 = rx_1*ry_1;
+        const double t112 = rx_2*ry_2;
+        const double t113 = -t72;
+        const double t114 = t43*t97;
+        const double t115 = t109*t43;
+        const double t116 = rxx_1*t18 + rxx_1*t25 - rxy_1*t40 + ryy_1*t20 + ryy_1*t37;
+        const double t117 = t13*t45;
+        const double t118 = t30*t8;
+        const double t119 = ry_2*t18 + ry_2*t25;
+        const double t120 = ry_1*t18 + ry_1*t25;
+        const double t121 = t115*t87;
+        const double t122 = ry_2*t20 + ry_2*t37;
+        const double t123 = ry_1*t20 + ry_1*t37;
+        const double t124 = t110*t22;
+        const double t125 = t13*t90;
+        const double t126 = ry_2*t22;
+        const double t127 = (ry_0*ry_0);
+        const double t128 = 4*t16;
+        const double t129 = p_poisson*t50;
+        const double t130 = p_poisson*t47;
+        const double t131 = t24*t53;
+        const double t132 = t109*t55;
+        const double t133 = -t67;
+        const double t134 = -t68;
+        const double t135 = -t50;
+        const double t136 = -t23;
+        const double t137 = rxx_1*t103 + t17;
+        const double t138 = ryy_1*t103 + t19;
+        const double t139 = rxy_1*t103 + t21;
+        const double t140 = t55*t97;
+        const double t141 = t106*t109;
+        const double t142 = rx_0*ry_0;
+        const double t143 = -t84;
+        const double t144 = rxx_0*t18 + rxx_0*t25 - rxy_0*t40 + ryy_0*t20 + ryy_0*t37;
+        const double t145 = t13*t47;
+        const double t146 = t132*t85;
+        const double t147 = t45*t8;
+        const double t148 = t3*t47;
+        const double t149 = t135*t3;
+        const double t150 = t132*t87;
+        const double t151 = t132*t22;
+        const double t152 = t8*t90;
+        const double t153 = ry_0*t22;
+        const double t154 = p_poisson*t63;
+        const double t155 = t109*t65;
+        const double t156 = p_poisson*t60;
+        const double t157 = t109*t57;
+        const double t158 = t24*t64;
+        const double t159 = t73*t97;
+        const double t160 = t107*t109;
+        const double t161 = t13*t63;
+        const double t162 = t157*t85;
+        const double t163 = t63*t8;
+        const double t164 = t3*t45;
+        const double t165 = t157*t87;
+        const double t166 = t16*t40;
+        const double t167 = t13*t166;
+        const double t168 = t3*t90;
+        const double t169 = p_poisson*t68;
+        const double t170 = (rx_1*rx_1);
+        const double t171 = (rx_2*rx_2);
+        const double t172 = p_poisson*t67;
+        const double t173 = rx_0*t27;
+        const double t174 = t109*t66;
+        const double t175 = t174*t85;
+        const double t176 = t67*t8;
+        const double t177 = rx_2*t18 + rx_2*t25;
+        const double t178 = t133*t3;
+        const double t179 = t134*t3;
+        const double t180 = t174*t87;
+        const double t181 = rx_2*t20 + rx_2*t37;
+        const double t182 = t174*t22;
+        const double t183 = rx_1*t22;
+        const double t184 = p_poisson*t75;
+        const double t185 = (rx_0*rx_0);
+        const double t186 = p_poisson*t74;
+        const double t187 = t109*t80;
+        const double t188 = t109*t73;
+        const double t189 = t13*t74;
+        const double t190 = t188*t85;
+        const double t191 = t3*t74;
+        const double t192 = t188*t87;
+        const double t193 = t188*t22;
+        const double t194 = p_poisson*t82;
+        const double t195 = t13*t81;
+        const double t196 = t187*t85;
+        const double t197 = -t103*t81;
+        const double t198 = -t103*t82;
+        const double t199 = t187*t87;
+        const double t200 = t187*t22;
+        const double t201 = t14*t45;
+        const double t202 = -t201;
+        const double t203 = t117*t8;
+        const double t204 = t117*t3;
+        const double t205 = -t204;
+        const double t206 = p_poisson*t203;
+        const double t207 = -p_poisson*t204;
+        const double t208 = t45*t9;
+        const double t209 = -t208;
+        const double t210 = t147*t3;
+        const double t211 = p_poisson*t210;
+        const double t212 = t4*t45;
+        const double t213 = -t212;
+        W[lane] = -0.041666666666666664*t27*t28;
+        dW[0][lane] = t45*(t27*t43 + t31 - t35 + t36 - t38 - t41);
+        dW[1][lane] = -t45*(t18*t47 + t25*t47 + t27*t55 - t51 - t52 - t54);
+        dW[2][lane] = -t45*(t27*t57 + t65);
+        dW[3][lane] = -t45*(t16*t26*t66 - t72);
+        dW[4][lane] = t45*(t16*t26*t73 - t79);
+        dW[5][lane] = t45*(t27*t80 + t84);
+        dW[6][lane] = -t13*t86;
+        dW[7][lane] = t8*t86;
+        dW[8][lane] = -t3*t86;
+        dW[9][lane] = -t13*t88;
+        dW[10][lane] = t8*t88;
+        dW[11][lane] = -t3*t88;
+        dW[12][lane] = t13*t91;
+        dW[13][lane] = -t90*t92;
+        dW[14][lane] = t3*t91;
+        H[0][lane] = t45*(t24*(t39*t39) + t27*(t94 + t95) - (t30*t30) + 2*t30*t93 - (t34*t34) - (t43*t43)*t97 + 4*t43*t99);
+        H[1][lane] = t45*(-ry_1*t102 - t100*t50 - t101*t53 + 2*t104*t106*t16 + 4*t104*t26*t55*t96 - t105*t55 + t30*t47 + t34*t50 - t47*t93);
+        H[2][lane] = t45*(-ry_2*t102 + t100*t60 + t101*t64 + t105*t107 - t107*t108 + t110*t65 - t30*t63 - t34*t60 + t63*t93);
+        H[3][lane] = t45*(-t100*t68 + t101*t71 - t105*t66 + t108*t66 + t110*t113 - t27*(t111 + t112) - t30*t67 + t34*t68 + t67*t93);
+        H[4][lane] = t45*(p_poisson*t30*t75 - rxx_2*t18 - rxx_2*t25 + 2*rxy_2*t22*t23 - ryy_2*t20 - ryy_2*t37 - t101*t78 - t114*t73 + t16*t26*(2*t0 + t2) + 2*t16*t43*t79 + 2*t16*t73*t98 + t30*t74 - t34*t75 - t74*t93);
+        H[5][lane] = t45*(-t100*t82 + t101*t83 + t105*t80 - t114*t80 - t115*t84 + t116 + t27*(2*t5 + t7) - t30*t81 + t34*t82 + t81*t93);
+        H[6][lane] = t117*(rxx_1*ry_2 + 2*t16*t43*t85 - t29 - t93);
+        H[7][lane] = t45*(-t115*t8*t85 - t118 + t119 + t8*t93);
+        H[8][lane] = t45*(-t120 + 2*t16*t3*t43*t85 + t3*t30 - t3*t93);
+        H[9][lane] = t117*(t100 + t121 - t32 + t33);
+        H[10][lane] = t45*(-p_poisson*t118 - t121*t8 + t122 + t34*t8);
+        H[11][lane] = t45*(p_poisson*t3*t30 - t123 + 2*t16*t3*t43*t87 - t3*t34);
+        H[12][lane] = -t125*(t124 + t39);
+        H[13][lane] = t90*(t115*t92 - t126 + t39*t8);
+        H[14][lane] = -t90*(-ry_1*t22 + t124*t3 + t3*t39);
+        H[16][lane] = t45*(2*p_poisson*t47*t50 - t106*t128*t55 + t16*t26*(t127 + t95) + 2*t23*(t53*t53) - (t47*t47) - (t50*t50) - (t55*t55)*t97);
+        H[17][lane] = t45*(-ry_1*ry_2*t27 + 2*t106*t107*t16 + 4*t107*t26*t55*t96 - t129*t63 - t130*t60 - t131*t64 - t132*t65 + t47*t63 + t50*t60);
+        H[18][lane] = t45*(p_poisson*rxx_2*t138 + p_poisson*ryy_2*t137 - p_poisson*t133*t135 + rxx_2*t137 + 2*rxy_2*t136*t139 + ryy_2*t138 - t113*t132 - t130*t134 - t133*t47 - t134*t135 + 2*t136*t53*t71 - t140*t66 - t141*t66 - t27*(t0 - 2*t1));
+        H[19][lane] = t45*(t129*t74 - t130*t75 + t131*t78 - t132*t79 + t140*t73 + t141*t73 - t27*(t112 + t142) - t47*t74 + t50*t75);
+        H[20][lane] = t45*(p_poisson*t47*t82 + 2*t106*t16*t80 - t129*t81 - t131*t83 - t132*t143 - t144 + t16*t26*(2*t10 + t12) + 4*t26*t55*t80*t96 + t47*t81 - t50*t82);
+        H[21][lane] = -t45*(t119 - t129*t13 + t13*t146 + t145);
+        H[22][lane] = t147*(rxx_0*ry_2 - t129 + 2*t16*t55*t85 - t46);
+        H[23][lane] = t45*(p_poisson*ry_0*t138 - p_poisson*t149 + ry_0*t137 - t146*t3 - t148);
+        H[24][lane] = -t45*(p_poisson*t145 + t122 + t13*t150 - t13*t50);
+        H[25][lane] = t147*(t130 + t150 - t48 + t49);
+        H[26][lane] = t45*(p_poisson*ry_0*t137 - p_poisson*t148 + ry_0*t138 - t149 - t150*t3);
+        H[27][lane] = t90*(t126 + t13*t151 + t13*t53);
+        H[28][lane] = -t152*(t151 + t53);
+        H[29][lane] = t90*(t151*t3 - t153 + t3*t53);
+        H[32][lane] = t45*(2*p_poisson*t60*t63 - t128*t57*t65 + t16*t26*(t127 + t94) + 2*t23*(t64*t64) - (t57*t57)*t97 - (t60*t60) - (t63*t63));
+        H[33][lane] = t45*(p_poisson*t60*t67 + 2*t107*t113*t16 + 4*t107*t26*t66*t96 - t116 - t154*t68 - t155*t66 + 2*t23*t64*t71 - t27*(t5 - 2*t6) + t60*t68 - t63*t67);
+        H[34][lane] = t45*(t144 + t154*t75 + t155*t73 - t156*t74 - t157*t79 - t158*t78 + t159*t57 - t27*(t10 - 2*t11) - t60*t75 + t63*t74);
+        H[35][lane] = t45*(-t107*t80*t97 + t143*t160 - t154*t82 + t155*t80 + t156*t81 + t158*t83 - t27*(t111 + t142) + t60*t82 - t63*t81);
+        H[36][lane] = t45*(t120 - t13*t156 - t13*t162 + t161);
+        H[37][lane] = t45*(p_poisson*t60*t8 - ry_0*t18 - ry_0*t25 + 2*t16*t57*t8*t85 - t163);
+        H[38][lane] = -t164*(t156 + t162 - t61 + t62);
+        H[39][lane] = t45*(p_poisson*t161 + t123 - t13*t165 - t13*t60);
+        H[40][lane] = t45*(-p_poisson*t163 - ry_0*t20 - ry_0*t37 + 2*t16*t57*t8*t87 + t60*t8);
+        H[41][lane] = t164*(t154 - t165 - t58 + t59);
+        H[42][lane] = t89*(-t107*t167 + t136*(ry_1*t139 + t13*t64));
+        H[43][lane] = t90*(t153 - t157*t92 + t64*t8);
+        H[44][lane] = -t168*(t160*t22 + t64);
+        H[48][lane] = t45*(-t113*t128*t66 + t16*t26*(t170 + t171) - 2*t169*t67 + 2*t23*(t71*t71) - (t66*t66)*t97 - (t67*t67) - (t68*t68));
+        H[49][lane] = t45*(-rx_1*t173 + t109*t113*t73 + t159*t66 + t169*t74 + t172*t75 - t174*t79 - t24*t71*t78 + t67*t74 + t68*t75);
+        H[50][lane] = t45*(-rx_2*t173 + 2*t113*t16*t80 - t143*t174 - t169*t81 - t172*t82 + 2*t23*t71*t83 + 4*t26*t66*t80*t96 - t67*t81 - t68*t82);
+        H[51][lane] = t117*(t169 - t175 + t67);
+        H[52][lane] = t45*(2*t16*t66*t8*t85 - t169*t8 - t176 - t177);
+        H[53][lane] = t45*(p_poisson*rx_1*t138 - p_poisson*t179 + rx_1*t137 - t175*t3 - t178);
+        H[54][lane] = t117*(t172 - t180 + t68);
+        H[55][lane] = t45*(-p_poisson*t176 + 2*t16*t66*t8*t87 - t181 - t68*t8);
+        H[56][lane] = t45*(p_poisson*rx_1*t137 - p_poisson*t178 + rx_1*t138 - t179 - t180*t3);
+        H[57][lane] = t125*(t182 - t69 + t70);
+        H[58][lane] = t90*(rx_2*t22 - t182*t8 + t71*t8);
+        H[59][lane] = t90*(2*t16*t22*t3*t66 - t183 - t3*t71);
+        H[64][lane] = t45*(t16*t26*(t171 + t185) + 4*t16*t73*t79 - 2*t184*t74 + 2*t23*(t78*t78) - (t73*t73)*t97 - (t74*t74) - (t75*t75));
+        H[65][lane] = t45*(-rx_1*rx_2*t27 + t143*t188 - t159*t80 + t184*t81 + t186*t82 + t187*t79 - t24*t78*t83 + t74*t81 + t75*t82);
+        H[66][lane] = t45*(-t13*t184 + t13*t190 + t177 - t189);
+        H[67][lane] = t147*(t184 - t190 + t74);
+        H[68][lane] = t45*(-rx_0*t18 - rx_0*t25 + 2*t16*t3*t73*t85 - t184*t3 - t191);
+        H[69][lane] = t45*(-p_poisson*t189 + t13*t192 - t13*t75 + t181);
+        H[70][lane] = t147*(t186 - t192 + t75);
+        H[71][lane] = t45*(-p_poisson*t191 - rx_0*t20 - rx_0*t37 + 2*t16*t3*t73*t87 - t3*t75);
+        H[72][lane] = t89*(t136*(rx_2*t139 - t13*t78) - t167*t73);
+        H[73][lane] = t152*(t193 - t76 + t77);
+        H[74][lane] = t90*(rx_0*t22 - t193*t3 + t3*t78);
+        H[80][lane] = t45*(4*t143*t16*t80 + t16*t26*(t170 + t185) - 2*t194*t81 + 2*t23*(t83*t83) - (t80*t80)*t97 - (t81*t81) - (t82*t82));
+        H[81][lane] = t45*(-rx_1*t18 - rx_1*t25 + t13*t194 + t13*t196 + t195);
+        H[82][lane] = t45*(p_poisson*rx_0*t138 - p_poisson*t198 + rx_0*t137 - t196*t8 - t197);
+        H[83][lane] = t164*(t194 + t196 + t81);
+        H[84][lane] = t45*(p_poisson*t195 - rx_1*t20 - rx_1*t37 + t13*t199 + t13*t82);
+        H[85][lane] = t45*(p_poisson*rx_0*t137 - p_poisson*t197 + rx_0*t138 - t198 - t199*t8);
+        H[86][lane] = t164*(p_poisson*t81 + t199 + t82);
+        H[87][lane] = t90*(-t13*t200 - t13*t83 + t183);
+        H[88][lane] = t89*(t136*(rx_0*t139 + t103*t83) + t166*t8*t80);
+        H[89][lane] = -t168*(t200 + t83);
+        H[96][lane] = t202;
+        H[97][lane] = t203;
+        H[98][lane] = t205;
+        H[99][lane] = -p_poisson*t201;
+        H[100][lane] = t206;
+        H[101][lane] = t207;
+        H[112][lane] = t209;
+        H[113][lane] = t210;
+        H[114][lane] = t206;
+        H[115][lane] = -p_poisson*t208;
+        H[116][lane] = t211;
+        H[128][lane] = t213;
+        H[129][lane] = t207;
+        H[130][lane] = t211;
+        H[131][lane] = -p_poisson*t212;
+        H[144][lane] = t202;
+        H[145][lane] = t203;
+        H[146][lane] = t205;
+        H[160][lane] = t209;
+        H[161][lane] = t210;
+        H[176][lane] = t213;
+        H[192][lane] = t14*t90;
+        H[193][lane] = -t125*t8;
+        H[194][lane] = t125*t3;
+        H[208][lane] = t9*t90;
+        H[209][lane] = -t152*t3;
+        H[224][lane] = t4*t90;
+    }
 }
 
 int pz_bending_point(int n, const double *g, const double *param, double *W, double *dW, double *H)
 {
     static const int g_index[NV] = { 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14 };
     for (int i = 0; i < n; ++i) {
-        double v[NV], w, dw[NV], h[NV * NV];
-        for (int a = 0; a < NV; ++a) v[a] = g[18 * (ptrdiff_t)i + g_index[a]];
-        point_wgh(v, param, &w, dw, h);
-        if (W) W[i] = w;
+        double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES] = {{0.0}};
+        for (int a = 0; a < NV; ++a)
+            for (int lane = 0; lane < LANES; ++lane) v[a][lane] = g[18 * (ptrdiff_t)i + g_index[a]];
+        points_wgh(v, param, w, dw, h);
+        if (W) W[i] = w[0];
         if (dW) {
             for (int a = 0; a < 18; ++a) dW[18 * (ptrdiff_t)i + a] = 0.0;
-            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a];
+            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a][0];
         }
         if (H) {
             double *hi = H + 324 * (ptrdiff_t)i;
             for (int a = 0; a < 324; ++a) hi[a] = 0.0;
             for (int a = 0; a < NV; ++a)
-                for (int b = 0; b < NV; ++b) hi[18 * g_index[a] + g_index[b]] = h[NV * a + b];
+                for (int b = a; b < NV; ++b)
+                    hi[18 * g_index[a] + g_index[b]] = hi[18 * g_index[b] + g_index[a]] = h[NV * a + b][0];
         }
-        if (!isfinite(w)) return 1 + i;
+        if (!isfinite(w[0])) return 1 + i;
     }
     return 0;
 }
@@ -577,140 +596,335 @@ int pz_bending_element(int n_elem, int n_qp, const double *restrict tab, const d
         static const int pair[3][3] = { {0, 1, 2}, {1, 3, 4}, {2, 4, 5} };
         double kpp[6][12][12];
         if (ke) for (int i = 0; i < 6 * 144; ++i) (&kpp[0][0][0])[i] = 0.0;
-        for (int q = 0; q < n_qp; ++q) {
-            const double *tq = tab + 72 * (ptrdiff_t)q;
-            const double wt = wq[q];
-            double v[NV], w, dw[NV], h[NV * NV];
-            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
-                for (int c = 0; c < 3; ++c) {
-                    double s = 0.0;
-                    for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
-                    v[3 * a + c] = s;
+        for (int q0 = 0; q0 < n_qp; q0 += LANES) {
+            const int nl = n_qp - q0 < LANES ? n_qp - q0 : LANES;
+            double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES];
+            /* the batch's shape-function rows and H D products, for the K_PP update below */
+            double dTb[LANES * NM][12], g3b[6][LANES * NM][12];
+            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities; lanes past the
+             * last point repeat it (finite values whose results are not used) */
+            for (int lane = 0; lane < LANES; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + (lane < nl ? lane : nl - 1));
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int c = 0; c < 3; ++c) {
+                        double s = 0.0;
+                        for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
+                        v[3 * a + c][lane] = s;
+                    }
                 }
             }
-            if (ke) point_wgh(v, param, &w, dw, h);
-            else if (f) point_wg(v, param, &w, dw);
-            else point_w(v, param, &w);
-            we += wt * w;
-            if (!f && !ke) continue;
-            /* f += w Bᵀ dW */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
+            if (ke) points_wgh(v, param, w, dw, h);
+            else if (f) points_wg(v, param, w, dw);
+            else points_w(v, param, w);
+            for (int lane = 0; lane < nl; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + lane);
+                const double wt = wq[q0 + lane];
+                we += wt * w[lane];
+                if (!f && !ke) continue;
+                /* f += w Bᵀ dW */
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int k = 0; k < 12; ++k)
+                        for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c][lane];
+                }
+                if (!ke) continue;
+                /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
+                 * blocks whose innermost index runs over the 12 shape functions (contiguous, so
+                 * the compiler vectorizes it); written into K once per element, below. The
+                 * weight rides on the left factor (dTw, eTw). */
+                double dT[NM][12], dTw[NM][12]; /* dT[a][k] = D_a[k] */
+                for (int a = 0; a < NM; ++a)
+                    for (int k = 0; k < 12; ++k) {
+                        dT[a][k] = tq[12 * mech_row[a] + k];
+                        dTw[a][k] = wt * dT[a][k];
+                        dTb[NM * lane + a][k] = dT[a][k];
+                    }
+                /* g3b[pair(c,e)][NM lane + b][k] = w sum_a H[3a+c][3b+e] D_a[k], unrolled over
+                 * the structurally nonzero H entries only (codegen knows them) */
                 for (int k = 0; k < 12; ++k)
-                    for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c];
+                    g3b[0][NM * lane + 0][k] = h[0][lane] * dTw[0][k] + h[3][lane] * dTw[1][k] + h[6][lane] * dTw[2][k] + h[9][lane] * dTw[3][k] + h[12][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 0][k] = h[1][lane] * dTw[0][k] + h[18][lane] * dTw[1][k] + h[21][lane] * dTw[2][k] + h[24][lane] * dTw[3][k] + h[27][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 0][k] = h[2][lane] * dTw[0][k] + h[33][lane] * dTw[1][k] + h[36][lane] * dTw[2][k] + h[39][lane] * dTw[3][k] + h[42][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 0][k] = h[16][lane] * dTw[0][k] + h[19][lane] * dTw[1][k] + h[22][lane] * dTw[2][k] + h[25][lane] * dTw[3][k] + h[28][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 0][k] = h[17][lane] * dTw[0][k] + h[34][lane] * dTw[1][k] + h[37][lane] * dTw[2][k] + h[40][lane] * dTw[3][k] + h[43][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 0][k] = h[32][lane] * dTw[0][k] + h[35][lane] * dTw[1][k] + h[38][lane] * dTw[2][k] + h[41][lane] * dTw[3][k] + h[44][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 1][k] = h[3][lane] * dTw[0][k] + h[48][lane] * dTw[1][k] + h[51][lane] * dTw[2][k] + h[54][lane] * dTw[3][k] + h[57][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 1][k] = h[4][lane] * dTw[0][k] + h[49][lane] * dTw[1][k] + h[66][lane] * dTw[2][k] + h[69][lane] * dTw[3][k] + h[72][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 1][k] = h[5][lane] * dTw[0][k] + h[50][lane] * dTw[1][k] + h[81][lane] * dTw[2][k] + h[84][lane] * dTw[3][k] + h[87][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 1][k] = h[19][lane] * dTw[0][k] + h[64][lane] * dTw[1][k] + h[67][lane] * dTw[2][k] + h[70][lane] * dTw[3][k] + h[73][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 1][k] = h[20][lane] * dTw[0][k] + h[65][lane] * dTw[1][k] + h[82][lane] * dTw[2][k] + h[85][lane] * dTw[3][k] + h[88][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 1][k] = h[35][lane] * dTw[0][k] + h[80][lane] * dTw[1][k] + h[83][lane] * dTw[2][k] + h[86][lane] * dTw[3][k] + h[89][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 2][k] = h[6][lane] * dTw[0][k] + h[51][lane] * dTw[1][k] + h[96][lane] * dTw[2][k] + h[99][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 2][k] = h[7][lane] * dTw[0][k] + h[52][lane] * dTw[1][k] + h[97][lane] * dTw[2][k] + h[114][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 2][k] = h[8][lane] * dTw[0][k] + h[53][lane] * dTw[1][k] + h[98][lane] * dTw[2][k] + h[129][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 2][k] = h[22][lane] * dTw[0][k] + h[67][lane] * dTw[1][k] + h[112][lane] * dTw[2][k] + h[115][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 2][k] = h[23][lane] * dTw[0][k] + h[68][lane] * dTw[1][k] + h[113][lane] * dTw[2][k] + h[130][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 2][k] = h[38][lane] * dTw[0][k] + h[83][lane] * dTw[1][k] + h[128][lane] * dTw[2][k] + h[131][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 3][k] = h[9][lane] * dTw[0][k] + h[54][lane] * dTw[1][k] + h[99][lane] * dTw[2][k] + h[144][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 3][k] = h[10][lane] * dTw[0][k] + h[55][lane] * dTw[1][k] + h[100][lane] * dTw[2][k] + h[145][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 3][k] = h[11][lane] * dTw[0][k] + h[56][lane] * dTw[1][k] + h[101][lane] * dTw[2][k] + h[146][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 3][k] = h[25][lane] * dTw[0][k] + h[70][lane] * dTw[1][k] + h[115][lane] * dTw[2][k] + h[160][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 3][k] = h[26][lane] * dTw[0][k] + h[71][lane] * dTw[1][k] + h[116][lane] * dTw[2][k] + h[161][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 3][k] = h[41][lane] * dTw[0][k] + h[86][lane] * dTw[1][k] + h[131][lane] * dTw[2][k] + h[176][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 4][k] = h[12][lane] * dTw[0][k] + h[57][lane] * dTw[1][k] + h[192][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 4][k] = h[13][lane] * dTw[0][k] + h[58][lane] * dTw[1][k] + h[193][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 4][k] = h[14][lane] * dTw[0][k] + h[59][lane] * dTw[1][k] + h[194][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 4][k] = h[28][lane] * dTw[0][k] + h[73][lane] * dTw[1][k] + h[208][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 4][k] = h[29][lane] * dTw[0][k] + h[74][lane] * dTw[1][k] + h[209][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 4][k] = h[44][lane] * dTw[0][k] + h[89][lane] * dTw[1][k] + h[224][lane] * dTw[4][k];
             }
-            if (!ke) continue;
-            /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
-             * blocks whose innermost index runs over the 12 shape functions (contiguous, so
-             * the compiler vectorizes it); written into K once per element, below. */
-            for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
-            double dT[NM][12]; /* dT[a][k] = D_a[k] */
-            for (int a = 0; a < NM; ++a)
-                for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
-            /* g3[b][c][e][k] = sum_a H[3a+c][3b+e] D_a[k] for the pairs c <= e, unrolled over
-             * the structurally nonzero H entries only (codegen knows them) */
-            double g3[NM][3][3][12];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][0][k] = h[0] * dT[0][k] + h[45] * dT[1][k] + h[90] * dT[2][k] + h[135] * dT[3][k] + h[180] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][1][k] = h[1] * dT[0][k] + h[46] * dT[1][k] + h[91] * dT[2][k] + h[136] * dT[3][k] + h[181] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][2][k] = h[2] * dT[0][k] + h[47] * dT[1][k] + h[92] * dT[2][k] + h[137] * dT[3][k] + h[182] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][1][1][k] = h[16] * dT[0][k] + h[61] * dT[1][k] + h[106] * dT[2][k] + h[151] * dT[3][k] + h[196] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][1][2][k] = h[17] * dT[0][k] + h[62] * dT[1][k] + h[107] * dT[2][k] + h[152] * dT[3][k] + h[197] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][2][2][k] = h[32] * dT[0][k] + h[77] * dT[1][k] + h[122] * dT[2][k] + h[167] * dT[3][k] + h[212] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][0][k] = h[3] * dT[0][k] + h[48] * dT[1][k] + h[93] * dT[2][k] + h[138] * dT[3][k] + h[183] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][1][k] = h[4] * dT[0][k] + h[49] * dT[1][k] + h[94] * dT[2][k] + h[139] * dT[3][k] + h[184] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][2][k] = h[5] * dT[0][k] + h[50] * dT[1][k] + h[95] * dT[2][k] + h[140] * dT[3][k] + h[185] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][1][1][k] = h[19] * dT[0][k] + h[64] * dT[1][k] + h[109] * dT[2][k] + h[154] * dT[3][k] + h[199] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][1][2][k] = h[20] * dT[0][k] + h[65] * dT[1][k] + h[110] * dT[2][k] + h[155] * dT[3][k] + h[200] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][2][2][k] = h[35] * dT[0][k] + h[80] * dT[1][k] + h[125] * dT[2][k] + h[170] * dT[3][k] + h[215] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][0][0][k] = h[6] * dT[0][k] + h[51] * dT[1][k] + h[96] * dT[2][k] + h[141] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][0][1][k] = h[7] * dT[0][k] + h[52] * dT[1][k] + h[97] * dT[2][k] + h[142] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][0][2][k] = h[8] * dT[0][k] + h[53] * dT[1][k] + h[98] * dT[2][k] + h[143] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][1][1][k] = h[22] * dT[0][k] + h[67] * dT[1][k] + h[112] * dT[2][k] + h[157] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][1][2][k] = h[23] * dT[0][k] + h[68] * dT[1][k] + h[113] * dT[2][k] + h[158] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][2][2][k] = h[38] * dT[0][k] + h[83] * dT[1][k] + h[128] * dT[2][k] + h[173] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][0][0][k] = h[9] * dT[0][k] + h[54] * dT[1][k] + h[99] * dT[2][k] + h[144] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][0][1][k] = h[10] * dT[0][k] + h[55] * dT[1][k] + h[100] * dT[2][k] + h[145] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][0][2][k] = h[11] * dT[0][k] + h[56] * dT[1][k] + h[101] * dT[2][k] + h[146] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][1][1][k] = h[25] * dT[0][k] + h[70] * dT[1][k] + h[115] * dT[2][k] + h[160] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][1][2][k] = h[26] * dT[0][k] + h[71] * dT[1][k] + h[116] * dT[2][k] + h[161] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][2][2][k] = h[41] * dT[0][k] + h[86] * dT[1][k] + h[131] * dT[2][k] + h[176] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][0][0][k] = h[12] * dT[0][k] + h[57] * dT[1][k] + h[192] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][0][1][k] = h[13] * dT[0][k] + h[58] * dT[1][k] + h[193] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][0][2][k] = h[14] * dT[0][k] + h[59] * dT[1][k] + h[194] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][1][1][k] = h[28] * dT[0][k] + h[73] * dT[1][k] + h[208] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][1][2][k] = h[29] * dT[0][k] + h[74] * dT[1][k] + h[209] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][2][2][k] = h[44] * dT[0][k] + h[89] * dT[1][k] + h[224] * dT[4][k];
-            /* kpp[c<=e][k][m] += sum_b g3[b][c][e][k] D_b[m]  (c > e follows by symmetry).
-             * The sum over b runs innermost on a row held in registers, so each accumulator
-             * row is loaded and stored once per point. The diagonal blocks (c = e) are
-             * symmetric: only m >= 4*floor(k/4) is accumulated (whole 4-wide chunks). */
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[0][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][0][k] * dT[0][m] + g3[1][0][0][k] * dT[1][m] + g3[2][0][0][k] * dT[2][m] + g3[3][0][0][k] * dT[3][m] + g3[4][0][0][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[1][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][1][k] * dT[0][m] + g3[1][0][1][k] * dT[1][m] + g3[2][0][1][k] * dT[2][m] + g3[3][0][1][k] * dT[3][m] + g3[4][0][1][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[2][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][2][k] * dT[0][m] + g3[1][0][2][k] * dT[1][m] + g3[2][0][2][k] * dT[2][m] + g3[3][0][2][k] * dT[3][m] + g3[4][0][2][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[3][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][1][1][k] * dT[0][m] + g3[1][1][1][k] * dT[1][m] + g3[2][1][1][k] * dT[2][m] + g3[3][1][1][k] * dT[3][m] + g3[4][1][1][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[4][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][1][2][k] * dT[0][m] + g3[1][1][2][k] * dT[1][m] + g3[2][1][2][k] * dT[2][m] + g3[3][1][2][k] * dT[3][m] + g3[4][1][2][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[5][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][2][2][k] * dT[0][m] + g3[1][2][2][k] * dT[1][m] + g3[2][2][2][k] * dT[2][m] + g3[3][2][2][k] * dT[3][m] + g3[4][2][2][k] * dT[4][m];
+            /* kpp[c<=e][k][m] += sum_{lanes, b} g3b[c,e][lane, b][k] D_b[m] (c > e follows by
+             * symmetry), four rows k at a time held in registers while the sum runs over the
+             * batch's points and quantities. The diagonal blocks (c = e) are symmetric: only
+             * m >= k0 is accumulated for the rows k0..k0+3. */
+            if (ke) {
+                const int nt = NM * nl;
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[0][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[0][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[0][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[0][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[0][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[0][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[3][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[3][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[3][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[3][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[3][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[3][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[5][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[5][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[5][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[5][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[5][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[5][8 + r][m] = acc[r][m];
+                }
             }
         }
         if (ke) {

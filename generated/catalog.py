@@ -4,7 +4,7 @@ Catalogue of the generated effect kernels, read by the runtime (both backends).
 """
 
 ABI_VERSION = 1
-SIGNATURE = "6299444847fb592e"
+SIGNATURE = "c1f4df4ebecb1347"
 
 EFFECTS = {
     "membrane": {

@@ -17,6 +17,9 @@
 #define NV 18
 #define NP 36
 #define NDOF 48
+/* Gauss points evaluated together: the point code below runs across LANES points at once,
+ * which the compiler vectorizes (one 256-bit register of doubles) */
+#define LANES 4
 
 /* rows of the shape table (s, s_x, s_y, s_xx, s_yy, s_xy) of rx, ry, rxx, ryy, rxy */
 static const int mech_row[NM] = { 1, 2, 3, 4, 5 };
@@ -25,666 +28,682 @@ static const int mech_row[NM] = { 1, 2, 3, 4, 5 };
 static const int elec_row[NE] = { 0, 1, 2 };
 
 
-static inline void point_w(const double *restrict v, const double *restrict p, double *restrict W)
+/* W at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_w(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W)
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double rxx_0 = v[6];
-    const double rxx_1 = v[7];
-    const double rxx_2 = v[8];
-    const double ryy_0 = v[9];
-    const double ryy_1 = v[10];
-    const double ryy_2 = v[11];
-    const double rxy_0 = v[12];
-    const double rxy_1 = v[13];
-    const double rxy_2 = v[14];
-    const double phi = v[15];
-    const double phix = v[16];
-    const double phiy = v[17];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
     const double p_d31 = p[3];
     const double p_d32 = p[4];
     const double p_rel_permittivity = p[5];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)rxx_0;
-    (void)rxx_1;
-    (void)rxx_2;
-    (void)ryy_0;
-    (void)ryy_1;
-    (void)ryy_2;
-    (void)rxy_0;
-    (void)rxy_1;
-    (void)rxy_2;
-    (void)phi;
-    (void)phix;
-    (void)phiy;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
     (void)p_d31;
     (void)p_d32;
     (void)p_rel_permittivity;
-    const double t0 = p_d31 + p_d32*p_poisson;
-    const double t1 = (p_poisson*p_poisson) - 1;
-    const double t2 = -p_young/t1;
-    const double t3 = p_d31*p_poisson + p_d32;
-    const double t4 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
-    const double t5 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
-    const double t6 = p_young/t1;
-    const double t7 = 2*p_poisson - 2;
-    const double t8 = 2*p_poisson;
-    const double t9 = rx_0*ry_1 - rx_1*ry_0;
-    const double t10 = rx_0*ry_2 - rx_2*ry_0;
-    const double t11 = rx_1*ry_2 - rx_2*ry_1;
-    const double t12 = rxx_0*t11 - rxx_1*t10 + rxx_2*t9;
-    const double t13 = ryy_0*t11 - ryy_1*t10 + ryy_2*t9;
-    *W = -0.041666666666666664*(p_h*p_h*p_h)*t6*((t12*t12) + t12*t13*t8 + (t13*t13) - t7*((rxy_0*t11 - rxy_1*t10 + rxy_2*t9)*(rxy_0*t11 - rxy_1*t10 + rxy_2*t9)))/((t10*t10) + (t11*t11) + (t9*t9)) - 4.4270939064e-12*p_h*p_rel_permittivity*((phix*phix) + (phiy*phiy)) - 0.125*p_h*t6*((t4*t4) + t4*t5*t8 + (t5*t5) - t7*((rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2)*(rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2))) - 0.5*phi*t6*(t0*t4 + t3*t5) + (0.5)*(phi*phi)*(p_d31*t0*t2 + p_d32*t2*t3 - 8.8541878128e-12*p_rel_permittivity)/p_h;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double rxx_0 = v[6][lane];
+        const double rxx_1 = v[7][lane];
+        const double rxx_2 = v[8][lane];
+        const double ryy_0 = v[9][lane];
+        const double ryy_1 = v[10][lane];
+        const double ryy_2 = v[11][lane];
+        const double rxy_0 = v[12][lane];
+        const double rxy_1 = v[13][lane];
+        const double rxy_2 = v[14][lane];
+        const double phi = v[15][lane];
+        const double phix = v[16][lane];
+        const double phiy = v[17][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)rxx_0;
+        (void)rxx_1;
+        (void)rxx_2;
+        (void)ryy_0;
+        (void)ryy_1;
+        (void)ryy_2;
+        (void)rxy_0;
+        (void)rxy_1;
+        (void)rxy_2;
+        (void)phi;
+        (void)phix;
+        (void)phiy;
+        const double t0 = p_d31 + p_d32*p_poisson;
+        const double t1 = (p_poisson*p_poisson) - 1;
+        const double t2 = -p_young/t1;
+        const double t3 = p_d31*p_poisson + p_d32;
+        const double t4 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
+        const double t5 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
+        const double t6 = p_young/t1;
+        const double t7 = 2*p_poisson - 2;
+        const double t8 = 2*p_poisson;
+        const double t9 = rx_0*ry_1 - rx_1*ry_0;
+        const double t10 = rx_0*ry_2 - rx_2*ry_0;
+        const double t11 = rx_1*ry_2 - rx_2*ry_1;
+        const double t12 = rxx_0*t11 - rxx_1*t10 + rxx_2*t9;
+        const double t13 = ryy_0*t11 - ryy_1*t10 + ryy_2*t9;
+        W[lane] = -0.041666666666666664*(p_h*p_h*p_h)*t6*((t12*t12) + t12*t13*t8 + (t13*t13) - t7*((rxy_0*t11 - rxy_1*t10 + rxy_2*t9)*(rxy_0*t11 - rxy_1*t10 + rxy_2*t9)))/((t10*t10) + (t11*t11) + (t9*t9)) - 4.4270939064e-12*p_h*p_rel_permittivity*((phix*phix) + (phiy*phiy)) - 0.125*p_h*t6*((t4*t4) + t4*t5*t8 + (t5*t5) - t7*((rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2)*(rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2))) - 0.5*phi*t6*(t0*t4 + t3*t5) + (0.5)*(phi*phi)*(p_d31*t0*t2 + p_d32*t2*t3 - 8.8541878128e-12*p_rel_permittivity)/p_h;
+    }
 }
 
-static inline void point_wg(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW)
+/* W and dW at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wg(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double rxx_0 = v[6];
-    const double rxx_1 = v[7];
-    const double rxx_2 = v[8];
-    const double ryy_0 = v[9];
-    const double ryy_1 = v[10];
-    const double ryy_2 = v[11];
-    const double rxy_0 = v[12];
-    const double rxy_1 = v[13];
-    const double rxy_2 = v[14];
-    const double phi = v[15];
-    const double phix = v[16];
-    const double phiy = v[17];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
     const double p_d31 = p[3];
     const double p_d32 = p[4];
     const double p_rel_permittivity = p[5];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)rxx_0;
-    (void)rxx_1;
-    (void)rxx_2;
-    (void)ryy_0;
-    (void)ryy_1;
-    (void)ryy_2;
-    (void)rxy_0;
-    (void)rxy_1;
-    (void)rxy_2;
-    (void)phi;
-    (void)phix;
-    (void)phiy;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
     (void)p_d31;
     (void)p_d32;
     (void)p_rel_permittivity;
-    const double t0 = (1.0/p_h);
-    const double t1 = 8.8541878128e-12*p_rel_permittivity;
-    const double t2 = p_d31 + p_d32*p_poisson;
-    const double t3 = (p_poisson*p_poisson) - 1;
-    const double t4 = -p_young/t3;
-    const double t5 = p_d31*p_poisson + p_d32;
-    const double t6 = p_d31*t2*t4 + p_d32*t4*t5 - t1;
-    const double t7 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
-    const double t8 = t2*t7;
-    const double t9 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
-    const double t10 = t5*t9;
-    const double t11 = p_young/t3;
-    const double t12 = rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2;
-    const double t13 = p_poisson - 1;
-    const double t14 = 2*t13;
-    const double t15 = p_poisson*t9;
-    const double t16 = rx_1*ry_2 - rx_2*ry_1;
-    const double t17 = rx_0*ry_1 - rx_1*ry_0;
-    const double t18 = rx_0*ry_2 - rx_2*ry_0;
-    const double t19 = rxx_0*t16 - rxx_1*t18 + rxx_2*t17;
-    const double t20 = ryy_0*t16 - ryy_1*t18 + ryy_2*t17;
-    const double t21 = rxy_0*t16 - rxy_1*t18 + rxy_2*t17;
-    const double t22 = p_poisson*t20;
-    const double t23 = -t14*(t21*t21) + (t19*t19) + 2*t19*t22 + (t20*t20);
-    const double t24 = (p_h*p_h*p_h);
-    const double t25 = (t16*t16) + (t17*t17) + (t18*t18);
-    const double t26 = t24/t25;
-    const double t27 = t11*t26;
-    const double t28 = phi*t2;
-    const double t29 = t12*t13;
-    const double t30 = (0.5)*p_h;
-    const double t31 = -t18;
-    const double t32 = (1.0/(t25*t25));
-    const double t33 = ry_1*ryy_2 - ry_2*ryy_1;
-    const double t34 = rxx_1*ry_2 - rxx_2*ry_1;
-    const double t35 = p_poisson*t19;
-    const double t36 = t14*t21;
-    const double t37 = (0.08333333333333333)*t26;
-    const double t38 = (0.08333333333333333)*t23*t24*t32;
-    const double t39 = ry_0*ryy_2 - ry_2*ryy_0;
-    const double t40 = rxx_0*ry_2 - rxx_2*ry_0;
-    const double t41 = ry_0*ryy_1 - ry_1*ryy_0;
-    const double t42 = rxx_0*ry_1 - rxx_1*ry_0;
-    const double t43 = phi*t5;
-    const double t44 = p_poisson*t7;
-    const double t45 = rx_1*rxx_2 - rx_2*rxx_1;
-    const double t46 = rx_1*ryy_2 - rx_2*ryy_1;
-    const double t47 = rx_0*rxx_2 - rx_2*rxx_0;
-    const double t48 = rx_0*ryy_2 - rx_2*ryy_0;
-    const double t49 = rx_0*rxx_1 - rx_1*rxx_0;
-    const double t50 = rx_0*ryy_1 - rx_1*ryy_0;
-    const double t51 = t11*t37;
-    const double t52 = t51*(t19 + t22);
-    const double t53 = t51*(t20 + t35);
-    const double t54 = (0.16666666666666666)*t13*t21*t27;
-    const double t55 = (0.5)*t11;
-    const double t56 = p_h*t1;
-    *W = -4.4270939064e-12*p_h*p_rel_permittivity*((phix*phix) + (phiy*phiy)) - 0.125*p_h*t11*(-(t12*t12)*t14 + 2*t15*t7 + (t7*t7) + (t9*t9)) + (0.5)*(phi*phi)*t0*t6 - 0.5*phi*t11*(t10 + t8) - 0.041666666666666664*t23*t27;
-    dW[0] = t11*(-rx_0*t28 + (0.08333333333333333)*t23*t24*t32*(ry_1*t17 - ry_2*t31) - t30*(rx_0*t15 + rx_0*t7 - ry_0*t29) - t37*(-t19*t34 + t20*t33 - t22*t34 + t33*t35 + t36*(rxy_1*ry_2 - rxy_2*ry_1)));
-    dW[1] = -t11*(rx_1*t28 + t30*(rx_1*t15 + rx_1*t7 - ry_1*t29) + t37*(p_poisson*t20*t40 + t19*t40 - t20*t39 - t35*t39 - t36*(rxy_0*ry_2 - rxy_2*ry_0)) + t38*(ry_0*t17 - ry_2*t16));
-    dW[2] = t11*(-rx_2*t28 + (0.08333333333333333)*t23*t24*t32*(ry_0*t31 - ry_1*t16) - t30*(rx_2*t15 + rx_2*t7 - ry_2*t29) - t37*(-t19*t42 + t20*t41 - t22*t42 + t35*t41 + t36*(rxy_0*ry_1 - rxy_1*ry_0)));
-    dW[3] = -t11*(ry_0*t43 + t30*(-rx_0*t29 + ry_0*t44 + ry_0*t9) + t37*(2*t13*t21*(rx_1*rxy_2 - rx_2*rxy_1) - t19*t45 - t20*t46 - t22*t45 - t35*t46) + t38*(rx_1*t17 + rx_2*t18));
-    dW[4] = t11*(-ry_1*t43 + (0.08333333333333333)*t23*t24*t32*(rx_0*t17 - rx_2*t16) - t30*(-rx_1*t29 + ry_1*t44 + ry_1*t9) - t37*(t19*t47 + t20*t48 + t22*t47 + t35*t48 - t36*(rx_0*rxy_2 - rx_2*rxy_0)));
-    dW[5] = t11*(-ry_2*t43 + (0.08333333333333333)*t23*t24*t32*(rx_0*t18 + rx_1*t16) - t30*(-rx_2*t29 + ry_2*t44 + ry_2*t9) - t37*(2*t13*t21*(rx_0*rxy_1 - rx_1*rxy_0) - t19*t49 - t20*t50 - t22*t49 - t35*t50));
-    dW[6] = -t16*t52;
-    dW[7] = t18*t52;
-    dW[8] = -t17*t52;
-    dW[9] = -t16*t53;
-    dW[10] = t18*t53;
-    dW[11] = -t17*t53;
-    dW[12] = t16*t54;
-    dW[13] = -t18*t54;
-    dW[14] = t17*t54;
-    dW[15] = phi*t0*t6 - t10*t55 - t55*t8;
-    dW[16] = -phix*t56;
-    dW[17] = -phiy*t56;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double rxx_0 = v[6][lane];
+        const double rxx_1 = v[7][lane];
+        const double rxx_2 = v[8][lane];
+        const double ryy_0 = v[9][lane];
+        const double ryy_1 = v[10][lane];
+        const double ryy_2 = v[11][lane];
+        const double rxy_0 = v[12][lane];
+        const double rxy_1 = v[13][lane];
+        const double rxy_2 = v[14][lane];
+        const double phi = v[15][lane];
+        const double phix = v[16][lane];
+        const double phiy = v[17][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)rxx_0;
+        (void)rxx_1;
+        (void)rxx_2;
+        (void)ryy_0;
+        (void)ryy_1;
+        (void)ryy_2;
+        (void)rxy_0;
+        (void)rxy_1;
+        (void)rxy_2;
+        (void)phi;
+        (void)phix;
+        (void)phiy;
+        const double t0 = (1.0/p_h);
+        const double t1 = 8.8541878128e-12*p_rel_permittivity;
+        const double t2 = p_d31 + p_d32*p_poisson;
+        const double t3 = (p_poisson*p_poisson) - 1;
+        const double t4 = -p_young/t3;
+        const double t5 = p_d31*p_poisson + p_d32;
+        const double t6 = p_d31*t2*t4 + p_d32*t4*t5 - t1;
+        const double t7 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
+        const double t8 = t2*t7;
+        const double t9 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
+        const double t10 = t5*t9;
+        const double t11 = p_young/t3;
+        const double t12 = rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2;
+        const double t13 = p_poisson - 1;
+        const double t14 = 2*t13;
+        const double t15 = p_poisson*t9;
+        const double t16 = rx_1*ry_2 - rx_2*ry_1;
+        const double t17 = rx_0*ry_1 - rx_1*ry_0;
+        const double t18 = rx_0*ry_2 - rx_2*ry_0;
+        const double t19 = rxx_0*t16 - rxx_1*t18 + rxx_2*t17;
+        const double t20 = ryy_0*t16 - ryy_1*t18 + ryy_2*t17;
+        const double t21 = rxy_0*t16 - rxy_1*t18 + rxy_2*t17;
+        const double t22 = p_poisson*t20;
+        const double t23 = -t14*(t21*t21) + (t19*t19) + 2*t19*t22 + (t20*t20);
+        const double t24 = (p_h*p_h*p_h);
+        const double t25 = (t16*t16) + (t17*t17) + (t18*t18);
+        const double t26 = t24/t25;
+        const double t27 = t11*t26;
+        const double t28 = phi*t2;
+        const double t29 = t12*t13;
+        const double t30 = (0.5)*p_h;
+        const double t31 = -t18;
+        const double t32 = (1.0/(t25*t25));
+        const double t33 = ry_1*ryy_2 - ry_2*ryy_1;
+        const double t34 = rxx_1*ry_2 - rxx_2*ry_1;
+        const double t35 = p_poisson*t19;
+        const double t36 = t14*t21;
+        const double t37 = (0.08333333333333333)*t26;
+        const double t38 = (0.08333333333333333)*t23*t24*t32;
+        const double t39 = ry_0*ryy_2 - ry_2*ryy_0;
+        const double t40 = rxx_0*ry_2 - rxx_2*ry_0;
+        const double t41 = ry_0*ryy_1 - ry_1*ryy_0;
+        const double t42 = rxx_0*ry_1 - rxx_1*ry_0;
+        const double t43 = phi*t5;
+        const double t44 = p_poisson*t7;
+        const double t45 = rx_1*rxx_2 - rx_2*rxx_1;
+        const double t46 = rx_1*ryy_2 - rx_2*ryy_1;
+        const double t47 = rx_0*rxx_2 - rx_2*rxx_0;
+        const double t48 = rx_0*ryy_2 - rx_2*ryy_0;
+        const double t49 = rx_0*rxx_1 - rx_1*rxx_0;
+        const double t50 = rx_0*ryy_1 - rx_1*ryy_0;
+        const double t51 = t11*t37;
+        const double t52 = t51*(t19 + t22);
+        const double t53 = t51*(t20 + t35);
+        const double t54 = (0.16666666666666666)*t13*t21*t27;
+        const double t55 = (0.5)*t11;
+        const double t56 = p_h*t1;
+        W[lane] = -4.4270939064e-12*p_h*p_rel_permittivity*((phix*phix) + (phiy*phiy)) - 0.125*p_h*t11*(-(t12*t12)*t14 + 2*t15*t7 + (t7*t7) + (t9*t9)) + (0.5)*(phi*phi)*t0*t6 - 0.5*phi*t11*(t10 + t8) - 0.041666666666666664*t23*t27;
+        dW[0][lane] = t11*(-rx_0*t28 + (0.08333333333333333)*t23*t24*t32*(ry_1*t17 - ry_2*t31) - t30*(rx_0*t15 + rx_0*t7 - ry_0*t29) - t37*(-t19*t34 + t20*t33 - t22*t34 + t33*t35 + t36*(rxy_1*ry_2 - rxy_2*ry_1)));
+        dW[1][lane] = -t11*(rx_1*t28 + t30*(rx_1*t15 + rx_1*t7 - ry_1*t29) + t37*(p_poisson*t20*t40 + t19*t40 - t20*t39 - t35*t39 - t36*(rxy_0*ry_2 - rxy_2*ry_0)) + t38*(ry_0*t17 - ry_2*t16));
+        dW[2][lane] = t11*(-rx_2*t28 + (0.08333333333333333)*t23*t24*t32*(ry_0*t31 - ry_1*t16) - t30*(rx_2*t15 + rx_2*t7 - ry_2*t29) - t37*(-t19*t42 + t20*t41 - t22*t42 + t35*t41 + t36*(rxy_0*ry_1 - rxy_1*ry_0)));
+        dW[3][lane] = -t11*(ry_0*t43 + t30*(-rx_0*t29 + ry_0*t44 + ry_0*t9) + t37*(2*t13*t21*(rx_1*rxy_2 - rx_2*rxy_1) - t19*t45 - t20*t46 - t22*t45 - t35*t46) + t38*(rx_1*t17 + rx_2*t18));
+        dW[4][lane] = t11*(-ry_1*t43 + (0.08333333333333333)*t23*t24*t32*(rx_0*t17 - rx_2*t16) - t30*(-rx_1*t29 + ry_1*t44 + ry_1*t9) - t37*(t19*t47 + t20*t48 + t22*t47 + t35*t48 - t36*(rx_0*rxy_2 - rx_2*rxy_0)));
+        dW[5][lane] = t11*(-ry_2*t43 + (0.08333333333333333)*t23*t24*t32*(rx_0*t18 + rx_1*t16) - t30*(-rx_2*t29 + ry_2*t44 + ry_2*t9) - t37*(2*t13*t21*(rx_0*rxy_1 - rx_1*rxy_0) - t19*t49 - t20*t50 - t22*t49 - t35*t50));
+        dW[6][lane] = -t16*t52;
+        dW[7][lane] = t18*t52;
+        dW[8][lane] = -t17*t52;
+        dW[9][lane] = -t16*t53;
+        dW[10][lane] = t18*t53;
+        dW[11][lane] = -t17*t53;
+        dW[12][lane] = t16*t54;
+        dW[13][lane] = -t18*t54;
+        dW[14][lane] = t17*t54;
+        dW[15][lane] = phi*t0*t6 - t10*t55 - t55*t8;
+        dW[16][lane] = -phix*t56;
+        dW[17][lane] = -phiy*t56;
+    }
 }
 
-static inline void point_wgh(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW, double *restrict H)
+/* W, dW and the upper triangle of H (structural zeros are not written) at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wgh(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES], double (*restrict H)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double rxx_0 = v[6];
-    const double rxx_1 = v[7];
-    const double rxx_2 = v[8];
-    const double ryy_0 = v[9];
-    const double ryy_1 = v[10];
-    const double ryy_2 = v[11];
-    const double rxy_0 = v[12];
-    const double rxy_1 = v[13];
-    const double rxy_2 = v[14];
-    const double phi = v[15];
-    const double phix = v[16];
-    const double phiy = v[17];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
     const double p_d31 = p[3];
     const double p_d32 = p[4];
     const double p_rel_permittivity = p[5];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)rxx_0;
-    (void)rxx_1;
-    (void)rxx_2;
-    (void)ryy_0;
-    (void)ryy_1;
-    (void)ryy_2;
-    (void)rxy_0;
-    (void)rxy_1;
-    (void)rxy_2;
-    (void)phi;
-    (void)phix;
-    (void)phiy;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
     (void)p_d31;
     (void)p_d32;
     (void)p_rel_permittivity;
-    for (int i = 0; i < NV * NV; ++i) H[i] = 0.0;
-    const double t0 = (1.0/p_h);
-    const double t1 = 8.8541878128e-12*p_rel_permittivity;
-    const double t2 = (p_poisson*p_poisson) - 1;
-    const double t3 = -p_young/t2;
-    const double t4 = p_d31 + p_d32*p_poisson;
-    const double t5 = p_d31*t4;
-    const double t6 = p_d31*p_poisson + p_d32;
-    const double t7 = p_d32*t6;
-    const double t8 = -t1 + t3*t5 + t3*t7;
-    const double t9 = (rx_0*rx_0);
-    const double t10 = (rx_1*rx_1);
-    const double t11 = (rx_2*rx_2);
-    const double t12 = t10 + t11;
-    const double t13 = t12 - 1;
-    const double t14 = t13 + t9;
-    const double t15 = t14*t4;
-    const double t16 = (ry_0*ry_0);
-    const double t17 = (ry_1*ry_1);
-    const double t18 = (ry_2*ry_2);
-    const double t19 = t17 + t18;
-    const double t20 = t19 - 1;
-    const double t21 = t16 + t20;
-    const double t22 = t21*t6;
-    const double t23 = p_young/t2;
-    const double t24 = rx_0*ry_0;
-    const double t25 = rx_1*ry_1;
-    const double t26 = rx_2*ry_2;
-    const double t27 = t25 + t26;
-    const double t28 = t24 + t27;
-    const double t29 = p_poisson - 1;
-    const double t30 = 2*t29;
-    const double t31 = p_poisson*t21;
-    const double t32 = p_h*t23;
-    const double t33 = rx_0*ry_2;
-    const double t34 = rx_2*ry_0;
-    const double t35 = -t34;
-    const double t36 = t33 + t35;
-    const double t37 = rx_1*ry_2;
-    const double t38 = rx_2*ry_1;
-    const double t39 = -t38;
-    const double t40 = t37 + t39;
-    const double t41 = rx_0*ry_1;
-    const double t42 = rx_1*ry_0;
-    const double t43 = -t42;
-    const double t44 = t41 + t43;
-    const double t45 = rxx_0*t40 + rxx_2*t44;
-    const double t46 = -rxx_1*t36 + t45;
-    const double t47 = ryy_0*t40 + ryy_2*t44;
-    const double t48 = -ryy_1*t36 + t47;
-    const double t49 = rxy_0*t40 + rxy_2*t44;
-    const double t50 = -rxy_1*t36 + t49;
-    const double t51 = p_poisson*t48;
-    const double t52 = -t30*(t50*t50) + (t46*t46) + 2*t46*t51 + (t48*t48);
-    const double t53 = (t44*t44);
-    const double t54 = (t36*t36);
-    const double t55 = (t40*t40);
-    const double t56 = t53 + t54 + t55;
-    const double t57 = (1.0/t56);
-    const double t58 = (p_h*p_h*p_h);
-    const double t59 = t57*t58;
-    const double t60 = t23*t59;
-    const double t61 = phi*t4;
-    const double t62 = t28*t29;
-    const double t63 = (0.5)*p_h;
-    const double t64 = ry_1*t44;
-    const double t65 = -t36;
-    const double t66 = -ry_2*t65 + t64;
-    const double t67 = (1.0/(t56*t56));
-    const double t68 = ry_1*ryy_2;
-    const double t69 = ry_2*ryy_1;
-    const double t70 = t68 - t69;
-    const double t71 = rxx_2*ry_1;
-    const double t72 = rxx_1*ry_2 - t71;
-    const double t73 = p_poisson*t46;
-    const double t74 = rxy_1*ry_2 - rxy_2*ry_1;
-    const double t75 = t30*t50;
-    const double t76 = -t46*t72 + t48*t70 - t51*t72 + t70*t73 + t74*t75;
-    const double t77 = (0.08333333333333333)*t59;
-    const double t78 = ry_0*t44 - ry_2*t40;
-    const double t79 = t52*t67;
-    const double t80 = (0.08333333333333333)*t58*t79;
-    const double t81 = ry_0*ryy_2;
-    const double t82 = ry_2*ryy_0;
-    const double t83 = t81 - t82;
-    const double t84 = rxx_2*ry_0;
-    const double t85 = rxx_0*ry_2 - t84;
-    const double t86 = rxy_0*ry_2 - rxy_2*ry_0;
-    const double t87 = p_poisson*t48*t85 + t46*t85 - t48*t83 - t73*t83 - t75*t86;
-    const double t88 = ry_1*t40;
-    const double t89 = ry_0*t65 - t88;
-    const double t90 = ry_0*ryy_1;
-    const double t91 = ry_1*ryy_0;
-    const double t92 = t90 - t91;
-    const double t93 = rxx_0*ry_1;
-    const double t94 = rxx_1*ry_0;
-    const double t95 = t93 - t94;
-    const double t96 = rxy_0*ry_1 - rxy_1*ry_0;
-    const double t97 = -t46*t95 + t48*t92 - t51*t95 + t73*t92 + t75*t96;
-    const double t98 = phi*t6;
-    const double t99 = p_poisson*t14;
-    const double t100 = rx_1*t44 + rx_2*t36;
-    const double t101 = rx_1*rxx_2 - rx_2*rxx_1;
-    const double t102 = rx_1*ryy_2 - rx_2*ryy_1;
-    const double t103 = rx_1*rxy_2;
-    const double t104 = rx_2*rxy_1;
-    const double t105 = t103 - t104;
-    const double t106 = -t101*t46 - t101*t51 - t102*t48 - t102*t73 + 2*t105*t29*t50;
-    const double t107 = rx_0*t44 - rx_2*t40;
-    const double t108 = rx_0*rxx_2 - rx_2*rxx_0;
-    const double t109 = rx_0*ryy_2 - rx_2*ryy_0;
-    const double t110 = rx_0*rxy_2;
-    const double t111 = rx_2*rxy_0;
-    const double t112 = t110 - t111;
-    const double t113 = t108*t46 + t108*t51 + t109*t48 + t109*t73 - t112*t75;
-    const double t114 = rx_0*t36 + rx_1*t40;
-    const double t115 = rx_0*rxx_1 - rx_1*rxx_0;
-    const double t116 = rx_0*ryy_1 - rx_1*ryy_0;
-    const double t117 = rx_0*rxy_1 - rx_1*rxy_0;
-    const double t118 = t115*t46 + t115*t51 + t116*t48 + t116*t73 - 2*t117*t29*t50;
-    const double t119 = -t118;
-    const double t120 = t46 + t51;
-    const double t121 = t23*t77;
-    const double t122 = t120*t121;
-    const double t123 = t48 + t73;
-    const double t124 = t121*t123;
-    const double t125 = (0.16666666666666666)*t60;
-    const double t126 = t125*t29;
-    const double t127 = t126*t50;
-    const double t128 = t36*t50;
-    const double t129 = (0.5)*t23;
-    const double t130 = p_h*t1;
-    const double t131 = p_poisson*t70;
-    const double t132 = (0.3333333333333333)*t58;
-    const double t133 = (1.0/(t56*t56*t56));
-    const double t134 = t133*t52;
-    const double t135 = t132*t134;
-    const double t136 = 12*rx_0;
-    const double t137 = p_poisson*t72;
-    const double t138 = t30*t74;
-    const double t139 = (p_h*p_h);
-    const double t140 = t139*t57;
-    const double t141 = t139*t79;
-    const double t142 = 2*t139;
-    const double t143 = t142*t67*t76;
-    const double t144 = (0.08333333333333333)*t32;
-    const double t145 = 4*t134*t139;
-    const double t146 = 12*p_poisson;
-    const double t147 = -6*t28*t29;
-    const double t148 = 6*t29;
-    const double t149 = ry_2*t36 + t64;
-    const double t150 = t145*t149;
-    const double t151 = t142*t67;
-    const double t152 = t149*t151;
-    const double t153 = rxx_1*t46 + rxx_1*t51 - rxy_1*t75 + ryy_1*t48 + ryy_1*t73;
-    const double t154 = t121*t40;
-    const double t155 = t36*t72;
-    const double t156 = 2*t57;
-    const double t157 = t149*t156;
-    const double t158 = ry_2*t46 + ry_2*t51;
-    const double t159 = ry_1*t46 + ry_1*t51;
-    const double t160 = t123*t157;
-    const double t161 = ry_2*t48 + ry_2*t73;
-    const double t162 = ry_1*t48 + ry_1*t73;
-    const double t163 = t156*t50;
-    const double t164 = t163*t66;
-    const double t165 = t126*t40;
-    const double t166 = ry_2*t50;
-    const double t167 = t23*t4;
-    const double t168 = t11 + t9;
-    const double t169 = t31 - 1;
-    const double t170 = p_poisson*t83;
-    const double t171 = t16 + t18;
-    const double t172 = t132*t67;
-    const double t173 = rx_1*rx_2;
-    const double t174 = p_poisson*t85;
-    const double t175 = t30*t86;
-    const double t176 = ry_1*ry_2;
-    const double t177 = t151*t78;
-    const double t178 = t145*t78;
-    const double t179 = t151*t87;
-    const double t180 = -t101;
-    const double t181 = -t102;
-    const double t182 = -t83;
-    const double t183 = -t29;
-    const double t184 = 2*t183;
-    const double t185 = rxx_1*t65 + t45;
-    const double t186 = ryy_1*t65 + t47;
-    const double t187 = rxy_1*t65 + t49;
-    const double t188 = rxx_0*t46 + rxx_0*t51 - rxy_0*t75 + ryy_0*t48 + ryy_0*t73;
-    const double t189 = t40*t85;
-    const double t190 = t156*t78;
-    const double t191 = t120*t190;
-    const double t192 = t121*t36;
-    const double t193 = t44*t85;
-    const double t194 = t182*t44;
-    const double t195 = t123*t190;
-    const double t196 = t163*t78;
-    const double t197 = t126*t36;
-    const double t198 = ry_0*t50;
-    const double t199 = t10 + t9;
-    const double t200 = p_poisson*t92;
-    const double t201 = t16 + t17;
-    const double t202 = t151*t97;
-    const double t203 = p_poisson*t95;
-    const double t204 = t30*t96;
-    const double t205 = ry_0*t36 + t88;
-    const double t206 = t107*t145;
-    const double t207 = t113*t151;
-    const double t208 = t40*t95;
-    const double t209 = t156*t205;
-    const double t210 = t120*t209;
-    const double t211 = t36*t95;
-    const double t212 = t121*t44;
-    const double t213 = t123*t209;
-    const double t214 = t57*t75;
-    const double t215 = t214*t40;
-    const double t216 = t126*t44;
-    const double t217 = p_poisson*t102;
-    const double t218 = 12*ry_0;
-    const double t219 = p_poisson*t101;
-    const double t220 = rx_0*t141;
-    const double t221 = t100*t156;
-    const double t222 = t120*t221;
-    const double t223 = t101*t36;
-    const double t224 = rx_2*t46 + rx_2*t51;
-    const double t225 = t180*t44;
-    const double t226 = t181*t44;
-    const double t227 = t123*t221;
-    const double t228 = rx_2*t48 + rx_2*t73;
-    const double t229 = t100*t163;
-    const double t230 = rx_1*t50;
-    const double t231 = t23*t6;
-    const double t232 = t99 - 1;
-    const double t233 = p_poisson*t109;
-    const double t234 = p_poisson*t108;
-    const double t235 = t108*t40;
-    const double t236 = t107*t156;
-    const double t237 = t120*t236;
-    const double t238 = t108*t44;
-    const double t239 = t123*t236;
-    const double t240 = t107*t163;
-    const double t241 = p_poisson*t116;
-    const double t242 = t115*t40;
-    const double t243 = t114*t156;
-    const double t244 = t120*t243;
-    const double t245 = -t115*t65;
-    const double t246 = -t116*t65;
-    const double t247 = t123*t243;
-    const double t248 = t114*t163;
-    const double t249 = t121*t55;
-    const double t250 = -t249;
-    const double t251 = t154*t36;
-    const double t252 = t154*t44;
-    const double t253 = -t252;
-    const double t254 = p_poisson*t251;
-    const double t255 = -p_poisson*t252;
-    const double t256 = t121*t54;
-    const double t257 = -t256;
-    const double t258 = t192*t44;
-    const double t259 = p_poisson*t258;
-    const double t260 = t121*t53;
-    const double t261 = -t260;
-    const double t262 = -t130;
-    *W = -4.4270939064e-12*p_h*p_rel_permittivity*((phix*phix) + (phiy*phiy)) + (0.5)*(phi*phi)*t0*t8 - 0.5*phi*t23*(t15 + t22) - 0.125*t32*((t14*t14) + 2*t14*t31 + (t21*t21) - (t28*t28)*t30) - 0.041666666666666664*t52*t60;
-    dW[0] = t23*(-rx_0*t61 + (0.08333333333333333)*t52*t58*t66*t67 - t63*(rx_0*t14 + rx_0*t31 - ry_0*t62) - t76*t77);
-    dW[1] = -t23*(rx_1*t61 + t63*(rx_1*t14 + rx_1*t31 - ry_1*t62) + t77*t87 + t78*t80);
-    dW[2] = t23*(-rx_2*t61 + (0.08333333333333333)*t52*t58*t67*t89 - t63*(rx_2*t14 + rx_2*t31 - ry_2*t62) - t77*t97);
-    dW[3] = -t23*(ry_0*t98 + t100*t80 + t106*t77 + t63*(-rx_0*t62 + ry_0*t21 + ry_0*t99));
-    dW[4] = t23*(-ry_1*t98 + (0.08333333333333333)*t107*t52*t58*t67 - t113*t77 - t63*(-rx_1*t62 + ry_1*t21 + ry_1*t99));
-    dW[5] = t23*(-ry_2*t98 + (0.08333333333333333)*t114*t52*t58*t67 - t119*t77 - t63*(-rx_2*t62 + ry_2*t21 + ry_2*t99));
-    dW[6] = -t122*t40;
-    dW[7] = t122*t36;
-    dW[8] = -t122*t44;
-    dW[9] = -t124*t40;
-    dW[10] = t124*t36;
-    dW[11] = -t124*t44;
-    dW[12] = t127*t40;
-    dW[13] = -t126*t128;
-    dW[14] = t127*t44;
-    dW[15] = phi*t0*t8 - t129*t15 - t129*t22;
-    dW[16] = -phix*t130;
-    dW[17] = -phiy*t130;
-    H[0] = t23*(-t135*(t66*t66) + (0.08333333333333333)*t19*t52*t58*t67 + (0.3333333333333333)*t58*t66*t67*t76 - t61 - t63*(t13 - t16*t29 + t31 + 3*t9) - t77*(-2*t131*t72 - t30*(t74*t74) + (t70*t70) + (t72*t72)));
-    H[1] = H[18] = t144*(-rx_1*t136 - ry_0*ry_1*t141 + 6*ry_0*ry_1*t29 + 4*t133*t139*t52*t66*t78 + 2*t139*t66*t67*t87 - t140*(t131*t85 + t137*t83 + t138*t86 - t70*t83 - t72*t85) - t143*t78);
-    H[2] = H[36] = t144*(-rx_2*t136 - ry_0*ry_2*t141 + 6*ry_0*ry_2*t29 + 2*t139*t66*t67*t97 + 2*t139*t67*t76*t89 - t140*(-t131*t95 - t137*t92 - t138*t96 + t70*t92 + t72*t95) - t145*t66*t89);
-    H[3] = H[54] = t144*(6*rx_0*ry_0*t29 + 4*t100*t133*t139*t52*t66 - t100*t143 + 2*t106*t139*t66*t67 - t140*(p_poisson*t102*t72 - t101*t131 + t101*t72 - t102*t70 - t105*t138) - t141*t27 - t146*t24 - t147);
-    H[4] = H[72] = t144*(t107*t143 - t107*t150 + t113*t152 - t140*(rxx_2*t46 + rxx_2*t51 - rxy_2*t75 + ryy_2*t48 + ryy_2*t73 + t108*t131 - t108*t72 - t109*t137 + t109*t70 + t112*t138) + t141*(2*t41 + t43) - t146*t41 + t148*t42);
-    H[5] = H[90] = t144*(t114*t143 - t114*t150 - t118*t152 + t140*(t115*t131 - t115*t72 - t116*t137 + t116*t70 + t117*t138 + t153) + t141*(2*t33 + t35) - t146*t33 + t148*t34);
-    H[6] = H[108] = t154*(rxx_1*ry_2 + 2*t120*t149*t57 - t131 - t71);
-    H[7] = H[126] = t121*(-t120*t157*t36 + t131*t36 - t155 + t158);
-    H[8] = H[144] = t121*(2*t120*t149*t44*t57 - t131*t44 - t159 + t44*t72);
-    H[9] = H[162] = t154*(t137 + t160 - t68 + t69);
-    H[10] = H[180] = t121*(-p_poisson*t155 - t160*t36 + t161 + t36*t70);
-    H[11] = H[198] = t121*(p_poisson*t44*t72 + 2*t123*t149*t44*t57 - t162 - t44*t70);
-    H[12] = H[216] = -t165*(t164 + t74);
-    H[13] = H[234] = t126*(t128*t157 - t166 + t36*t74);
-    H[14] = H[252] = -t126*(-ry_1*t50 + t164*t44 + t44*t74);
-    H[15] = H[270] = -rx_0*t167;
-    H[19] = t23*(-t135*(t78*t78) + (0.08333333333333333)*t171*t52*t58*t67 - t172*t78*t87 - t61 - t63*(3*t10 + t168 + t169 - t17*t29) - t77*(-2*t170*t85 - t30*(t86*t86) + (t83*t83) + (t85*t85)));
-    H[20] = H[37] = t144*(6*ry_1*ry_2*t29 + 4*t133*t139*t52*t78*t89 + 2*t139*t67*t87*t89 - t140*(t170*t95 + t174*t92 + t175*t96 - t83*t92 - t85*t95) - t141*t176 - 12*t173 - t177*t97);
-    H[21] = H[55] = t144*(6*rx_0*ry_1*t29 - t100*t178 - t100*t179 - t106*t177 + t139*t57*(p_poisson*rxx_2*t186 + p_poisson*ryy_2*t185 - p_poisson*t180*t182 + rxx_2*t185 + rxy_2*t184*t187 + ryy_2*t186 + t105*t184*t86 - t174*t181 - t180*t85 - t181*t182) - t141*(t41 - 2*t42) - t146*t42);
-    H[22] = H[73] = t144*(6*rx_1*ry_1*t29 + 4*t107*t133*t139*t52*t78 + 2*t107*t139*t67*t87 - t113*t177 - t140*(p_poisson*t109*t85 - t108*t170 + t108*t85 - t109*t83 - t112*t175) - t141*(t24 + t26) - t146*t25 - t147);
-    H[23] = H[91] = t144*(t114*t178 + t114*t179 - t119*t177 - t140*(t115*t170 - t115*t85 - t116*t174 + t116*t83 + t117*t175 + t188) + t141*(2*t37 + t39) - t146*t37 + t148*t38);
-    H[24] = H[109] = -t121*(t158 - t170*t40 + t189 + t191*t40);
-    H[25] = H[127] = t192*(rxx_0*ry_2 + 2*t120*t57*t78 - t170 - t84);
-    H[26] = H[145] = t121*(p_poisson*ry_0*t186 - p_poisson*t194 + ry_0*t185 - t191*t44 - t193);
-    H[27] = H[163] = -t121*(p_poisson*t189 + t161 + t195*t40 - t40*t83);
-    H[28] = H[181] = t192*(t174 + t195 - t81 + t82);
-    H[29] = H[199] = t121*(p_poisson*ry_0*t185 - p_poisson*t193 + ry_0*t186 - t194 - t195*t44);
-    H[30] = H[217] = t126*(t166 + t196*t40 + t40*t86);
-    H[31] = H[235] = -t197*(t196 + t86);
-    H[32] = H[253] = t126*(t196*t44 - t198 + t44*t86);
-    H[33] = H[271] = -rx_1*t167;
-    H[38] = t23*(-t135*(t89*t89) + (0.08333333333333333)*t201*t52*t58*t67 + (0.3333333333333333)*t58*t67*t89*t97 - t61 - t63*(3*t11 + t169 - t18*t29 + t199) - t77*(-2*t200*t95 - t30*(t96*t96) + (t92*t92) + (t95*t95)));
-    H[39] = H[56] = t144*(6*rx_0*ry_2*t29 + 4*t100*t133*t139*t52*t89 - t100*t202 + 2*t106*t139*t67*t89 - t140*(-t101*t200 + t101*t95 + t102*t203 - t102*t92 - t105*t204 + t153) - t141*(t33 - 2*t34) - t146*t34);
-    H[40] = H[74] = t144*(t107*t202 + t140*(-t108*t200 + t108*t95 + t109*t203 - t109*t92 - t112*t204 + t188) - t141*(t37 - 2*t38) - t146*t38 + t148*t37 + t205*t206 - t205*t207);
-    H[41] = H[92] = t144*(6*rx_2*ry_2*t29 + 2*t114*t139*t67*t97 - t114*t145*t89 + 2*t119*t139*t67*t89 - t140*(p_poisson*t116*t95 - t115*t200 + t115*t95 - t116*t92 - t117*t204) - t141*(t24 + t25) - t146*t26 - t147);
-    H[42] = H[110] = t121*(t159 - t200*t40 + t208 - t210*t40);
-    H[43] = H[128] = t121*(p_poisson*t36*t92 - ry_0*t46 - ry_0*t51 + 2*t120*t205*t36*t57 - t211);
-    H[44] = H[146] = -t212*(t200 + t210 - t93 + t94);
-    H[45] = H[164] = t121*(p_poisson*t208 + t162 - t213*t40 - t40*t92);
-    H[46] = H[182] = t121*(-p_poisson*t211 - ry_0*t48 - ry_0*t73 + 2*t123*t205*t36*t57 + t36*t92);
-    H[47] = H[200] = t212*(t203 - t213 - t90 + t91);
-    H[48] = H[218] = t125*(t183*(ry_1*t187 + t40*t96) - t215*t89);
-    H[49] = H[236] = t126*(-t163*t205*t36 + t198 + t36*t96);
-    H[50] = H[254] = -t216*(t163*t89 + t96);
-    H[51] = H[272] = -rx_2*t167;
-    H[57] = t23*(-(t100*t100)*t135 - t100*t106*t172 + (0.08333333333333333)*t12*t52*t58*t67 - t63*(3*t16 + t20 - t29*t9 + t99) - t77*((t101*t101) + 2*t101*t217 + (t102*t102) - (t105*t105)*t30) - t98);
-    H[58] = H[75] = t144*(6*rx_0*rx_1*t29 - rx_1*t220 - ry_1*t218 + 4*t100*t107*t133*t139*t52 - t100*t207 + 2*t106*t107*t139*t67 - t140*(-t101*t108 - t102*t109 + 2*t105*t112*t29 - t108*t217 - t109*t219));
-    H[59] = H[93] = t144*(6*rx_0*rx_2*t29 - rx_2*t220 - ry_2*t218 + 4*t100*t114*t133*t139*t52 - t100*t119*t151 + 2*t106*t114*t139*t67 - t140*(t101*t115 + t102*t116 - t105*t117*t30 + t115*t217 + t116*t219));
-    H[60] = H[111] = t154*(t101 + t217 - t222);
-    H[61] = H[129] = t121*(2*t100*t120*t36*t57 - t217*t36 - t223 - t224);
-    H[62] = H[147] = t121*(p_poisson*rx_1*t186 - p_poisson*t226 + rx_1*t185 - t222*t44 - t225);
-    H[63] = H[165] = t154*(t102 + t219 - t227);
-    H[64] = H[183] = t121*(-p_poisson*t223 + 2*t100*t123*t36*t57 - t102*t36 - t228);
-    H[65] = H[201] = t121*(p_poisson*rx_1*t185 - p_poisson*t225 + rx_1*t186 - t226 - t227*t44);
-    H[66] = H[219] = t165*(-t103 + t104 + t229);
-    H[67] = H[237] = t126*(rx_2*t50 + t105*t36 - t229*t36);
-    H[68] = H[255] = t126*(2*t100*t44*t50*t57 - t105*t44 - t230);
-    H[69] = H[273] = -ry_0*t231;
-    H[76] = t23*(-(t107*t107)*t135 + (0.3333333333333333)*t107*t113*t58*t67 + (0.08333333333333333)*t168*t52*t58*t67 - t63*(-t10*t29 + 3*t17 + t171 + t232) - t77*((t108*t108) + 2*t108*t233 + (t109*t109) - (t112*t112)*t30) - t98);
-    H[77] = H[94] = t144*(6*rx_1*rx_2*t29 + 2*t107*t119*t139*t67 + 2*t113*t114*t139*t67 - t114*t206 - t140*(-t108*t115 - t109*t116 + 2*t112*t117*t29 - t115*t233 - t116*t234) - t141*t173 - 12*t176);
-    H[78] = H[112] = t121*(t224 - t233*t40 - t235 + t237*t40);
-    H[79] = H[130] = t192*(t108 + t233 - t237);
-    H[80] = H[148] = t121*(-rx_0*t46 - rx_0*t51 + 2*t107*t120*t44*t57 - t233*t44 - t238);
-    H[81] = H[166] = t121*(-p_poisson*t235 - t109*t40 + t228 + t239*t40);
-    H[82] = H[184] = t192*(t109 + t234 - t239);
-    H[83] = H[202] = t121*(-p_poisson*t238 - rx_0*t48 - rx_0*t73 + 2*t107*t123*t44*t57 - t109*t44);
-    H[84] = H[220] = t125*(-t107*t215 + t183*(rx_2*t187 - t112*t40));
-    H[85] = H[238] = t197*(-t110 + t111 + t240);
-    H[86] = H[256] = t126*(rx_0*t50 + t112*t44 - t240*t44);
-    H[87] = H[274] = -ry_1*t231;
-    H[95] = t23*(-(t114*t114)*t135 + (0.3333333333333333)*t114*t119*t58*t67 + (0.08333333333333333)*t199*t52*t58*t67 - t63*(-t11*t29 + 3*t18 + t201 + t232) - t77*((t115*t115) + 2*t115*t241 + (t116*t116) - (t117*t117)*t30) - t98);
-    H[96] = H[113] = t121*(-rx_1*t46 - rx_1*t51 + t241*t40 + t242 + t244*t40);
-    H[97] = H[131] = t121*(p_poisson*rx_0*t186 - p_poisson*t246 + rx_0*t185 - t244*t36 - t245);
-    H[98] = H[149] = t212*(t115 + t241 + t244);
-    H[99] = H[167] = t121*(p_poisson*t242 - rx_1*t48 - rx_1*t73 + t116*t40 + t247*t40);
-    H[100] = H[185] = t121*(p_poisson*rx_0*t185 - p_poisson*t245 + rx_0*t186 - t246 - t247*t36);
-    H[101] = H[203] = t212*(p_poisson*t115 + t116 + t247);
-    H[102] = H[221] = t126*(-t117*t40 + t230 - t248*t40);
-    H[103] = H[239] = t125*(t114*t214*t36 + t183*(rx_0*t187 + t117*t65));
-    H[104] = H[257] = -t216*(t117 + t248);
-    H[105] = H[275] = -ry_2*t231;
-    H[114] = t250;
-    H[115] = H[132] = t251;
-    H[116] = H[150] = t253;
-    H[117] = H[168] = -p_poisson*t249;
-    H[118] = H[186] = t254;
-    H[119] = H[204] = t255;
-    H[133] = t257;
-    H[134] = H[151] = t258;
-    H[135] = H[169] = t254;
-    H[136] = H[187] = -p_poisson*t256;
-    H[137] = H[205] = t259;
-    H[152] = t261;
-    H[153] = H[170] = t255;
-    H[154] = H[188] = t259;
-    H[155] = H[206] = -p_poisson*t260;
-    H[171] = t250;
-    H[172] = H[189] = t251;
-    H[173] = H[207] = t253;
-    H[190] = t257;
-    H[191] = H[208] = t258;
-    H[209] = t261;
-    H[228] = t126*t55;
-    H[229] = H[246] = -t165*t36;
-    H[230] = H[264] = t165*t44;
-    H[247] = t126*t54;
-    H[248] = H[265] = -t197*t44;
-    H[266] = t126*t53;
-    H[285] = -t0*(t1 + t23*t5 + t23*t7);
-    H[304] = t262;
-    H[323] = t262;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double rxx_0 = v[6][lane];
+        const double rxx_1 = v[7][lane];
+        const double rxx_2 = v[8][lane];
+        const double ryy_0 = v[9][lane];
+        const double ryy_1 = v[10][lane];
+        const double ryy_2 = v[11][lane];
+        const double rxy_0 = v[12][lane];
+        const double rxy_1 = v[13][lane];
+        const double rxy_2 = v[14][lane];
+        const double phi = v[15][lane];
+        const double phix = v[16][lane];
+        const double phiy = v[17][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)rxx_0;
+        (void)rxx_1;
+        (void)rxx_2;
+        (void)ryy_0;
+        (void)ryy_1;
+        (void)ryy_2;
+        (void)rxy_0;
+        (void)rxy_1;
+        (void)rxy_2;
+        (void)phi;
+        (void)phix;
+        (void)phiy;
+        const double t0 = (1.0/p_h);
+        const double t1 = 8.8541878128e-12*p_rel_permittivity;
+        const double t2 = (p_poisson*p_poisson) - 1;
+        const double t3 = -p_young/t2;
+        const double t4 = p_d31 + p_d32*p_poisson;
+        const double t5 = p_d31*t4;
+        const double t6 = p_d31*p_poisson + p_d32;
+        const double t7 = p_d32*t6;
+        const double t8 = -t1 + t3*t5 + t3*t7;
+        const double t9 = (rx_0*rx_0);
+        const double t10 = (rx_1*rx_1);
+        const double t11 = (rx_2*rx_2);
+        const double t12 = t10 + t11;
+        const double t13 = t12 - 1;
+        const double t14 = t13 + t9;
+        const double t15 = t14*t4;
+        const double t16 = (ry_0*ry_0);
+        const double t17 = (ry_1*ry_1);
+        const double t18 = (ry_2*ry_2);
+        const double t19 = t17 + t18;
+        const double t20 = t19 - 1;
+        const double t21 = t16 + t20;
+        const double t22 = t21*t6;
+        const double t23 = p_young/t2;
+        const double t24 = rx_0*ry_0;
+        const double t25 = rx_1*ry_1;
+        const double t26 = rx_2*ry_2;
+        const double t27 = t25 + t26;
+        const double t28 = t24 + t27;
+        const double t29 = p_poisson - 1;
+        const double t30 = 2*t29;
+        const double t31 = p_poisson*t21;
+        const double t32 = p_h*t23;
+        const double t33 = rx_0*ry_2;
+        const double t34 = rx_2*ry_0;
+        const double t35 = -t34;
+        const double t36 = t33 + t35;
+        const double t37 = rx_1*ry_2;
+        const double t38 = rx_2*ry_1;
+        const double t39 = -t38;
+        const double t40 = t37 + t39;
+        const double t41 = rx_0*ry_1;
+        const double t42 = rx_1*ry_0;
+        const double t43 = -t42;
+        const double t44 = t41 + t43;
+        const double t45 = rxx_0*t40 + rxx_2*t44;
+        const double t46 = -rxx_1*t36 + t45;
+        const double t47 = ryy_0*t40 + ryy_2*t44;
+        const double t48 = -ryy_1*t36 + t47;
+        const double t49 = rxy_0*t40 + rxy_2*t44;
+        const double t50 = -rxy_1*t36 + t49;
+        const double t51 = p_poisson*t48;
+        const double t52 = -t30*(t50*t50) + (t46*t46) + 2*t46*t51 + (t48*t48);
+        const double t53 = (t44*t44);
+        const double t54 = (t36*t36);
+        const double t55 = (t40*t40);
+        const double t56 = t53 + t54 + t55;
+        const double t57 = (1.0/t56);
+        const double t58 = (p_h*p_h*p_h);
+        const double t59 = t57*t58;
+        const double t60 = t23*t59;
+        const double t61 = phi*t4;
+        const double t62 = t28*t29;
+        const double t63 = (0.5)*p_h;
+        const double t64 = ry_1*t44;
+        const double t65 = -t36;
+        const double t66 = -ry_2*t65 + t64;
+        const double t67 = (1.0/(t56*t56));
+        const double t68 = ry_1*ryy_2;
+        const double t69 = ry_2*ryy_1;
+        const double t70 = t68 - t69;
+        const double t71 = rxx_2*ry_1;
+        const double t72 = rxx_1*ry_2 - t71;
+        const double t73 = p_poisson*t46;
+        const double t74 = rxy_1*ry_2 - rxy_2*ry_1;
+        const double t75 = t30*t50;
+        const double t76 = -t46*t72 + t48*t70 - t51*t72 + t70*t73 + t74*t75;
+        const double t77 = (0.08333333333333333)*t59;
+        const double t78 = ry_0*t44 - ry_2*t40;
+        const double t79 = t52*t67;
+        const double t80 = (0.08333333333333333)*t58*t79;
+        const double t81 = ry_0*ryy_2;
+        const double t82 = ry_2*ryy_0;
+        const double t83 = t81 - t82;
+        const double t84 = rxx_2*ry_0;
+        const double t85 = rxx_0*ry_2 - t84;
+        const double t86 = rxy_0*ry_2 - rxy_2*ry_0;
+        const double t87 = p_poisson*t48*t85 + t46*t85 - t48*t83 - t73*t83 - t75*t86;
+        const double t88 = ry_1*t40;
+        const double t89 = ry_0*t65 - t88;
+        const double t90 = ry_0*ryy_1;
+        const double t91 = ry_1*ryy_0;
+        const double t92 = t90 - t91;
+        const double t93 = rxx_0*ry_1;
+        const double t94 = rxx_1*ry_0;
+        const double t95 = t93 - t94;
+        const double t96 = rxy_0*ry_1 - rxy_1*ry_0;
+        const double t97 = -t46*t95 + t48*t92 - t51*t95 + t73*t92 + t75*t96;
+        const double t98 = phi*t6;
+        const double t99 = p_poisson*t14;
+        const double t100 = rx_1*t44 + rx_2*t36;
+        const double t101 = rx_1*rxx_2 - rx_2*rxx_1;
+        const double t102 = rx_1*ryy_2 - rx_2*ryy_1;
+        const double t103 = rx_1*rxy_2;
+        const double t104 = rx_2*rxy_1;
+        const double t105 = t103 - t104;
+        const double t106 = -t101*t46 - t101*t51 - t102*t48 - t102*t73 + 2*t105*t29*t50;
+        const double t107 = rx_0*t44 - rx_2*t40;
+        const double t108 = rx_0*rxx_2 - rx_2*rxx_0;
+        const double t109 = rx_0*ryy_2 - rx_2*ryy_0;
+        const double t110 = rx_0*rxy_2;
+        const double t111 = rx_2*rxy_0;
+        const double t112 = t110 - t111;
+        const double t113 = t108*t46 + t108*t51 + t109*t48 + t109*t73 - t112*t75;
+        const double t114 = rx_0*t36 + rx_1*t40;
+        const double t115 = rx_0*rxx_1 - rx_1*rxx_0;
+        const double t116 = rx_0*ryy_1 - rx_1*ryy_0;
+        const double t117 = rx_0*rxy_1 - rx_1*rxy_0;
+        const double t118 = t115*t46 + t115*t51 + t116*t48 + t116*t73 - 2*t117*t29*t50;
+        const double t119 = -t118;
+        const double t120 = t46 + t51;
+        const double t121 = t23*t77;
+        const double t122 = t120*t121;
+        const double t123 = t48 + t73;
+        const double t124 = t121*t123;
+        const double t125 = (0.16666666666666666)*t60;
+        const double t126 = t125*t29;
+        const double t127 = t126*t50;
+        const double t128 = t36*t50;
+        const double t129 = (0.5)*t23;
+        const double t130 = p_h*t1;
+        const double t131 = p_poisson*t70;
+        const double t132 = (0.3333333333333333)*t58;
+        const double t133 = (1.0/(t56*t56*t56));
+        const double t134 = t133*t52;
+        const double t135 = t132*t134;
+        const double t136 = 12*rx_0;
+        const double t137 = p_poisson*t72;
+        const double t138 = t30*t74;
+        const double t139 = (p_h*p_h);
+        const double t140 = t139*t57;
+        const double t141 = t139*t79;
+        const double t142 = 2*t139;
+        const double t143 = t142*t67*t76;
+        const double t144 = (0.08333333333333333)*t32;
+        const double t145 = 4*t134*t139;
+        const double t146 = 12*p_poisson;
+        const double t147 = -6*t28*t29;
+        const double t148 = 6*t29;
+        const double t149 = ry_2*t36 + t64;
+        const double t150 = t145*t149;
+        const double t151 = t142*t67;
+        const double t152 = t149*t151;
+        const double t153 = rxx_1*t46 + rxx_1*t51 - rxy_1*t75 + ryy_1*t48 + ryy_1*t73;
+        const double t154 = t121*t40;
+        const double t155 = t36*t72;
+        const double t156 = 2*t57;
+        const double t157 = t149*t156;
+        const double t158 = ry_2*t46 + ry_2*t51;
+        const double t159 = ry_1*t46 + ry_1*t51;
+        const double t160 = t123*t157;
+        const double t161 = ry_2*t48 + ry_2*t73;
+        const double t162 = ry_1*t48 + ry_1*t73;
+        const double t163 = t156*t50;
+        const double t164 = t163*t66;
+        const double t165 = t126*t40;
+        const double t166 = ry_2*t50;
+        const double t167 = t23*t4;
+        const double t168 = t11 + t9;
+        const double t169 = t31 - 1;
+        const double t170 = p_poisson*t83;
+        const double t171 = t16 + t18;
+        const double t172 = t132*t67;
+        const double t173 = rx_1*rx_2;
+        const double t174 = p_poisson*t85;
+        const double t175 = t30*t86;
+        const double t176 = ry_1*ry_2;
+        const double t177 = t151*t78;
+        const double t178 = t145*t78;
+        const double t179 = t151*t87;
+        const double t180 = -t101;
+        const double t181 = -t102;
+        const double t182 = -t83;
+        const double t183 = -t29;
+        const double t184 = 2*t183;
+        const double t185 = rxx_1*t65 + t45;
+        const double t186 = ryy_1*t65 + t47;
+        const double t187 = rxy_1*t65 + t49;
+        const double t188 = rxx_0*t46 + rxx_0*t51 - rxy_0*t75 + ryy_0*t48 + ryy_0*t73;
+        const double t189 = t40*t85;
+        const double t190 = t156*t78;
+        const double t191 = t120*t190;
+        const double t192 = t121*t36;
+        const double t193 = t44*t85;
+        const double t194 = t182*t44;
+        const double t195 = t123*t190;
+        const double t196 = t163*t78;
+        const double t197 = t126*t36;
+        const double t198 = ry_0*t50;
+        const double t199 = t10 + t9;
+        const double t200 = p_poisson*t92;
+        const double t201 = t16 + t17;
+        const double t202 = t151*t97;
+        const double t203 = p_poisson*t95;
+        const double t204 = t30*t96;
+        const double t205 = ry_0*t36 + t88;
+        const double t206 = t107*t145;
+        const double t207 = t113*t151;
+        const double t208 = t40*t95;
+        const double t209 = t156*t205;
+        const double t210 = t120*t209;
+        const double t211 = t36*t95;
+        const double t212 = t121*t44;
+        const double t213 = t123*t209;
+        const double t214 = t57*t75;
+        const double t215 = t214*t40;
+        const double t216 = t126*t44;
+        const double t217 = p_poisson*t102;
+        const double t218 = 12*ry_0;
+        const double t219 = p_poisson*t101;
+        const double t220 = rx_0*t141;
+        const double t221 = t100*t156;
+        const double t222 = t120*t221;
+        const double t223 = t101*t36;
+        const double t224 = rx_2*t46 + rx_2*t51;
+        const double t225 = t180*t44;
+        const double t226 = t181*t44;
+        const double t227 = t123*t221;
+        const double t228 = rx_2*t48 + rx_2*t73;
+        const double t229 = t100*t163;
+        const double t230 = rx_1*t50;
+        const double t231 = t23*t6;
+        const double t232 = t99 - 1;
+        const double t233 = p_poisson*t109;
+        const double t234 = p_poisson*t108;
+        const double t235 = t108*t40;
+        const double t236 = t107*t156;
+        const double t237 = t120*t236;
+        const double t238 = t108*t44;
+        const double t239 = t123*t236;
+        const double t240 = t107*t163;
+        const double t241 = p_poisson*t116;
+        const double t242 = t115*t40;
+        const double t243 = t114*t156;
+        const double t244 = t120*t243;
+        const double t245 = -t115*t65;
+        const double t246 = -t116*t65;
+        const double t247 = t123*t243;
+        const double t248 = t114*t163;
+        const double t249 = t121*t55;
+        const double t250 = -t249;
+        const double t251 = t154*t36;
+        const double t252 = t154*t44;
+        const double t253 = -t252;
+        const double t254 = p_poisson*t251;
+        const double t255 = -p_poisson*t252;
+        const double t256 = t121*t54;
+        const double t257 = -t256;
+        const double t258 = t192*t44;
+        const double t259 = p_poisson*t258;
+        const double t260 = t121*t53;
+        const double t261 = -t260;
+        const double t262 = -t130;
+        W[lane] = -4.4270939064e-12*p_h*p_rel_permittivity*((phix*phix) + (phiy*phiy)) + (0.5)*(phi*phi)*t0*t8 - 0.5*phi*t23*(t15 + t22) - 0.125*t32*((t14*t14) + 2*t14*t31 + (t21*t21) - (t28*t28)*t30) - 0.041666666666666664*t52*t60;
+        dW[0][lane] = t23*(-rx_0*t61 + (0.08333333333333333)*t52*t58*t66*t67 - t63*(rx_0*t14 + rx_0*t31 - ry_0*t62) - t76*t77);
+        dW[1][lane] = -t23*(rx_1*t61 + t63*(rx_1*t14 + rx_1*t31 - ry_1*t62) + t77*t87 + t78*t80);
+        dW[2][lane] = t23*(-rx_2*t61 + (0.08333333333333333)*t52*t58*t67*t89 - t63*(rx_2*t14 + rx_2*t31 - ry_2*t62) - t77*t97);
+        dW[3][lane] = -t23*(ry_0*t98 + t100*t80 + t106*t77 + t63*(-rx_0*t62 + ry_0*t21 + ry_0*t99));
+        dW[4][lane] = t23*(-ry_1*t98 + (0.08333333333333333)*t107*t52*t58*t67 - t113*t77 - t63*(-rx_1*t62 + ry_1*t21 + ry_1*t99));
+        dW[5][lane] = t23*(-ry_2*t98 + (0.08333333333333333)*t114*t52*t58*t67 - t119*t77 - t63*(-rx_2*t62 + ry_2*t21 + ry_2*t99));
+        dW[6][lane] = -t122*t40;
+        dW[7][lane] = t122*t36;
+        dW[8][lane] = -t122*t44;
+        dW[9][lane] = -t124*t40;
+        dW[10][lane] = t124*t36;
+        dW[11][lane] = -t124*t44;
+        dW[12][lane] = t127*t40;
+        dW[13][lane] = -t126*t128;
+        dW[14][lane] = t127*t44;
+        dW[15][lane] = phi*t0*t8 - t129*t15 - t129*t22;
+        dW[16][lane] = -phix*t130;
+        dW[17][lane] = -phiy*t130;
+        H[0][lane] = t23*(-t135*(t66*t66) + (0.08333333333333333)*t19*t52*t58*t67 + (0.3333333333333333)*t58*t66*t67*t76 - t61 - t63*(t13 - t16*t29 + t31 + 3*t9) - t77*(-2*t131*t72 - t30*(t74*t74) + (t70*t70) + (t72*t72)));
+        H[1][lane] = t144*(-rx_1*t136 - ry_0*ry_1*t141 + 6*ry_0*ry_1*t29 + 4*t133*t139*t52*t66*t78 + 2*t139*t66*t67*t87 - t140*(t131*t85 + t137*t83 + t138*t86 - t70*t83 - t72*t85) - t143*t78);
+        H[2][lane] = t144*(-rx_2*t136 - ry_0*ry_2*t141 + 6*ry_0*ry_2*t29 + 2*t139*t66*t67*t97 + 2*t139*t67*t76*t89 - t140*(-t131*t95 - t137*t92 - t138*t96 + t70*t92 + t72*t95) - t145*t66*t89);
+        H[3][lane] = t144*(6*rx_0*ry_0*t29 + 4*t100*t133*t139*t52*t66 - t100*t143 + 2*t106*t139*t66*t67 - t140*(p_poisson*t102*t72 - t101*t131 + t101*t72 - t102*t70 - t105*t138) - t141*t27 - t146*t24 - t147);
+        H[4][lane] = t144*(t107*t143 - t107*t150 + t113*t152 - t140*(rxx_2*t46 + rxx_2*t51 - rxy_2*t75 + ryy_2*t48 + ryy_2*t73 + t108*t131 - t108*t72 - t109*t137 + t109*t70 + t112*t138) + t141*(2*t41 + t43) - t146*t41 + t148*t42);
+        H[5][lane] = t144*(t114*t143 - t114*t150 - t118*t152 + t140*(t115*t131 - t115*t72 - t116*t137 + t116*t70 + t117*t138 + t153) + t141*(2*t33 + t35) - t146*t33 + t148*t34);
+        H[6][lane] = t154*(rxx_1*ry_2 + 2*t120*t149*t57 - t131 - t71);
+        H[7][lane] = t121*(-t120*t157*t36 + t131*t36 - t155 + t158);
+        H[8][lane] = t121*(2*t120*t149*t44*t57 - t131*t44 - t159 + t44*t72);
+        H[9][lane] = t154*(t137 + t160 - t68 + t69);
+        H[10][lane] = t121*(-p_poisson*t155 - t160*t36 + t161 + t36*t70);
+        H[11][lane] = t121*(p_poisson*t44*t72 + 2*t123*t149*t44*t57 - t162 - t44*t70);
+        H[12][lane] = -t165*(t164 + t74);
+        H[13][lane] = t126*(t128*t157 - t166 + t36*t74);
+        H[14][lane] = -t126*(-ry_1*t50 + t164*t44 + t44*t74);
+        H[15][lane] = -rx_0*t167;
+        H[19][lane] = t23*(-t135*(t78*t78) + (0.08333333333333333)*t171*t52*t58*t67 - t172*t78*t87 - t61 - t63*(3*t10 + t168 + t169 - t17*t29) - t77*(-2*t170*t85 - t30*(t86*t86) + (t83*t83) + (t85*t85)));
+        H[20][lane] = t144*(6*ry_1*ry_2*t29 + 4*t133*t139*t52*t78*t89 + 2*t139*t67*t87*t89 - t140*(t170*t95 + t174*t92 + t175*t96 - t83*t92 - t85*t95) - t141*t176 - 12*t173 - t177*t97);
+        H[21][lane] = t144*(6*rx_0*ry_1*t29 - t100*t178 - t100*t179 - t106*t177 + t139*t57*(p_poisson*rxx_2*t186 + p_poisson*ryy_2*t185 - p_poisson*t180*t182 + rxx_2*t185 + rxy_2*t184*t187 + ryy_2*t186 + t105*t184*t86 - t174*t181 - t180*t85 - t181*t182) - t141*(t41 - 2*t42) - t146*t42);
+        H[22][lane] = t144*(6*rx_1*ry_1*t29 + 4*t107*t133*t139*t52*t78 + 2*t107*t139*t67*t87 - t113*t177 - t140*(p_poisson*t109*t85 - t108*t170 + t108*t85 - t109*t83 - t112*t175) - t141*(t24 + t26) - t146*t25 - t147);
+        H[23][lane] = t144*(t114*t178 + t114*t179 - t119*t177 - t140*(t115*t170 - t115*t85 - t116*t174 + t116*t83 + t117*t175 + t188) + t141*(2*t37 + t39) - t146*t37 + t148*t38);
+        H[24][lane] = -t121*(t158 - t170*t40 + t189 + t191*t40);
+        H[25][lane] = t192*(rxx_0*ry_2 + 2*t120*t57*t78 - t170 - t84);
+        H[26][lane] = t121*(p_poisson*ry_0*t186 - p_poisson*t194 + ry_0*t185 - t191*t44 - t193);
+        H[27][lane] = -t121*(p_poisson*t189 + t161 + t195*t40 - t40*t83);
+        H[28][lane] = t192*(t174 + t195 - t81 + t82);
+        H[29][lane] = t121*(p_poisson*ry_0*t185 - p_poisson*t193 + ry_0*t186 - t194 - t195*t44);
+        H[30][lane] = t126*(t166 + t196*t40 + t40*t86);
+        H[31][lane] = -t197*(t196 + t86);
+        H[32][lane] = t126*(t196*t44 - t198 + t44*t86);
+        H[33][lane] = -rx_1*t167;
+        H[38][lane] = t23*(-t135*(t89*t89) + (0.08333333333333333)*t201*t52*t58*t67 + (0.3333333333333333)*t58*t67*t89*t97 - t61 - t63*(3*t11 + t169 - t18*t29 + t199) - t77*(-2*t200*t95 - t30*(t96*t96) + (t92*t92) + (t95*t95)));
+        H[39][lane] = t144*(6*rx_0*ry_2*t29 + 4*t100*t133*t139*t52*t89 - t100*t202 + 2*t106*t139*t67*t89 - t140*(-t101*t200 + t101*t95 + t102*t203 - t102*t92 - t105*t204 + t153) - t141*(t33 - 2*t34) - t146*t34);
+        H[40][lane] = t144*(t107*t202 + t140*(-t108*t200 + t108*t95 + t109*t203 - t109*t92 - t112*t204 + t188) - t141*(t37 - 2*t38) - t146*t38 + t148*t37 + t205*t206 - t205*t207);
+        H[41][lane] = t144*(6*rx_2*ry_2*t29 + 2*t114*t139*t67*t97 - t114*t145*t89 + 2*t119*t139*t67*t89 - t140*(p_poisson*t116*t95 - t115*t200 + t115*t95 - t116*t92 - t117*t204) - t141*(t24 + t25) - t146*t26 - t147);
+        H[42][lane] = t121*(t159 - t200*t40 + t208 - t210*t40);
+        H[43][lane] = t121*(p_poisson*t36*t92 - ry_0*t46 - ry_0*t51 + 2*t120*t205*t36*t57 - t211);
+        H[44][lane] = -t212*(t200 + t210 - t93 + t94);
+        H[45][lane] = t121*(p_poisson*t208 + t162 - t213*t40 - t40*t92);
+        H[46][lane] = t121*(-p_poisson*t211 - ry_0*t48 - ry_0*t73 + 2*t123*t205*t36*t57 + t36*t92);
+        H[47][lane] = t212*(t203 - t213 - t90 + t91);
+        H[48][lane] = t125*(t183*(ry_1*t187 + t40*t96) - t215*t89);
+        H[49][lane] = t126*(-t163*t205*t36 + t198 + t36*t96);
+        H[50][lane] = -t216*(t163*t89 + t96);
+        H[51][lane] = -rx_2*t167;
+        H[57][lane] = t23*(-(t100*t100)*t135 - t100*t106*t172 + (0.08333333333333333)*t12*t52*t58*t67 - t63*(3*t16 + t20 - t29*t9 + t99) - t77*((t101*t101) + 2*t101*t217 + (t102*t102) - (t105*t105)*t30) - t98);
+        H[58][lane] = t144*(6*rx_0*rx_1*t29 - rx_1*t220 - ry_1*t218 + 4*t100*t107*t133*t139*t52 - t100*t207 + 2*t106*t107*t139*t67 - t140*(-t101*t108 - t102*t109 + 2*t105*t112*t29 - t108*t217 - t109*t219));
+        H[59][lane] = t144*(6*rx_0*rx_2*t29 - rx_2*t220 - ry_2*t218 + 4*t100*t114*t133*t139*t52 - t100*t119*t151 + 2*t106*t114*t139*t67 - t140*(t101*t115 + t102*t116 - t105*t117*t30 + t115*t217 + t116*t219));
+        H[60][lane] = t154*(t101 + t217 - t222);
+        H[61][lane] = t121*(2*t100*t120*t36*t57 - t217*t36 - t223 - t224);
+        H[62][lane] = t121*(p_poisson*rx_1*t186 - p_poisson*t226 + rx_1*t185 - t222*t44 - t225);
+        H[63][lane] = t154*(t102 + t219 - t227);
+        H[64][lane] = t121*(-p_poisson*t223 + 2*t100*t123*t36*t57 - t102*t36 - t228);
+        H[65][lane] = t121*(p_poisson*rx_1*t185 - p_poisson*t225 + rx_1*t186 - t226 - t227*t44);
+        H[66][lane] = t165*(-t103 + t104 + t229);
+        H[67][lane] = t126*(rx_2*t50 + t105*t36 - t229*t36);
+        H[68][lane] = t126*(2*t100*t44*t50*t57 - t105*t44 - t230);
+        H[69][lane] = -ry_0*t231;
+        H[76][lane] = t23*(-(t107*t107)*t135 + (0.3333333333333333)*t107*t113*t58*t67 + (0.08333333333333333)*t168*t52*t58*t67 - t63*(-t10*t29 + 3*t17 + t171 + t232) - t77*((t108*t108) + 2*t108*t233 + (t109*t109) - (t112*t112)*t30) - t98);
+        H[77][lane] = t144*(6*rx_1*rx_2*t29 + 2*t107*t119*t139*t67 + 2*t113*t114*t139*t67 - t114*t206 - t140*(-t108*t115 - t109*t116 + 2*t112*t117*t29 - t115*t233 - t116*t234) - t141*t173 - 12*t176);
+        H[78][lane] = t121*(t224 - t233*t40 - t235 + t237*t40);
+        H[79][lane] = t192*(t108 + t233 - t237);
+        H[80][lane] = t121*(-rx_0*t46 - rx_0*t51 + 2*t107*t120*t44*t57 - t233*t44 - t238);
+        H[81][lane] = t121*(-p_poisson*t235 - t109*t40 + t228 + t239*t40);
+        H[82][lane] = t192*(t109 + t234 - t239);
+        H[83][lane] = t121*(-p_poisson*t238 - rx_0*t48 - rx_0*t73 + 2*t107*t123*t44*t57 - t109*t44);
+        H[84][lane] = t125*(-t107*t215 + t183*(rx_2*t187 - t112*t40));
+        H[85][lane] = t197*(-t110 + t111 + t240);
+        H[86][lane] = t126*(rx_0*t50 + t112*t44 - t240*t44);
+        H[87][lane] = -ry_1*t231;
+        H[95][lane] = t23*(-(t114*t114)*t135 + (0.3333333333333333)*t114*t119*t58*t67 + (0.08333333333333333)*t199*t52*t58*t67 - t63*(-t11*t29 + 3*t18 + t201 + t232) - t77*((t115*t115) + 2*t115*t241 + (t116*t116) - (t117*t117)*t30) - t98);
+        H[96][lane] = t121*(-rx_1*t46 - rx_1*t51 + t241*t40 + t242 + t244*t40);
+        H[97][lane] = t121*(p_poisson*rx_0*t186 - p_poisson*t246 + rx_0*t185 - t244*t36 - t245);
+        H[98][lane] = t212*(t115 + t241 + t244);
+        H[99][lane] = t121*(p_poisson*t242 - rx_1*t48 - rx_1*t73 + t116*t40 + t247*t40);
+        H[100][lane] = t121*(p_poisson*rx_0*t185 - p_poisson*t245 + rx_0*t186 - t246 - t247*t36);
+        H[101][lane] = t212*(p_poisson*t115 + t116 + t247);
+        H[102][lane] = t126*(-t117*t40 + t230 - t248*t40);
+        H[103][lane] = t125*(t114*t214*t36 + t183*(rx_0*t187 + t117*t65));
+        H[104][lane] = -t216*(t117 + t248);
+        H[105][lane] = -ry_2*t231;
+        H[114][lane] = t250;
+        H[115][lane] = t251;
+        H[116][lane] = t253;
+        H[117][lane] = -p_poisson*t249;
+        H[118][lane] = t254;
+        H[119][lane] = t255;
+        H[133][lane] = t257;
+        H[134][lane] = t258;
+        H[135][lane] = t254;
+        H[136][lane] = -p_poisson*t256;
+        H[137][lane] = t259;
+        H[152][lane] = t261;
+        H[153][lane] = t255;
+        H[154][lane] = t259;
+        H[155][lane] = -p_poisson*t260;
+        H[171][lane] = t250;
+        H[172][lane] = t251;
+        H[173][lane] = t253;
+        H[190][lane] = t257;
+        H[191][lane] = t258;
+        H[209][lane] = t261;
+        H[228][lane] = t126*t55;
+        H[229][lane] = -t165*t36;
+        H[230][lane] = t165*t44;
+        H[247][lane] = t126*t54;
+        H[248][lane] = -t197*t44;
+        H[266][lane] = t126*t53;
+        H[285][lane] = -t0*(t1 + t23*t5 + t23*t7);
+        H[304][lane] = t262;
+        H[323][lane] = t262;
+    }
 }
 
 int pz_coupled_point(int n, const double *g, const double *param, double *W, double *dW, double *H)
 {
     static const int g_index[NV] = { 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17 };
     for (int i = 0; i < n; ++i) {
-        double v[NV], w, dw[NV], h[NV * NV];
-        for (int a = 0; a < NV; ++a) v[a] = g[18 * (ptrdiff_t)i + g_index[a]];
-        point_wgh(v, param, &w, dw, h);
-        if (W) W[i] = w;
+        double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES] = {{0.0}};
+        for (int a = 0; a < NV; ++a)
+            for (int lane = 0; lane < LANES; ++lane) v[a][lane] = g[18 * (ptrdiff_t)i + g_index[a]];
+        points_wgh(v, param, w, dw, h);
+        if (W) W[i] = w[0];
         if (dW) {
             for (int a = 0; a < 18; ++a) dW[18 * (ptrdiff_t)i + a] = 0.0;
-            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a];
+            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a][0];
         }
         if (H) {
             double *hi = H + 324 * (ptrdiff_t)i;
             for (int a = 0; a < 324; ++a) hi[a] = 0.0;
             for (int a = 0; a < NV; ++a)
-                for (int b = 0; b < NV; ++b) hi[18 * g_index[a] + g_index[b]] = h[NV * a + b];
+                for (int b = a; b < NV; ++b)
+                    hi[18 * g_index[a] + g_index[b]] = hi[18 * g_index[b] + g_index[a]] = h[NV * a + b][0];
         }
-        if (!isfinite(w)) return 1 + i;
+        if (!isfinite(w[0])) return 1 + i;
     }
     return 0;
 }
@@ -714,185 +733,382 @@ int pz_coupled_element(int n_elem, int n_qp, const double *restrict tab, const d
         if (ke) for (int i = 0; i < 3 * 144; ++i) (&kpe[0][0][0])[i] = 0.0;
         double kee[12][12];
         if (ke) for (int i = 0; i < 144; ++i) (&kee[0][0])[i] = 0.0;
-        for (int q = 0; q < n_qp; ++q) {
-            const double *tq = tab + 72 * (ptrdiff_t)q;
-            const double wt = wq[q];
-            double v[NV], w, dw[NV], h[NV * NV];
-            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
-                for (int c = 0; c < 3; ++c) {
+        for (int q0 = 0; q0 < n_qp; q0 += LANES) {
+            const int nl = n_qp - q0 < LANES ? n_qp - q0 : LANES;
+            double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES];
+            /* the batch's shape-function rows and H D products, for the K_PP update below */
+            double dTb[LANES * NM][12], g3b[6][LANES * NM][12];
+            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities; lanes past the
+             * last point repeat it (finite values whose results are not used) */
+            for (int lane = 0; lane < LANES; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + (lane < nl ? lane : nl - 1));
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int c = 0; c < 3; ++c) {
+                        double s = 0.0;
+                        for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
+                        v[3 * a + c][lane] = s;
+                    }
+                }
+                for (int b = 0; b < NE; ++b) {
+                    const double *db = tq + 12 * elec_row[b];
                     double s = 0.0;
-                    for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
-                    v[3 * a + c] = s;
+                    for (int k = 0; k < 12; ++k) s += db[k] * xe[k];
+                    v[3 * NM + b][lane] = s;
                 }
             }
-            for (int b = 0; b < NE; ++b) {
-                const double *db = tq + 12 * elec_row[b];
-                double s = 0.0;
-                for (int k = 0; k < 12; ++k) s += db[k] * xe[k];
-                v[3 * NM + b] = s;
+            if (ke) points_wgh(v, param, w, dw, h);
+            else if (f) points_wg(v, param, w, dw);
+            else points_w(v, param, w);
+            for (int lane = 0; lane < nl; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + lane);
+                const double wt = wq[q0 + lane];
+                we += wt * w[lane];
+                if (!f && !ke) continue;
+                /* f += w Bᵀ dW */
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int k = 0; k < 12; ++k)
+                        for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c][lane];
+                }
+                for (int b = 0; b < NE; ++b) {
+                    const double *db = tq + 12 * elec_row[b];
+                    for (int k = 0; k < 12; ++k) fe[NP + k] += wt * db[k] * dw[3 * NM + b][lane];
+                }
+                if (!ke) continue;
+                /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
+                 * blocks whose innermost index runs over the 12 shape functions (contiguous, so
+                 * the compiler vectorizes it); written into K once per element, below. The
+                 * weight rides on the left factor (dTw, eTw). */
+                double dT[NM][12], dTw[NM][12]; /* dT[a][k] = D_a[k] */
+                for (int a = 0; a < NM; ++a)
+                    for (int k = 0; k < 12; ++k) {
+                        dT[a][k] = tq[12 * mech_row[a] + k];
+                        dTw[a][k] = wt * dT[a][k];
+                        dTb[NM * lane + a][k] = dT[a][k];
+                    }
+                /* g3b[pair(c,e)][NM lane + b][k] = w sum_a H[3a+c][3b+e] D_a[k], unrolled over
+                 * the structurally nonzero H entries only (codegen knows them) */
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 0][k] = h[0][lane] * dTw[0][k] + h[3][lane] * dTw[1][k] + h[6][lane] * dTw[2][k] + h[9][lane] * dTw[3][k] + h[12][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 0][k] = h[1][lane] * dTw[0][k] + h[21][lane] * dTw[1][k] + h[24][lane] * dTw[2][k] + h[27][lane] * dTw[3][k] + h[30][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 0][k] = h[2][lane] * dTw[0][k] + h[39][lane] * dTw[1][k] + h[42][lane] * dTw[2][k] + h[45][lane] * dTw[3][k] + h[48][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 0][k] = h[19][lane] * dTw[0][k] + h[22][lane] * dTw[1][k] + h[25][lane] * dTw[2][k] + h[28][lane] * dTw[3][k] + h[31][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 0][k] = h[20][lane] * dTw[0][k] + h[40][lane] * dTw[1][k] + h[43][lane] * dTw[2][k] + h[46][lane] * dTw[3][k] + h[49][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 0][k] = h[38][lane] * dTw[0][k] + h[41][lane] * dTw[1][k] + h[44][lane] * dTw[2][k] + h[47][lane] * dTw[3][k] + h[50][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 1][k] = h[3][lane] * dTw[0][k] + h[57][lane] * dTw[1][k] + h[60][lane] * dTw[2][k] + h[63][lane] * dTw[3][k] + h[66][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 1][k] = h[4][lane] * dTw[0][k] + h[58][lane] * dTw[1][k] + h[78][lane] * dTw[2][k] + h[81][lane] * dTw[3][k] + h[84][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 1][k] = h[5][lane] * dTw[0][k] + h[59][lane] * dTw[1][k] + h[96][lane] * dTw[2][k] + h[99][lane] * dTw[3][k] + h[102][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 1][k] = h[22][lane] * dTw[0][k] + h[76][lane] * dTw[1][k] + h[79][lane] * dTw[2][k] + h[82][lane] * dTw[3][k] + h[85][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 1][k] = h[23][lane] * dTw[0][k] + h[77][lane] * dTw[1][k] + h[97][lane] * dTw[2][k] + h[100][lane] * dTw[3][k] + h[103][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 1][k] = h[41][lane] * dTw[0][k] + h[95][lane] * dTw[1][k] + h[98][lane] * dTw[2][k] + h[101][lane] * dTw[3][k] + h[104][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 2][k] = h[6][lane] * dTw[0][k] + h[60][lane] * dTw[1][k] + h[114][lane] * dTw[2][k] + h[117][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 2][k] = h[7][lane] * dTw[0][k] + h[61][lane] * dTw[1][k] + h[115][lane] * dTw[2][k] + h[135][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 2][k] = h[8][lane] * dTw[0][k] + h[62][lane] * dTw[1][k] + h[116][lane] * dTw[2][k] + h[153][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 2][k] = h[25][lane] * dTw[0][k] + h[79][lane] * dTw[1][k] + h[133][lane] * dTw[2][k] + h[136][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 2][k] = h[26][lane] * dTw[0][k] + h[80][lane] * dTw[1][k] + h[134][lane] * dTw[2][k] + h[154][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 2][k] = h[44][lane] * dTw[0][k] + h[98][lane] * dTw[1][k] + h[152][lane] * dTw[2][k] + h[155][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 3][k] = h[9][lane] * dTw[0][k] + h[63][lane] * dTw[1][k] + h[117][lane] * dTw[2][k] + h[171][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 3][k] = h[10][lane] * dTw[0][k] + h[64][lane] * dTw[1][k] + h[118][lane] * dTw[2][k] + h[172][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 3][k] = h[11][lane] * dTw[0][k] + h[65][lane] * dTw[1][k] + h[119][lane] * dTw[2][k] + h[173][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 3][k] = h[28][lane] * dTw[0][k] + h[82][lane] * dTw[1][k] + h[136][lane] * dTw[2][k] + h[190][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 3][k] = h[29][lane] * dTw[0][k] + h[83][lane] * dTw[1][k] + h[137][lane] * dTw[2][k] + h[191][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 3][k] = h[47][lane] * dTw[0][k] + h[101][lane] * dTw[1][k] + h[155][lane] * dTw[2][k] + h[209][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 4][k] = h[12][lane] * dTw[0][k] + h[66][lane] * dTw[1][k] + h[228][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 4][k] = h[13][lane] * dTw[0][k] + h[67][lane] * dTw[1][k] + h[229][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 4][k] = h[14][lane] * dTw[0][k] + h[68][lane] * dTw[1][k] + h[230][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 4][k] = h[31][lane] * dTw[0][k] + h[85][lane] * dTw[1][k] + h[247][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 4][k] = h[32][lane] * dTw[0][k] + h[86][lane] * dTw[1][k] + h[248][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 4][k] = h[50][lane] * dTw[0][k] + h[104][lane] * dTw[1][k] + h[266][lane] * dTw[4][k];
+                double eT[NE][12]; /* eT[b][m] = E_b[m] */
+                for (int b = 0; b < NE; ++b)
+                    for (int m = 0; m < 12; ++m) eT[b][m] = tq[12 * elec_row[b] + m];
+                /* kpe[c][k][m] += w sum_{a,b} D_a[k] H[3a+c][3NM+b] E_b[m], nonzero terms only */
+                {
+                    double ge[3][NE][12];
+                    for (int k = 0; k < 12; ++k)
+                        ge[0][0][k] = h[15][lane] * dTw[0][k] + h[69][lane] * dTw[1][k];
+                    for (int k = 0; k < 12; ++k)
+                        ge[1][0][k] = h[33][lane] * dTw[0][k] + h[87][lane] * dTw[1][k];
+                    for (int k = 0; k < 12; ++k)
+                        ge[2][0][k] = h[51][lane] * dTw[0][k] + h[105][lane] * dTw[1][k];
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            kpe[0][k][m] += ge[0][0][k] * eT[0][m];
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            kpe[1][k][m] += ge[1][0][k] * eT[0][m];
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            kpe[2][k][m] += ge[2][0][k] * eT[0][m];
+                }
+                /* kee[k][m] += w sum_{b,c} E_c[k] H[3NM+c][3NM+b] E_b[m], nonzero terms only */
+                {
+                    double eTw[NE][12], be[NE][12];
+                    for (int b = 0; b < NE; ++b)
+                        for (int m = 0; m < 12; ++m) eTw[b][m] = wt * eT[b][m];
+                    for (int k = 0; k < 12; ++k)
+                        be[0][k] = h[285][lane] * eTw[0][k];
+                    for (int k = 0; k < 12; ++k)
+                        be[1][k] = h[304][lane] * eTw[1][k];
+                    for (int k = 0; k < 12; ++k)
+                        be[2][k] = h[323][lane] * eTw[2][k];
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            kee[k][m] += be[0][k] * eT[0][m] + be[1][k] * eT[1][m] + be[2][k] * eT[2][m];
+                }
             }
-            if (ke) point_wgh(v, param, &w, dw, h);
-            else if (f) point_wg(v, param, &w, dw);
-            else point_w(v, param, &w);
-            we += wt * w;
-            if (!f && !ke) continue;
-            /* f += w Bᵀ dW */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
-                for (int k = 0; k < 12; ++k)
-                    for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c];
-            }
-            for (int b = 0; b < NE; ++b) {
-                const double *db = tq + 12 * elec_row[b];
-                for (int k = 0; k < 12; ++k) fe[NP + k] += wt * db[k] * dw[3 * NM + b];
-            }
-            if (!ke) continue;
-            /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
-             * blocks whose innermost index runs over the 12 shape functions (contiguous, so
-             * the compiler vectorizes it); written into K once per element, below. */
-            for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
-            double dT[NM][12]; /* dT[a][k] = D_a[k] */
-            for (int a = 0; a < NM; ++a)
-                for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
-            /* g3[b][c][e][k] = sum_a H[3a+c][3b+e] D_a[k] for the pairs c <= e, unrolled over
-             * the structurally nonzero H entries only (codegen knows them) */
-            double g3[NM][3][3][12];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][0][k] = h[0] * dT[0][k] + h[54] * dT[1][k] + h[108] * dT[2][k] + h[162] * dT[3][k] + h[216] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][1][k] = h[1] * dT[0][k] + h[55] * dT[1][k] + h[109] * dT[2][k] + h[163] * dT[3][k] + h[217] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][2][k] = h[2] * dT[0][k] + h[56] * dT[1][k] + h[110] * dT[2][k] + h[164] * dT[3][k] + h[218] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][1][1][k] = h[19] * dT[0][k] + h[73] * dT[1][k] + h[127] * dT[2][k] + h[181] * dT[3][k] + h[235] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][1][2][k] = h[20] * dT[0][k] + h[74] * dT[1][k] + h[128] * dT[2][k] + h[182] * dT[3][k] + h[236] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][2][2][k] = h[38] * dT[0][k] + h[92] * dT[1][k] + h[146] * dT[2][k] + h[200] * dT[3][k] + h[254] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][0][k] = h[3] * dT[0][k] + h[57] * dT[1][k] + h[111] * dT[2][k] + h[165] * dT[3][k] + h[219] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][1][k] = h[4] * dT[0][k] + h[58] * dT[1][k] + h[112] * dT[2][k] + h[166] * dT[3][k] + h[220] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][2][k] = h[5] * dT[0][k] + h[59] * dT[1][k] + h[113] * dT[2][k] + h[167] * dT[3][k] + h[221] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][1][1][k] = h[22] * dT[0][k] + h[76] * dT[1][k] + h[130] * dT[2][k] + h[184] * dT[3][k] + h[238] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][1][2][k] = h[23] * dT[0][k] + h[77] * dT[1][k] + h[131] * dT[2][k] + h[185] * dT[3][k] + h[239] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][2][2][k] = h[41] * dT[0][k] + h[95] * dT[1][k] + h[149] * dT[2][k] + h[203] * dT[3][k] + h[257] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][0][0][k] = h[6] * dT[0][k] + h[60] * dT[1][k] + h[114] * dT[2][k] + h[168] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][0][1][k] = h[7] * dT[0][k] + h[61] * dT[1][k] + h[115] * dT[2][k] + h[169] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][0][2][k] = h[8] * dT[0][k] + h[62] * dT[1][k] + h[116] * dT[2][k] + h[170] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][1][1][k] = h[25] * dT[0][k] + h[79] * dT[1][k] + h[133] * dT[2][k] + h[187] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][1][2][k] = h[26] * dT[0][k] + h[80] * dT[1][k] + h[134] * dT[2][k] + h[188] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][2][2][k] = h[44] * dT[0][k] + h[98] * dT[1][k] + h[152] * dT[2][k] + h[206] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][0][0][k] = h[9] * dT[0][k] + h[63] * dT[1][k] + h[117] * dT[2][k] + h[171] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][0][1][k] = h[10] * dT[0][k] + h[64] * dT[1][k] + h[118] * dT[2][k] + h[172] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][0][2][k] = h[11] * dT[0][k] + h[65] * dT[1][k] + h[119] * dT[2][k] + h[173] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][1][1][k] = h[28] * dT[0][k] + h[82] * dT[1][k] + h[136] * dT[2][k] + h[190] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][1][2][k] = h[29] * dT[0][k] + h[83] * dT[1][k] + h[137] * dT[2][k] + h[191] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][2][2][k] = h[47] * dT[0][k] + h[101] * dT[1][k] + h[155] * dT[2][k] + h[209] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][0][0][k] = h[12] * dT[0][k] + h[66] * dT[1][k] + h[228] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][0][1][k] = h[13] * dT[0][k] + h[67] * dT[1][k] + h[229] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][0][2][k] = h[14] * dT[0][k] + h[68] * dT[1][k] + h[230] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][1][1][k] = h[31] * dT[0][k] + h[85] * dT[1][k] + h[247] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][1][2][k] = h[32] * dT[0][k] + h[86] * dT[1][k] + h[248] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][2][2][k] = h[50] * dT[0][k] + h[104] * dT[1][k] + h[266] * dT[4][k];
-            /* kpp[c<=e][k][m] += sum_b g3[b][c][e][k] D_b[m]  (c > e follows by symmetry).
-             * The sum over b runs innermost on a row held in registers, so each accumulator
-             * row is loaded and stored once per point. The diagonal blocks (c = e) are
-             * symmetric: only m >= 4*floor(k/4) is accumulated (whole 4-wide chunks). */
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[0][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][0][k] * dT[0][m] + g3[1][0][0][k] * dT[1][m] + g3[2][0][0][k] * dT[2][m] + g3[3][0][0][k] * dT[3][m] + g3[4][0][0][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[1][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][1][k] * dT[0][m] + g3[1][0][1][k] * dT[1][m] + g3[2][0][1][k] * dT[2][m] + g3[3][0][1][k] * dT[3][m] + g3[4][0][1][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[2][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][2][k] * dT[0][m] + g3[1][0][2][k] * dT[1][m] + g3[2][0][2][k] * dT[2][m] + g3[3][0][2][k] * dT[3][m] + g3[4][0][2][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[3][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][1][1][k] * dT[0][m] + g3[1][1][1][k] * dT[1][m] + g3[2][1][1][k] * dT[2][m] + g3[3][1][1][k] * dT[3][m] + g3[4][1][1][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[4][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][1][2][k] * dT[0][m] + g3[1][1][2][k] * dT[1][m] + g3[2][1][2][k] * dT[2][m] + g3[3][1][2][k] * dT[3][m] + g3[4][1][2][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[5][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][2][2][k] * dT[0][m] + g3[1][2][2][k] * dT[1][m] + g3[2][2][2][k] * dT[2][m] + g3[3][2][2][k] * dT[3][m] + g3[4][2][2][k] * dT[4][m];
-            }
-            double eT[NE][12]; /* eT[b][m] = E_b[m] */
-            for (int b = 0; b < NE; ++b)
-                for (int m = 0; m < 12; ++m) eT[b][m] = tq[12 * elec_row[b] + m];
-            /* kpe[c][k][m] += sum_{a,b} D_a[k] H[3a+c][3NM+b] E_b[m], nonzero terms only */
-            {
-                double ge[3][NE][12];
-                for (int k = 0; k < 12; ++k)
-                    ge[0][0][k] = h[15] * dT[0][k] + h[69] * dT[1][k];
-                for (int k = 0; k < 12; ++k)
-                    ge[1][0][k] = h[33] * dT[0][k] + h[87] * dT[1][k];
-                for (int k = 0; k < 12; ++k)
-                    ge[2][0][k] = h[51] * dT[0][k] + h[105] * dT[1][k];
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m)
-                        kpe[0][k][m] += ge[0][0][k] * eT[0][m];
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m)
-                        kpe[1][k][m] += ge[1][0][k] * eT[0][m];
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m)
-                        kpe[2][k][m] += ge[2][0][k] * eT[0][m];
-            }
-            /* kee[k][m] += sum_{b,c} E_c[k] H[3NM+c][3NM+b] E_b[m], nonzero terms only */
-            {
-                double be[NE][12];
-                for (int k = 0; k < 12; ++k)
-                    be[0][k] = h[285] * eT[0][k];
-                for (int k = 0; k < 12; ++k)
-                    be[1][k] = h[304] * eT[1][k];
-                for (int k = 0; k < 12; ++k)
-                    be[2][k] = h[323] * eT[2][k];
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m)
-                        kee[k][m] += be[0][k] * eT[0][m] + be[1][k] * eT[1][m] + be[2][k] * eT[2][m];
+            /* kpp[c<=e][k][m] += sum_{lanes, b} g3b[c,e][lane, b][k] D_b[m] (c > e follows by
+             * symmetry), four rows k at a time held in registers while the sum runs over the
+             * batch's points and quantities. The diagonal blocks (c = e) are symmetric: only
+             * m >= k0 is accumulated for the rows k0..k0+3. */
+            if (ke) {
+                const int nt = NM * nl;
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[0][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[0][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[0][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[0][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[0][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[0][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[3][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[3][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[3][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[3][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[3][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[3][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[5][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[5][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[5][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[5][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[5][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[5][8 + r][m] = acc[r][m];
+                }
             }
         }
         if (ke) {

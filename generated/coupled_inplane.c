@@ -17,6 +17,9 @@
 #define NV 9
 #define NP 36
 #define NDOF 48
+/* Gauss points evaluated together: the point code below runs across LANES points at once,
+ * which the compiler vectorizes (one 256-bit register of doubles) */
+#define LANES 4
 
 /* rows of the shape table (s, s_x, s_y, s_xx, s_yy, s_xy) of rx, ry */
 static const int mech_row[NM] = { 1, 2 };
@@ -25,260 +28,276 @@ static const int mech_row[NM] = { 1, 2 };
 static const int elec_row[NE] = { 0, 1, 2 };
 
 
-static inline void point_w(const double *restrict v, const double *restrict p, double *restrict W)
+/* W at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_w(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W)
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double phi = v[6];
-    const double phix = v[7];
-    const double phiy = v[8];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
     const double p_d31 = p[3];
     const double p_d32 = p[4];
     const double p_rel_permittivity = p[5];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)phi;
-    (void)phix;
-    (void)phiy;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
     (void)p_d31;
     (void)p_d32;
     (void)p_rel_permittivity;
-    const double t0 = p_d31 + p_d32*p_poisson;
-    const double t1 = (p_poisson*p_poisson) - 1;
-    const double t2 = -p_young/t1;
-    const double t3 = p_d31*p_poisson + p_d32;
-    const double t4 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
-    const double t5 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
-    const double t6 = p_young/t1;
-    *W = -4.4270939064e-12*p_h*p_rel_permittivity*((phix*phix) + (phiy*phiy)) - 0.125*p_h*t6*(2*p_poisson*t4*t5 + (t4*t4) + (t5*t5) - 2*(p_poisson - 1)*((rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2)*(rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2))) - 0.5*phi*t6*(t0*t4 + t3*t5) + (0.5)*(phi*phi)*(p_d31*t0*t2 + p_d32*t2*t3 - 8.8541878128e-12*p_rel_permittivity)/p_h;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double phi = v[6][lane];
+        const double phix = v[7][lane];
+        const double phiy = v[8][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)phi;
+        (void)phix;
+        (void)phiy;
+        const double t0 = p_d31 + p_d32*p_poisson;
+        const double t1 = (p_poisson*p_poisson) - 1;
+        const double t2 = -p_young/t1;
+        const double t3 = p_d31*p_poisson + p_d32;
+        const double t4 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
+        const double t5 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
+        const double t6 = p_young/t1;
+        W[lane] = -4.4270939064e-12*p_h*p_rel_permittivity*((phix*phix) + (phiy*phiy)) - 0.125*p_h*t6*(2*p_poisson*t4*t5 + (t4*t4) + (t5*t5) - 2*(p_poisson - 1)*((rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2)*(rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2))) - 0.5*phi*t6*(t0*t4 + t3*t5) + (0.5)*(phi*phi)*(p_d31*t0*t2 + p_d32*t2*t3 - 8.8541878128e-12*p_rel_permittivity)/p_h;
+    }
 }
 
-static inline void point_wg(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW)
+/* W and dW at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wg(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double phi = v[6];
-    const double phix = v[7];
-    const double phiy = v[8];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
     const double p_d31 = p[3];
     const double p_d32 = p[4];
     const double p_rel_permittivity = p[5];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)phi;
-    (void)phix;
-    (void)phiy;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
     (void)p_d31;
     (void)p_d32;
     (void)p_rel_permittivity;
-    const double t0 = (1.0/p_h);
-    const double t1 = 8.8541878128e-12*p_rel_permittivity;
-    const double t2 = p_d31 + p_d32*p_poisson;
-    const double t3 = (p_poisson*p_poisson) - 1;
-    const double t4 = -p_young/t3;
-    const double t5 = p_d31*p_poisson + p_d32;
-    const double t6 = p_d31*t2*t4 + p_d32*t4*t5 - t1;
-    const double t7 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
-    const double t8 = t2*t7;
-    const double t9 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
-    const double t10 = t5*t9;
-    const double t11 = p_young/t3;
-    const double t12 = p_poisson - 1;
-    const double t13 = rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2;
-    const double t14 = p_poisson*t9;
-    const double t15 = phi*t2;
-    const double t16 = t12*t13;
-    const double t17 = (0.5)*p_h;
-    const double t18 = phi*t5;
-    const double t19 = p_poisson*t7;
-    const double t20 = (0.5)*t11;
-    const double t21 = p_h*t1;
-    *W = -4.4270939064e-12*p_h*p_rel_permittivity*((phix*phix) + (phiy*phiy)) - 0.125*p_h*t11*(-2*t12*(t13*t13) + 2*t14*t7 + (t7*t7) + (t9*t9)) + (0.5)*(phi*phi)*t0*t6 - 0.5*phi*t11*(t10 + t8);
-    dW[0] = -t11*(rx_0*t15 + t17*(rx_0*t14 + rx_0*t7 - ry_0*t16));
-    dW[1] = -t11*(rx_1*t15 + t17*(rx_1*t14 + rx_1*t7 - ry_1*t16));
-    dW[2] = -t11*(rx_2*t15 + t17*(rx_2*t14 + rx_2*t7 - ry_2*t16));
-    dW[3] = -t11*(ry_0*t18 + t17*(-rx_0*t16 + ry_0*t19 + ry_0*t9));
-    dW[4] = -t11*(ry_1*t18 + t17*(-rx_1*t16 + ry_1*t19 + ry_1*t9));
-    dW[5] = -t11*(ry_2*t18 + t17*(-rx_2*t16 + ry_2*t19 + ry_2*t9));
-    dW[6] = phi*t0*t6 - t10*t20 - t20*t8;
-    dW[7] = -phix*t21;
-    dW[8] = -phiy*t21;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double phi = v[6][lane];
+        const double phix = v[7][lane];
+        const double phiy = v[8][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)phi;
+        (void)phix;
+        (void)phiy;
+        const double t0 = (1.0/p_h);
+        const double t1 = 8.8541878128e-12*p_rel_permittivity;
+        const double t2 = p_d31 + p_d32*p_poisson;
+        const double t3 = (p_poisson*p_poisson) - 1;
+        const double t4 = -p_young/t3;
+        const double t5 = p_d31*p_poisson + p_d32;
+        const double t6 = p_d31*t2*t4 + p_d32*t4*t5 - t1;
+        const double t7 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
+        const double t8 = t2*t7;
+        const double t9 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
+        const double t10 = t5*t9;
+        const double t11 = p_young/t3;
+        const double t12 = p_poisson - 1;
+        const double t13 = rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2;
+        const double t14 = p_poisson*t9;
+        const double t15 = phi*t2;
+        const double t16 = t12*t13;
+        const double t17 = (0.5)*p_h;
+        const double t18 = phi*t5;
+        const double t19 = p_poisson*t7;
+        const double t20 = (0.5)*t11;
+        const double t21 = p_h*t1;
+        W[lane] = -4.4270939064e-12*p_h*p_rel_permittivity*((phix*phix) + (phiy*phiy)) - 0.125*p_h*t11*(-2*t12*(t13*t13) + 2*t14*t7 + (t7*t7) + (t9*t9)) + (0.5)*(phi*phi)*t0*t6 - 0.5*phi*t11*(t10 + t8);
+        dW[0][lane] = -t11*(rx_0*t15 + t17*(rx_0*t14 + rx_0*t7 - ry_0*t16));
+        dW[1][lane] = -t11*(rx_1*t15 + t17*(rx_1*t14 + rx_1*t7 - ry_1*t16));
+        dW[2][lane] = -t11*(rx_2*t15 + t17*(rx_2*t14 + rx_2*t7 - ry_2*t16));
+        dW[3][lane] = -t11*(ry_0*t18 + t17*(-rx_0*t16 + ry_0*t19 + ry_0*t9));
+        dW[4][lane] = -t11*(ry_1*t18 + t17*(-rx_1*t16 + ry_1*t19 + ry_1*t9));
+        dW[5][lane] = -t11*(ry_2*t18 + t17*(-rx_2*t16 + ry_2*t19 + ry_2*t9));
+        dW[6][lane] = phi*t0*t6 - t10*t20 - t20*t8;
+        dW[7][lane] = -phix*t21;
+        dW[8][lane] = -phiy*t21;
+    }
 }
 
-static inline void point_wgh(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW, double *restrict H)
+/* W, dW and the upper triangle of H (structural zeros are not written) at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wgh(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES], double (*restrict H)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double phi = v[6];
-    const double phix = v[7];
-    const double phiy = v[8];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
     const double p_d31 = p[3];
     const double p_d32 = p[4];
     const double p_rel_permittivity = p[5];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)phi;
-    (void)phix;
-    (void)phiy;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
     (void)p_d31;
     (void)p_d32;
     (void)p_rel_permittivity;
-    for (int i = 0; i < NV * NV; ++i) H[i] = 0.0;
-    const double t0 = (1.0/p_h);
-    const double t1 = 8.8541878128e-12*p_rel_permittivity;
-    const double t2 = (p_poisson*p_poisson) - 1;
-    const double t3 = -p_young/t2;
-    const double t4 = p_d31 + p_d32*p_poisson;
-    const double t5 = p_d31*t4;
-    const double t6 = p_d31*p_poisson + p_d32;
-    const double t7 = p_d32*t6;
-    const double t8 = -t1 + t3*t5 + t3*t7;
-    const double t9 = (rx_0*rx_0);
-    const double t10 = (rx_1*rx_1);
-    const double t11 = (rx_2*rx_2);
-    const double t12 = t10 + t11 - 1;
-    const double t13 = t12 + t9;
-    const double t14 = t13*t4;
-    const double t15 = (ry_0*ry_0);
-    const double t16 = (ry_1*ry_1);
-    const double t17 = (ry_2*ry_2);
-    const double t18 = t16 + t17 - 1;
-    const double t19 = t15 + t18;
-    const double t20 = t19*t6;
-    const double t21 = p_young/t2;
-    const double t22 = p_poisson - 1;
-    const double t23 = rx_0*ry_0;
-    const double t24 = rx_1*ry_1;
-    const double t25 = rx_2*ry_2;
-    const double t26 = t23 + t24 + t25;
-    const double t27 = p_poisson*t19;
-    const double t28 = phi*t4;
-    const double t29 = t22*t26;
-    const double t30 = (0.5)*p_h;
-    const double t31 = phi*t6;
-    const double t32 = p_poisson*t13;
-    const double t33 = (0.5)*t21;
-    const double t34 = p_h*t1;
-    const double t35 = 2*rx_0;
-    const double t36 = ry_0*t22;
-    const double t37 = t21*t30;
-    const double t38 = 2*p_poisson;
-    const double t39 = p_poisson*t35;
-    const double t40 = t21*t4;
-    const double t41 = t27 + t9 - 1;
-    const double t42 = rx_1*rx_2;
-    const double t43 = ry_1*t22;
-    const double t44 = 2*ry_0;
-    const double t45 = p_poisson*rx_1;
-    const double t46 = 2*ry_2;
-    const double t47 = ry_2*t22;
-    const double t48 = rx_0*t22;
-    const double t49 = t21*t6;
-    const double t50 = t15 + t32 - 1;
-    const double t51 = -t34;
-    *W = -4.4270939064e-12*p_h*p_rel_permittivity*((phix*phix) + (phiy*phiy)) - 0.125*p_h*t21*((t13*t13) + 2*t13*t27 + (t19*t19) - 2*t22*(t26*t26)) + (0.5)*(phi*phi)*t0*t8 - 0.5*phi*t21*(t14 + t20);
-    dW[0] = -t21*(rx_0*t28 + t30*(rx_0*t13 + rx_0*t27 - ry_0*t29));
-    dW[1] = -t21*(rx_1*t28 + t30*(rx_1*t13 + rx_1*t27 - ry_1*t29));
-    dW[2] = -t21*(rx_2*t28 + t30*(rx_2*t13 + rx_2*t27 - ry_2*t29));
-    dW[3] = -t21*(ry_0*t31 + t30*(-rx_0*t29 + ry_0*t19 + ry_0*t32));
-    dW[4] = -t21*(ry_1*t31 + t30*(-rx_1*t29 + ry_1*t19 + ry_1*t32));
-    dW[5] = -t21*(ry_2*t31 + t30*(-rx_2*t29 + ry_2*t19 + ry_2*t32));
-    dW[6] = phi*t0*t8 - t14*t33 - t20*t33;
-    dW[7] = -phix*t34;
-    dW[8] = -phiy*t34;
-    H[0] = -t21*(t28 + t30*(t12 - t15*t22 + t27 + 3*t9));
-    H[1] = H[9] = -t37*(rx_1*t35 - ry_1*t36);
-    H[2] = H[18] = -t37*(rx_2*t35 - ry_2*t36);
-    H[3] = H[27] = t37*(t22*t23 - t23*t38 + t29);
-    H[4] = H[36] = -t37*(-rx_1*t36 + ry_1*t39);
-    H[5] = H[45] = -t37*(-rx_2*t36 + ry_2*t39);
-    H[6] = H[54] = -rx_0*t40;
-    H[10] = -t21*(t28 + t30*(3*t10 + t11 - t16*t22 + t41));
-    H[11] = H[19] = -t37*(-ry_2*t43 + 2*t42);
-    H[12] = H[28] = -t37*(-rx_0*t43 + t44*t45);
-    H[13] = H[37] = t37*(t22*t24 - t24*t38 + t29);
-    H[14] = H[46] = -t37*(-rx_2*t43 + t45*t46);
-    H[15] = H[55] = -rx_1*t40;
-    H[20] = -t21*(t28 + t30*(t10 + 3*t11 - t17*t22 + t41));
-    H[21] = H[29] = -t37*(p_poisson*rx_2*t44 - rx_0*t47);
-    H[22] = H[38] = -t37*(-rx_1*t47 + rx_2*ry_1*t38);
-    H[23] = H[47] = t37*(t22*t25 - t25*t38 + t29);
-    H[24] = H[56] = -rx_2*t40;
-    H[30] = -t21*(t30*(3*t15 + t18 - t22*t9 + t32) + t31);
-    H[31] = H[39] = t37*(rx_1*t48 - ry_1*t44);
-    H[32] = H[48] = t37*(rx_2*t48 - ry_2*t44);
-    H[33] = H[57] = -ry_0*t49;
-    H[40] = -t21*(t30*(-t10*t22 + 3*t16 + t17 + t50) + t31);
-    H[41] = H[49] = t37*(-ry_1*t46 + t22*t42);
-    H[42] = H[58] = -ry_1*t49;
-    H[50] = -t21*(t30*(-t11*t22 + t16 + 3*t17 + t50) + t31);
-    H[51] = H[59] = -ry_2*t49;
-    H[60] = -t0*(t1 + t21*t5 + t21*t7);
-    H[70] = t51;
-    H[80] = t51;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double phi = v[6][lane];
+        const double phix = v[7][lane];
+        const double phiy = v[8][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)phi;
+        (void)phix;
+        (void)phiy;
+        const double t0 = (1.0/p_h);
+        const double t1 = 8.8541878128e-12*p_rel_permittivity;
+        const double t2 = (p_poisson*p_poisson) - 1;
+        const double t3 = -p_young/t2;
+        const double t4 = p_d31 + p_d32*p_poisson;
+        const double t5 = p_d31*t4;
+        const double t6 = p_d31*p_poisson + p_d32;
+        const double t7 = p_d32*t6;
+        const double t8 = -t1 + t3*t5 + t3*t7;
+        const double t9 = (rx_0*rx_0);
+        const double t10 = (rx_1*rx_1);
+        const double t11 = (rx_2*rx_2);
+        const double t12 = t10 + t11 - 1;
+        const double t13 = t12 + t9;
+        const double t14 = t13*t4;
+        const double t15 = (ry_0*ry_0);
+        const double t16 = (ry_1*ry_1);
+        const double t17 = (ry_2*ry_2);
+        const double t18 = t16 + t17 - 1;
+        const double t19 = t15 + t18;
+        const double t20 = t19*t6;
+        const double t21 = p_young/t2;
+        const double t22 = p_poisson - 1;
+        const double t23 = rx_0*ry_0;
+        const double t24 = rx_1*ry_1;
+        const double t25 = rx_2*ry_2;
+        const double t26 = t23 + t24 + t25;
+        const double t27 = p_poisson*t19;
+        const double t28 = phi*t4;
+        const double t29 = t22*t26;
+        const double t30 = (0.5)*p_h;
+        const double t31 = phi*t6;
+        const double t32 = p_poisson*t13;
+        const double t33 = (0.5)*t21;
+        const double t34 = p_h*t1;
+        const double t35 = 2*rx_0;
+        const double t36 = ry_0*t22;
+        const double t37 = t21*t30;
+        const double t38 = 2*p_poisson;
+        const double t39 = p_poisson*t35;
+        const double t40 = t21*t4;
+        const double t41 = t27 + t9 - 1;
+        const double t42 = rx_1*rx_2;
+        const double t43 = ry_1*t22;
+        const double t44 = 2*ry_0;
+        const double t45 = p_poisson*rx_1;
+        const double t46 = 2*ry_2;
+        const double t47 = ry_2*t22;
+        const double t48 = rx_0*t22;
+        const double t49 = t21*t6;
+        const double t50 = t15 + t32 - 1;
+        const double t51 = -t34;
+        W[lane] = -4.4270939064e-12*p_h*p_rel_permittivity*((phix*phix) + (phiy*phiy)) - 0.125*p_h*t21*((t13*t13) + 2*t13*t27 + (t19*t19) - 2*t22*(t26*t26)) + (0.5)*(phi*phi)*t0*t8 - 0.5*phi*t21*(t14 + t20);
+        dW[0][lane] = -t21*(rx_0*t28 + t30*(rx_0*t13 + rx_0*t27 - ry_0*t29));
+        dW[1][lane] = -t21*(rx_1*t28 + t30*(rx_1*t13 + rx_1*t27 - ry_1*t29));
+        dW[2][lane] = -t21*(rx_2*t28 + t30*(rx_2*t13 + rx_2*t27 - ry_2*t29));
+        dW[3][lane] = -t21*(ry_0*t31 + t30*(-rx_0*t29 + ry_0*t19 + ry_0*t32));
+        dW[4][lane] = -t21*(ry_1*t31 + t30*(-rx_1*t29 + ry_1*t19 + ry_1*t32));
+        dW[5][lane] = -t21*(ry_2*t31 + t30*(-rx_2*t29 + ry_2*t19 + ry_2*t32));
+        dW[6][lane] = phi*t0*t8 - t14*t33 - t20*t33;
+        dW[7][lane] = -phix*t34;
+        dW[8][lane] = -phiy*t34;
+        H[0][lane] = -t21*(t28 + t30*(t12 - t15*t22 + t27 + 3*t9));
+        H[1][lane] = -t37*(rx_1*t35 - ry_1*t36);
+        H[2][lane] = -t37*(rx_2*t35 - ry_2*t36);
+        H[3][lane] = t37*(t22*t23 - t23*t38 + t29);
+        H[4][lane] = -t37*(-rx_1*t36 + ry_1*t39);
+        H[5][lane] = -t37*(-rx_2*t36 + ry_2*t39);
+        H[6][lane] = -rx_0*t40;
+        H[10][lane] = -t21*(t28 + t30*(3*t10 + t11 - t16*t22 + t41));
+        H[11][lane] = -t37*(-ry_2*t43 + 2*t42);
+        H[12][lane] = -t37*(-rx_0*t43 + t44*t45);
+        H[13][lane] = t37*(t22*t24 - t24*t38 + t29);
+        H[14][lane] = -t37*(-rx_2*t43 + t45*t46);
+        H[15][lane] = -rx_1*t40;
+        H[20][lane] = -t21*(t28 + t30*(t10 + 3*t11 - t17*t22 + t41));
+        H[21][lane] = -t37*(p_poisson*rx_2*t44 - rx_0*t47);
+        H[22][lane] = -t37*(-rx_1*t47 + rx_2*ry_1*t38);
+        H[23][lane] = t37*(t22*t25 - t25*t38 + t29);
+        H[24][lane] = -rx_2*t40;
+        H[30][lane] = -t21*(t30*(3*t15 + t18 - t22*t9 + t32) + t31);
+        H[31][lane] = t37*(rx_1*t48 - ry_1*t44);
+        H[32][lane] = t37*(rx_2*t48 - ry_2*t44);
+        H[33][lane] = -ry_0*t49;
+        H[40][lane] = -t21*(t30*(-t10*t22 + 3*t16 + t17 + t50) + t31);
+        H[41][lane] = t37*(-ry_1*t46 + t22*t42);
+        H[42][lane] = -ry_1*t49;
+        H[50][lane] = -t21*(t30*(-t11*t22 + t16 + 3*t17 + t50) + t31);
+        H[51][lane] = -ry_2*t49;
+        H[60][lane] = -t0*(t1 + t21*t5 + t21*t7);
+        H[70][lane] = t51;
+        H[80][lane] = t51;
+    }
 }
 
 int pz_coupled_inplane_point(int n, const double *g, const double *param, double *W, double *dW, double *H)
 {
     static const int g_index[NV] = { 0, 1, 2, 3, 4, 5, 15, 16, 17 };
     for (int i = 0; i < n; ++i) {
-        double v[NV], w, dw[NV], h[NV * NV];
-        for (int a = 0; a < NV; ++a) v[a] = g[18 * (ptrdiff_t)i + g_index[a]];
-        point_wgh(v, param, &w, dw, h);
-        if (W) W[i] = w;
+        double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES] = {{0.0}};
+        for (int a = 0; a < NV; ++a)
+            for (int lane = 0; lane < LANES; ++lane) v[a][lane] = g[18 * (ptrdiff_t)i + g_index[a]];
+        points_wgh(v, param, w, dw, h);
+        if (W) W[i] = w[0];
         if (dW) {
             for (int a = 0; a < 18; ++a) dW[18 * (ptrdiff_t)i + a] = 0.0;
-            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a];
+            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a][0];
         }
         if (H) {
             double *hi = H + 324 * (ptrdiff_t)i;
             for (int a = 0; a < 324; ++a) hi[a] = 0.0;
             for (int a = 0; a < NV; ++a)
-                for (int b = 0; b < NV; ++b) hi[18 * g_index[a] + g_index[b]] = h[NV * a + b];
+                for (int b = a; b < NV; ++b)
+                    hi[18 * g_index[a] + g_index[b]] = hi[18 * g_index[b] + g_index[a]] = h[NV * a + b][0];
         }
-        if (!isfinite(w)) return 1 + i;
+        if (!isfinite(w[0])) return 1 + i;
     }
     return 0;
 }
@@ -308,149 +327,346 @@ int pz_coupled_inplane_element(int n_elem, int n_qp, const double *restrict tab,
         if (ke) for (int i = 0; i < 3 * 144; ++i) (&kpe[0][0][0])[i] = 0.0;
         double kee[12][12];
         if (ke) for (int i = 0; i < 144; ++i) (&kee[0][0])[i] = 0.0;
-        for (int q = 0; q < n_qp; ++q) {
-            const double *tq = tab + 72 * (ptrdiff_t)q;
-            const double wt = wq[q];
-            double v[NV], w, dw[NV], h[NV * NV];
-            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
-                for (int c = 0; c < 3; ++c) {
+        for (int q0 = 0; q0 < n_qp; q0 += LANES) {
+            const int nl = n_qp - q0 < LANES ? n_qp - q0 : LANES;
+            double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES];
+            /* the batch's shape-function rows and H D products, for the K_PP update below */
+            double dTb[LANES * NM][12], g3b[6][LANES * NM][12];
+            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities; lanes past the
+             * last point repeat it (finite values whose results are not used) */
+            for (int lane = 0; lane < LANES; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + (lane < nl ? lane : nl - 1));
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int c = 0; c < 3; ++c) {
+                        double s = 0.0;
+                        for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
+                        v[3 * a + c][lane] = s;
+                    }
+                }
+                for (int b = 0; b < NE; ++b) {
+                    const double *db = tq + 12 * elec_row[b];
                     double s = 0.0;
-                    for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
-                    v[3 * a + c] = s;
+                    for (int k = 0; k < 12; ++k) s += db[k] * xe[k];
+                    v[3 * NM + b][lane] = s;
                 }
             }
-            for (int b = 0; b < NE; ++b) {
-                const double *db = tq + 12 * elec_row[b];
-                double s = 0.0;
-                for (int k = 0; k < 12; ++k) s += db[k] * xe[k];
-                v[3 * NM + b] = s;
+            if (ke) points_wgh(v, param, w, dw, h);
+            else if (f) points_wg(v, param, w, dw);
+            else points_w(v, param, w);
+            for (int lane = 0; lane < nl; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + lane);
+                const double wt = wq[q0 + lane];
+                we += wt * w[lane];
+                if (!f && !ke) continue;
+                /* f += w Bᵀ dW */
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int k = 0; k < 12; ++k)
+                        for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c][lane];
+                }
+                for (int b = 0; b < NE; ++b) {
+                    const double *db = tq + 12 * elec_row[b];
+                    for (int k = 0; k < 12; ++k) fe[NP + k] += wt * db[k] * dw[3 * NM + b][lane];
+                }
+                if (!ke) continue;
+                /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
+                 * blocks whose innermost index runs over the 12 shape functions (contiguous, so
+                 * the compiler vectorizes it); written into K once per element, below. The
+                 * weight rides on the left factor (dTw, eTw). */
+                double dT[NM][12], dTw[NM][12]; /* dT[a][k] = D_a[k] */
+                for (int a = 0; a < NM; ++a)
+                    for (int k = 0; k < 12; ++k) {
+                        dT[a][k] = tq[12 * mech_row[a] + k];
+                        dTw[a][k] = wt * dT[a][k];
+                        dTb[NM * lane + a][k] = dT[a][k];
+                    }
+                /* g3b[pair(c,e)][NM lane + b][k] = w sum_a H[3a+c][3b+e] D_a[k], unrolled over
+                 * the structurally nonzero H entries only (codegen knows them) */
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 0][k] = h[0][lane] * dTw[0][k] + h[3][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 0][k] = h[1][lane] * dTw[0][k] + h[12][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 0][k] = h[2][lane] * dTw[0][k] + h[21][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 0][k] = h[10][lane] * dTw[0][k] + h[13][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 0][k] = h[11][lane] * dTw[0][k] + h[22][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 0][k] = h[20][lane] * dTw[0][k] + h[23][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 1][k] = h[3][lane] * dTw[0][k] + h[30][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 1][k] = h[4][lane] * dTw[0][k] + h[31][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 1][k] = h[5][lane] * dTw[0][k] + h[32][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 1][k] = h[13][lane] * dTw[0][k] + h[40][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 1][k] = h[14][lane] * dTw[0][k] + h[41][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 1][k] = h[23][lane] * dTw[0][k] + h[50][lane] * dTw[1][k];
+                double eT[NE][12]; /* eT[b][m] = E_b[m] */
+                for (int b = 0; b < NE; ++b)
+                    for (int m = 0; m < 12; ++m) eT[b][m] = tq[12 * elec_row[b] + m];
+                /* kpe[c][k][m] += w sum_{a,b} D_a[k] H[3a+c][3NM+b] E_b[m], nonzero terms only */
+                {
+                    double ge[3][NE][12];
+                    for (int k = 0; k < 12; ++k)
+                        ge[0][0][k] = h[6][lane] * dTw[0][k] + h[33][lane] * dTw[1][k];
+                    for (int k = 0; k < 12; ++k)
+                        ge[1][0][k] = h[15][lane] * dTw[0][k] + h[42][lane] * dTw[1][k];
+                    for (int k = 0; k < 12; ++k)
+                        ge[2][0][k] = h[24][lane] * dTw[0][k] + h[51][lane] * dTw[1][k];
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            kpe[0][k][m] += ge[0][0][k] * eT[0][m];
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            kpe[1][k][m] += ge[1][0][k] * eT[0][m];
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            kpe[2][k][m] += ge[2][0][k] * eT[0][m];
+                }
+                /* kee[k][m] += w sum_{b,c} E_c[k] H[3NM+c][3NM+b] E_b[m], nonzero terms only */
+                {
+                    double eTw[NE][12], be[NE][12];
+                    for (int b = 0; b < NE; ++b)
+                        for (int m = 0; m < 12; ++m) eTw[b][m] = wt * eT[b][m];
+                    for (int k = 0; k < 12; ++k)
+                        be[0][k] = h[60][lane] * eTw[0][k];
+                    for (int k = 0; k < 12; ++k)
+                        be[1][k] = h[70][lane] * eTw[1][k];
+                    for (int k = 0; k < 12; ++k)
+                        be[2][k] = h[80][lane] * eTw[2][k];
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            kee[k][m] += be[0][k] * eT[0][m] + be[1][k] * eT[1][m] + be[2][k] * eT[2][m];
+                }
             }
-            if (ke) point_wgh(v, param, &w, dw, h);
-            else if (f) point_wg(v, param, &w, dw);
-            else point_w(v, param, &w);
-            we += wt * w;
-            if (!f && !ke) continue;
-            /* f += w Bᵀ dW */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
-                for (int k = 0; k < 12; ++k)
-                    for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c];
-            }
-            for (int b = 0; b < NE; ++b) {
-                const double *db = tq + 12 * elec_row[b];
-                for (int k = 0; k < 12; ++k) fe[NP + k] += wt * db[k] * dw[3 * NM + b];
-            }
-            if (!ke) continue;
-            /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
-             * blocks whose innermost index runs over the 12 shape functions (contiguous, so
-             * the compiler vectorizes it); written into K once per element, below. */
-            for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
-            double dT[NM][12]; /* dT[a][k] = D_a[k] */
-            for (int a = 0; a < NM; ++a)
-                for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
-            /* g3[b][c][e][k] = sum_a H[3a+c][3b+e] D_a[k] for the pairs c <= e, unrolled over
-             * the structurally nonzero H entries only (codegen knows them) */
-            double g3[NM][3][3][12];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][0][k] = h[0] * dT[0][k] + h[27] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][1][k] = h[1] * dT[0][k] + h[28] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][2][k] = h[2] * dT[0][k] + h[29] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][1][1][k] = h[10] * dT[0][k] + h[37] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][1][2][k] = h[11] * dT[0][k] + h[38] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][2][2][k] = h[20] * dT[0][k] + h[47] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][0][k] = h[3] * dT[0][k] + h[30] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][1][k] = h[4] * dT[0][k] + h[31] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][2][k] = h[5] * dT[0][k] + h[32] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][1][1][k] = h[13] * dT[0][k] + h[40] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][1][2][k] = h[14] * dT[0][k] + h[41] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][2][2][k] = h[23] * dT[0][k] + h[50] * dT[1][k];
-            /* kpp[c<=e][k][m] += sum_b g3[b][c][e][k] D_b[m]  (c > e follows by symmetry).
-             * The sum over b runs innermost on a row held in registers, so each accumulator
-             * row is loaded and stored once per point. The diagonal blocks (c = e) are
-             * symmetric: only m >= 4*floor(k/4) is accumulated (whole 4-wide chunks). */
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[0][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][0][k] * dT[0][m] + g3[1][0][0][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[1][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][1][k] * dT[0][m] + g3[1][0][1][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[2][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][2][k] * dT[0][m] + g3[1][0][2][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[3][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][1][1][k] * dT[0][m] + g3[1][1][1][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[4][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][1][2][k] * dT[0][m] + g3[1][1][2][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[5][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][2][2][k] * dT[0][m] + g3[1][2][2][k] * dT[1][m];
-            }
-            double eT[NE][12]; /* eT[b][m] = E_b[m] */
-            for (int b = 0; b < NE; ++b)
-                for (int m = 0; m < 12; ++m) eT[b][m] = tq[12 * elec_row[b] + m];
-            /* kpe[c][k][m] += sum_{a,b} D_a[k] H[3a+c][3NM+b] E_b[m], nonzero terms only */
-            {
-                double ge[3][NE][12];
-                for (int k = 0; k < 12; ++k)
-                    ge[0][0][k] = h[6] * dT[0][k] + h[33] * dT[1][k];
-                for (int k = 0; k < 12; ++k)
-                    ge[1][0][k] = h[15] * dT[0][k] + h[42] * dT[1][k];
-                for (int k = 0; k < 12; ++k)
-                    ge[2][0][k] = h[24] * dT[0][k] + h[51] * dT[1][k];
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m)
-                        kpe[0][k][m] += ge[0][0][k] * eT[0][m];
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m)
-                        kpe[1][k][m] += ge[1][0][k] * eT[0][m];
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m)
-                        kpe[2][k][m] += ge[2][0][k] * eT[0][m];
-            }
-            /* kee[k][m] += sum_{b,c} E_c[k] H[3NM+c][3NM+b] E_b[m], nonzero terms only */
-            {
-                double be[NE][12];
-                for (int k = 0; k < 12; ++k)
-                    be[0][k] = h[60] * eT[0][k];
-                for (int k = 0; k < 12; ++k)
-                    be[1][k] = h[70] * eT[1][k];
-                for (int k = 0; k < 12; ++k)
-                    be[2][k] = h[80] * eT[2][k];
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m)
-                        kee[k][m] += be[0][k] * eT[0][m] + be[1][k] * eT[1][m] + be[2][k] * eT[2][m];
+            /* kpp[c<=e][k][m] += sum_{lanes, b} g3b[c,e][lane, b][k] D_b[m] (c > e follows by
+             * symmetry), four rows k at a time held in registers while the sum runs over the
+             * batch's points and quantities. The diagonal blocks (c = e) are symmetric: only
+             * m >= k0 is accumulated for the rows k0..k0+3. */
+            if (ke) {
+                const int nt = NM * nl;
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[0][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[0][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[0][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[0][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[0][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[0][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[3][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[3][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[3][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[3][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[3][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[3][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[5][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[5][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[5][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[5][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[5][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[5][8 + r][m] = acc[r][m];
+                }
             }
         }
         if (ke) {

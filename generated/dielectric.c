@@ -20,129 +20,148 @@
 #define NV 3
 #define NP 0
 #define NDOF 12
+/* Gauss points evaluated together: the point code below runs across LANES points at once,
+ * which the compiler vectorizes (one 256-bit register of doubles) */
+#define LANES 4
 
 /* rows of the shape table of phi, phix, phiy */
 static const int elec_row[NE] = { 0, 1, 2 };
 
 
-static inline void point_w(const double *restrict v, const double *restrict p, double *restrict W)
+/* W at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_w(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W)
 {
-    const double phi = v[0];
-    const double phix = v[1];
-    const double phiy = v[2];
     const double p_h = p[0];
     const double p_rel_permittivity = p[1];
     const double p_young = p[2];
     const double p_poisson = p[3];
     const double p_d31 = p[4];
     const double p_d32 = p[5];
-    (void)phi;
-    (void)phix;
-    (void)phiy;
     (void)p_h;
     (void)p_rel_permittivity;
     (void)p_young;
     (void)p_poisson;
     (void)p_d31;
     (void)p_d32;
-    const double t0 = 8.8541878128e-12*p_rel_permittivity;
-    const double t1 = p_young/(1 - (p_poisson*p_poisson));
-    *W = -0.5*p_h*t0*((phix*phix) + (phiy*phiy)) + (0.5)*(phi*phi)*(p_d31*t1*(p_d31 + p_d32*p_poisson) + p_d32*t1*(p_d31*p_poisson + p_d32) - t0)/p_h;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double phi = v[0][lane];
+        const double phix = v[1][lane];
+        const double phiy = v[2][lane];
+        (void)phi;
+        (void)phix;
+        (void)phiy;
+        const double t0 = 8.8541878128e-12*p_rel_permittivity;
+        const double t1 = p_young/(1 - (p_poisson*p_poisson));
+        W[lane] = -0.5*p_h*t0*((phix*phix) + (phiy*phiy)) + (0.5)*(phi*phi)*(p_d31*t1*(p_d31 + p_d32*p_poisson) + p_d32*t1*(p_d31*p_poisson + p_d32) - t0)/p_h;
+    }
 }
 
-static inline void point_wg(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW)
+/* W and dW at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wg(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES])
 {
-    const double phi = v[0];
-    const double phix = v[1];
-    const double phiy = v[2];
     const double p_h = p[0];
     const double p_rel_permittivity = p[1];
     const double p_young = p[2];
     const double p_poisson = p[3];
     const double p_d31 = p[4];
     const double p_d32 = p[5];
-    (void)phi;
-    (void)phix;
-    (void)phiy;
     (void)p_h;
     (void)p_rel_permittivity;
     (void)p_young;
     (void)p_poisson;
     (void)p_d31;
     (void)p_d32;
-    const double t0 = 8.8541878128e-12*p_rel_permittivity;
-    const double t1 = p_h*t0;
-    const double t2 = (1.0/p_h);
-    const double t3 = (p_poisson*p_poisson) - 1;
-    const double t4 = -p_young/t3;
-    const double t5 = p_d31*(p_d31 + p_d32*p_poisson);
-    const double t6 = p_d32*(p_d31*p_poisson + p_d32);
-    const double t7 = p_young/t3;
-    *W = (0.5)*(phi*phi)*t2*(-t0 + t4*t5 + t4*t6) - 0.5*t1*((phix*phix) + (phiy*phiy));
-    dW[0] = -phi*t2*(t0 + t5*t7 + t6*t7);
-    dW[1] = -phix*t1;
-    dW[2] = -phiy*t1;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double phi = v[0][lane];
+        const double phix = v[1][lane];
+        const double phiy = v[2][lane];
+        (void)phi;
+        (void)phix;
+        (void)phiy;
+        const double t0 = 8.8541878128e-12*p_rel_permittivity;
+        const double t1 = p_h*t0;
+        const double t2 = (1.0/p_h);
+        const double t3 = (p_poisson*p_poisson) - 1;
+        const double t4 = -p_young/t3;
+        const double t5 = p_d31*(p_d31 + p_d32*p_poisson);
+        const double t6 = p_d32*(p_d31*p_poisson + p_d32);
+        const double t7 = p_young/t3;
+        W[lane] = (0.5)*(phi*phi)*t2*(-t0 + t4*t5 + t4*t6) - 0.5*t1*((phix*phix) + (phiy*phiy));
+        dW[0][lane] = -phi*t2*(t0 + t5*t7 + t6*t7);
+        dW[1][lane] = -phix*t1;
+        dW[2][lane] = -phiy*t1;
+    }
 }
 
-static inline void point_wgh(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW, double *restrict H)
+/* W, dW and the upper triangle of H (structural zeros are not written) at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wgh(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES], double (*restrict H)[LANES])
 {
-    const double phi = v[0];
-    const double phix = v[1];
-    const double phiy = v[2];
     const double p_h = p[0];
     const double p_rel_permittivity = p[1];
     const double p_young = p[2];
     const double p_poisson = p[3];
     const double p_d31 = p[4];
     const double p_d32 = p[5];
-    (void)phi;
-    (void)phix;
-    (void)phiy;
     (void)p_h;
     (void)p_rel_permittivity;
     (void)p_young;
     (void)p_poisson;
     (void)p_d31;
     (void)p_d32;
-    for (int i = 0; i < NV * NV; ++i) H[i] = 0.0;
-    const double t0 = 8.8541878128e-12*p_rel_permittivity;
-    const double t1 = p_h*t0;
-    const double t2 = (1.0/p_h);
-    const double t3 = (p_poisson*p_poisson) - 1;
-    const double t4 = -p_young/t3;
-    const double t5 = p_d31*(p_d31 + p_d32*p_poisson);
-    const double t6 = p_d32*(p_d31*p_poisson + p_d32);
-    const double t7 = p_young/t3;
-    const double t8 = t2*(t0 + t5*t7 + t6*t7);
-    const double t9 = -t1;
-    *W = (0.5)*(phi*phi)*t2*(-t0 + t4*t5 + t4*t6) - 0.5*t1*((phix*phix) + (phiy*phiy));
-    dW[0] = -phi*t8;
-    dW[1] = -phix*t1;
-    dW[2] = -phiy*t1;
-    H[0] = -t8;
-    H[4] = t9;
-    H[8] = t9;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double phi = v[0][lane];
+        const double phix = v[1][lane];
+        const double phiy = v[2][lane];
+        (void)phi;
+        (void)phix;
+        (void)phiy;
+        const double t0 = 8.8541878128e-12*p_rel_permittivity;
+        const double t1 = p_h*t0;
+        const double t2 = (1.0/p_h);
+        const double t3 = (p_poisson*p_poisson) - 1;
+        const double t4 = -p_young/t3;
+        const double t5 = p_d31*(p_d31 + p_d32*p_poisson);
+        const double t6 = p_d32*(p_d31*p_poisson + p_d32);
+        const double t7 = p_young/t3;
+        const double t8 = t2*(t0 + t5*t7 + t6*t7);
+        const double t9 = -t1;
+        W[lane] = (0.5)*(phi*phi)*t2*(-t0 + t4*t5 + t4*t6) - 0.5*t1*((phix*phix) + (phiy*phiy));
+        dW[0][lane] = -phi*t8;
+        dW[1][lane] = -phix*t1;
+        dW[2][lane] = -phiy*t1;
+        H[0][lane] = -t8;
+        H[4][lane] = t9;
+        H[8][lane] = t9;
+    }
 }
 
 int pz_dielectric_point(int n, const double *g, const double *param, double *W, double *dW, double *H)
 {
     static const int g_index[NV] = { 15, 16, 17 };
     for (int i = 0; i < n; ++i) {
-        double v[NV], w, dw[NV], h[NV * NV];
-        for (int a = 0; a < NV; ++a) v[a] = g[18 * (ptrdiff_t)i + g_index[a]];
-        point_wgh(v, param, &w, dw, h);
-        if (W) W[i] = w;
+        double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES] = {{0.0}};
+        for (int a = 0; a < NV; ++a)
+            for (int lane = 0; lane < LANES; ++lane) v[a][lane] = g[18 * (ptrdiff_t)i + g_index[a]];
+        points_wgh(v, param, w, dw, h);
+        if (W) W[i] = w[0];
         if (dW) {
             for (int a = 0; a < 18; ++a) dW[18 * (ptrdiff_t)i + a] = 0.0;
-            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a];
+            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a][0];
         }
         if (H) {
             double *hi = H + 324 * (ptrdiff_t)i;
             for (int a = 0; a < 324; ++a) hi[a] = 0.0;
             for (int a = 0; a < NV; ++a)
-                for (int b = 0; b < NV; ++b) hi[18 * g_index[a] + g_index[b]] = h[NV * a + b];
+                for (int b = a; b < NV; ++b)
+                    hi[18 * g_index[a] + g_index[b]] = hi[18 * g_index[b] + g_index[a]] = h[NV * a + b][0];
         }
-        if (!isfinite(w)) return 1 + i;
+        if (!isfinite(w[0])) return 1 + i;
     }
     return 0;
 }
@@ -166,47 +185,56 @@ int pz_dielectric_element(int n_elem, int n_qp, const double *restrict tab, cons
         for (int i = 0; i < NDOF; ++i) fe[i] = 0.0;
         double kee[12][12];
         if (ke) for (int i = 0; i < 144; ++i) (&kee[0][0])[i] = 0.0;
-        for (int q = 0; q < n_qp; ++q) {
-            const double *tq = tab + 72 * (ptrdiff_t)q;
-            const double wt = wq[q];
-            double v[NV], w, dw[NV], h[NV * NV];
-            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities */
-            for (int b = 0; b < NE; ++b) {
-                const double *db = tq + 12 * elec_row[b];
-                double s = 0.0;
-                for (int k = 0; k < 12; ++k) s += db[k] * xe[k];
-                v[3 * NM + b] = s;
+        for (int q0 = 0; q0 < n_qp; q0 += LANES) {
+            const int nl = n_qp - q0 < LANES ? n_qp - q0 : LANES;
+            double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES];
+            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities; lanes past the
+             * last point repeat it (finite values whose results are not used) */
+            for (int lane = 0; lane < LANES; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + (lane < nl ? lane : nl - 1));
+                for (int b = 0; b < NE; ++b) {
+                    const double *db = tq + 12 * elec_row[b];
+                    double s = 0.0;
+                    for (int k = 0; k < 12; ++k) s += db[k] * xe[k];
+                    v[3 * NM + b][lane] = s;
+                }
             }
-            if (ke) point_wgh(v, param, &w, dw, h);
-            else if (f) point_wg(v, param, &w, dw);
-            else point_w(v, param, &w);
-            we += wt * w;
-            if (!f && !ke) continue;
-            /* f += w Bᵀ dW */
-            for (int b = 0; b < NE; ++b) {
-                const double *db = tq + 12 * elec_row[b];
-                for (int k = 0; k < 12; ++k) fe[NP + k] += wt * db[k] * dw[3 * NM + b];
-            }
-            if (!ke) continue;
-            /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
-             * blocks whose innermost index runs over the 12 shape functions (contiguous, so
-             * the compiler vectorizes it); written into K once per element, below. */
-            for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
-            double eT[NE][12]; /* eT[b][m] = E_b[m] */
-            for (int b = 0; b < NE; ++b)
-                for (int m = 0; m < 12; ++m) eT[b][m] = tq[12 * elec_row[b] + m];
-            /* kee[k][m] += sum_{b,c} E_c[k] H[3NM+c][3NM+b] E_b[m], nonzero terms only */
-            {
-                double be[NE][12];
-                for (int k = 0; k < 12; ++k)
-                    be[0][k] = h[0] * eT[0][k];
-                for (int k = 0; k < 12; ++k)
-                    be[1][k] = h[4] * eT[1][k];
-                for (int k = 0; k < 12; ++k)
-                    be[2][k] = h[8] * eT[2][k];
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m)
-                        kee[k][m] += be[0][k] * eT[0][m] + be[1][k] * eT[1][m] + be[2][k] * eT[2][m];
+            if (ke) points_wgh(v, param, w, dw, h);
+            else if (f) points_wg(v, param, w, dw);
+            else points_w(v, param, w);
+            for (int lane = 0; lane < nl; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + lane);
+                const double wt = wq[q0 + lane];
+                we += wt * w[lane];
+                if (!f && !ke) continue;
+                /* f += w Bᵀ dW */
+                for (int b = 0; b < NE; ++b) {
+                    const double *db = tq + 12 * elec_row[b];
+                    for (int k = 0; k < 12; ++k) fe[NP + k] += wt * db[k] * dw[3 * NM + b][lane];
+                }
+                if (!ke) continue;
+                /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
+                 * blocks whose innermost index runs over the 12 shape functions (contiguous, so
+                 * the compiler vectorizes it); written into K once per element, below. The
+                 * weight rides on the left factor (dTw, eTw). */
+                double eT[NE][12]; /* eT[b][m] = E_b[m] */
+                for (int b = 0; b < NE; ++b)
+                    for (int m = 0; m < 12; ++m) eT[b][m] = tq[12 * elec_row[b] + m];
+                /* kee[k][m] += w sum_{b,c} E_c[k] H[3NM+c][3NM+b] E_b[m], nonzero terms only */
+                {
+                    double eTw[NE][12], be[NE][12];
+                    for (int b = 0; b < NE; ++b)
+                        for (int m = 0; m < 12; ++m) eTw[b][m] = wt * eT[b][m];
+                    for (int k = 0; k < 12; ++k)
+                        be[0][k] = h[0][lane] * eTw[0][k];
+                    for (int k = 0; k < 12; ++k)
+                        be[1][k] = h[4][lane] * eTw[1][k];
+                    for (int k = 0; k < 12; ++k)
+                        be[2][k] = h[8][lane] * eTw[2][k];
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            kee[k][m] += be[0][k] * eT[0][m] + be[1][k] * eT[1][m] + be[2][k] * eT[2][m];
+                }
             }
         }
         if (ke) {

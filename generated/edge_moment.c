@@ -6,8 +6,9 @@
  * θ is the rotation, about the moment axis a, of the slope v = c_x r_x + c_y r_y that is
  * perpendicular to the edge in the reference: θ = atan2(v·b0, v·t0) with t0 the reference
  * direction of v and b0 = a × t0. Only the gradient and Hessian of θ enter Newton, and they
- * are single-valued rational functions, so the load is exact past 180° of rotation (the value
- * of θ itself is unwrapped by the runtime when it reports the load's work).
+ * are single-valued rational functions, so the load is exact past 180° of rotation. The value
+ * of θ is wrapped to (−π, π], so the energy this kernel returns is not the load's work past
+ * half a turn; nothing in the runtime reports it as such.
  *
  * Compact point variables v[6]: rx_0, rx_1, rx_2, ry_0, ry_1, ry_2
  * Parameters p[9]: m (moment per unit edge length, N), cx (weight of r_x in v), cy (weight of r_y in v), t0x (reference direction t0 of v), t0y, t0z, b0x (a × t0), b0y, b0z
@@ -23,19 +24,19 @@
 #define NV 6
 #define NP 36
 #define NDOF 36
+/* Gauss points evaluated together: the point code below runs across LANES points at once,
+ * which the compiler vectorizes (one 256-bit register of doubles) */
+#define LANES 4
 
 /* rows of the shape table (s, s_x, s_y, s_xx, s_yy, s_xy) of rx, ry */
 static const int mech_row[NM] = { 1, 2 };
 
 
-static inline void point_w(const double *restrict v, const double *restrict p, double *restrict W)
+/* W at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_w(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W)
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
     const double p_m = p[0];
     const double p_cx = p[1];
     const double p_cy = p[2];
@@ -45,12 +46,6 @@ static inline void point_w(const double *restrict v, const double *restrict p, d
     const double p_b0x = p[6];
     const double p_b0y = p[7];
     const double p_b0z = p[8];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
     (void)p_m;
     (void)p_cx;
     (void)p_cy;
@@ -60,20 +55,31 @@ static inline void point_w(const double *restrict v, const double *restrict p, d
     (void)p_b0x;
     (void)p_b0y;
     (void)p_b0z;
-    const double t0 = p_cx*rx_0 + p_cy*ry_0;
-    const double t1 = p_cx*rx_1 + p_cy*ry_1;
-    const double t2 = p_cx*rx_2 + p_cy*ry_2;
-    *W = -p_m*atan2(p_b0x*t0 + p_b0y*t1 + p_b0z*t2, p_t0x*t0 + p_t0y*t1 + p_t0z*t2);
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        const double t0 = p_cx*rx_0 + p_cy*ry_0;
+        const double t1 = p_cx*rx_1 + p_cy*ry_1;
+        const double t2 = p_cx*rx_2 + p_cy*ry_2;
+        W[lane] = -p_m*atan2(p_b0x*t0 + p_b0y*t1 + p_b0z*t2, p_t0x*t0 + p_t0y*t1 + p_t0z*t2);
+    }
 }
 
-static inline void point_wg(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW)
+/* W and dW at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wg(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
     const double p_m = p[0];
     const double p_cx = p[1];
     const double p_cy = p[2];
@@ -83,12 +89,6 @@ static inline void point_wg(const double *restrict v, const double *restrict p, 
     const double p_b0x = p[6];
     const double p_b0y = p[7];
     const double p_b0z = p[8];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
     (void)p_m;
     (void)p_cx;
     (void)p_cy;
@@ -98,34 +98,45 @@ static inline void point_wg(const double *restrict v, const double *restrict p, 
     (void)p_b0x;
     (void)p_b0y;
     (void)p_b0z;
-    const double t0 = p_cx*rx_0 + p_cy*ry_0;
-    const double t1 = p_cx*rx_1 + p_cy*ry_1;
-    const double t2 = p_cx*rx_2 + p_cy*ry_2;
-    const double t3 = p_b0x*t0 + p_b0y*t1 + p_b0z*t2;
-    const double t4 = p_t0x*t0 + p_t0y*t1 + p_t0z*t2;
-    const double t5 = p_b0x*t4 - p_t0x*t3;
-    const double t6 = p_m/((t3*t3) + (t4*t4));
-    const double t7 = p_cx*t6;
-    const double t8 = p_b0y*t4 - p_t0y*t3;
-    const double t9 = p_b0z*t4 - p_t0z*t3;
-    const double t10 = p_cy*t6;
-    *W = -p_m*atan2(t3, t4);
-    dW[0] = -t5*t7;
-    dW[1] = -t7*t8;
-    dW[2] = -t7*t9;
-    dW[3] = -t10*t5;
-    dW[4] = -t10*t8;
-    dW[5] = -t10*t9;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        const double t0 = p_cx*rx_0 + p_cy*ry_0;
+        const double t1 = p_cx*rx_1 + p_cy*ry_1;
+        const double t2 = p_cx*rx_2 + p_cy*ry_2;
+        const double t3 = p_b0x*t0 + p_b0y*t1 + p_b0z*t2;
+        const double t4 = p_t0x*t0 + p_t0y*t1 + p_t0z*t2;
+        const double t5 = p_b0x*t4 - p_t0x*t3;
+        const double t6 = p_m/((t3*t3) + (t4*t4));
+        const double t7 = p_cx*t6;
+        const double t8 = p_b0y*t4 - p_t0y*t3;
+        const double t9 = p_b0z*t4 - p_t0z*t3;
+        const double t10 = p_cy*t6;
+        W[lane] = -p_m*atan2(t3, t4);
+        dW[0][lane] = -t5*t7;
+        dW[1][lane] = -t7*t8;
+        dW[2][lane] = -t7*t9;
+        dW[3][lane] = -t10*t5;
+        dW[4][lane] = -t10*t8;
+        dW[5][lane] = -t10*t9;
+    }
 }
 
-static inline void point_wgh(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW, double *restrict H)
+/* W, dW and the upper triangle of H (structural zeros are not written) at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wgh(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES], double (*restrict H)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
     const double p_m = p[0];
     const double p_cx = p[1];
     const double p_cy = p[2];
@@ -135,12 +146,6 @@ static inline void point_wgh(const double *restrict v, const double *restrict p,
     const double p_b0x = p[6];
     const double p_b0y = p[7];
     const double p_b0z = p[8];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
     (void)p_m;
     (void)p_cx;
     (void)p_cy;
@@ -150,100 +155,115 @@ static inline void point_wgh(const double *restrict v, const double *restrict p,
     (void)p_b0x;
     (void)p_b0y;
     (void)p_b0z;
-    for (int i = 0; i < NV * NV; ++i) H[i] = 0.0;
-    const double t0 = p_cx*rx_0 + p_cy*ry_0;
-    const double t1 = p_cx*rx_1 + p_cy*ry_1;
-    const double t2 = p_cx*rx_2 + p_cy*ry_2;
-    const double t3 = p_b0x*t0 + p_b0y*t1 + p_b0z*t2;
-    const double t4 = p_t0x*t0 + p_t0y*t1 + p_t0z*t2;
-    const double t5 = p_b0x*t4;
-    const double t6 = p_t0x*t3;
-    const double t7 = t5 - t6;
-    const double t8 = (t3*t3) + (t4*t4);
-    const double t9 = (1.0/t8);
-    const double t10 = p_m*t9;
-    const double t11 = p_cx*t10;
-    const double t12 = p_b0y*t4;
-    const double t13 = p_t0y*t3;
-    const double t14 = t12 - t13;
-    const double t15 = p_b0z*t4;
-    const double t16 = p_t0z*t3;
-    const double t17 = t15 - t16;
-    const double t18 = p_cy*t10;
-    const double t19 = (p_cx*p_cx);
-    const double t20 = 2*p_m/(t8*t8);
-    const double t21 = t19*t20;
-    const double t22 = p_b0x*t3 + p_t0x*t4;
-    const double t23 = t22*t7;
-    const double t24 = p_b0y*t3 + p_t0y*t4;
-    const double t25 = 2*t9;
-    const double t26 = t24*t25;
-    const double t27 = p_b0x*p_t0y - p_b0y*p_t0x;
-    const double t28 = -t26*t5 + t26*t6 + t27;
-    const double t29 = t10*t19;
-    const double t30 = p_b0z*t3 + p_t0z*t4;
-    const double t31 = t25*t30;
-    const double t32 = p_b0x*p_t0z - p_b0z*p_t0x;
-    const double t33 = -t31*t5 + t31*t6 + t32;
-    const double t34 = p_cx*p_cy*t20;
-    const double t35 = p_cy*t11;
-    const double t36 = t14*t24;
-    const double t37 = p_b0y*p_t0z - p_b0z*p_t0y;
-    const double t38 = -t12*t31 + t13*t31 + t37;
-    const double t39 = t22*t25;
-    const double t40 = t17*t30;
-    const double t41 = (p_cy*p_cy);
-    const double t42 = t20*t41;
-    const double t43 = t10*t41;
-    *W = -p_m*atan2(t3, t4);
-    dW[0] = -t11*t7;
-    dW[1] = -t11*t14;
-    dW[2] = -t11*t17;
-    dW[3] = -t18*t7;
-    dW[4] = -t14*t18;
-    dW[5] = -t17*t18;
-    H[0] = t21*t23;
-    H[1] = H[6] = -t28*t29;
-    H[2] = H[12] = -t29*t33;
-    H[3] = H[18] = t23*t34;
-    H[4] = H[24] = -t28*t35;
-    H[5] = H[30] = -t33*t35;
-    H[7] = t21*t36;
-    H[8] = H[13] = -t29*t38;
-    H[9] = H[19] = t35*(t12*t39 - t13*t39 + t27);
-    H[10] = H[25] = t34*t36;
-    H[11] = H[31] = -t35*t38;
-    H[14] = t21*t40;
-    H[15] = H[20] = t35*(t15*t39 - t16*t39 + t32);
-    H[16] = H[26] = t35*(t15*t26 - t16*t26 + t37);
-    H[17] = H[32] = t34*t40;
-    H[21] = t23*t42;
-    H[22] = H[27] = -t28*t43;
-    H[23] = H[33] = -t33*t43;
-    H[28] = t36*t42;
-    H[29] = H[34] = -t38*t43;
-    H[35] = t40*t42;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        const double t0 = p_cx*rx_0 + p_cy*ry_0;
+        const double t1 = p_cx*rx_1 + p_cy*ry_1;
+        const double t2 = p_cx*rx_2 + p_cy*ry_2;
+        const double t3 = p_b0x*t0 + p_b0y*t1 + p_b0z*t2;
+        const double t4 = p_t0x*t0 + p_t0y*t1 + p_t0z*t2;
+        const double t5 = p_b0x*t4;
+        const double t6 = p_t0x*t3;
+        const double t7 = t5 - t6;
+        const double t8 = (t3*t3) + (t4*t4);
+        const double t9 = (1.0/t8);
+        const double t10 = p_m*t9;
+        const double t11 = p_cx*t10;
+        const double t12 = p_b0y*t4;
+        const double t13 = p_t0y*t3;
+        const double t14 = t12 - t13;
+        const double t15 = p_b0z*t4;
+        const double t16 = p_t0z*t3;
+        const double t17 = t15 - t16;
+        const double t18 = p_cy*t10;
+        const double t19 = (p_cx*p_cx);
+        const double t20 = 2*p_m/(t8*t8);
+        const double t21 = t19*t20;
+        const double t22 = p_b0x*t3 + p_t0x*t4;
+        const double t23 = t22*t7;
+        const double t24 = p_b0y*t3 + p_t0y*t4;
+        const double t25 = 2*t9;
+        const double t26 = t24*t25;
+        const double t27 = p_b0x*p_t0y - p_b0y*p_t0x;
+        const double t28 = -t26*t5 + t26*t6 + t27;
+        const double t29 = t10*t19;
+        const double t30 = p_b0z*t3 + p_t0z*t4;
+        const double t31 = t25*t30;
+        const double t32 = p_b0x*p_t0z - p_b0z*p_t0x;
+        const double t33 = -t31*t5 + t31*t6 + t32;
+        const double t34 = p_cx*p_cy*t20;
+        const double t35 = p_cy*t11;
+        const double t36 = t14*t24;
+        const double t37 = p_b0y*p_t0z - p_b0z*p_t0y;
+        const double t38 = -t12*t31 + t13*t31 + t37;
+        const double t39 = t22*t25;
+        const double t40 = t17*t30;
+        const double t41 = (p_cy*p_cy);
+        const double t42 = t20*t41;
+        const double t43 = t10*t41;
+        W[lane] = -p_m*atan2(t3, t4);
+        dW[0][lane] = -t11*t7;
+        dW[1][lane] = -t11*t14;
+        dW[2][lane] = -t11*t17;
+        dW[3][lane] = -t18*t7;
+        dW[4][lane] = -t14*t18;
+        dW[5][lane] = -t17*t18;
+        H[0][lane] = t21*t23;
+        H[1][lane] = -t28*t29;
+        H[2][lane] = -t29*t33;
+        H[3][lane] = t23*t34;
+        H[4][lane] = -t28*t35;
+        H[5][lane] = -t33*t35;
+        H[7][lane] = t21*t36;
+        H[8][lane] = -t29*t38;
+        H[9][lane] = t35*(t12*t39 - t13*t39 + t27);
+        H[10][lane] = t34*t36;
+        H[11][lane] = -t35*t38;
+        H[14][lane] = t21*t40;
+        H[15][lane] = t35*(t15*t39 - t16*t39 + t32);
+        H[16][lane] = t35*(t15*t26 - t16*t26 + t37);
+        H[17][lane] = t34*t40;
+        H[21][lane] = t23*t42;
+        H[22][lane] = -t28*t43;
+        H[23][lane] = -t33*t43;
+        H[28][lane] = t36*t42;
+        H[29][lane] = -t38*t43;
+        H[35][lane] = t40*t42;
+    }
 }
 
 int pz_edge_moment_point(int n, const double *g, const double *param, double *W, double *dW, double *H)
 {
     static const int g_index[NV] = { 0, 1, 2, 3, 4, 5 };
     for (int i = 0; i < n; ++i) {
-        double v[NV], w, dw[NV], h[NV * NV];
-        for (int a = 0; a < NV; ++a) v[a] = g[18 * (ptrdiff_t)i + g_index[a]];
-        point_wgh(v, param, &w, dw, h);
-        if (W) W[i] = w;
+        double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES] = {{0.0}};
+        for (int a = 0; a < NV; ++a)
+            for (int lane = 0; lane < LANES; ++lane) v[a][lane] = g[18 * (ptrdiff_t)i + g_index[a]];
+        points_wgh(v, param, w, dw, h);
+        if (W) W[i] = w[0];
         if (dW) {
             for (int a = 0; a < 18; ++a) dW[18 * (ptrdiff_t)i + a] = 0.0;
-            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a];
+            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a][0];
         }
         if (H) {
             double *hi = H + 324 * (ptrdiff_t)i;
             for (int a = 0; a < 324; ++a) hi[a] = 0.0;
             for (int a = 0; a < NV; ++a)
-                for (int b = 0; b < NV; ++b) hi[18 * g_index[a] + g_index[b]] = h[NV * a + b];
+                for (int b = a; b < NV; ++b)
+                    hi[18 * g_index[a] + g_index[b]] = hi[18 * g_index[b] + g_index[a]] = h[NV * a + b][0];
         }
-        if (!isfinite(w)) return 1 + i;
+        if (!isfinite(w[0])) return 1 + i;
     }
     return 0;
 }
@@ -269,104 +289,299 @@ int pz_edge_moment_element(int n_elem, int n_qp, const double *restrict tab, con
         static const int pair[3][3] = { {0, 1, 2}, {1, 3, 4}, {2, 4, 5} };
         double kpp[6][12][12];
         if (ke) for (int i = 0; i < 6 * 144; ++i) (&kpp[0][0][0])[i] = 0.0;
-        for (int q = 0; q < n_qp; ++q) {
-            const double *tq = tab + 72 * (ptrdiff_t)q;
-            const double wt = wq[q];
-            double v[NV], w, dw[NV], h[NV * NV];
-            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
-                for (int c = 0; c < 3; ++c) {
-                    double s = 0.0;
-                    for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
-                    v[3 * a + c] = s;
+        for (int q0 = 0; q0 < n_qp; q0 += LANES) {
+            const int nl = n_qp - q0 < LANES ? n_qp - q0 : LANES;
+            double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES];
+            /* the batch's shape-function rows and H D products, for the K_PP update below */
+            double dTb[LANES * NM][12], g3b[6][LANES * NM][12];
+            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities; lanes past the
+             * last point repeat it (finite values whose results are not used) */
+            for (int lane = 0; lane < LANES; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + (lane < nl ? lane : nl - 1));
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int c = 0; c < 3; ++c) {
+                        double s = 0.0;
+                        for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
+                        v[3 * a + c][lane] = s;
+                    }
                 }
             }
-            if (ke) point_wgh(v, param, &w, dw, h);
-            else if (f) point_wg(v, param, &w, dw);
-            else point_w(v, param, &w);
-            we += wt * w;
-            if (!f && !ke) continue;
-            /* f += w Bᵀ dW */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
+            if (ke) points_wgh(v, param, w, dw, h);
+            else if (f) points_wg(v, param, w, dw);
+            else points_w(v, param, w);
+            for (int lane = 0; lane < nl; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + lane);
+                const double wt = wq[q0 + lane];
+                we += wt * w[lane];
+                if (!f && !ke) continue;
+                /* f += w Bᵀ dW */
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int k = 0; k < 12; ++k)
+                        for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c][lane];
+                }
+                if (!ke) continue;
+                /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
+                 * blocks whose innermost index runs over the 12 shape functions (contiguous, so
+                 * the compiler vectorizes it); written into K once per element, below. The
+                 * weight rides on the left factor (dTw, eTw). */
+                double dT[NM][12], dTw[NM][12]; /* dT[a][k] = D_a[k] */
+                for (int a = 0; a < NM; ++a)
+                    for (int k = 0; k < 12; ++k) {
+                        dT[a][k] = tq[12 * mech_row[a] + k];
+                        dTw[a][k] = wt * dT[a][k];
+                        dTb[NM * lane + a][k] = dT[a][k];
+                    }
+                /* g3b[pair(c,e)][NM lane + b][k] = w sum_a H[3a+c][3b+e] D_a[k], unrolled over
+                 * the structurally nonzero H entries only (codegen knows them) */
                 for (int k = 0; k < 12; ++k)
-                    for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c];
+                    g3b[0][NM * lane + 0][k] = h[0][lane] * dTw[0][k] + h[3][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 0][k] = h[1][lane] * dTw[0][k] + h[9][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 0][k] = h[2][lane] * dTw[0][k] + h[15][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 0][k] = h[7][lane] * dTw[0][k] + h[10][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 0][k] = h[8][lane] * dTw[0][k] + h[16][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 0][k] = h[14][lane] * dTw[0][k] + h[17][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 1][k] = h[3][lane] * dTw[0][k] + h[21][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 1][k] = h[4][lane] * dTw[0][k] + h[22][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 1][k] = h[5][lane] * dTw[0][k] + h[23][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 1][k] = h[10][lane] * dTw[0][k] + h[28][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 1][k] = h[11][lane] * dTw[0][k] + h[29][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 1][k] = h[17][lane] * dTw[0][k] + h[35][lane] * dTw[1][k];
             }
-            if (!ke) continue;
-            /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
-             * blocks whose innermost index runs over the 12 shape functions (contiguous, so
-             * the compiler vectorizes it); written into K once per element, below. */
-            for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
-            double dT[NM][12]; /* dT[a][k] = D_a[k] */
-            for (int a = 0; a < NM; ++a)
-                for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
-            /* g3[b][c][e][k] = sum_a H[3a+c][3b+e] D_a[k] for the pairs c <= e, unrolled over
-             * the structurally nonzero H entries only (codegen knows them) */
-            double g3[NM][3][3][12];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][0][k] = h[0] * dT[0][k] + h[18] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][1][k] = h[1] * dT[0][k] + h[19] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][2][k] = h[2] * dT[0][k] + h[20] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][1][1][k] = h[7] * dT[0][k] + h[25] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][1][2][k] = h[8] * dT[0][k] + h[26] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][2][2][k] = h[14] * dT[0][k] + h[32] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][0][k] = h[3] * dT[0][k] + h[21] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][1][k] = h[4] * dT[0][k] + h[22] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][2][k] = h[5] * dT[0][k] + h[23] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][1][1][k] = h[10] * dT[0][k] + h[28] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][1][2][k] = h[11] * dT[0][k] + h[29] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][2][2][k] = h[17] * dT[0][k] + h[35] * dT[1][k];
-            /* kpp[c<=e][k][m] += sum_b g3[b][c][e][k] D_b[m]  (c > e follows by symmetry).
-             * The sum over b runs innermost on a row held in registers, so each accumulator
-             * row is loaded and stored once per point. The diagonal blocks (c = e) are
-             * symmetric: only m >= 4*floor(k/4) is accumulated (whole 4-wide chunks). */
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[0][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][0][k] * dT[0][m] + g3[1][0][0][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[1][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][1][k] * dT[0][m] + g3[1][0][1][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[2][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][2][k] * dT[0][m] + g3[1][0][2][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[3][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][1][1][k] * dT[0][m] + g3[1][1][1][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[4][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][1][2][k] * dT[0][m] + g3[1][1][2][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[5][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][2][2][k] * dT[0][m] + g3[1][2][2][k] * dT[1][m];
+            /* kpp[c<=e][k][m] += sum_{lanes, b} g3b[c,e][lane, b][k] D_b[m] (c > e follows by
+             * symmetry), four rows k at a time held in registers while the sum runs over the
+             * batch's points and quantities. The diagonal blocks (c = e) are symmetric: only
+             * m >= k0 is accumulated for the rows k0..k0+3. */
+            if (ke) {
+                const int nt = NM * nl;
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[0][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[0][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[0][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[0][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[0][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[0][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[3][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[3][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[3][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[3][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[3][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[3][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[5][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[5][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[5][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[5][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[5][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[5][8 + r][m] = acc[r][m];
+                }
             }
         }
         if (ke) {

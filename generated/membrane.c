@@ -17,177 +17,196 @@
 #define NV 6
 #define NP 36
 #define NDOF 36
+/* Gauss points evaluated together: the point code below runs across LANES points at once,
+ * which the compiler vectorizes (one 256-bit register of doubles) */
+#define LANES 4
 
 /* rows of the shape table (s, s_x, s_y, s_xx, s_yy, s_xy) of rx, ry */
 static const int mech_row[NM] = { 1, 2 };
 
 
-static inline void point_w(const double *restrict v, const double *restrict p, double *restrict W)
+/* W at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_w(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W)
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
-    const double t0 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
-    const double t1 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
-    *W = -0.125*p_h*p_young*(2*p_poisson*t0*t1 + (t0*t0) + (t1*t1) - 2*(p_poisson - 1)*((rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2)*(rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2)))/((p_poisson*p_poisson) - 1);
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        const double t0 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
+        const double t1 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
+        W[lane] = -0.125*p_h*p_young*(2*p_poisson*t0*t1 + (t0*t0) + (t1*t1) - 2*(p_poisson - 1)*((rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2)*(rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2)))/((p_poisson*p_poisson) - 1);
+    }
 }
 
-static inline void point_wg(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW)
+/* W and dW at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wg(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
-    const double t0 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
-    const double t1 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
-    const double t2 = p_poisson - 1;
-    const double t3 = rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2;
-    const double t4 = p_poisson*t1;
-    const double t5 = p_h*p_young/((p_poisson*p_poisson) - 1);
-    const double t6 = t2*t3;
-    const double t7 = (0.5)*t5;
-    const double t8 = p_poisson*t0;
-    *W = -0.125*t5*((t0*t0) + 2*t0*t4 + (t1*t1) - 2*t2*(t3*t3));
-    dW[0] = -t7*(rx_0*t0 + rx_0*t4 - ry_0*t6);
-    dW[1] = -t7*(rx_1*t0 + rx_1*t4 - ry_1*t6);
-    dW[2] = -t7*(rx_2*t0 + rx_2*t4 - ry_2*t6);
-    dW[3] = -t7*(-rx_0*t6 + ry_0*t1 + ry_0*t8);
-    dW[4] = -t7*(-rx_1*t6 + ry_1*t1 + ry_1*t8);
-    dW[5] = -t7*(-rx_2*t6 + ry_2*t1 + ry_2*t8);
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        const double t0 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
+        const double t1 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
+        const double t2 = p_poisson - 1;
+        const double t3 = rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2;
+        const double t4 = p_poisson*t1;
+        const double t5 = p_h*p_young/((p_poisson*p_poisson) - 1);
+        const double t6 = t2*t3;
+        const double t7 = (0.5)*t5;
+        const double t8 = p_poisson*t0;
+        W[lane] = -0.125*t5*((t0*t0) + 2*t0*t4 + (t1*t1) - 2*t2*(t3*t3));
+        dW[0][lane] = -t7*(rx_0*t0 + rx_0*t4 - ry_0*t6);
+        dW[1][lane] = -t7*(rx_1*t0 + rx_1*t4 - ry_1*t6);
+        dW[2][lane] = -t7*(rx_2*t0 + rx_2*t4 - ry_2*t6);
+        dW[3][lane] = -t7*(-rx_0*t6 + ry_0*t1 + ry_0*t8);
+        dW[4][lane] = -t7*(-rx_1*t6 + ry_1*t1 + ry_1*t8);
+        dW[5][lane] = -t7*(-rx_2*t6 + ry_2*t1 + ry_2*t8);
+    }
 }
 
-static inline void point_wgh(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW, double *restrict H)
+/* W, dW and the upper triangle of H (structural zeros are not written) at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wgh(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES], double (*restrict H)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
-    for (int i = 0; i < NV * NV; ++i) H[i] = 0.0;
-    const double t0 = (rx_0*rx_0);
-    const double t1 = (rx_1*rx_1);
-    const double t2 = (rx_2*rx_2);
-    const double t3 = t1 + t2 - 1;
-    const double t4 = t0 + t3;
-    const double t5 = (ry_0*ry_0);
-    const double t6 = (ry_1*ry_1);
-    const double t7 = (ry_2*ry_2);
-    const double t8 = t6 + t7 - 1;
-    const double t9 = t5 + t8;
-    const double t10 = p_poisson - 1;
-    const double t11 = rx_0*ry_0;
-    const double t12 = rx_1*ry_1;
-    const double t13 = rx_2*ry_2;
-    const double t14 = t11 + t12 + t13;
-    const double t15 = p_poisson*t9;
-    const double t16 = p_h*p_young/((p_poisson*p_poisson) - 1);
-    const double t17 = t10*t14;
-    const double t18 = (0.5)*t16;
-    const double t19 = p_poisson*t4;
-    const double t20 = 2*rx_0;
-    const double t21 = ry_0*t10;
-    const double t22 = 2*p_poisson;
-    const double t23 = p_poisson*t20;
-    const double t24 = t0 + t15 - 1;
-    const double t25 = rx_1*rx_2;
-    const double t26 = ry_1*t10;
-    const double t27 = 2*ry_0;
-    const double t28 = p_poisson*rx_1;
-    const double t29 = 2*ry_2;
-    const double t30 = ry_2*t10;
-    const double t31 = rx_0*t10;
-    const double t32 = t19 + t5 - 1;
-    *W = -0.125*t16*(-2*t10*(t14*t14) + 2*t15*t4 + (t4*t4) + (t9*t9));
-    dW[0] = -t18*(rx_0*t15 + rx_0*t4 - ry_0*t17);
-    dW[1] = -t18*(rx_1*t15 + rx_1*t4 - ry_1*t17);
-    dW[2] = -t18*(rx_2*t15 + rx_2*t4 - ry_2*t17);
-    dW[3] = -t18*(-rx_0*t17 + ry_0*t19 + ry_0*t9);
-    dW[4] = -t18*(-rx_1*t17 + ry_1*t19 + ry_1*t9);
-    dW[5] = -t18*(-rx_2*t17 + ry_2*t19 + ry_2*t9);
-    H[0] = -t18*(3*t0 - t10*t5 + t15 + t3);
-    H[1] = H[6] = -t18*(rx_1*t20 - ry_1*t21);
-    H[2] = H[12] = -t18*(rx_2*t20 - ry_2*t21);
-    H[3] = H[18] = t18*(t10*t11 - t11*t22 + t17);
-    H[4] = H[24] = -t18*(-rx_1*t21 + ry_1*t23);
-    H[5] = H[30] = -t18*(-rx_2*t21 + ry_2*t23);
-    H[7] = -t18*(3*t1 - t10*t6 + t2 + t24);
-    H[8] = H[13] = -t18*(-ry_2*t26 + 2*t25);
-    H[9] = H[19] = -t18*(-rx_0*t26 + t27*t28);
-    H[10] = H[25] = t18*(t10*t12 - t12*t22 + t17);
-    H[11] = H[31] = -t18*(-rx_2*t26 + t28*t29);
-    H[14] = -t18*(t1 - t10*t7 + 3*t2 + t24);
-    H[15] = H[20] = -t18*(p_poisson*rx_2*t27 - rx_0*t30);
-    H[16] = H[26] = -t18*(-rx_1*t30 + rx_2*ry_1*t22);
-    H[17] = H[32] = t18*(t10*t13 - t13*t22 + t17);
-    H[21] = -t18*(-t0*t10 + t19 + 3*t5 + t8);
-    H[22] = H[27] = t18*(rx_1*t31 - ry_1*t27);
-    H[23] = H[33] = t18*(rx_2*t31 - ry_2*t27);
-    H[28] = -t18*(-t1*t10 + t32 + 3*t6 + t7);
-    H[29] = H[34] = t18*(-ry_1*t29 + t10*t25);
-    H[35] = -t18*(-t10*t2 + t32 + t6 + 3*t7);
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        const double t0 = (rx_0*rx_0);
+        const double t1 = (rx_1*rx_1);
+        const double t2 = (rx_2*rx_2);
+        const double t3 = t1 + t2 - 1;
+        const double t4 = t0 + t3;
+        const double t5 = (ry_0*ry_0);
+        const double t6 = (ry_1*ry_1);
+        const double t7 = (ry_2*ry_2);
+        const double t8 = t6 + t7 - 1;
+        const double t9 = t5 + t8;
+        const double t10 = p_poisson - 1;
+        const double t11 = rx_0*ry_0;
+        const double t12 = rx_1*ry_1;
+        const double t13 = rx_2*ry_2;
+        const double t14 = t11 + t12 + t13;
+        const double t15 = p_poisson*t9;
+        const double t16 = p_h*p_young/((p_poisson*p_poisson) - 1);
+        const double t17 = t10*t14;
+        const double t18 = (0.5)*t16;
+        const double t19 = p_poisson*t4;
+        const double t20 = 2*rx_0;
+        const double t21 = ry_0*t10;
+        const double t22 = 2*p_poisson;
+        const double t23 = p_poisson*t20;
+        const double t24 = t0 + t15 - 1;
+        const double t25 = rx_1*rx_2;
+        const double t26 = ry_1*t10;
+        const double t27 = 2*ry_0;
+        const double t28 = p_poisson*rx_1;
+        const double t29 = 2*ry_2;
+        const double t30 = ry_2*t10;
+        const double t31 = rx_0*t10;
+        const double t32 = t19 + t5 - 1;
+        W[lane] = -0.125*t16*(-2*t10*(t14*t14) + 2*t15*t4 + (t4*t4) + (t9*t9));
+        dW[0][lane] = -t18*(rx_0*t15 + rx_0*t4 - ry_0*t17);
+        dW[1][lane] = -t18*(rx_1*t15 + rx_1*t4 - ry_1*t17);
+        dW[2][lane] = -t18*(rx_2*t15 + rx_2*t4 - ry_2*t17);
+        dW[3][lane] = -t18*(-rx_0*t17 + ry_0*t19 + ry_0*t9);
+        dW[4][lane] = -t18*(-rx_1*t17 + ry_1*t19 + ry_1*t9);
+        dW[5][lane] = -t18*(-rx_2*t17 + ry_2*t19 + ry_2*t9);
+        H[0][lane] = -t18*(3*t0 - t10*t5 + t15 + t3);
+        H[1][lane] = -t18*(rx_1*t20 - ry_1*t21);
+        H[2][lane] = -t18*(rx_2*t20 - ry_2*t21);
+        H[3][lane] = t18*(t10*t11 - t11*t22 + t17);
+        H[4][lane] = -t18*(-rx_1*t21 + ry_1*t23);
+        H[5][lane] = -t18*(-rx_2*t21 + ry_2*t23);
+        H[7][lane] = -t18*(3*t1 - t10*t6 + t2 + t24);
+        H[8][lane] = -t18*(-ry_2*t26 + 2*t25);
+        H[9][lane] = -t18*(-rx_0*t26 + t27*t28);
+        H[10][lane] = t18*(t10*t12 - t12*t22 + t17);
+        H[11][lane] = -t18*(-rx_2*t26 + t28*t29);
+        H[14][lane] = -t18*(t1 - t10*t7 + 3*t2 + t24);
+        H[15][lane] = -t18*(p_poisson*rx_2*t27 - rx_0*t30);
+        H[16][lane] = -t18*(-rx_1*t30 + rx_2*ry_1*t22);
+        H[17][lane] = t18*(t10*t13 - t13*t22 + t17);
+        H[21][lane] = -t18*(-t0*t10 + t19 + 3*t5 + t8);
+        H[22][lane] = t18*(rx_1*t31 - ry_1*t27);
+        H[23][lane] = t18*(rx_2*t31 - ry_2*t27);
+        H[28][lane] = -t18*(-t1*t10 + t32 + 3*t6 + t7);
+        H[29][lane] = t18*(-ry_1*t29 + t10*t25);
+        H[35][lane] = -t18*(-t10*t2 + t32 + t6 + 3*t7);
+    }
 }
 
 int pz_membrane_point(int n, const double *g, const double *param, double *W, double *dW, double *H)
 {
     static const int g_index[NV] = { 0, 1, 2, 3, 4, 5 };
     for (int i = 0; i < n; ++i) {
-        double v[NV], w, dw[NV], h[NV * NV];
-        for (int a = 0; a < NV; ++a) v[a] = g[18 * (ptrdiff_t)i + g_index[a]];
-        point_wgh(v, param, &w, dw, h);
-        if (W) W[i] = w;
+        double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES] = {{0.0}};
+        for (int a = 0; a < NV; ++a)
+            for (int lane = 0; lane < LANES; ++lane) v[a][lane] = g[18 * (ptrdiff_t)i + g_index[a]];
+        points_wgh(v, param, w, dw, h);
+        if (W) W[i] = w[0];
         if (dW) {
             for (int a = 0; a < 18; ++a) dW[18 * (ptrdiff_t)i + a] = 0.0;
-            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a];
+            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a][0];
         }
         if (H) {
             double *hi = H + 324 * (ptrdiff_t)i;
             for (int a = 0; a < 324; ++a) hi[a] = 0.0;
             for (int a = 0; a < NV; ++a)
-                for (int b = 0; b < NV; ++b) hi[18 * g_index[a] + g_index[b]] = h[NV * a + b];
+                for (int b = a; b < NV; ++b)
+                    hi[18 * g_index[a] + g_index[b]] = hi[18 * g_index[b] + g_index[a]] = h[NV * a + b][0];
         }
-        if (!isfinite(w)) return 1 + i;
+        if (!isfinite(w[0])) return 1 + i;
     }
     return 0;
 }
@@ -213,104 +232,299 @@ int pz_membrane_element(int n_elem, int n_qp, const double *restrict tab, const 
         static const int pair[3][3] = { {0, 1, 2}, {1, 3, 4}, {2, 4, 5} };
         double kpp[6][12][12];
         if (ke) for (int i = 0; i < 6 * 144; ++i) (&kpp[0][0][0])[i] = 0.0;
-        for (int q = 0; q < n_qp; ++q) {
-            const double *tq = tab + 72 * (ptrdiff_t)q;
-            const double wt = wq[q];
-            double v[NV], w, dw[NV], h[NV * NV];
-            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
-                for (int c = 0; c < 3; ++c) {
-                    double s = 0.0;
-                    for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
-                    v[3 * a + c] = s;
+        for (int q0 = 0; q0 < n_qp; q0 += LANES) {
+            const int nl = n_qp - q0 < LANES ? n_qp - q0 : LANES;
+            double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES];
+            /* the batch's shape-function rows and H D products, for the K_PP update below */
+            double dTb[LANES * NM][12], g3b[6][LANES * NM][12];
+            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities; lanes past the
+             * last point repeat it (finite values whose results are not used) */
+            for (int lane = 0; lane < LANES; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + (lane < nl ? lane : nl - 1));
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int c = 0; c < 3; ++c) {
+                        double s = 0.0;
+                        for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
+                        v[3 * a + c][lane] = s;
+                    }
                 }
             }
-            if (ke) point_wgh(v, param, &w, dw, h);
-            else if (f) point_wg(v, param, &w, dw);
-            else point_w(v, param, &w);
-            we += wt * w;
-            if (!f && !ke) continue;
-            /* f += w Bᵀ dW */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
+            if (ke) points_wgh(v, param, w, dw, h);
+            else if (f) points_wg(v, param, w, dw);
+            else points_w(v, param, w);
+            for (int lane = 0; lane < nl; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + lane);
+                const double wt = wq[q0 + lane];
+                we += wt * w[lane];
+                if (!f && !ke) continue;
+                /* f += w Bᵀ dW */
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int k = 0; k < 12; ++k)
+                        for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c][lane];
+                }
+                if (!ke) continue;
+                /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
+                 * blocks whose innermost index runs over the 12 shape functions (contiguous, so
+                 * the compiler vectorizes it); written into K once per element, below. The
+                 * weight rides on the left factor (dTw, eTw). */
+                double dT[NM][12], dTw[NM][12]; /* dT[a][k] = D_a[k] */
+                for (int a = 0; a < NM; ++a)
+                    for (int k = 0; k < 12; ++k) {
+                        dT[a][k] = tq[12 * mech_row[a] + k];
+                        dTw[a][k] = wt * dT[a][k];
+                        dTb[NM * lane + a][k] = dT[a][k];
+                    }
+                /* g3b[pair(c,e)][NM lane + b][k] = w sum_a H[3a+c][3b+e] D_a[k], unrolled over
+                 * the structurally nonzero H entries only (codegen knows them) */
                 for (int k = 0; k < 12; ++k)
-                    for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c];
+                    g3b[0][NM * lane + 0][k] = h[0][lane] * dTw[0][k] + h[3][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 0][k] = h[1][lane] * dTw[0][k] + h[9][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 0][k] = h[2][lane] * dTw[0][k] + h[15][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 0][k] = h[7][lane] * dTw[0][k] + h[10][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 0][k] = h[8][lane] * dTw[0][k] + h[16][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 0][k] = h[14][lane] * dTw[0][k] + h[17][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 1][k] = h[3][lane] * dTw[0][k] + h[21][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 1][k] = h[4][lane] * dTw[0][k] + h[22][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 1][k] = h[5][lane] * dTw[0][k] + h[23][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 1][k] = h[10][lane] * dTw[0][k] + h[28][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 1][k] = h[11][lane] * dTw[0][k] + h[29][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 1][k] = h[17][lane] * dTw[0][k] + h[35][lane] * dTw[1][k];
             }
-            if (!ke) continue;
-            /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
-             * blocks whose innermost index runs over the 12 shape functions (contiguous, so
-             * the compiler vectorizes it); written into K once per element, below. */
-            for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
-            double dT[NM][12]; /* dT[a][k] = D_a[k] */
-            for (int a = 0; a < NM; ++a)
-                for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
-            /* g3[b][c][e][k] = sum_a H[3a+c][3b+e] D_a[k] for the pairs c <= e, unrolled over
-             * the structurally nonzero H entries only (codegen knows them) */
-            double g3[NM][3][3][12];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][0][k] = h[0] * dT[0][k] + h[18] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][1][k] = h[1] * dT[0][k] + h[19] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][2][k] = h[2] * dT[0][k] + h[20] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][1][1][k] = h[7] * dT[0][k] + h[25] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][1][2][k] = h[8] * dT[0][k] + h[26] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][2][2][k] = h[14] * dT[0][k] + h[32] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][0][k] = h[3] * dT[0][k] + h[21] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][1][k] = h[4] * dT[0][k] + h[22] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][2][k] = h[5] * dT[0][k] + h[23] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][1][1][k] = h[10] * dT[0][k] + h[28] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][1][2][k] = h[11] * dT[0][k] + h[29] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][2][2][k] = h[17] * dT[0][k] + h[35] * dT[1][k];
-            /* kpp[c<=e][k][m] += sum_b g3[b][c][e][k] D_b[m]  (c > e follows by symmetry).
-             * The sum over b runs innermost on a row held in registers, so each accumulator
-             * row is loaded and stored once per point. The diagonal blocks (c = e) are
-             * symmetric: only m >= 4*floor(k/4) is accumulated (whole 4-wide chunks). */
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[0][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][0][k] * dT[0][m] + g3[1][0][0][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[1][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][1][k] * dT[0][m] + g3[1][0][1][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[2][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][2][k] * dT[0][m] + g3[1][0][2][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[3][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][1][1][k] * dT[0][m] + g3[1][1][1][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[4][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][1][2][k] * dT[0][m] + g3[1][1][2][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[5][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][2][2][k] * dT[0][m] + g3[1][2][2][k] * dT[1][m];
+            /* kpp[c<=e][k][m] += sum_{lanes, b} g3b[c,e][lane, b][k] D_b[m] (c > e follows by
+             * symmetry), four rows k at a time held in registers while the sum runs over the
+             * batch's points and quantities. The diagonal blocks (c = e) are symmetric: only
+             * m >= k0 is accumulated for the rows k0..k0+3. */
+            if (ke) {
+                const int nt = NM * nl;
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[0][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[0][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[0][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[0][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[0][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[0][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[3][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[3][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[3][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[3][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[3][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[3][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[5][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[5][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[5][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[5][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[5][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[5][8 + r][m] = acc[r][m];
+                }
             }
         }
         if (ke) {

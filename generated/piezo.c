@@ -20,6 +20,9 @@
 #define NV 7
 #define NP 36
 #define NDOF 48
+/* Gauss points evaluated together: the point code below runs across LANES points at once,
+ * which the compiler vectorizes (one 256-bit register of doubles) */
+#define LANES 4
 
 /* rows of the shape table (s, s_x, s_y, s_xx, s_yy, s_xy) of rx, ry */
 static const int mech_row[NM] = { 1, 2 };
@@ -28,150 +31,166 @@ static const int mech_row[NM] = { 1, 2 };
 static const int elec_row[NE] = { 0 };
 
 
-static inline void point_w(const double *restrict v, const double *restrict p, double *restrict W)
+/* W at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_w(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W)
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double phi = v[6];
     const double p_young = p[0];
     const double p_poisson = p[1];
     const double p_d31 = p[2];
     const double p_d32 = p[3];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)phi;
     (void)p_young;
     (void)p_poisson;
     (void)p_d31;
     (void)p_d32;
-    *W = -0.5*p_young*phi*((p_d31 + p_d32*p_poisson)*((rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1) + (p_d31*p_poisson + p_d32)*((ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1))/((p_poisson*p_poisson) - 1);
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double phi = v[6][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)phi;
+        W[lane] = -0.5*p_young*phi*((p_d31 + p_d32*p_poisson)*((rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1) + (p_d31*p_poisson + p_d32)*((ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1))/((p_poisson*p_poisson) - 1);
+    }
 }
 
-static inline void point_wg(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW)
+/* W and dW at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wg(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double phi = v[6];
     const double p_young = p[0];
     const double p_poisson = p[1];
     const double p_d31 = p[2];
     const double p_d32 = p[3];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)phi;
     (void)p_young;
     (void)p_poisson;
     (void)p_d31;
     (void)p_d32;
-    const double t0 = p_d31 + p_d32*p_poisson;
-    const double t1 = p_d31*p_poisson + p_d32;
-    const double t2 = p_young/((p_poisson*p_poisson) - 1);
-    const double t3 = (0.5)*t2*(t0*((rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1) + t1*((ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1));
-    const double t4 = phi*t2;
-    const double t5 = t0*t4;
-    const double t6 = t1*t4;
-    *W = -phi*t3;
-    dW[0] = -rx_0*t5;
-    dW[1] = -rx_1*t5;
-    dW[2] = -rx_2*t5;
-    dW[3] = -ry_0*t6;
-    dW[4] = -ry_1*t6;
-    dW[5] = -ry_2*t6;
-    dW[6] = -t3;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double phi = v[6][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)phi;
+        const double t0 = p_d31 + p_d32*p_poisson;
+        const double t1 = p_d31*p_poisson + p_d32;
+        const double t2 = p_young/((p_poisson*p_poisson) - 1);
+        const double t3 = (0.5)*t2*(t0*((rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1) + t1*((ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1));
+        const double t4 = phi*t2;
+        const double t5 = t0*t4;
+        const double t6 = t1*t4;
+        W[lane] = -phi*t3;
+        dW[0][lane] = -rx_0*t5;
+        dW[1][lane] = -rx_1*t5;
+        dW[2][lane] = -rx_2*t5;
+        dW[3][lane] = -ry_0*t6;
+        dW[4][lane] = -ry_1*t6;
+        dW[5][lane] = -ry_2*t6;
+        dW[6][lane] = -t3;
+    }
 }
 
-static inline void point_wgh(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW, double *restrict H)
+/* W, dW and the upper triangle of H (structural zeros are not written) at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wgh(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES], double (*restrict H)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double phi = v[6];
     const double p_young = p[0];
     const double p_poisson = p[1];
     const double p_d31 = p[2];
     const double p_d32 = p[3];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)phi;
     (void)p_young;
     (void)p_poisson;
     (void)p_d31;
     (void)p_d32;
-    for (int i = 0; i < NV * NV; ++i) H[i] = 0.0;
-    const double t0 = p_d31 + p_d32*p_poisson;
-    const double t1 = p_d31*p_poisson + p_d32;
-    const double t2 = p_young/((p_poisson*p_poisson) - 1);
-    const double t3 = (0.5)*t2*(t0*((rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1) + t1*((ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1));
-    const double t4 = t0*t2;
-    const double t5 = phi*t4;
-    const double t6 = t1*t2;
-    const double t7 = phi*t6;
-    const double t8 = -t5;
-    const double t9 = -t7;
-    *W = -phi*t3;
-    dW[0] = -rx_0*t5;
-    dW[1] = -rx_1*t5;
-    dW[2] = -rx_2*t5;
-    dW[3] = -ry_0*t7;
-    dW[4] = -ry_1*t7;
-    dW[5] = -ry_2*t7;
-    dW[6] = -t3;
-    H[0] = t8;
-    H[6] = H[42] = -rx_0*t4;
-    H[8] = t8;
-    H[13] = H[43] = -rx_1*t4;
-    H[16] = t8;
-    H[20] = H[44] = -rx_2*t4;
-    H[24] = t9;
-    H[27] = H[45] = -ry_0*t6;
-    H[32] = t9;
-    H[34] = H[46] = -ry_1*t6;
-    H[40] = t9;
-    H[41] = H[47] = -ry_2*t6;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double phi = v[6][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)phi;
+        const double t0 = p_d31 + p_d32*p_poisson;
+        const double t1 = p_d31*p_poisson + p_d32;
+        const double t2 = p_young/((p_poisson*p_poisson) - 1);
+        const double t3 = (0.5)*t2*(t0*((rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1) + t1*((ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1));
+        const double t4 = t0*t2;
+        const double t5 = phi*t4;
+        const double t6 = t1*t2;
+        const double t7 = phi*t6;
+        const double t8 = -t5;
+        const double t9 = -t7;
+        W[lane] = -phi*t3;
+        dW[0][lane] = -rx_0*t5;
+        dW[1][lane] = -rx_1*t5;
+        dW[2][lane] = -rx_2*t5;
+        dW[3][lane] = -ry_0*t7;
+        dW[4][lane] = -ry_1*t7;
+        dW[5][lane] = -ry_2*t7;
+        dW[6][lane] = -t3;
+        H[0][lane] = t8;
+        H[6][lane] = -rx_0*t4;
+        H[8][lane] = t8;
+        H[13][lane] = -rx_1*t4;
+        H[16][lane] = t8;
+        H[20][lane] = -rx_2*t4;
+        H[24][lane] = t9;
+        H[27][lane] = -ry_0*t6;
+        H[32][lane] = t9;
+        H[34][lane] = -ry_1*t6;
+        H[40][lane] = t9;
+        H[41][lane] = -ry_2*t6;
+    }
 }
 
 int pz_piezo_point(int n, const double *g, const double *param, double *W, double *dW, double *H)
 {
     static const int g_index[NV] = { 0, 1, 2, 3, 4, 5, 15 };
     for (int i = 0; i < n; ++i) {
-        double v[NV], w, dw[NV], h[NV * NV];
-        for (int a = 0; a < NV; ++a) v[a] = g[18 * (ptrdiff_t)i + g_index[a]];
-        point_wgh(v, param, &w, dw, h);
-        if (W) W[i] = w;
+        double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES] = {{0.0}};
+        for (int a = 0; a < NV; ++a)
+            for (int lane = 0; lane < LANES; ++lane) v[a][lane] = g[18 * (ptrdiff_t)i + g_index[a]];
+        points_wgh(v, param, w, dw, h);
+        if (W) W[i] = w[0];
         if (dW) {
             for (int a = 0; a < 18; ++a) dW[18 * (ptrdiff_t)i + a] = 0.0;
-            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a];
+            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a][0];
         }
         if (H) {
             double *hi = H + 324 * (ptrdiff_t)i;
             for (int a = 0; a < 324; ++a) hi[a] = 0.0;
             for (int a = 0; a < NV; ++a)
-                for (int b = 0; b < NV; ++b) hi[18 * g_index[a] + g_index[b]] = h[NV * a + b];
+                for (int b = a; b < NV; ++b)
+                    hi[18 * g_index[a] + g_index[b]] = hi[18 * g_index[b] + g_index[a]] = h[NV * a + b][0];
         }
-        if (!isfinite(w)) return 1 + i;
+        if (!isfinite(w[0])) return 1 + i;
     }
     return 0;
 }
@@ -201,106 +220,331 @@ int pz_piezo_element(int n_elem, int n_qp, const double *restrict tab, const dou
         if (ke) for (int i = 0; i < 3 * 144; ++i) (&kpe[0][0][0])[i] = 0.0;
         double kee[12][12];
         if (ke) for (int i = 0; i < 144; ++i) (&kee[0][0])[i] = 0.0;
-        for (int q = 0; q < n_qp; ++q) {
-            const double *tq = tab + 72 * (ptrdiff_t)q;
-            const double wt = wq[q];
-            double v[NV], w, dw[NV], h[NV * NV];
-            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
-                for (int c = 0; c < 3; ++c) {
+        for (int q0 = 0; q0 < n_qp; q0 += LANES) {
+            const int nl = n_qp - q0 < LANES ? n_qp - q0 : LANES;
+            double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES];
+            /* the batch's shape-function rows and H D products, for the K_PP update below */
+            double dTb[LANES * NM][12], g3b[6][LANES * NM][12];
+            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities; lanes past the
+             * last point repeat it (finite values whose results are not used) */
+            for (int lane = 0; lane < LANES; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + (lane < nl ? lane : nl - 1));
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int c = 0; c < 3; ++c) {
+                        double s = 0.0;
+                        for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
+                        v[3 * a + c][lane] = s;
+                    }
+                }
+                for (int b = 0; b < NE; ++b) {
+                    const double *db = tq + 12 * elec_row[b];
                     double s = 0.0;
-                    for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
-                    v[3 * a + c] = s;
+                    for (int k = 0; k < 12; ++k) s += db[k] * xe[k];
+                    v[3 * NM + b][lane] = s;
                 }
             }
-            for (int b = 0; b < NE; ++b) {
-                const double *db = tq + 12 * elec_row[b];
-                double s = 0.0;
-                for (int k = 0; k < 12; ++k) s += db[k] * xe[k];
-                v[3 * NM + b] = s;
+            if (ke) points_wgh(v, param, w, dw, h);
+            else if (f) points_wg(v, param, w, dw);
+            else points_w(v, param, w);
+            for (int lane = 0; lane < nl; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + lane);
+                const double wt = wq[q0 + lane];
+                we += wt * w[lane];
+                if (!f && !ke) continue;
+                /* f += w Bᵀ dW */
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int k = 0; k < 12; ++k)
+                        for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c][lane];
+                }
+                for (int b = 0; b < NE; ++b) {
+                    const double *db = tq + 12 * elec_row[b];
+                    for (int k = 0; k < 12; ++k) fe[NP + k] += wt * db[k] * dw[3 * NM + b][lane];
+                }
+                if (!ke) continue;
+                /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
+                 * blocks whose innermost index runs over the 12 shape functions (contiguous, so
+                 * the compiler vectorizes it); written into K once per element, below. The
+                 * weight rides on the left factor (dTw, eTw). */
+                double dT[NM][12], dTw[NM][12]; /* dT[a][k] = D_a[k] */
+                for (int a = 0; a < NM; ++a)
+                    for (int k = 0; k < 12; ++k) {
+                        dT[a][k] = tq[12 * mech_row[a] + k];
+                        dTw[a][k] = wt * dT[a][k];
+                        dTb[NM * lane + a][k] = dT[a][k];
+                    }
+                /* g3b[pair(c,e)][NM lane + b][k] = w sum_a H[3a+c][3b+e] D_a[k], unrolled over
+                 * the structurally nonzero H entries only (codegen knows them) */
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 0][k] = h[0][lane] * dTw[0][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 0][k] = 0.0;
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 0][k] = 0.0;
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 0][k] = h[8][lane] * dTw[0][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 0][k] = 0.0;
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 0][k] = h[16][lane] * dTw[0][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 1][k] = h[24][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 1][k] = 0.0;
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 1][k] = 0.0;
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 1][k] = h[32][lane] * dTw[1][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 1][k] = 0.0;
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 1][k] = h[40][lane] * dTw[1][k];
+                double eT[NE][12]; /* eT[b][m] = E_b[m] */
+                for (int b = 0; b < NE; ++b)
+                    for (int m = 0; m < 12; ++m) eT[b][m] = tq[12 * elec_row[b] + m];
+                /* kpe[c][k][m] += w sum_{a,b} D_a[k] H[3a+c][3NM+b] E_b[m], nonzero terms only */
+                {
+                    double ge[3][NE][12];
+                    for (int k = 0; k < 12; ++k)
+                        ge[0][0][k] = h[6][lane] * dTw[0][k] + h[27][lane] * dTw[1][k];
+                    for (int k = 0; k < 12; ++k)
+                        ge[1][0][k] = h[13][lane] * dTw[0][k] + h[34][lane] * dTw[1][k];
+                    for (int k = 0; k < 12; ++k)
+                        ge[2][0][k] = h[20][lane] * dTw[0][k] + h[41][lane] * dTw[1][k];
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            kpe[0][k][m] += ge[0][0][k] * eT[0][m];
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            kpe[1][k][m] += ge[1][0][k] * eT[0][m];
+                    for (int k = 0; k < 12; ++k)
+                        for (int m = 0; m < 12; ++m)
+                            kpe[2][k][m] += ge[2][0][k] * eT[0][m];
+                }
             }
-            if (ke) point_wgh(v, param, &w, dw, h);
-            else if (f) point_wg(v, param, &w, dw);
-            else point_w(v, param, &w);
-            we += wt * w;
-            if (!f && !ke) continue;
-            /* f += w Bᵀ dW */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
-                for (int k = 0; k < 12; ++k)
-                    for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c];
-            }
-            for (int b = 0; b < NE; ++b) {
-                const double *db = tq + 12 * elec_row[b];
-                for (int k = 0; k < 12; ++k) fe[NP + k] += wt * db[k] * dw[3 * NM + b];
-            }
-            if (!ke) continue;
-            /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
-             * blocks whose innermost index runs over the 12 shape functions (contiguous, so
-             * the compiler vectorizes it); written into K once per element, below. */
-            for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
-            double dT[NM][12]; /* dT[a][k] = D_a[k] */
-            for (int a = 0; a < NM; ++a)
-                for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
-            /* g3[b][c][e][k] = sum_a H[3a+c][3b+e] D_a[k] for the pairs c <= e, unrolled over
-             * the structurally nonzero H entries only (codegen knows them) */
-            double g3[NM][3][3][12];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][0][k] = h[0] * dT[0][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][1][1][k] = h[8] * dT[0][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][2][2][k] = h[16] * dT[0][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][0][k] = h[24] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][1][1][k] = h[32] * dT[1][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][2][2][k] = h[40] * dT[1][k];
-            /* kpp[c<=e][k][m] += sum_b g3[b][c][e][k] D_b[m]  (c > e follows by symmetry).
-             * The sum over b runs innermost on a row held in registers, so each accumulator
-             * row is loaded and stored once per point. The diagonal blocks (c = e) are
-             * symmetric: only m >= 4*floor(k/4) is accumulated (whole 4-wide chunks). */
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[0][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][0][k] * dT[0][m] + g3[1][0][0][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[3][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][1][1][k] * dT[0][m] + g3[1][1][1][k] * dT[1][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[5][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][2][2][k] * dT[0][m] + g3[1][2][2][k] * dT[1][m];
-            }
-            double eT[NE][12]; /* eT[b][m] = E_b[m] */
-            for (int b = 0; b < NE; ++b)
-                for (int m = 0; m < 12; ++m) eT[b][m] = tq[12 * elec_row[b] + m];
-            /* kpe[c][k][m] += sum_{a,b} D_a[k] H[3a+c][3NM+b] E_b[m], nonzero terms only */
-            {
-                double ge[3][NE][12];
-                for (int k = 0; k < 12; ++k)
-                    ge[0][0][k] = h[6] * dT[0][k] + h[27] * dT[1][k];
-                for (int k = 0; k < 12; ++k)
-                    ge[1][0][k] = h[13] * dT[0][k] + h[34] * dT[1][k];
-                for (int k = 0; k < 12; ++k)
-                    ge[2][0][k] = h[20] * dT[0][k] + h[41] * dT[1][k];
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m)
-                        kpe[0][k][m] += ge[0][0][k] * eT[0][m];
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m)
-                        kpe[1][k][m] += ge[1][0][k] * eT[0][m];
-                for (int k = 0; k < 12; ++k)
-                    for (int m = 0; m < 12; ++m)
-                        kpe[2][k][m] += ge[2][0][k] * eT[0][m];
+            /* kpp[c<=e][k][m] += sum_{lanes, b} g3b[c,e][lane, b][k] D_b[m] (c > e follows by
+             * symmetry), four rows k at a time held in registers while the sum runs over the
+             * batch's points and quantities. The diagonal blocks (c = e) are symmetric: only
+             * m >= k0 is accumulated for the rows k0..k0+3. */
+            if (ke) {
+                const int nt = NM * nl;
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[0][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[0][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[0][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[0][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[0][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[0][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[3][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[3][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[3][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[3][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[3][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[3][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[5][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[5][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[5][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[5][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[5][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[5][8 + r][m] = acc[r][m];
+                }
             }
         }
         if (ke) {

@@ -17,580 +17,599 @@
 #define NV 15
 #define NP 36
 #define NDOF 36
+/* Gauss points evaluated together: the point code below runs across LANES points at once,
+ * which the compiler vectorizes (one 256-bit register of doubles) */
+#define LANES 4
 
 /* rows of the shape table (s, s_x, s_y, s_xx, s_yy, s_xy) of rx, ry, rxx, ryy, rxy */
 static const int mech_row[NM] = { 1, 2, 3, 4, 5 };
 
 
-static inline void point_w(const double *restrict v, const double *restrict p, double *restrict W)
+/* W at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_w(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W)
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double rxx_0 = v[6];
-    const double rxx_1 = v[7];
-    const double rxx_2 = v[8];
-    const double ryy_0 = v[9];
-    const double ryy_1 = v[10];
-    const double ryy_2 = v[11];
-    const double rxy_0 = v[12];
-    const double rxy_1 = v[13];
-    const double rxy_2 = v[14];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)rxx_0;
-    (void)rxx_1;
-    (void)rxx_2;
-    (void)ryy_0;
-    (void)ryy_1;
-    (void)ryy_2;
-    (void)rxy_0;
-    (void)rxy_1;
-    (void)rxy_2;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
-    const double t0 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
-    const double t1 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
-    const double t2 = p_poisson - 1;
-    const double t3 = rx_0*ry_1 - rx_1*ry_0;
-    const double t4 = rx_0*ry_2 - rx_2*ry_0;
-    const double t5 = rx_1*ry_2 - rx_2*ry_1;
-    const double t6 = rxx_0*t5 - rxx_1*t4 + rxx_2*t3;
-    const double t7 = ryy_0*t5 - ryy_1*t4 + ryy_2*t3;
-    *W = -0.041666666666666664*p_h*p_young*((p_h*p_h)*(2*p_poisson*t6*t7 - 2*t2*((rxy_0*t5 - rxy_1*t4 + rxy_2*t3)*(rxy_0*t5 - rxy_1*t4 + rxy_2*t3)) + (t6*t6) + (t7*t7))/((t3*t3) + (t4*t4) + (t5*t5)) + 6*p_poisson*t0*t1 + 3*(t0*t0) + 3*(t1*t1) - 6*t2*((rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2)*(rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2)))/((p_poisson*p_poisson) - 1);
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double rxx_0 = v[6][lane];
+        const double rxx_1 = v[7][lane];
+        const double rxx_2 = v[8][lane];
+        const double ryy_0 = v[9][lane];
+        const double ryy_1 = v[10][lane];
+        const double ryy_2 = v[11][lane];
+        const double rxy_0 = v[12][lane];
+        const double rxy_1 = v[13][lane];
+        const double rxy_2 = v[14][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)rxx_0;
+        (void)rxx_1;
+        (void)rxx_2;
+        (void)ryy_0;
+        (void)ryy_1;
+        (void)ryy_2;
+        (void)rxy_0;
+        (void)rxy_1;
+        (void)rxy_2;
+        const double t0 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
+        const double t1 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
+        const double t2 = p_poisson - 1;
+        const double t3 = rx_0*ry_1 - rx_1*ry_0;
+        const double t4 = rx_0*ry_2 - rx_2*ry_0;
+        const double t5 = rx_1*ry_2 - rx_2*ry_1;
+        const double t6 = rxx_0*t5 - rxx_1*t4 + rxx_2*t3;
+        const double t7 = ryy_0*t5 - ryy_1*t4 + ryy_2*t3;
+        W[lane] = -0.041666666666666664*p_h*p_young*((p_h*p_h)*(2*p_poisson*t6*t7 - 2*t2*((rxy_0*t5 - rxy_1*t4 + rxy_2*t3)*(rxy_0*t5 - rxy_1*t4 + rxy_2*t3)) + (t6*t6) + (t7*t7))/((t3*t3) + (t4*t4) + (t5*t5)) + 6*p_poisson*t0*t1 + 3*(t0*t0) + 3*(t1*t1) - 6*t2*((rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2)*(rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2)))/((p_poisson*p_poisson) - 1);
+    }
 }
 
-static inline void point_wg(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW)
+/* W and dW at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wg(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double rxx_0 = v[6];
-    const double rxx_1 = v[7];
-    const double rxx_2 = v[8];
-    const double ryy_0 = v[9];
-    const double ryy_1 = v[10];
-    const double ryy_2 = v[11];
-    const double rxy_0 = v[12];
-    const double rxy_1 = v[13];
-    const double rxy_2 = v[14];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)rxx_0;
-    (void)rxx_1;
-    (void)rxx_2;
-    (void)ryy_0;
-    (void)ryy_1;
-    (void)ryy_2;
-    (void)rxy_0;
-    (void)rxy_1;
-    (void)rxy_2;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
-    const double t0 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
-    const double t1 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
-    const double t2 = rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2;
-    const double t3 = p_poisson - 1;
-    const double t4 = 6*t3;
-    const double t5 = 6*t0;
-    const double t6 = p_poisson*t5;
-    const double t7 = rx_1*ry_2 - rx_2*ry_1;
-    const double t8 = rx_0*ry_1 - rx_1*ry_0;
-    const double t9 = rx_0*ry_2 - rx_2*ry_0;
-    const double t10 = rxx_0*t7 - rxx_1*t9 + rxx_2*t8;
-    const double t11 = ryy_0*t7 - ryy_1*t9 + ryy_2*t8;
-    const double t12 = rxy_0*t7 - rxy_1*t9 + rxy_2*t8;
-    const double t13 = 2*t3;
-    const double t14 = p_poisson*t11;
-    const double t15 = (t10*t10) + 2*t10*t14 + (t11*t11) - (t12*t12)*t13;
-    const double t16 = (p_h*p_h);
-    const double t17 = (t7*t7) + (t8*t8) + (t9*t9);
-    const double t18 = (1.0/t17);
-    const double t19 = t16*t18;
-    const double t20 = p_young/((p_poisson*p_poisson) - 1);
-    const double t21 = p_h*t20;
-    const double t22 = 6*t1;
-    const double t23 = p_poisson*t22;
-    const double t24 = -t9;
-    const double t25 = (1.0/(t17*t17));
-    const double t26 = ry_1*ryy_2 - ry_2*ryy_1;
-    const double t27 = rxx_1*ry_2 - rxx_2*ry_1;
-    const double t28 = p_poisson*t10;
-    const double t29 = t12*t13;
-    const double t30 = (0.08333333333333333)*t21;
-    const double t31 = t2*t4;
-    const double t32 = t15*t16*t25;
-    const double t33 = ry_0*ryy_2 - ry_2*ryy_0;
-    const double t34 = rxx_0*ry_2 - rxx_2*ry_0;
-    const double t35 = ry_0*ryy_1 - ry_1*ryy_0;
-    const double t36 = rxx_0*ry_1 - rxx_1*ry_0;
-    const double t37 = rx_1*rxx_2 - rx_2*rxx_1;
-    const double t38 = rx_1*ryy_2 - rx_2*ryy_1;
-    const double t39 = rx_0*rxx_2 - rx_2*rxx_0;
-    const double t40 = rx_0*ryy_2 - rx_2*ryy_0;
-    const double t41 = rx_0*rxx_1 - rx_1*rxx_0;
-    const double t42 = rx_0*ryy_1 - rx_1*ryy_0;
-    const double t43 = (p_h*p_h*p_h)*t18*t20;
-    const double t44 = (0.08333333333333333)*t43;
-    const double t45 = t44*(t10 + t14);
-    const double t46 = t44*(t11 + t28);
-    const double t47 = (0.16666666666666666)*t12*t3*t43;
-    *W = -0.041666666666666664*t21*(3*(t0*t0) + 3*(t1*t1) + t1*t6 + t15*t19 - (t2*t2)*t4);
-    dW[0] = t30*(-rx_0*t23 - rx_0*t5 + 6*ry_0*t2*t3 + t15*t16*t25*(ry_1*t8 - ry_2*t24) - t19*(-t10*t27 + t11*t26 - t14*t27 + t26*t28 + t29*(rxy_1*ry_2 - rxy_2*ry_1)));
-    dW[1] = -t30*(rx_1*t23 + rx_1*t5 - ry_1*t31 + t19*(p_poisson*t11*t34 + t10*t34 - t11*t33 - t28*t33 - t29*(rxy_0*ry_2 - rxy_2*ry_0)) + t32*(ry_0*t8 - ry_2*t7));
-    dW[2] = t30*(-rx_2*t23 - rx_2*t5 + 6*ry_2*t2*t3 + t15*t16*t25*(ry_0*t24 - ry_1*t7) - t19*(-t10*t36 + t11*t35 - t14*t36 + t28*t35 + t29*(rxy_0*ry_1 - rxy_1*ry_0)));
-    dW[3] = -t30*(-rx_0*t31 + ry_0*t22 + ry_0*t6 + t19*(-t10*t37 - t11*t38 + 2*t12*t3*(rx_1*rxy_2 - rx_2*rxy_1) - t14*t37 - t28*t38) + t32*(rx_1*t8 + rx_2*t9));
-    dW[4] = t30*(6*rx_1*t2*t3 - ry_1*t22 - ry_1*t6 + t15*t16*t25*(rx_0*t8 - rx_2*t7) - t19*(t10*t39 + t11*t40 + t14*t39 + t28*t40 - t29*(rx_0*rxy_2 - rx_2*rxy_0)));
-    dW[5] = t30*(6*rx_2*t2*t3 - ry_2*t22 - ry_2*t6 + t15*t16*t25*(rx_0*t9 + rx_1*t7) - t19*(-t10*t41 - t11*t42 + 2*t12*t3*(rx_0*rxy_1 - rx_1*rxy_0) - t14*t41 - t28*t42));
-    dW[6] = -t45*t7;
-    dW[7] = t45*t9;
-    dW[8] = -t45*t8;
-    dW[9] = -t46*t7;
-    dW[10] = t46*t9;
-    dW[11] = -t46*t8;
-    dW[12] = t47*t7;
-    dW[13] = -t47*t9;
-    dW[14] = t47*t8;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double rxx_0 = v[6][lane];
+        const double rxx_1 = v[7][lane];
+        const double rxx_2 = v[8][lane];
+        const double ryy_0 = v[9][lane];
+        const double ryy_1 = v[10][lane];
+        const double ryy_2 = v[11][lane];
+        const double rxy_0 = v[12][lane];
+        const double rxy_1 = v[13][lane];
+        const double rxy_2 = v[14][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)rxx_0;
+        (void)rxx_1;
+        (void)rxx_2;
+        (void)ryy_0;
+        (void)ryy_1;
+        (void)ryy_2;
+        (void)rxy_0;
+        (void)rxy_1;
+        (void)rxy_2;
+        const double t0 = (rx_0*rx_0) + (rx_1*rx_1) + (rx_2*rx_2) - 1;
+        const double t1 = (ry_0*ry_0) + (ry_1*ry_1) + (ry_2*ry_2) - 1;
+        const double t2 = rx_0*ry_0 + rx_1*ry_1 + rx_2*ry_2;
+        const double t3 = p_poisson - 1;
+        const double t4 = 6*t3;
+        const double t5 = 6*t0;
+        const double t6 = p_poisson*t5;
+        const double t7 = rx_1*ry_2 - rx_2*ry_1;
+        const double t8 = rx_0*ry_1 - rx_1*ry_0;
+        const double t9 = rx_0*ry_2 - rx_2*ry_0;
+        const double t10 = rxx_0*t7 - rxx_1*t9 + rxx_2*t8;
+        const double t11 = ryy_0*t7 - ryy_1*t9 + ryy_2*t8;
+        const double t12 = rxy_0*t7 - rxy_1*t9 + rxy_2*t8;
+        const double t13 = 2*t3;
+        const double t14 = p_poisson*t11;
+        const double t15 = (t10*t10) + 2*t10*t14 + (t11*t11) - (t12*t12)*t13;
+        const double t16 = (p_h*p_h);
+        const double t17 = (t7*t7) + (t8*t8) + (t9*t9);
+        const double t18 = (1.0/t17);
+        const double t19 = t16*t18;
+        const double t20 = p_young/((p_poisson*p_poisson) - 1);
+        const double t21 = p_h*t20;
+        const double t22 = 6*t1;
+        const double t23 = p_poisson*t22;
+        const double t24 = -t9;
+        const double t25 = (1.0/(t17*t17));
+        const double t26 = ry_1*ryy_2 - ry_2*ryy_1;
+        const double t27 = rxx_1*ry_2 - rxx_2*ry_1;
+        const double t28 = p_poisson*t10;
+        const double t29 = t12*t13;
+        const double t30 = (0.08333333333333333)*t21;
+        const double t31 = t2*t4;
+        const double t32 = t15*t16*t25;
+        const double t33 = ry_0*ryy_2 - ry_2*ryy_0;
+        const double t34 = rxx_0*ry_2 - rxx_2*ry_0;
+        const double t35 = ry_0*ryy_1 - ry_1*ryy_0;
+        const double t36 = rxx_0*ry_1 - rxx_1*ry_0;
+        const double t37 = rx_1*rxx_2 - rx_2*rxx_1;
+        const double t38 = rx_1*ryy_2 - rx_2*ryy_1;
+        const double t39 = rx_0*rxx_2 - rx_2*rxx_0;
+        const double t40 = rx_0*ryy_2 - rx_2*ryy_0;
+        const double t41 = rx_0*rxx_1 - rx_1*rxx_0;
+        const double t42 = rx_0*ryy_1 - rx_1*ryy_0;
+        const double t43 = (p_h*p_h*p_h)*t18*t20;
+        const double t44 = (0.08333333333333333)*t43;
+        const double t45 = t44*(t10 + t14);
+        const double t46 = t44*(t11 + t28);
+        const double t47 = (0.16666666666666666)*t12*t3*t43;
+        W[lane] = -0.041666666666666664*t21*(3*(t0*t0) + 3*(t1*t1) + t1*t6 + t15*t19 - (t2*t2)*t4);
+        dW[0][lane] = t30*(-rx_0*t23 - rx_0*t5 + 6*ry_0*t2*t3 + t15*t16*t25*(ry_1*t8 - ry_2*t24) - t19*(-t10*t27 + t11*t26 - t14*t27 + t26*t28 + t29*(rxy_1*ry_2 - rxy_2*ry_1)));
+        dW[1][lane] = -t30*(rx_1*t23 + rx_1*t5 - ry_1*t31 + t19*(p_poisson*t11*t34 + t10*t34 - t11*t33 - t28*t33 - t29*(rxy_0*ry_2 - rxy_2*ry_0)) + t32*(ry_0*t8 - ry_2*t7));
+        dW[2][lane] = t30*(-rx_2*t23 - rx_2*t5 + 6*ry_2*t2*t3 + t15*t16*t25*(ry_0*t24 - ry_1*t7) - t19*(-t10*t36 + t11*t35 - t14*t36 + t28*t35 + t29*(rxy_0*ry_1 - rxy_1*ry_0)));
+        dW[3][lane] = -t30*(-rx_0*t31 + ry_0*t22 + ry_0*t6 + t19*(-t10*t37 - t11*t38 + 2*t12*t3*(rx_1*rxy_2 - rx_2*rxy_1) - t14*t37 - t28*t38) + t32*(rx_1*t8 + rx_2*t9));
+        dW[4][lane] = t30*(6*rx_1*t2*t3 - ry_1*t22 - ry_1*t6 + t15*t16*t25*(rx_0*t8 - rx_2*t7) - t19*(t10*t39 + t11*t40 + t14*t39 + t28*t40 - t29*(rx_0*rxy_2 - rx_2*rxy_0)));
+        dW[5][lane] = t30*(6*rx_2*t2*t3 - ry_2*t22 - ry_2*t6 + t15*t16*t25*(rx_0*t9 + rx_1*t7) - t19*(-t10*t41 - t11*t42 + 2*t12*t3*(rx_0*rxy_1 - rx_1*rxy_0) - t14*t41 - t28*t42));
+        dW[6][lane] = -t45*t7;
+        dW[7][lane] = t45*t9;
+        dW[8][lane] = -t45*t8;
+        dW[9][lane] = -t46*t7;
+        dW[10][lane] = t46*t9;
+        dW[11][lane] = -t46*t8;
+        dW[12][lane] = t47*t7;
+        dW[13][lane] = -t47*t9;
+        dW[14][lane] = t47*t8;
+    }
 }
 
-static inline void point_wgh(const double *restrict v, const double *restrict p, double *restrict W, double *restrict dW, double *restrict H)
+/* W, dW and the upper triangle of H (structural zeros are not written) at LANES points
+ * (v is not const: C99 does not convert double (*)[LANES] to const double (*)[LANES]) */
+static inline void points_wgh(double (*restrict v)[LANES], const double *restrict p,
+                            double *restrict W, double (*restrict dW)[LANES], double (*restrict H)[LANES])
 {
-    const double rx_0 = v[0];
-    const double rx_1 = v[1];
-    const double rx_2 = v[2];
-    const double ry_0 = v[3];
-    const double ry_1 = v[4];
-    const double ry_2 = v[5];
-    const double rxx_0 = v[6];
-    const double rxx_1 = v[7];
-    const double rxx_2 = v[8];
-    const double ryy_0 = v[9];
-    const double ryy_1 = v[10];
-    const double ryy_2 = v[11];
-    const double rxy_0 = v[12];
-    const double rxy_1 = v[13];
-    const double rxy_2 = v[14];
     const double p_h = p[0];
     const double p_young = p[1];
     const double p_poisson = p[2];
-    (void)rx_0;
-    (void)rx_1;
-    (void)rx_2;
-    (void)ry_0;
-    (void)ry_1;
-    (void)ry_2;
-    (void)rxx_0;
-    (void)rxx_1;
-    (void)rxx_2;
-    (void)ryy_0;
-    (void)ryy_1;
-    (void)ryy_2;
-    (void)rxy_0;
-    (void)rxy_1;
-    (void)rxy_2;
     (void)p_h;
     (void)p_young;
     (void)p_poisson;
-    for (int i = 0; i < NV * NV; ++i) H[i] = 0.0;
-    const double t0 = (rx_0*rx_0);
-    const double t1 = (rx_1*rx_1);
-    const double t2 = (rx_2*rx_2);
-    const double t3 = t1 + t2;
-    const double t4 = t0 + t3 - 1;
-    const double t5 = (ry_0*ry_0);
-    const double t6 = (ry_1*ry_1);
-    const double t7 = (ry_2*ry_2);
-    const double t8 = t6 + t7;
-    const double t9 = t5 + t8 - 1;
-    const double t10 = rx_0*ry_0;
-    const double t11 = rx_1*ry_1;
-    const double t12 = rx_2*ry_2;
-    const double t13 = t11 + t12;
-    const double t14 = t10 + t13;
-    const double t15 = p_poisson - 1;
-    const double t16 = 6*t15;
-    const double t17 = 6*t4;
-    const double t18 = p_poisson*t17;
-    const double t19 = rx_0*ry_2;
-    const double t20 = rx_2*ry_0;
-    const double t21 = -t20;
-    const double t22 = t19 + t21;
-    const double t23 = rx_1*ry_2;
-    const double t24 = rx_2*ry_1;
-    const double t25 = -t24;
-    const double t26 = t23 + t25;
-    const double t27 = rx_0*ry_1;
-    const double t28 = rx_1*ry_0;
-    const double t29 = -t28;
-    const double t30 = t27 + t29;
-    const double t31 = rxx_0*t26 + rxx_2*t30;
-    const double t32 = -rxx_1*t22 + t31;
-    const double t33 = ryy_0*t26 + ryy_2*t30;
-    const double t34 = -ryy_1*t22 + t33;
-    const double t35 = rxy_0*t26 + rxy_2*t30;
-    const double t36 = -rxy_1*t22 + t35;
-    const double t37 = 2*t15;
-    const double t38 = p_poisson*t34;
-    const double t39 = (t32*t32) + 2*t32*t38 + (t34*t34) - (t36*t36)*t37;
-    const double t40 = (p_h*p_h);
-    const double t41 = (t30*t30);
-    const double t42 = (t22*t22);
-    const double t43 = (t26*t26);
-    const double t44 = t41 + t42 + t43;
-    const double t45 = (1.0/t44);
-    const double t46 = t40*t45;
-    const double t47 = p_young/((p_poisson*p_poisson) - 1);
-    const double t48 = p_h*t47;
-    const double t49 = 6*t9;
-    const double t50 = p_poisson*t49;
-    const double t51 = ry_1*t30;
-    const double t52 = -t22;
-    const double t53 = -ry_2*t52 + t51;
-    const double t54 = (1.0/(t44*t44));
-    const double t55 = ry_1*ryy_2;
-    const double t56 = ry_2*ryy_1;
-    const double t57 = t55 - t56;
-    const double t58 = rxx_2*ry_1;
-    const double t59 = rxx_1*ry_2 - t58;
-    const double t60 = p_poisson*t32;
-    const double t61 = rxy_1*ry_2 - rxy_2*ry_1;
-    const double t62 = t36*t37;
-    const double t63 = -t32*t59 + t34*t57 - t38*t59 + t57*t60 + t61*t62;
-    const double t64 = (0.08333333333333333)*t48;
-    const double t65 = t14*t16;
-    const double t66 = ry_0*t30 - ry_2*t26;
-    const double t67 = t39*t40;
-    const double t68 = t54*t67;
-    const double t69 = ry_0*ryy_2;
-    const double t70 = ry_2*ryy_0;
-    const double t71 = t69 - t70;
-    const double t72 = rxx_2*ry_0;
-    const double t73 = rxx_0*ry_2 - t72;
-    const double t74 = rxy_0*ry_2 - rxy_2*ry_0;
-    const double t75 = p_poisson*t34*t73 + t32*t73 - t34*t71 - t60*t71 - t62*t74;
-    const double t76 = ry_1*t26;
-    const double t77 = ry_0*t52 - t76;
-    const double t78 = ry_0*ryy_1;
-    const double t79 = ry_1*ryy_0;
-    const double t80 = t78 - t79;
-    const double t81 = rxx_0*ry_1;
-    const double t82 = rxx_1*ry_0;
-    const double t83 = t81 - t82;
-    const double t84 = rxy_0*ry_1 - rxy_1*ry_0;
-    const double t85 = -t32*t83 + t34*t80 - t38*t83 + t60*t80 + t62*t84;
-    const double t86 = rx_1*t30 + rx_2*t22;
-    const double t87 = rx_1*rxx_2 - rx_2*rxx_1;
-    const double t88 = rx_1*ryy_2 - rx_2*ryy_1;
-    const double t89 = rx_1*rxy_2;
-    const double t90 = rx_2*rxy_1;
-    const double t91 = t89 - t90;
-    const double t92 = 2*t15*t36*t91 - t32*t87 - t34*t88 - t38*t87 - t60*t88;
-    const double t93 = rx_0*t30 - rx_2*t26;
-    const double t94 = rx_0*rxx_2 - rx_2*rxx_0;
-    const double t95 = rx_0*ryy_2 - rx_2*ryy_0;
-    const double t96 = rx_0*rxy_2;
-    const double t97 = rx_2*rxy_0;
-    const double t98 = t96 - t97;
-    const double t99 = t32*t94 + t34*t95 + t38*t94 + t60*t95 - t62*t98;
-    const double t100 = rx_0*t22 + rx_1*t26;
-    const double t101 = rx_0*rxx_1 - rx_1*rxx_0;
-    const double t102 = rx_0*ryy_1 - rx_1*ryy_0;
-    const double t103 = rx_0*rxy_1 - rx_1*rxy_0;
-    const double t104 = t101*t32 + t101*t38 + t102*t34 + t102*t60 - 2*t103*t15*t36;
-    const double t105 = -t104;
-    const double t106 = t32 + t38;
-    const double t107 = (p_h*p_h*p_h)*t45*t47;
-    const double t108 = (0.08333333333333333)*t107;
-    const double t109 = t106*t108;
-    const double t110 = t34 + t60;
-    const double t111 = t108*t110;
-    const double t112 = (0.16666666666666666)*t107;
-    const double t113 = t112*t15;
-    const double t114 = t113*t36;
-    const double t115 = t22*t36;
-    const double t116 = 6*t1;
-    const double t117 = p_poisson*t57;
-    const double t118 = (1.0/(t44*t44*t44));
-    const double t119 = 4*t118*t67;
-    const double t120 = 6*t2 + t50 - 6;
-    const double t121 = 12*rx_0;
-    const double t122 = p_poisson*t59;
-    const double t123 = t37*t61;
-    const double t124 = ry_0*t68;
-    const double t125 = t40*t54;
-    const double t126 = 2*t125*t63;
-    const double t127 = 12*p_poisson;
-    const double t128 = -6*t14*t15;
-    const double t129 = ry_2*t22 + t51;
-    const double t130 = t119*t129;
-    const double t131 = 2*t125;
-    const double t132 = t129*t131;
-    const double t133 = rxx_1*t32 + rxx_1*t38 - rxy_1*t62 + ryy_1*t34 + ryy_1*t60;
-    const double t134 = t108*t26;
-    const double t135 = t22*t59;
-    const double t136 = 2*t45;
-    const double t137 = t129*t136;
-    const double t138 = ry_2*t32 + ry_2*t38;
-    const double t139 = ry_1*t32 + ry_1*t38;
-    const double t140 = t110*t137;
-    const double t141 = ry_2*t34 + ry_2*t60;
-    const double t142 = ry_1*t34 + ry_1*t60;
-    const double t143 = t136*t36;
-    const double t144 = t143*t53;
-    const double t145 = t113*t26;
-    const double t146 = ry_2*t36;
-    const double t147 = 6*t0;
-    const double t148 = p_poisson*t71;
-    const double t149 = 4*t125;
-    const double t150 = rx_1*rx_2;
-    const double t151 = p_poisson*t73;
-    const double t152 = t37*t74;
-    const double t153 = ry_1*ry_2;
-    const double t154 = t131*t66;
-    const double t155 = t119*t66;
-    const double t156 = t131*t75;
-    const double t157 = -t87;
-    const double t158 = -t88;
-    const double t159 = -t71;
-    const double t160 = -t15;
-    const double t161 = 2*t160;
-    const double t162 = rxx_1*t52 + t31;
-    const double t163 = ryy_1*t52 + t33;
-    const double t164 = rxy_1*t52 + t35;
-    const double t165 = rxx_0*t32 + rxx_0*t38 - rxy_0*t62 + ryy_0*t34 + ryy_0*t60;
-    const double t166 = t26*t73;
-    const double t167 = t136*t66;
-    const double t168 = t106*t167;
-    const double t169 = t108*t22;
-    const double t170 = t30*t73;
-    const double t171 = t159*t30;
-    const double t172 = t110*t167;
-    const double t173 = t143*t66;
-    const double t174 = t113*t22;
-    const double t175 = ry_0*t36;
-    const double t176 = p_poisson*t80;
-    const double t177 = t131*t85;
-    const double t178 = p_poisson*t83;
-    const double t179 = t37*t84;
-    const double t180 = ry_0*t22 + t76;
-    const double t181 = t119*t93;
-    const double t182 = t131*t99;
-    const double t183 = t26*t83;
-    const double t184 = t136*t180;
-    const double t185 = t106*t184;
-    const double t186 = t22*t83;
-    const double t187 = t108*t30;
-    const double t188 = t110*t184;
-    const double t189 = t45*t62;
-    const double t190 = t189*t26;
-    const double t191 = t113*t30;
-    const double t192 = 6*t6;
-    const double t193 = p_poisson*t88;
-    const double t194 = t18 + 6*t7 - 6;
-    const double t195 = 12*ry_0;
-    const double t196 = p_poisson*t87;
-    const double t197 = rx_0*t68;
-    const double t198 = t136*t86;
-    const double t199 = t106*t198;
-    const double t200 = t22*t87;
-    const double t201 = rx_2*t32 + rx_2*t38;
-    const double t202 = t157*t30;
-    const double t203 = t158*t30;
-    const double t204 = t110*t198;
-    const double t205 = rx_2*t34 + rx_2*t60;
-    const double t206 = t143*t86;
-    const double t207 = rx_1*t36;
-    const double t208 = 6*t5;
-    const double t209 = p_poisson*t95;
-    const double t210 = p_poisson*t94;
-    const double t211 = t26*t94;
-    const double t212 = t136*t93;
-    const double t213 = t106*t212;
-    const double t214 = t30*t94;
-    const double t215 = t110*t212;
-    const double t216 = t143*t93;
-    const double t217 = p_poisson*t102;
-    const double t218 = t101*t26;
-    const double t219 = t100*t136;
-    const double t220 = t106*t219;
-    const double t221 = -t101*t52;
-    const double t222 = -t102*t52;
-    const double t223 = t110*t219;
-    const double t224 = t100*t143;
-    const double t225 = t108*t43;
-    const double t226 = -t225;
-    const double t227 = t134*t22;
-    const double t228 = t134*t30;
-    const double t229 = -t228;
-    const double t230 = p_poisson*t227;
-    const double t231 = -p_poisson*t228;
-    const double t232 = t108*t42;
-    const double t233 = -t232;
-    const double t234 = t169*t30;
-    const double t235 = p_poisson*t234;
-    const double t236 = t108*t41;
-    const double t237 = -t236;
-    *W = -0.041666666666666664*t48*(-(t14*t14)*t16 + t18*t9 + t39*t46 + 3*(t4*t4) + 3*(t9*t9));
-    dW[0] = t64*(-rx_0*t17 - rx_0*t50 + 6*ry_0*t14*t15 + t39*t40*t53*t54 - t46*t63);
-    dW[1] = -t64*(rx_1*t17 + rx_1*t50 - ry_1*t65 + t46*t75 + t66*t68);
-    dW[2] = t64*(-rx_2*t17 - rx_2*t50 + 6*ry_2*t14*t15 + t39*t40*t54*t77 - t46*t85);
-    dW[3] = -t64*(-rx_0*t65 + ry_0*t18 + ry_0*t49 + t46*t92 + t68*t86);
-    dW[4] = t64*(6*rx_1*t14*t15 - ry_1*t18 - ry_1*t49 + t39*t40*t54*t93 - t46*t99);
-    dW[5] = t64*(6*rx_2*t14*t15 - ry_2*t18 - ry_2*t49 + t100*t39*t40*t54 - t105*t46);
-    dW[6] = -t109*t26;
-    dW[7] = t109*t22;
-    dW[8] = -t109*t30;
-    dW[9] = -t111*t26;
-    dW[10] = t111*t22;
-    dW[11] = -t111*t30;
-    dW[12] = t114*t26;
-    dW[13] = -t113*t115;
-    dW[14] = t114*t30;
-    H[0] = t64*(-18*t0 - t116 - t119*(t53*t53) - t120 + 6*t15*t5 + t39*t40*t54*t8 + 4*t40*t53*t54*t63 - t46*(-2*t117*t59 - t37*(t61*t61) + (t57*t57) + (t59*t59)));
-    H[1] = H[15] = t64*(-rx_1*t121 + 6*ry_0*ry_1*t15 - ry_1*t124 + 4*t118*t39*t40*t53*t66 - t126*t66 + 2*t40*t53*t54*t75 - t46*(t117*t73 + t122*t71 + t123*t74 - t57*t71 - t59*t73));
-    H[2] = H[30] = t64*(-rx_2*t121 + 6*ry_0*ry_2*t15 - ry_2*t124 - t119*t53*t77 + 2*t40*t53*t54*t85 + 2*t40*t54*t63*t77 - t46*(-t117*t83 - t122*t80 - t123*t84 + t57*t80 + t59*t83));
-    H[3] = H[45] = t64*(6*rx_0*ry_0*t15 - t10*t127 + 4*t118*t39*t40*t53*t86 - t126*t86 - t128 - t13*t68 + 2*t40*t53*t54*t92 - t46*(p_poisson*t59*t88 - t117*t87 - t123*t91 - t57*t88 + t59*t87));
-    H[4] = H[60] = t64*(t126*t93 - t127*t27 - t130*t93 + t132*t99 + t16*t28 - t46*(rxx_2*t32 + rxx_2*t38 - rxy_2*t62 + ryy_2*t34 + ryy_2*t60 + t117*t94 - t122*t95 + t123*t98 + t57*t95 - t59*t94) + t68*(2*t27 + t29));
-    H[5] = H[75] = t64*(t100*t126 - t100*t130 - t104*t132 - t127*t19 + t16*t20 + t46*(t101*t117 - t101*t59 - t102*t122 + t102*t57 + t103*t123 + t133) + t68*(2*t19 + t21));
-    H[6] = H[90] = t134*(rxx_1*ry_2 + 2*t106*t129*t45 - t117 - t58);
-    H[7] = H[105] = t108*(-t106*t137*t22 + t117*t22 - t135 + t138);
-    H[8] = H[120] = t108*(2*t106*t129*t30*t45 - t117*t30 - t139 + t30*t59);
-    H[9] = H[135] = t134*(t122 + t140 - t55 + t56);
-    H[10] = H[150] = t108*(-p_poisson*t135 - t140*t22 + t141 + t22*t57);
-    H[11] = H[165] = t108*(p_poisson*t30*t59 + 2*t110*t129*t30*t45 - t142 - t30*t57);
-    H[12] = H[180] = -t145*(t144 + t61);
-    H[13] = H[195] = t113*(t115*t137 - t146 + t22*t61);
-    H[14] = H[210] = -t113*(-ry_1*t36 + t144*t30 + t30*t61);
-    H[16] = t64*(-18*t1 - t119*(t66*t66) - t120 - t147 - t149*t66*t75 + 6*t15*t6 + t39*t40*t54*(t5 + t7) - t46*(-2*t148*t73 - t37*(t74*t74) + (t71*t71) + (t73*t73)));
-    H[17] = H[31] = t64*(6*ry_1*ry_2*t15 + 4*t118*t39*t40*t66*t77 - 12*t150 - t153*t68 - t154*t85 + 2*t40*t54*t75*t77 - t46*(t148*t83 + t151*t80 + t152*t84 - t71*t80 - t73*t83));
-    H[18] = H[46] = t64*(6*rx_0*ry_1*t15 - t127*t28 - t154*t92 - t155*t86 - t156*t86 + t40*t45*(p_poisson*rxx_2*t163 + p_poisson*ryy_2*t162 - p_poisson*t157*t159 + rxx_2*t162 + rxy_2*t161*t164 + ryy_2*t163 - t151*t158 - t157*t73 - t158*t159 + t161*t74*t91) - t68*(t27 - 2*t28));
-    H[19] = H[61] = t64*(6*rx_1*ry_1*t15 - t11*t127 + 4*t118*t39*t40*t66*t93 - t128 - t154*t99 + 2*t40*t54*t75*t93 - t46*(p_poisson*t73*t95 - t148*t94 - t152*t98 - t71*t95 + t73*t94) - t68*(t10 + t12));
-    H[20] = H[76] = t64*(t100*t155 + t100*t156 - t105*t154 - t127*t23 + t16*t24 - t46*(t101*t148 - t101*t73 - t102*t151 + t102*t71 + t103*t152 + t165) + t68*(2*t23 + t25));
-    H[21] = H[91] = -t108*(t138 - t148*t26 + t166 + t168*t26);
-    H[22] = H[106] = t169*(rxx_0*ry_2 + 2*t106*t45*t66 - t148 - t72);
-    H[23] = H[121] = t108*(p_poisson*ry_0*t163 - p_poisson*t171 + ry_0*t162 - t168*t30 - t170);
-    H[24] = H[136] = -t108*(p_poisson*t166 + t141 + t172*t26 - t26*t71);
-    H[25] = H[151] = t169*(t151 + t172 - t69 + t70);
-    H[26] = H[166] = t108*(p_poisson*ry_0*t162 - p_poisson*t170 + ry_0*t163 - t171 - t172*t30);
-    H[27] = H[181] = t113*(t146 + t173*t26 + t26*t74);
-    H[28] = H[196] = -t174*(t173 + t74);
-    H[29] = H[211] = t113*(t173*t30 - t175 + t30*t74);
-    H[32] = t64*(-t116 - t119*(t77*t77) - t147 + 6*t15*t7 - 18*t2 + t39*t40*t54*(t5 + t6) + 4*t40*t54*t77*t85 - t46*(-2*t176*t83 - t37*(t84*t84) + (t80*t80) + (t83*t83)) - t50 + 6);
-    H[33] = H[47] = t64*(6*rx_0*ry_2*t15 + 4*t118*t39*t40*t77*t86 - t127*t20 - t177*t86 + 2*t40*t54*t77*t92 - t46*(t133 - t176*t87 + t178*t88 - t179*t91 - t80*t88 + t83*t87) - t68*(t19 - 2*t20));
-    H[34] = H[62] = t64*(-t127*t24 + t16*t23 + t177*t93 + t180*t181 - t180*t182 + t46*(t165 - t176*t94 + t178*t95 - t179*t98 - t80*t95 + t83*t94) - t68*(t23 - 2*t24));
-    H[35] = H[77] = t64*(6*rx_2*ry_2*t15 - t100*t119*t77 + 2*t100*t40*t54*t85 + 2*t105*t40*t54*t77 - t12*t127 - t128 - t46*(p_poisson*t102*t83 - t101*t176 + t101*t83 - t102*t80 - t103*t179) - t68*(t10 + t11));
-    H[36] = H[92] = t108*(t139 - t176*t26 + t183 - t185*t26);
-    H[37] = H[107] = t108*(p_poisson*t22*t80 - ry_0*t32 - ry_0*t38 + 2*t106*t180*t22*t45 - t186);
-    H[38] = H[122] = -t187*(t176 + t185 - t81 + t82);
-    H[39] = H[137] = t108*(p_poisson*t183 + t142 - t188*t26 - t26*t80);
-    H[40] = H[152] = t108*(-p_poisson*t186 - ry_0*t34 - ry_0*t60 + 2*t110*t180*t22*t45 + t22*t80);
-    H[41] = H[167] = t187*(t178 - t188 - t78 + t79);
-    H[42] = H[182] = t112*(t160*(ry_1*t164 + t26*t84) - t190*t77);
-    H[43] = H[197] = t113*(-t143*t180*t22 + t175 + t22*t84);
-    H[44] = H[212] = -t191*(t143*t77 + t84);
-    H[48] = t64*(6*t0*t15 - t119*(t86*t86) - t149*t86*t92 - t192 - t194 + t3*t39*t40*t54 - t46*(2*t193*t87 - t37*(t91*t91) + (t87*t87) + (t88*t88)) - 18*t5);
-    H[49] = H[63] = t64*(6*rx_0*rx_1*t15 - rx_1*t197 - ry_1*t195 + 4*t118*t39*t40*t86*t93 - t182*t86 + 2*t40*t54*t92*t93 - t46*(2*t15*t91*t98 - t193*t94 - t196*t95 - t87*t94 - t88*t95));
-    H[50] = H[78] = t64*(6*rx_0*rx_2*t15 - rx_2*t197 - ry_2*t195 + 4*t100*t118*t39*t40*t86 + 2*t100*t40*t54*t92 - t105*t131*t86 - t46*(t101*t193 + t101*t87 + t102*t196 + t102*t88 - t103*t37*t91));
-    H[51] = H[93] = t134*(t193 - t199 + t87);
-    H[52] = H[108] = t108*(2*t106*t22*t45*t86 - t193*t22 - t200 - t201);
-    H[53] = H[123] = t108*(p_poisson*rx_1*t163 - p_poisson*t203 + rx_1*t162 - t199*t30 - t202);
-    H[54] = H[138] = t134*(t196 - t204 + t88);
-    H[55] = H[153] = t108*(-p_poisson*t200 + 2*t110*t22*t45*t86 - t205 - t22*t88);
-    H[56] = H[168] = t108*(p_poisson*rx_1*t162 - p_poisson*t202 + rx_1*t163 - t203 - t204*t30);
-    H[57] = H[183] = t145*(t206 - t89 + t90);
-    H[58] = H[198] = t113*(rx_2*t36 - t206*t22 + t22*t91);
-    H[59] = H[213] = t113*(-t207 + 2*t30*t36*t45*t86 - t30*t91);
-    H[64] = t64*(6*t1*t15 - t119*(t93*t93) - t194 - t208 + t39*t40*t54*(t0 + t2) + 4*t40*t54*t93*t99 - t46*(2*t209*t94 - t37*(t98*t98) + (t94*t94) + (t95*t95)) - 18*t6);
-    H[65] = H[79] = t64*(6*rx_1*rx_2*t15 - t100*t181 + 2*t100*t40*t54*t99 + 2*t105*t40*t54*t93 - t150*t68 - 12*t153 - t46*(-t101*t209 - t101*t94 - t102*t210 - t102*t95 + 2*t103*t15*t98));
-    H[66] = H[94] = t108*(t201 - t209*t26 - t211 + t213*t26);
-    H[67] = H[109] = t169*(t209 - t213 + t94);
-    H[68] = H[124] = t108*(-rx_0*t32 - rx_0*t38 + 2*t106*t30*t45*t93 - t209*t30 - t214);
-    H[69] = H[139] = t108*(-p_poisson*t211 + t205 + t215*t26 - t26*t95);
-    H[70] = H[154] = t169*(t210 - t215 + t95);
-    H[71] = H[169] = t108*(-p_poisson*t214 - rx_0*t34 - rx_0*t60 + 2*t110*t30*t45*t93 - t30*t95);
-    H[72] = H[184] = t112*(t160*(rx_2*t164 - t26*t98) - t190*t93);
-    H[73] = H[199] = t174*(t216 - t96 + t97);
-    H[74] = H[214] = t113*(rx_0*t36 - t216*t30 + t30*t98);
-    H[80] = t64*(-(t100*t100)*t119 + 4*t100*t105*t40*t54 + 6*t15*t2 - t18 - t192 - t208 + t39*t40*t54*(t0 + t1) - t46*((t101*t101) + 2*t101*t217 + (t102*t102) - (t103*t103)*t37) - 18*t7 + 6);
-    H[81] = H[95] = t108*(-rx_1*t32 - rx_1*t38 + t217*t26 + t218 + t220*t26);
-    H[82] = H[110] = t108*(p_poisson*rx_0*t163 - p_poisson*t222 + rx_0*t162 - t22*t220 - t221);
-    H[83] = H[125] = t187*(t101 + t217 + t220);
-    H[84] = H[140] = t108*(p_poisson*t218 - rx_1*t34 - rx_1*t60 + t102*t26 + t223*t26);
-    H[85] = H[155] = t108*(p_poisson*rx_0*t162 - p_poisson*t221 + rx_0*t163 - t22*t223 - t222);
-    H[86] = H[170] = t187*(p_poisson*t101 + t102 + t223);
-    H[87] = H[185] = t113*(-t103*t26 + t207 - t224*t26);
-    H[88] = H[200] = t112*(t100*t189*t22 + t160*(rx_0*t164 + t103*t52));
-    H[89] = H[215] = -t191*(t103 + t224);
-    H[96] = t226;
-    H[97] = H[111] = t227;
-    H[98] = H[126] = t229;
-    H[99] = H[141] = -p_poisson*t225;
-    H[100] = H[156] = t230;
-    H[101] = H[171] = t231;
-    H[112] = t233;
-    H[113] = H[127] = t234;
-    H[114] = H[142] = t230;
-    H[115] = H[157] = -p_poisson*t232;
-    H[116] = H[172] = t235;
-    H[128] = t237;
-    H[129] = H[143] = t231;
-    H[130] = H[158] = t235;
-    H[131] = H[173] = -p_poisson*t236;
-    H[144] = t226;
-    H[145] = H[159] = t227;
-    H[146] = H[174] = t229;
-    H[160] = t233;
-    H[161] = H[175] = t234;
-    H[176] = t237;
-    H[192] = t113*t43;
-    H[193] = H[207] = -t145*t22;
-    H[194] = H[222] = t145*t30;
-    H[208] = t113*t42;
-    H[209] = H[223] = -t174*t30;
-    H[224] = t113*t41;
+    for (int lane = 0; lane < LANES; ++lane) {
+        const double rx_0 = v[0][lane];
+        const double rx_1 = v[1][lane];
+        const double rx_2 = v[2][lane];
+        const double ry_0 = v[3][lane];
+        const double ry_1 = v[4][lane];
+        const double ry_2 = v[5][lane];
+        const double rxx_0 = v[6][lane];
+        const double rxx_1 = v[7][lane];
+        const double rxx_2 = v[8][lane];
+        const double ryy_0 = v[9][lane];
+        const double ryy_1 = v[10][lane];
+        const double ryy_2 = v[11][lane];
+        const double rxy_0 = v[12][lane];
+        const double rxy_1 = v[13][lane];
+        const double rxy_2 = v[14][lane];
+        (void)rx_0;
+        (void)rx_1;
+        (void)rx_2;
+        (void)ry_0;
+        (void)ry_1;
+        (void)ry_2;
+        (void)rxx_0;
+        (void)rxx_1;
+        (void)rxx_2;
+        (void)ryy_0;
+        (void)ryy_1;
+        (void)ryy_2;
+        (void)rxy_0;
+        (void)rxy_1;
+        (void)rxy_2;
+        const double t0 = (rx_0*rx_0);
+        const double t1 = (rx_1*rx_1);
+        const double t2 = (rx_2*rx_2);
+        const double t3 = t1 + t2;
+        const double t4 = t0 + t3 - 1;
+        const double t5 = (ry_0*ry_0);
+        const double t6 = (ry_1*ry_1);
+        const double t7 = (ry_2*ry_2);
+        const double t8 = t6 + t7;
+        const double t9 = t5 + t8 - 1;
+        const double t10 = rx_0*ry_0;
+        const double t11 = rx_1*ry_1;
+        const double t12 = rx_2*ry_2;
+        const double t13 = t11 + t12;
+        const double t14 = t10 + t13;
+        const double t15 = p_poisson - 1;
+        const double t16 = 6*t15;
+        const double t17 = 6*t4;
+        const double t18 = p_poisson*t17;
+        const double t19 = rx_0*ry_2;
+        const double t20 = rx_2*ry_0;
+        const double t21 = -t20;
+        const double t22 = t19 + t21;
+        const double t23 = rx_1*ry_2;
+        const double t24 = rx_2*ry_1;
+        const double t25 = -t24;
+        const double t26 = t23 + t25;
+        const double t27 = rx_0*ry_1;
+        const double t28 = rx_1*ry_0;
+        const double t29 = -t28;
+        const double t30 = t27 + t29;
+        const double t31 = rxx_0*t26 + rxx_2*t30;
+        const double t32 = -rxx_1*t22 + t31;
+        const double t33 = ryy_0*t26 + ryy_2*t30;
+        const double t34 = -ryy_1*t22 + t33;
+        const double t35 = rxy_0*t26 + rxy_2*t30;
+        const double t36 = -rxy_1*t22 + t35;
+        const double t37 = 2*t15;
+        const double t38 = p_poisson*t34;
+        const double t39 = (t32*t32) + 2*t32*t38 + (t34*t34) - (t36*t36)*t37;
+        const double t40 = (p_h*p_h);
+        const double t41 = (t30*t30);
+        const double t42 = (t22*t22);
+        const double t43 = (t26*t26);
+        const double t44 = t41 + t42 + t43;
+        const double t45 = (1.0/t44);
+        const double t46 = t40*t45;
+        const double t47 = p_young/((p_poisson*p_poisson) - 1);
+        const double t48 = p_h*t47;
+        const double t49 = 6*t9;
+        const double t50 = p_poisson*t49;
+        const double t51 = ry_1*t30;
+        const double t52 = -t22;
+        const double t53 = -ry_2*t52 + t51;
+        const double t54 = (1.0/(t44*t44));
+        const double t55 = ry_1*ryy_2;
+        const double t56 = ry_2*ryy_1;
+        const double t57 = t55 - t56;
+        const double t58 = rxx_2*ry_1;
+        const double t59 = rxx_1*ry_2 - t58;
+        const double t60 = p_poisson*t32;
+        const double t61 = rxy_1*ry_2 - rxy_2*ry_1;
+        const double t62 = t36*t37;
+        const double t63 = -t32*t59 + t34*t57 - t38*t59 + t57*t60 + t61*t62;
+        const double t64 = (0.08333333333333333)*t48;
+        const double t65 = t14*t16;
+        const double t66 = ry_0*t30 - ry_2*t26;
+        const double t67 = t39*t40;
+        const double t68 = t54*t67;
+        const double t69 = ry_0*ryy_2;
+        const double t70 = ry_2*ryy_0;
+        const double t71 = t69 - t70;
+        const double t72 = rxx_2*ry_0;
+        const double t73 = rxx_0*ry_2 - t72;
+        const double t74 = rxy_0*ry_2 - rxy_2*ry_0;
+        const double t75 = p_poisson*t34*t73 + t32*t73 - t34*t71 - t60*t71 - t62*t74;
+        const double t76 = ry_1*t26;
+        const double t77 = ry_0*t52 - t76;
+        const double t78 = ry_0*ryy_1;
+        const double t79 = ry_1*ryy_0;
+        const double t80 = t78 - t79;
+        const double t81 = rxx_0*ry_1;
+        const double t82 = rxx_1*ry_0;
+        const double t83 = t81 - t82;
+        const double t84 = rxy_0*ry_1 - rxy_1*ry_0;
+        const double t85 = -t32*t83 + t34*t80 - t38*t83 + t60*t80 + t62*t84;
+        const double t86 = rx_1*t30 + rx_2*t22;
+        const double t87 = rx_1*rxx_2 - rx_2*rxx_1;
+        const double t88 = rx_1*ryy_2 - rx_2*ryy_1;
+        const double t89 = rx_1*rxy_2;
+        const double t90 = rx_2*rxy_1;
+        const double t91 = t89 - t90;
+        const double t92 = 2*t15*t36*t91 - t32*t87 - t34*t88 - t38*t87 - t60*t88;
+        const double t93 = rx_0*t30 - rx_2*t26;
+        const double t94 = rx_0*rxx_2 - rx_2*rxx_0;
+        const double t95 = rx_0*ryy_2 - rx_2*ryy_0;
+        const double t96 = rx_0*rxy_2;
+        const double t97 = rx_2*rxy_0;
+        const double t98 = t96 - t97;
+        const double t99 = t32*t94 + t34*t95 + t38*t94 + t60*t95 - t62*t98;
+        const double t100 = rx_0*t22 + rx_1*t26;
+        const double t101 = rx_0*rxx_1 - rx_1*rxx_0;
+        const double t102 = rx_0*ryy_1 - rx_1*ryy_0;
+        const double t103 = rx_0*rxy_1 - rx_1*rxy_0;
+        const double t104 = t101*t32 + t101*t38 + t102*t34 + t102*t60 - 2*t103*t15*t36;
+        const double t105 = -t104;
+        const double t106 = t32 + t38;
+        const double t107 = (p_h*p_h*p_h)*t45*t47;
+        const double t108 = (0.08333333333333333)*t107;
+        const double t109 = t106*t108;
+        const double t110 = t34 + t60;
+        const double t111 = t108*t110;
+        const double t112 = (0.16666666666666666)*t107;
+        const double t113 = t112*t15;
+        const double t114 = t113*t36;
+        const double t115 = t22*t36;
+        const double t116 = 6*t1;
+        const double t117 = p_poisson*t57;
+        const double t118 = (1.0/(t44*t44*t44));
+        const double t119 = 4*t118*t67;
+        const double t120 = 6*t2 + t50 - 6;
+        const double t121 = 12*rx_0;
+        const double t122 = p_poisson*t59;
+        const double t123 = t37*t61;
+        const double t124 = ry_0*t68;
+        const double t125 = t40*t54;
+        const double t126 = 2*t125*t63;
+        const double t127 = 12*p_poisson;
+        const double t128 = -6*t14*t15;
+        const double t129 = ry_2*t22 + t51;
+        const double t130 = t119*t129;
+        const double t131 = 2*t125;
+        const double t132 = t129*t131;
+        const double t133 = rxx_1*t32 + rxx_1*t38 - rxy_1*t62 + ryy_1*t34 + ryy_1*t60;
+        const double t134 = t108*t26;
+        const double t135 = t22*t59;
+        const double t136 = 2*t45;
+        const double t137 = t129*t136;
+        const double t138 = ry_2*t32 + ry_2*t38;
+        const double t139 = ry_1*t32 + ry_1*t38;
+        const double t140 = t110*t137;
+        const double t141 = ry_2*t34 + ry_2*t60;
+        const double t142 = ry_1*t34 + ry_1*t60;
+        const double t143 = t136*t36;
+        const double t144 = t143*t53;
+        const double t145 = t113*t26;
+        const double t146 = ry_2*t36;
+        const double t147 = 6*t0;
+        const double t148 = p_poisson*t71;
+        const double t149 = 4*t125;
+        const double t150 = rx_1*rx_2;
+        const double t151 = p_poisson*t73;
+        const double t152 = t37*t74;
+        const double t153 = ry_1*ry_2;
+        const double t154 = t131*t66;
+        const double t155 = t119*t66;
+        const double t156 = t131*t75;
+        const double t157 = -t87;
+        const double t158 = -t88;
+        const double t159 = -t71;
+        const double t160 = -t15;
+        const double t161 = 2*t160;
+        const double t162 = rxx_1*t52 + t31;
+        const double t163 = ryy_1*t52 + t33;
+        const double t164 = rxy_1*t52 + t35;
+        const double t165 = rxx_0*t32 + rxx_0*t38 - rxy_0*t62 + ryy_0*t34 + ryy_0*t60;
+        const double t166 = t26*t73;
+        const double t167 = t136*t66;
+        const double t168 = t106*t167;
+        const double t169 = t108*t22;
+        const double t170 = t30*t73;
+        const double t171 = t159*t30;
+        const double t172 = t110*t167;
+        const double t173 = t143*t66;
+        const double t174 = t113*t22;
+        const double t175 = ry_0*t36;
+        const double t176 = p_poisson*t80;
+        const double t177 = t131*t85;
+        const double t178 = p_poisson*t83;
+        const double t179 = t37*t84;
+        const double t180 = ry_0*t22 + t76;
+        const double t181 = t119*t93;
+        const double t182 = t131*t99;
+        const double t183 = t26*t83;
+        const double t184 = t136*t180;
+        const double t185 = t106*t184;
+        const double t186 = t22*t83;
+        const double t187 = t108*t30;
+        const double t188 = t110*t184;
+        const double t189 = t45*t62;
+        const double t190 = t189*t26;
+        const double t191 = t113*t30;
+        const double t192 = 6*t6;
+        const double t193 = p_poisson*t88;
+        const double t194 = t18 + 6*t7 - 6;
+        const double t195 = 12*ry_0;
+        const double t196 = p_poisson*t87;
+        const double t197 = rx_0*t68;
+        const double t198 = t136*t86;
+        const double t199 = t106*t198;
+        const double t200 = t22*t87;
+        const double t201 = rx_2*t32 + rx_2*t38;
+        const double t202 = t157*t30;
+        const double t203 = t158*t30;
+        const double t204 = t110*t198;
+        const double t205 = rx_2*t34 + rx_2*t60;
+        const double t206 = t143*t86;
+        const double t207 = rx_1*t36;
+        const double t208 = 6*t5;
+        const double t209 = p_poisson*t95;
+        const double t210 = p_poisson*t94;
+        const double t211 = t26*t94;
+        const double t212 = t136*t93;
+        const double t213 = t106*t212;
+        const double t214 = t30*t94;
+        const double t215 = t110*t212;
+        const double t216 = t143*t93;
+        const double t217 = p_poisson*t102;
+        const double t218 = t101*t26;
+        const double t219 = t100*t136;
+        const double t220 = t106*t219;
+        const double t221 = -t101*t52;
+        const double t222 = -t102*t52;
+        const double t223 = t110*t219;
+        const double t224 = t100*t143;
+        const double t225 = t108*t43;
+        const double t226 = -t225;
+        const double t227 = t134*t22;
+        const double t228 = t134*t30;
+        const double t229 = -t228;
+        const double t230 = p_poisson*t227;
+        const double t231 = -p_poisson*t228;
+        const double t232 = t108*t42;
+        const double t233 = -t232;
+        const double t234 = t169*t30;
+        const double t235 = p_poisson*t234;
+        const double t236 = t108*t41;
+        const double t237 = -t236;
+        W[lane] = -0.041666666666666664*t48*(-(t14*t14)*t16 + t18*t9 + t39*t46 + 3*(t4*t4) + 3*(t9*t9));
+        dW[0][lane] = t64*(-rx_0*t17 - rx_0*t50 + 6*ry_0*t14*t15 + t39*t40*t53*t54 - t46*t63);
+        dW[1][lane] = -t64*(rx_1*t17 + rx_1*t50 - ry_1*t65 + t46*t75 + t66*t68);
+        dW[2][lane] = t64*(-rx_2*t17 - rx_2*t50 + 6*ry_2*t14*t15 + t39*t40*t54*t77 - t46*t85);
+        dW[3][lane] = -t64*(-rx_0*t65 + ry_0*t18 + ry_0*t49 + t46*t92 + t68*t86);
+        dW[4][lane] = t64*(6*rx_1*t14*t15 - ry_1*t18 - ry_1*t49 + t39*t40*t54*t93 - t46*t99);
+        dW[5][lane] = t64*(6*rx_2*t14*t15 - ry_2*t18 - ry_2*t49 + t100*t39*t40*t54 - t105*t46);
+        dW[6][lane] = -t109*t26;
+        dW[7][lane] = t109*t22;
+        dW[8][lane] = -t109*t30;
+        dW[9][lane] = -t111*t26;
+        dW[10][lane] = t111*t22;
+        dW[11][lane] = -t111*t30;
+        dW[12][lane] = t114*t26;
+        dW[13][lane] = -t113*t115;
+        dW[14][lane] = t114*t30;
+        H[0][lane] = t64*(-18*t0 - t116 - t119*(t53*t53) - t120 + 6*t15*t5 + t39*t40*t54*t8 + 4*t40*t53*t54*t63 - t46*(-2*t117*t59 - t37*(t61*t61) + (t57*t57) + (t59*t59)));
+        H[1][lane] = t64*(-rx_1*t121 + 6*ry_0*ry_1*t15 - ry_1*t124 + 4*t118*t39*t40*t53*t66 - t126*t66 + 2*t40*t53*t54*t75 - t46*(t117*t73 + t122*t71 + t123*t74 - t57*t71 - t59*t73));
+        H[2][lane] = t64*(-rx_2*t121 + 6*ry_0*ry_2*t15 - ry_2*t124 - t119*t53*t77 + 2*t40*t53*t54*t85 + 2*t40*t54*t63*t77 - t46*(-t117*t83 - t122*t80 - t123*t84 + t57*t80 + t59*t83));
+        H[3][lane] = t64*(6*rx_0*ry_0*t15 - t10*t127 + 4*t118*t39*t40*t53*t86 - t126*t86 - t128 - t13*t68 + 2*t40*t53*t54*t92 - t46*(p_poisson*t59*t88 - t117*t87 - t123*t91 - t57*t88 + t59*t87));
+        H[4][lane] = t64*(t126*t93 - t127*t27 - t130*t93 + t132*t99 + t16*t28 - t46*(rxx_2*t32 + rxx_2*t38 - rxy_2*t62 + ryy_2*t34 + ryy_2*t60 + t117*t94 - t122*t95 + t123*t98 + t57*t95 - t59*t94) + t68*(2*t27 + t29));
+        H[5][lane] = t64*(t100*t126 - t100*t130 - t104*t132 - t127*t19 + t16*t20 + t46*(t101*t117 - t101*t59 - t102*t122 + t102*t57 + t103*t123 + t133) + t68*(2*t19 + t21));
+        H[6][lane] = t134*(rxx_1*ry_2 + 2*t106*t129*t45 - t117 - t58);
+        H[7][lane] = t108*(-t106*t137*t22 + t117*t22 - t135 + t138);
+        H[8][lane] = t108*(2*t106*t129*t30*t45 - t117*t30 - t139 + t30*t59);
+        H[9][lane] = t134*(t122 + t140 - t55 + t56);
+        H[10][lane] = t108*(-p_poisson*t135 - t140*t22 + t141 + t22*t57);
+        H[11][lane] = t108*(p_poisson*t30*t59 + 2*t110*t129*t30*t45 - t142 - t30*t57);
+        H[12][lane] = -t145*(t144 + t61);
+        H[13][lane] = t113*(t115*t137 - t146 + t22*t61);
+        H[14][lane] = -t113*(-ry_1*t36 + t144*t30 + t30*t61);
+        H[16][lane] = t64*(-18*t1 - t119*(t66*t66) - t120 - t147 - t149*t66*t75 + 6*t15*t6 + t39*t40*t54*(t5 + t7) - t46*(-2*t148*t73 - t37*(t74*t74) + (t71*t71) + (t73*t73)));
+        H[17][lane] = t64*(6*ry_1*ry_2*t15 + 4*t118*t39*t40*t66*t77 - 12*t150 - t153*t68 - t154*t85 + 2*t40*t54*t75*t77 - t46*(t148*t83 + t151*t80 + t152*t84 - t71*t80 - t73*t83));
+        H[18][lane] = t64*(6*rx_0*ry_1*t15 - t127*t28 - t154*t92 - t155*t86 - t156*t86 + t40*t45*(p_poisson*rxx_2*t163 + p_poisson*ryy_2*t162 - p_poisson*t157*t159 + rxx_2*t162 + rxy_2*t161*t164 + ryy_2*t163 - t151*t158 - t157*t73 - t158*t159 + t161*t74*t91) - t68*(t27 - 2*t28));
+        H[19][lane] = t64*(6*rx_1*ry_1*t15 - t11*t127 + 4*t118*t39*t40*t66*t93 - t128 - t154*t99 + 2*t40*t54*t75*t93 - t46*(p_poisson*t73*t95 - t148*t94 - t152*t98 - t71*t95 + t73*t94) - t68*(t10 + t12));
+        H[20][lane] = t64*(t100*t155 + t100*t156 - t105*t154 - t127*t23 + t16*t24 - t46*(t101*t148 - t101*t73 - t102*t151 + t102*t71 + t103*t152 + t165) + t68*(2*t23 + t25));
+        H[21][lane] = -t108*(t138 - t148*t26 + t166 + t168*t26);
+        H[22][lane] = t169*(rxx_0*ry_2 + 2*t106*t45*t66 - t148 - t72);
+        H[23][lane] = t108*(p_poisson*ry_0*t163 - p_poisson*t171 + ry_0*t162 - t168*t30 - t170);
+        H[24][lane] = -t108*(p_poisson*t166 + t141 + t172*t26 - t26*t71);
+        H[25][lane] = t169*(t151 + t172 - t69 + t70);
+        H[26][lane] = t108*(p_poisson*ry_0*t162 - p_poisson*t170 + ry_0*t163 - t171 - t172*t30);
+        H[27][lane] = t113*(t146 + t173*t26 + t26*t74);
+        H[28][lane] = -t174*(t173 + t74);
+        H[29][lane] = t113*(t173*t30 - t175 + t30*t74);
+        H[32][lane] = t64*(-t116 - t119*(t77*t77) - t147 + 6*t15*t7 - 18*t2 + t39*t40*t54*(t5 + t6) + 4*t40*t54*t77*t85 - t46*(-2*t176*t83 - t37*(t84*t84) + (t80*t80) + (t83*t83)) - t50 + 6);
+        H[33][lane] = t64*(6*rx_0*ry_2*t15 + 4*t118*t39*t40*t77*t86 - t127*t20 - t177*t86 + 2*t40*t54*t77*t92 - t46*(t133 - t176*t87 + t178*t88 - t179*t91 - t80*t88 + t83*t87) - t68*(t19 - 2*t20));
+        H[34][lane] = t64*(-t127*t24 + t16*t23 + t177*t93 + t180*t181 - t180*t182 + t46*(t165 - t176*t94 + t178*t95 - t179*t98 - t80*t95 + t83*t94) - t68*(t23 - 2*t24));
+        H[35][lane] = t64*(6*rx_2*ry_2*t15 - t100*t119*t77 + 2*t100*t40*t54*t85 + 2*t105*t40*t54*t77 - t12*t127 - t128 - t46*(p_poisson*t102*t83 - t101*t176 + t101*t83 - t102*t80 - t103*t179) - t68*(t10 + t11));
+        H[36][lane] = t108*(t139 - t176*t26 + t183 - t185*t26);
+        H[37][lane] = t108*(p_poisson*t22*t80 - ry_0*t32 - ry_0*t38 + 2*t106*t180*t22*t45 - t186);
+        H[38][lane] = -t187*(t176 + t185 - t81 + t82);
+        H[39][lane] = t108*(p_poisson*t183 + t142 - t188*t26 - t26*t80);
+        H[40][lane] = t108*(-p_poisson*t186 - ry_0*t34 - ry_0*t60 + 2*t110*t180*t22*t45 + t22*t80);
+        H[41][lane] = t187*(t178 - t188 - t78 + t79);
+        H[42][lane] = t112*(t160*(ry_1*t164 + t26*t84) - t190*t77);
+        H[43][lane] = t113*(-t143*t180*t22 + t175 + t22*t84);
+        H[44][lane] = -t191*(t143*t77 + t84);
+        H[48][lane] = t64*(6*t0*t15 - t119*(t86*t86) - t149*t86*t92 - t192 - t194 + t3*t39*t40*t54 - t46*(2*t193*t87 - t37*(t91*t91) + (t87*t87) + (t88*t88)) - 18*t5);
+        H[49][lane] = t64*(6*rx_0*rx_1*t15 - rx_1*t197 - ry_1*t195 + 4*t118*t39*t40*t86*t93 - t182*t86 + 2*t40*t54*t92*t93 - t46*(2*t15*t91*t98 - t193*t94 - t196*t95 - t87*t94 - t88*t95));
+        H[50][lane] = t64*(6*rx_0*rx_2*t15 - rx_2*t197 - ry_2*t195 + 4*t100*t118*t39*t40*t86 + 2*t100*t40*t54*t92 - t105*t131*t86 - t46*(t101*t193 + t101*t87 + t102*t196 + t102*t88 - t103*t37*t91));
+        H[51][lane] = t134*(t193 - t199 + t87);
+        H[52][lane] = t108*(2*t106*t22*t45*t86 - t193*t22 - t200 - t201);
+        H[53][lane] = t108*(p_poisson*rx_1*t163 - p_poisson*t203 + rx_1*t162 - t199*t30 - t202);
+        H[54][lane] = t134*(t196 - t204 + t88);
+        H[55][lane] = t108*(-p_poisson*t200 + 2*t110*t22*t45*t86 - t205 - t22*t88);
+        H[56][lane] = t108*(p_poisson*rx_1*t162 - p_poisson*t202 + rx_1*t163 - t203 - t204*t30);
+        H[57][lane] = t145*(t206 - t89 + t90);
+        H[58][lane] = t113*(rx_2*t36 - t206*t22 + t22*t91);
+        H[59][lane] = t113*(-t207 + 2*t30*t36*t45*t86 - t30*t91);
+        H[64][lane] = t64*(6*t1*t15 - t119*(t93*t93) - t194 - t208 + t39*t40*t54*(t0 + t2) + 4*t40*t54*t93*t99 - t46*(2*t209*t94 - t37*(t98*t98) + (t94*t94) + (t95*t95)) - 18*t6);
+        H[65][lane] = t64*(6*rx_1*rx_2*t15 - t100*t181 + 2*t100*t40*t54*t99 + 2*t105*t40*t54*t93 - t150*t68 - 12*t153 - t46*(-t101*t209 - t101*t94 - t102*t210 - t102*t95 + 2*t103*t15*t98));
+        H[66][lane] = t108*(t201 - t209*t26 - t211 + t213*t26);
+        H[67][lane] = t169*(t209 - t213 + t94);
+        H[68][lane] = t108*(-rx_0*t32 - rx_0*t38 + 2*t106*t30*t45*t93 - t209*t30 - t214);
+        H[69][lane] = t108*(-p_poisson*t211 + t205 + t215*t26 - t26*t95);
+        H[70][lane] = t169*(t210 - t215 + t95);
+        H[71][lane] = t108*(-p_poisson*t214 - rx_0*t34 - rx_0*t60 + 2*t110*t30*t45*t93 - t30*t95);
+        H[72][lane] = t112*(t160*(rx_2*t164 - t26*t98) - t190*t93);
+        H[73][lane] = t174*(t216 - t96 + t97);
+        H[74][lane] = t113*(rx_0*t36 - t216*t30 + t30*t98);
+        H[80][lane] = t64*(-(t100*t100)*t119 + 4*t100*t105*t40*t54 + 6*t15*t2 - t18 - t192 - t208 + t39*t40*t54*(t0 + t1) - t46*((t101*t101) + 2*t101*t217 + (t102*t102) - (t103*t103)*t37) - 18*t7 + 6);
+        H[81][lane] = t108*(-rx_1*t32 - rx_1*t38 + t217*t26 + t218 + t220*t26);
+        H[82][lane] = t108*(p_poisson*rx_0*t163 - p_poisson*t222 + rx_0*t162 - t22*t220 - t221);
+        H[83][lane] = t187*(t101 + t217 + t220);
+        H[84][lane] = t108*(p_poisson*t218 - rx_1*t34 - rx_1*t60 + t102*t26 + t223*t26);
+        H[85][lane] = t108*(p_poisson*rx_0*t162 - p_poisson*t221 + rx_0*t163 - t22*t223 - t222);
+        H[86][lane] = t187*(p_poisson*t101 + t102 + t223);
+        H[87][lane] = t113*(-t103*t26 + t207 - t224*t26);
+        H[88][lane] = t112*(t100*t189*t22 + t160*(rx_0*t164 + t103*t52));
+        H[89][lane] = -t191*(t103 + t224);
+        H[96][lane] = t226;
+        H[97][lane] = t227;
+        H[98][lane] = t229;
+        H[99][lane] = -p_poisson*t225;
+        H[100][lane] = t230;
+        H[101][lane] = t231;
+        H[112][lane] = t233;
+        H[113][lane] = t234;
+        H[114][lane] = t230;
+        H[115][lane] = -p_poisson*t232;
+        H[116][lane] = t235;
+        H[128][lane] = t237;
+        H[129][lane] = t231;
+        H[130][lane] = t235;
+        H[131][lane] = -p_poisson*t236;
+        H[144][lane] = t226;
+        H[145][lane] = t227;
+        H[146][lane] = t229;
+        H[160][lane] = t233;
+        H[161][lane] = t234;
+        H[176][lane] = t237;
+        H[192][lane] = t113*t43;
+        H[193][lane] = -t145*t22;
+        H[194][lane] = t145*t30;
+        H[208][lane] = t113*t42;
+        H[209][lane] = -t174*t30;
+        H[224][lane] = t113*t41;
+    }
 }
 
 int pz_shell_point(int n, const double *g, const double *param, double *W, double *dW, double *H)
 {
     static const int g_index[NV] = { 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14 };
     for (int i = 0; i < n; ++i) {
-        double v[NV], w, dw[NV], h[NV * NV];
-        for (int a = 0; a < NV; ++a) v[a] = g[18 * (ptrdiff_t)i + g_index[a]];
-        point_wgh(v, param, &w, dw, h);
-        if (W) W[i] = w;
+        double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES] = {{0.0}};
+        for (int a = 0; a < NV; ++a)
+            for (int lane = 0; lane < LANES; ++lane) v[a][lane] = g[18 * (ptrdiff_t)i + g_index[a]];
+        points_wgh(v, param, w, dw, h);
+        if (W) W[i] = w[0];
         if (dW) {
             for (int a = 0; a < 18; ++a) dW[18 * (ptrdiff_t)i + a] = 0.0;
-            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a];
+            for (int a = 0; a < NV; ++a) dW[18 * (ptrdiff_t)i + g_index[a]] = dw[a][0];
         }
         if (H) {
             double *hi = H + 324 * (ptrdiff_t)i;
             for (int a = 0; a < 324; ++a) hi[a] = 0.0;
             for (int a = 0; a < NV; ++a)
-                for (int b = 0; b < NV; ++b) hi[18 * g_index[a] + g_index[b]] = h[NV * a + b];
+                for (int b = a; b < NV; ++b)
+                    hi[18 * g_index[a] + g_index[b]] = hi[18 * g_index[b] + g_index[a]] = h[NV * a + b][0];
         }
-        if (!isfinite(w)) return 1 + i;
+        if (!isfinite(w[0])) return 1 + i;
     }
     return 0;
 }
@@ -616,140 +635,335 @@ int pz_shell_element(int n_elem, int n_qp, const double *restrict tab, const dou
         static const int pair[3][3] = { {0, 1, 2}, {1, 3, 4}, {2, 4, 5} };
         double kpp[6][12][12];
         if (ke) for (int i = 0; i < 6 * 144; ++i) (&kpp[0][0][0])[i] = 0.0;
-        for (int q = 0; q < n_qp; ++q) {
-            const double *tq = tab + 72 * (ptrdiff_t)q;
-            const double wt = wq[q];
-            double v[NV], w, dw[NV], h[NV * NV];
-            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
-                for (int c = 0; c < 3; ++c) {
-                    double s = 0.0;
-                    for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
-                    v[3 * a + c] = s;
+        for (int q0 = 0; q0 < n_qp; q0 += LANES) {
+            const int nl = n_qp - q0 < LANES ? n_qp - q0 : LANES;
+            double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES];
+            /* the batch's shape-function rows and H D products, for the K_PP update below */
+            double dTb[LANES * NM][12], g3b[6][LANES * NM][12];
+            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities; lanes past the
+             * last point repeat it (finite values whose results are not used) */
+            for (int lane = 0; lane < LANES; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + (lane < nl ? lane : nl - 1));
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int c = 0; c < 3; ++c) {
+                        double s = 0.0;
+                        for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
+                        v[3 * a + c][lane] = s;
+                    }
                 }
             }
-            if (ke) point_wgh(v, param, &w, dw, h);
-            else if (f) point_wg(v, param, &w, dw);
-            else point_w(v, param, &w);
-            we += wt * w;
-            if (!f && !ke) continue;
-            /* f += w Bᵀ dW */
-            for (int a = 0; a < NM; ++a) {
-                const double *da = tq + 12 * mech_row[a];
+            if (ke) points_wgh(v, param, w, dw, h);
+            else if (f) points_wg(v, param, w, dw);
+            else points_w(v, param, w);
+            for (int lane = 0; lane < nl; ++lane) {
+                const double *tq = tab + 72 * (ptrdiff_t)(q0 + lane);
+                const double wt = wq[q0 + lane];
+                we += wt * w[lane];
+                if (!f && !ke) continue;
+                /* f += w Bᵀ dW */
+                for (int a = 0; a < NM; ++a) {
+                    const double *da = tq + 12 * mech_row[a];
+                    for (int k = 0; k < 12; ++k)
+                        for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c][lane];
+                }
+                if (!ke) continue;
+                /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
+                 * blocks whose innermost index runs over the 12 shape functions (contiguous, so
+                 * the compiler vectorizes it); written into K once per element, below. The
+                 * weight rides on the left factor (dTw, eTw). */
+                double dT[NM][12], dTw[NM][12]; /* dT[a][k] = D_a[k] */
+                for (int a = 0; a < NM; ++a)
+                    for (int k = 0; k < 12; ++k) {
+                        dT[a][k] = tq[12 * mech_row[a] + k];
+                        dTw[a][k] = wt * dT[a][k];
+                        dTb[NM * lane + a][k] = dT[a][k];
+                    }
+                /* g3b[pair(c,e)][NM lane + b][k] = w sum_a H[3a+c][3b+e] D_a[k], unrolled over
+                 * the structurally nonzero H entries only (codegen knows them) */
                 for (int k = 0; k < 12; ++k)
-                    for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c];
+                    g3b[0][NM * lane + 0][k] = h[0][lane] * dTw[0][k] + h[3][lane] * dTw[1][k] + h[6][lane] * dTw[2][k] + h[9][lane] * dTw[3][k] + h[12][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 0][k] = h[1][lane] * dTw[0][k] + h[18][lane] * dTw[1][k] + h[21][lane] * dTw[2][k] + h[24][lane] * dTw[3][k] + h[27][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 0][k] = h[2][lane] * dTw[0][k] + h[33][lane] * dTw[1][k] + h[36][lane] * dTw[2][k] + h[39][lane] * dTw[3][k] + h[42][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 0][k] = h[16][lane] * dTw[0][k] + h[19][lane] * dTw[1][k] + h[22][lane] * dTw[2][k] + h[25][lane] * dTw[3][k] + h[28][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 0][k] = h[17][lane] * dTw[0][k] + h[34][lane] * dTw[1][k] + h[37][lane] * dTw[2][k] + h[40][lane] * dTw[3][k] + h[43][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 0][k] = h[32][lane] * dTw[0][k] + h[35][lane] * dTw[1][k] + h[38][lane] * dTw[2][k] + h[41][lane] * dTw[3][k] + h[44][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 1][k] = h[3][lane] * dTw[0][k] + h[48][lane] * dTw[1][k] + h[51][lane] * dTw[2][k] + h[54][lane] * dTw[3][k] + h[57][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 1][k] = h[4][lane] * dTw[0][k] + h[49][lane] * dTw[1][k] + h[66][lane] * dTw[2][k] + h[69][lane] * dTw[3][k] + h[72][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 1][k] = h[5][lane] * dTw[0][k] + h[50][lane] * dTw[1][k] + h[81][lane] * dTw[2][k] + h[84][lane] * dTw[3][k] + h[87][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 1][k] = h[19][lane] * dTw[0][k] + h[64][lane] * dTw[1][k] + h[67][lane] * dTw[2][k] + h[70][lane] * dTw[3][k] + h[73][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 1][k] = h[20][lane] * dTw[0][k] + h[65][lane] * dTw[1][k] + h[82][lane] * dTw[2][k] + h[85][lane] * dTw[3][k] + h[88][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 1][k] = h[35][lane] * dTw[0][k] + h[80][lane] * dTw[1][k] + h[83][lane] * dTw[2][k] + h[86][lane] * dTw[3][k] + h[89][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 2][k] = h[6][lane] * dTw[0][k] + h[51][lane] * dTw[1][k] + h[96][lane] * dTw[2][k] + h[99][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 2][k] = h[7][lane] * dTw[0][k] + h[52][lane] * dTw[1][k] + h[97][lane] * dTw[2][k] + h[114][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 2][k] = h[8][lane] * dTw[0][k] + h[53][lane] * dTw[1][k] + h[98][lane] * dTw[2][k] + h[129][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 2][k] = h[22][lane] * dTw[0][k] + h[67][lane] * dTw[1][k] + h[112][lane] * dTw[2][k] + h[115][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 2][k] = h[23][lane] * dTw[0][k] + h[68][lane] * dTw[1][k] + h[113][lane] * dTw[2][k] + h[130][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 2][k] = h[38][lane] * dTw[0][k] + h[83][lane] * dTw[1][k] + h[128][lane] * dTw[2][k] + h[131][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 3][k] = h[9][lane] * dTw[0][k] + h[54][lane] * dTw[1][k] + h[99][lane] * dTw[2][k] + h[144][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 3][k] = h[10][lane] * dTw[0][k] + h[55][lane] * dTw[1][k] + h[100][lane] * dTw[2][k] + h[145][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 3][k] = h[11][lane] * dTw[0][k] + h[56][lane] * dTw[1][k] + h[101][lane] * dTw[2][k] + h[146][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 3][k] = h[25][lane] * dTw[0][k] + h[70][lane] * dTw[1][k] + h[115][lane] * dTw[2][k] + h[160][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 3][k] = h[26][lane] * dTw[0][k] + h[71][lane] * dTw[1][k] + h[116][lane] * dTw[2][k] + h[161][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 3][k] = h[41][lane] * dTw[0][k] + h[86][lane] * dTw[1][k] + h[131][lane] * dTw[2][k] + h[176][lane] * dTw[3][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[0][NM * lane + 4][k] = h[12][lane] * dTw[0][k] + h[57][lane] * dTw[1][k] + h[192][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[1][NM * lane + 4][k] = h[13][lane] * dTw[0][k] + h[58][lane] * dTw[1][k] + h[193][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[2][NM * lane + 4][k] = h[14][lane] * dTw[0][k] + h[59][lane] * dTw[1][k] + h[194][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[3][NM * lane + 4][k] = h[28][lane] * dTw[0][k] + h[73][lane] * dTw[1][k] + h[208][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[4][NM * lane + 4][k] = h[29][lane] * dTw[0][k] + h[74][lane] * dTw[1][k] + h[209][lane] * dTw[4][k];
+                for (int k = 0; k < 12; ++k)
+                    g3b[5][NM * lane + 4][k] = h[44][lane] * dTw[0][k] + h[89][lane] * dTw[1][k] + h[224][lane] * dTw[4][k];
             }
-            if (!ke) continue;
-            /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
-             * blocks whose innermost index runs over the 12 shape functions (contiguous, so
-             * the compiler vectorizes it); written into K once per element, below. */
-            for (int i = 0; i < NV * NV; ++i) h[i] *= wt;
-            double dT[NM][12]; /* dT[a][k] = D_a[k] */
-            for (int a = 0; a < NM; ++a)
-                for (int k = 0; k < 12; ++k) dT[a][k] = tq[12 * mech_row[a] + k];
-            /* g3[b][c][e][k] = sum_a H[3a+c][3b+e] D_a[k] for the pairs c <= e, unrolled over
-             * the structurally nonzero H entries only (codegen knows them) */
-            double g3[NM][3][3][12];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][0][k] = h[0] * dT[0][k] + h[45] * dT[1][k] + h[90] * dT[2][k] + h[135] * dT[3][k] + h[180] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][1][k] = h[1] * dT[0][k] + h[46] * dT[1][k] + h[91] * dT[2][k] + h[136] * dT[3][k] + h[181] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][0][2][k] = h[2] * dT[0][k] + h[47] * dT[1][k] + h[92] * dT[2][k] + h[137] * dT[3][k] + h[182] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][1][1][k] = h[16] * dT[0][k] + h[61] * dT[1][k] + h[106] * dT[2][k] + h[151] * dT[3][k] + h[196] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][1][2][k] = h[17] * dT[0][k] + h[62] * dT[1][k] + h[107] * dT[2][k] + h[152] * dT[3][k] + h[197] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[0][2][2][k] = h[32] * dT[0][k] + h[77] * dT[1][k] + h[122] * dT[2][k] + h[167] * dT[3][k] + h[212] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][0][k] = h[3] * dT[0][k] + h[48] * dT[1][k] + h[93] * dT[2][k] + h[138] * dT[3][k] + h[183] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][1][k] = h[4] * dT[0][k] + h[49] * dT[1][k] + h[94] * dT[2][k] + h[139] * dT[3][k] + h[184] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][0][2][k] = h[5] * dT[0][k] + h[50] * dT[1][k] + h[95] * dT[2][k] + h[140] * dT[3][k] + h[185] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][1][1][k] = h[19] * dT[0][k] + h[64] * dT[1][k] + h[109] * dT[2][k] + h[154] * dT[3][k] + h[199] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][1][2][k] = h[20] * dT[0][k] + h[65] * dT[1][k] + h[110] * dT[2][k] + h[155] * dT[3][k] + h[200] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[1][2][2][k] = h[35] * dT[0][k] + h[80] * dT[1][k] + h[125] * dT[2][k] + h[170] * dT[3][k] + h[215] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][0][0][k] = h[6] * dT[0][k] + h[51] * dT[1][k] + h[96] * dT[2][k] + h[141] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][0][1][k] = h[7] * dT[0][k] + h[52] * dT[1][k] + h[97] * dT[2][k] + h[142] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][0][2][k] = h[8] * dT[0][k] + h[53] * dT[1][k] + h[98] * dT[2][k] + h[143] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][1][1][k] = h[22] * dT[0][k] + h[67] * dT[1][k] + h[112] * dT[2][k] + h[157] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][1][2][k] = h[23] * dT[0][k] + h[68] * dT[1][k] + h[113] * dT[2][k] + h[158] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[2][2][2][k] = h[38] * dT[0][k] + h[83] * dT[1][k] + h[128] * dT[2][k] + h[173] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][0][0][k] = h[9] * dT[0][k] + h[54] * dT[1][k] + h[99] * dT[2][k] + h[144] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][0][1][k] = h[10] * dT[0][k] + h[55] * dT[1][k] + h[100] * dT[2][k] + h[145] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][0][2][k] = h[11] * dT[0][k] + h[56] * dT[1][k] + h[101] * dT[2][k] + h[146] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][1][1][k] = h[25] * dT[0][k] + h[70] * dT[1][k] + h[115] * dT[2][k] + h[160] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][1][2][k] = h[26] * dT[0][k] + h[71] * dT[1][k] + h[116] * dT[2][k] + h[161] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[3][2][2][k] = h[41] * dT[0][k] + h[86] * dT[1][k] + h[131] * dT[2][k] + h[176] * dT[3][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][0][0][k] = h[12] * dT[0][k] + h[57] * dT[1][k] + h[192] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][0][1][k] = h[13] * dT[0][k] + h[58] * dT[1][k] + h[193] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][0][2][k] = h[14] * dT[0][k] + h[59] * dT[1][k] + h[194] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][1][1][k] = h[28] * dT[0][k] + h[73] * dT[1][k] + h[208] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][1][2][k] = h[29] * dT[0][k] + h[74] * dT[1][k] + h[209] * dT[4][k];
-            for (int k = 0; k < 12; ++k)
-                g3[4][2][2][k] = h[44] * dT[0][k] + h[89] * dT[1][k] + h[224] * dT[4][k];
-            /* kpp[c<=e][k][m] += sum_b g3[b][c][e][k] D_b[m]  (c > e follows by symmetry).
-             * The sum over b runs innermost on a row held in registers, so each accumulator
-             * row is loaded and stored once per point. The diagonal blocks (c = e) are
-             * symmetric: only m >= 4*floor(k/4) is accumulated (whole 4-wide chunks). */
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[0][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][0][k] * dT[0][m] + g3[1][0][0][k] * dT[1][m] + g3[2][0][0][k] * dT[2][m] + g3[3][0][0][k] * dT[3][m] + g3[4][0][0][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[1][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][1][k] * dT[0][m] + g3[1][0][1][k] * dT[1][m] + g3[2][0][1][k] * dT[2][m] + g3[3][0][1][k] * dT[3][m] + g3[4][0][1][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[2][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][0][2][k] * dT[0][m] + g3[1][0][2][k] * dT[1][m] + g3[2][0][2][k] * dT[2][m] + g3[3][0][2][k] * dT[3][m] + g3[4][0][2][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[3][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][1][1][k] * dT[0][m] + g3[1][1][1][k] * dT[1][m] + g3[2][1][1][k] * dT[2][m] + g3[3][1][1][k] * dT[3][m] + g3[4][1][1][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[4][k];
-                const int m0 = 0;
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][1][2][k] * dT[0][m] + g3[1][1][2][k] * dT[1][m] + g3[2][1][2][k] * dT[2][m] + g3[3][1][2][k] * dT[3][m] + g3[4][1][2][k] * dT[4][m];
-            }
-            for (int k = 0; k < 12; ++k) {
-                double *row = kpp[5][k];
-                const int m0 = 4 * (k / 4);
-                for (int m = m0; m < 12; ++m)
-                    row[m] += g3[0][2][2][k] * dT[0][m] + g3[1][2][2][k] * dT[1][m] + g3[2][2][2][k] * dT[2][m] + g3[3][2][2][k] * dT[3][m] + g3[4][2][2][k] * dT[4][m];
+            /* kpp[c<=e][k][m] += sum_{lanes, b} g3b[c,e][lane, b][k] D_b[m] (c > e follows by
+             * symmetry), four rows k at a time held in registers while the sum runs over the
+             * batch's points and quantities. The diagonal blocks (c = e) are symmetric: only
+             * m >= k0 is accumulated for the rows k0..k0+3. */
+            if (ke) {
+                const int nt = NM * nl;
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[0][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[0][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[0][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[0][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[0][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[0][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[0][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[1][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[1][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[1][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[2][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[2][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[2][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[3][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[3][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[3][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[3][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[3][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[3][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[3][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][4 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[4][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[4][t][8 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[4][8 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) acc[r][m] = kpp[5][0 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][0 + r];
+                            for (int m = 0; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 0; m < 12; ++m) kpp[5][0 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) acc[r][m] = kpp[5][4 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][4 + r];
+                            for (int m = 4; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 4; m < 12; ++m) kpp[5][4 + r][m] = acc[r][m];
+                }
+                {
+                    double acc[4][12];
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) acc[r][m] = kpp[5][8 + r][m];
+                    for (int t = 0; t < nt; ++t)
+                        for (int r = 0; r < 4; ++r) {
+                            const double gv = g3b[5][t][8 + r];
+                            for (int m = 8; m < 12; ++m) acc[r][m] += gv * dTb[t][m];
+                        }
+                    for (int r = 0; r < 4; ++r)
+                        for (int m = 8; m < 12; ++m) kpp[5][8 + r][m] = acc[r][m];
+                }
             }
         }
         if (ke) {

@@ -3,8 +3,9 @@
 θ is the rotation, about the moment axis a, of the slope v = c_x r_x + c_y r_y that is
 perpendicular to the edge in the reference: θ = atan2(v·b0, v·t0) with t0 the reference
 direction of v and b0 = a × t0. Only the gradient and Hessian of θ enter Newton, and they
-are single-valued rational functions, so the load is exact past 180° of rotation (the value
-of θ itself is unwrapped by the runtime when it reports the load's work).
+are single-valued rational functions, so the load is exact past 180° of rotation. The value
+of θ is wrapped to (−π, π], so the energy this kernel returns is not the load's work past
+half a turn; nothing in the runtime reports it as such.
 """
 
 from .common import dot
