@@ -38,9 +38,14 @@ def report(text: str) -> None:
 
 
 # ------------------------------------------------------------------ 1. roll-up
-def rollup_errors(mesh: tuple[int, int]) -> tuple[dict[float, float], object, float]:
-    """Tip error (× L) against the exact circle R = EI/M at every full and half turn."""
+def rollup_errors(mesh: tuple[int, int], states: dict[float, np.ndarray] | None = None,
+                  problems: list[Problem] | None = None
+                  ) -> tuple[dict[float, float], object, float]:
+    """Tip error (× L) against the exact circle R = EI/M at every full and half turn (and,
+    with ``states``, the solution at each of them)."""
     problem = Problem(load_scene_file("hard-rollup", [f"plate.mesh=[{mesh[0]},{mesh[1]}]"]))
+    if problems is not None:
+        problems.append(problem)
     errors: dict[float, float] = {}
 
     def on_step(step) -> None:
@@ -53,6 +58,8 @@ def rollup_errors(mesh: tuple[int, int]) -> tuple[dict[float, float], object, fl
         tip = problem.probe_values(step.x)["tip"]
         got = np.array([L_STRIP + tip["ux"], 0.5 * B_STRIP + tip["uy"], tip["uz"]])
         errors[round(turns, 6)] = float(np.linalg.norm(got - exact)) / L_STRIP
+        if states is not None:
+            states[round(turns, 6)] = step.x.copy()
 
     start = time.perf_counter()
     result = solve_static(problem, on_step=on_step)
@@ -73,16 +80,67 @@ def test_rollup_twice_around_within_one_percent(mesh):
     assert max(errors.values()) <= 1e-2, errors
 
 
+def rollup_circle_state(problem: Problem, moment: float) -> np.ndarray:
+    """The exact solution, a circle of radius EI/M, put on the mesh's nodal coordinates."""
+    radius = EI / moment
+    ref = problem.mesh.reference_coordinates()
+    x = problem.reference_state().reshape(problem.mesh.n_nodes, -1).copy()
+    phi = ref[:, 0] / radius
+    x[:, 0:3] = np.c_[radius * np.sin(phi), ref[:, 1], radius * (1.0 - np.cos(phi))]
+    x[:, 3:6] = np.c_[np.cos(phi), np.zeros_like(phi), np.sin(phi)]
+    x[:, 6:9] = [0.0, 1.0, 0.0]
+    return x.ravel()
+
+
+def rollup_potential(problem: Problem, x: np.ndarray, moment: float, turns: float) -> float:
+    """Π = strain energy − M θ̄, θ̄ the mean rotation of r_x about −y along the loaded edge
+    (linear between the edge nodes, as the load applies it), unwrapped to the branch
+    nearest 2π·turns (the kernel's own value is wrapped to (−π, π])."""
+    energies: dict[str, float] = {}
+    problem.element_arrays(x, want_k=False, energies=energies)
+    q, _ = problem.nodal(x)
+    ref = problem.mesh.reference_coordinates()
+    edge = np.flatnonzero(np.abs(ref[:, 0] - L_STRIP) < 1e-9)
+    edge = edge[np.argsort(ref[edge, 1])]
+    eta, weight = np.polynomial.legendre.leggauss(7)
+    eta, weight = 0.5 * (eta + 1.0), 0.5 * weight
+    expect = 2.0 * math.pi * turns
+    theta = 0.0
+    for a, b in zip(edge[:-1], edge[1:], strict=True):
+        slope = (1.0 - eta)[:, None] * q[a, 3:6] + eta[:, None] * q[b, 3:6]
+        angle = np.arctan2(slope[:, 2], slope[:, 0])
+        angle += 2.0 * math.pi * np.round((expect - angle) / (2.0 * math.pi))
+        theta += float(weight @ angle) * (ref[b, 1] - ref[a, 1]) / B_STRIP
+    return energies["membrane"] + energies["bending"] - moment * theta
+
+
 def test_rollup_single_element_wide_strip():
-    """16×1: within 1 % up to 1.5 turns; at 2 turns the error is 1.23 % (measured), above the
-    1 % issue 6 asks for. The one-element-wide strip curls across its width all along
-    (r_y,z = ±0.0065 at mid-length at one turn; 16×2: ±0.0017, 0.23 % at 2 turns). The
-    edge moment now acts on the edge nodes' own slopes (problem._edge_slope_table), which
-    removed the warping of the loaded edge (r_y,z ±0.064 → ±0.003) but not this. Pinned
-    here so it cannot silently grow; the 1 % case is open in issue 6."""
-    errors, _, _ = rollup_errors((16, 1))
+    """16×1: within 1 % up to 1.5 turns; at 2 turns the error is 1.23 % of L, above the 1 %
+    issue 6 asks for. Not a solver failure: the computed state has a lower potential
+    energy than the exact circle put on the same mesh (asserted below), so it is the
+    discrete model's equilibrium. Measured (session 2): the error is the same for 80, 160,
+    320 load steps and tolerance 1e-13, for 3×3 to 7×7 Gauss, and Newton started from the
+    exact circle lands on the same state; refining along x makes it worse (32×1: 1.43 %,
+    64×1: 1.45 %) and Π falls below the continuum's, which a conforming element cannot do.
+    The element (FORMULATION §1, no r_xy coordinates) is non-conforming: r_x jumps across
+    element boundaries x = const when r_y differs between the two edge lines, and with one
+    element across the width the strip's cross-width curl (r_y,z ±0.0065 at one turn)
+    buys such kinks at no bending cost (sum of kinks 0.095 rad on 16×1, 0.0098 on 16×2).
+    Holding r_y = (0, 1, 0) removes them and gives 0.108 % at two turns, as 16×8 does.
+    Two elements across (16×2: 0.23 %) meet 1 %; 16×1 cannot with this element."""
+    states: dict[float, np.ndarray] = {}
+    problems: list[Problem] = []
+    errors, _, _ = rollup_errors((16, 1), states, problems)
     assert max(errors[t] for t in (0.5, 1.0, 1.5)) <= 1e-2, errors
-    assert errors[2.0] <= 1.3e-2, errors
+    assert errors[2.0] <= 1.3e-2, errors  # pinned so it cannot silently grow
+    problem = problems[0]
+    computed = rollup_potential(problem, states[2.0], M_TWO_TURNS, 2.0)
+    circle = rollup_potential(problem, rollup_circle_state(problem, M_TWO_TURNS),
+                              M_TWO_TURNS, 2.0)
+    report(f"roll-up 16x1 at 2 turns: potential energy computed {computed:.5f} J, exact "
+           f"circle on the mesh {circle:.5f} J, inextensible continuum "
+           f"{-0.5 * M_TWO_TURNS**2 * L_STRIP / EI:.5f} J")
+    assert computed < circle
 
 
 # ------------------------------------------------------------------ 2. high charge
