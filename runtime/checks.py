@@ -60,6 +60,12 @@ def rigid_body_modes(problem: Problem, tol: float = 1e-8) -> list[str]:
     combination (a rotation about a pinned point) is found too.
     """
     p = problem
+    free_mech = np.zeros((p.mesh.n_nodes, p.ndpn), dtype=bool)
+    free_mech.reshape(-1)[p.free] = True
+    if (~free_mech[:, :9]).all(axis=1).any():
+        # a node whose position and both slopes are all prescribed holds every rigid motion
+        # (ω × r_x = ω × r_y = 0 gives ω = 0): no need for the assembly below
+        return []
     scales = p.load_scales(0.0, 0.0)
     x = p.prescribed(p.reference_state(), scales)
     _, jac = p.residual_and_jacobian(x, np.zeros(p.n_mult), scales)

@@ -58,6 +58,9 @@ SYMMETRY_TOL = 1e-10  # |a_ij - a_ji| on the scaled matrix (entries ≤ 1)
 # PARDISO against SuperLU on paper-4.1 (coupled; ms per factorization + solve, best of 3):
 #   16×16 n=2595: 10 vs 34;  40×40 n=15123: 83 vs 304. Below PARDISO_MIN_SIZE SuperLU.
 PARDISO_MIN_SIZE = 1000
+# sparsity patterns (and their band plans, SuperLU maps) kept for reuse, most recent last:
+# the band plan of a 16×16 plate costs about one factorization
+PATTERN_CACHE_SIZE = 4
 
 
 class SingularMatrix(Exception):
@@ -296,16 +299,20 @@ def _band_plan(jac: sps.csr_matrix, rows: np.ndarray, border: np.ndarray) -> _Ba
     inner = np.ones(n, dtype=bool)
     inner[border] = False
     a_idx = np.flatnonzero(inner)
-    sub = jac[a_idx][:, a_idx]
+    if border.size:
+        sub = jac[a_idx][:, a_idx].tocsr()
+        sub_rows = np.repeat(np.arange(a_idx.size), np.diff(sub.indptr))
+    else:  # no multipliers: A is the whole matrix
+        sub, sub_rows = jac, rows
     # natural order (the mesh's node numbering, along the short side) or RCM: smaller band
-    sub_coo = sub.tocoo()
     best = np.arange(a_idx.size)
-    best_band = _bandwidth(sub_coo.row, sub_coo.col, best)
-    rcm = csgraph.reverse_cuthill_mckee(sub.tocsr(), symmetric_mode=True)
+    best_band = _bandwidth(sub_rows, sub.indices, best)
+    rcm = csgraph.reverse_cuthill_mckee(sub, symmetric_mode=True)
     pos = np.empty_like(rcm)
     pos[rcm] = np.arange(rcm.size)
-    if _bandwidth(sub_coo.row, sub_coo.col, pos) < best_band:
-        best, best_band = rcm.astype(np.int64), _bandwidth(sub_coo.row, sub_coo.col, pos)
+    rcm_band = _bandwidth(sub_rows, sub.indices, pos)
+    if rcm_band < best_band:
+        best, best_band = rcm.astype(np.int64), rcm_band
     order = a_idx[best]
     where = np.full(n, -1, dtype=np.int64)  # band position of each unknown (-1: multiplier)
     where[order] = np.arange(order.size)
@@ -332,9 +339,8 @@ class _Pattern:
     diag: np.ndarray  # CSR data position of every diagonal entry (-1: none)
     transpose: np.ndarray | None  # CSR data position of the (j, i) entry (None: unsymmetric)
     perm: np.ndarray
-    data_map: np.ndarray  # the permuted CSC matrix's data from the CSR data (SuperLU)
-    p_indices: np.ndarray
-    p_indptr: np.ndarray
+    # the permuted CSC matrix's data positions, indices, indptr (SuperLU; built on first use)
+    superlu: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     bands: dict[bytes, _BandPlan] = field(default_factory=dict)  # by multiplier rows
     upper: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None  # PARDISO
 
@@ -352,9 +358,15 @@ def _pattern(jac: sps.csr_matrix, perm: np.ndarray) -> _Pattern:
     symmetric = flipped.nnz == jac.nnz and np.array_equal(flipped.indptr, jac.indptr) and \
         np.array_equal(flipped.indices, jac.indices)
     transpose = flipped.data.astype(np.int64) - 1 if symmetric else None
+    return _Pattern(rows, diag, transpose, perm)
+
+
+def _superlu_maps(jac: sps.csr_matrix,
+                  perm: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    tagged = sps.csr_matrix((np.arange(1, jac.nnz + 1, dtype=float), jac.indices,
+                             jac.indptr), shape=jac.shape)
     permuted = tagged[perm][:, perm].tocsc()
-    return _Pattern(rows, diag, transpose, perm, permuted.data.astype(np.int64) - 1,
-                    permuted.indices, permuted.indptr)
+    return permuted.data.astype(np.int64) - 1, permuted.indices, permuted.indptr
 
 
 def _upper_maps(jac: sps.csr_matrix,
@@ -372,6 +384,9 @@ def _upper_maps(jac: sps.csr_matrix,
     r, c, s = r[order], c[order], s[order]
     indptr = np.searchsorted(r, np.arange(n + 1)).astype(np.int32)
     return s, c.astype(np.int32), indptr, missing
+
+
+_PATTERNS: dict[tuple, _Pattern] = {}
 
 
 # ---------------------------------------------------------------- the solver
@@ -398,7 +413,12 @@ class LinearSolver:
     def _pattern_for(self, jac: sps.csr_matrix, perm: np.ndarray) -> _Pattern:
         key = (jac.shape, jac.nnz, jac.indptr.tobytes(), jac.indices.tobytes(), perm.tobytes())
         if self._key != key or self._pattern is None:
-            self._pattern = _pattern(jac, perm)
+            # shared by the solvers of one problem (each static solve makes its own solver)
+            pattern = _PATTERNS.pop(key, None) or _pattern(jac, perm)
+            _PATTERNS[key] = pattern
+            while len(_PATTERNS) > PATTERN_CACHE_SIZE:
+                _PATTERNS.pop(next(iter(_PATTERNS)))
+            self._pattern = pattern
             self._key = key
             self._skip_cholesky = 0
             self._pardiso = None  # its analysis belongs to the old pattern
@@ -493,8 +513,10 @@ class LinearSolver:
 
     def _superlu(self, pattern: _Pattern, data: np.ndarray, scale: np.ndarray,
                  scaled: sps.csr_matrix, ordered: bool) -> Factorization:
-        permuted = sps.csc_matrix((data[pattern.data_map], pattern.p_indices, pattern.p_indptr),
-                                  shape=scaled.shape)
+        if pattern.superlu is None:
+            pattern.superlu = _superlu_maps(scaled, pattern.perm)
+        data_map, p_indices, p_indptr = pattern.superlu
+        permuted = sps.csc_matrix((data[data_map], p_indices, p_indptr), shape=scaled.shape)
         try:
             # the matrix is symmetric: symmetric mode with a small pivot threshold keeps the
             # fill-reducing ordering (pivots stay on the diagonal unless they are tiny)
