@@ -151,7 +151,8 @@ def print_table(records: list[dict[str, Any]]) -> None:
 
 def run_bench(what: str, json_path: Path | None, with_codegen: bool = False,
               plot: Path | None = None) -> dict[str, Any]:
-    """``what``: kernels, newton, dynamic, scaling or all; everything lands in one JSON."""
+    """``what``: kernels, newton, solvers, dynamic, scaling or all; everything lands in one
+    JSON."""
     result: dict[str, Any] = {"machine": {"platform": platform.platform(),
                                           "processor": platform.processor(),
                                           "python": platform.python_version()}}
@@ -169,6 +170,8 @@ def run_bench(what: str, json_path: Path | None, with_codegen: bool = False,
         print(f"make codegen (full regeneration): {result['codegen_seconds']:.1f} s")
     if what in ("newton", "all"):
         result["newton"] = newton_records()
+    if what in ("solvers", "all"):
+        result["solvers"] = solver_records()
     if what in ("dynamic", "all"):
         result["dynamic"] = dynamic_records()
         result["static_newton"] = static_newton_records()
@@ -228,6 +231,51 @@ def newton_records(meshes: tuple[int, ...] = (6, 20, 40), scene_name: str = "pap
                   f"{r['newton_iterations']:>4} {r['assembly_ms']:>9.2f} {r['kernel_ms']:>9.2f} "
                   f"{r['outside_kernels_ms']:>9.2f} {r['factorization_ms']:>9.2f} "
                   f"{r['iteration_ms']:>10.2f}")
+    return records
+
+
+def _square_cantilever(n: int):
+    """A clamped 1 m square plate (h = 0.01, E = 1e7, ν = 0.3) under a small edge force: the
+    positive definite mechanical matrix of bench/peers' square-plate case."""
+    from .model import Material, Model, loads
+
+    model = Model(name="square-cantilever")
+    plate = model.add_plate(size=(1.0, 1.0), thickness=0.01, mesh=(n, n), quadrature=5,
+                            material=Material(young=1e7, poisson=0.3, density=1.0))
+    model.clamp(plate.edge(x=0.0))
+    model.add_load(loads.EdgeForce(plate.edge(x=1.0), (0.0, 0.0, 0.01)))
+    return model.to_scene()
+
+
+def solver_records(min_time: float = 0.3, verbose: bool = True) -> list[dict[str, Any]]:
+    """ms per scaled factorization + solve of one Newton matrix (at the reference state) by
+    each linear-solver path that takes it, measured in the same run."""
+    from .linear import LinearSolver, pardiso_available
+    from .problem import Problem
+    from .scene import load_scene_file
+
+    cases = [("square plate, mechanical", n, _square_cantilever(n)) for n in (16, 32)]
+    cases += [("paper-4.1, coupled", n, load_scene_file("paper-4.1", [f"plate.mesh=[{n},{n}]"]))
+              for n in (16, 40)]
+    choices = ["banded", "superlu"] + (["pardiso"] if pardiso_available() else [])
+    records = []
+    for name, n, scene in cases:
+        problem = Problem(scene)
+        scales = problem.load_scales(1.0)
+        x = problem.prescribed(problem.reference_state(), scales)
+        r, jac = problem.residual_and_jacobian(x, np.zeros(problem.n_mult), scales)
+        for choice in choices:
+            solver = LinearSolver(choice=choice)
+            seconds = best_time(lambda s=solver, j=jac, r=r, o=problem.ordering:
+                                s.solve(j, -r, o), min_time, 3)
+            records.append({"matrix": name, "mesh": n, "unknowns": problem.n_unknowns,
+                            "asked": choice, "backend": solver.backend,
+                            "ms": seconds * 1e3})
+    if verbose:
+        print(f"{'matrix':<26} {'mesh':>6} {'unknowns':>9} {'asked':>8} {'used':>9} {'ms':>8}")
+        for rec in records:
+            print(f"{rec['matrix']:<26} {rec['mesh']:>3}×{rec['mesh']:<2} {rec['unknowns']:>9} "
+                  f"{rec['asked']:>8} {rec['backend']:>9} {rec['ms']:>8.2f}")
     return records
 
 

@@ -181,7 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="headline error of these probe quantities only (e.g. A.ux)")
     study.set_defaults(func=cmd_study)
     bench = sub.add_parser("bench", help="benchmarks")
-    bench.add_argument("what", choices=("kernels", "newton", "dynamic", "scaling", "all"))
+    bench.add_argument("what", choices=("kernels", "newton", "solvers", "dynamic", "scaling",
+                                        "all"))
     bench.add_argument("--json", help="write the records to this JSON file")
     bench.add_argument("--codegen", action="store_true", help="also time a full codegen")
     bench.add_argument("--plot", help="scaling: write the log-log figure here (PNG)")
