@@ -4,7 +4,7 @@ Catalogue of the generated effect kernels, read by the runtime (both backends).
 """
 
 ABI_VERSION = 1
-SIGNATURE = "c1f4df4ebecb1347"
+SIGNATURE = "18350774bf4683ee"
 
 EFFECTS = {
     "membrane": {

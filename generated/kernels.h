@@ -13,7 +13,7 @@
 #define PIEZOANCF_KERNELS_H
 
 #define PZ_ABI_VERSION 1
-#define PZ_SIGNATURE "c1f4df4ebecb1347"
+#define PZ_SIGNATURE "18350774bf4683ee"
 
 /* membrane: 6 point variables, 3 parameters, 36 element unknowns */
 #define PZ_MEMBRANE_NV 6

@@ -342,7 +342,14 @@ class _Pattern:
     # the permuted CSC matrix's data positions, indices, indptr (SuperLU; built on first use)
     superlu: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     bands: dict[bytes, _BandPlan] = field(default_factory=dict)  # by multiplier rows
-    upper: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None  # PARDISO
+    upper: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # PARDISO
+
+
+def _tagged(jac: sps.csr_matrix) -> sps.csr_matrix:
+    """The pattern of ``jac`` with values 1..nnz: where each entry lands after a sparse
+    transpose or permutation (value - 1 is its CSR data position)."""
+    return sps.csr_matrix((np.arange(1, jac.nnz + 1, dtype=float), jac.indices, jac.indptr),
+                          shape=jac.shape)
 
 
 def _pattern(jac: sps.csr_matrix, perm: np.ndarray) -> _Pattern:
@@ -351,9 +358,7 @@ def _pattern(jac: sps.csr_matrix, perm: np.ndarray) -> _Pattern:
     diag = np.full(n, -1, dtype=np.int64)
     on_diag = np.flatnonzero(rows == jac.indices)
     diag[rows[on_diag]] = on_diag
-    tagged = sps.csr_matrix((np.arange(1, jac.nnz + 1, dtype=float), jac.indices,
-                             jac.indptr), shape=jac.shape)
-    flipped = tagged.T.tocsr()
+    flipped = _tagged(jac).T.tocsr()
     flipped.sort_indices()
     symmetric = flipped.nnz == jac.nnz and np.array_equal(flipped.indptr, jac.indptr) and \
         np.array_equal(flipped.indices, jac.indices)
@@ -363,14 +368,12 @@ def _pattern(jac: sps.csr_matrix, perm: np.ndarray) -> _Pattern:
 
 def _superlu_maps(jac: sps.csr_matrix,
                   perm: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    tagged = sps.csr_matrix((np.arange(1, jac.nnz + 1, dtype=float), jac.indices,
-                             jac.indptr), shape=jac.shape)
-    permuted = tagged[perm][:, perm].tocsc()
+    permuted = _tagged(jac)[perm][:, perm].tocsc()
     return permuted.data.astype(np.int64) - 1, permuted.indices, permuted.indptr
 
 
 def _upper_maps(jac: sps.csr_matrix,
-                pattern: _Pattern) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                pattern: _Pattern) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The upper triangle with every diagonal entry present (PARDISO needs them, zero or
     not): CSR data positions (-1: an added zero diagonal), indices, indptr."""
     n = jac.shape[0]
@@ -383,7 +386,7 @@ def _upper_maps(jac: sps.csr_matrix,
     order = np.lexsort((c, r))
     r, c, s = r[order], c[order], s[order]
     indptr = np.searchsorted(r, np.arange(n + 1)).astype(np.int32)
-    return s, c.astype(np.int32), indptr, missing
+    return s, c.astype(np.int32), indptr
 
 
 _PATTERNS: dict[tuple, _Pattern] = {}
@@ -445,9 +448,13 @@ class LinearSolver:
         data = jac.data * scale[pattern.rows] * scale[jac.indices]
         scaled = sps.csr_matrix((data, jac.indices, jac.indptr), shape=jac.shape)
         factorization: Factorization | None = None
-        if self.choice in ("auto", "banded"):
+        # both the Cholesky and PARDISO's symmetric mode read one triangle only: they need
+        # symmetric values (a dynamic electric coupling's row scaling makes them unsymmetric)
+        symmetric = self.choice != "superlu" and pattern.transpose is not None and \
+            np.max(np.abs(data - data[pattern.transpose]), initial=0.0) <= SYMMETRY_TOL
+        if symmetric and self.choice in ("auto", "banded"):
             factorization = self._cholesky(jac, pattern, values, data, scale, scaled)
-        if factorization is None and (self.choice == "pardiso" or (
+        if symmetric and factorization is None and (self.choice == "pardiso" or (
                 self.choice == "auto" and n >= PARDISO_MIN_SIZE and pardiso_available())):
             factorization = self._pardiso_factorize(jac, pattern, data, scale, scaled)
         if factorization is None:
@@ -462,16 +469,14 @@ class LinearSolver:
     def _cholesky(self, jac: sps.csr_matrix, pattern: _Pattern, values: np.ndarray,
                   data: np.ndarray, scale: np.ndarray,
                   scaled: sps.csr_matrix) -> Factorization | None:
-        """The banded or bordered Cholesky, or None when it does not apply."""
+        """The banded or bordered Cholesky of the symmetric matrix, or None when it does
+        not apply."""
         if self._skip_cholesky > 0:
             self._skip_cholesky -= 1
             return None
         border = np.flatnonzero(values == 0.0)
-        if pattern.transpose is None or np.any(values < 0.0) or border.size > MAX_BORDER \
-                or border.size == values.size:
-            return None  # unsymmetric pattern, indefinite (electric), many multipliers
-        if np.max(np.abs(data - data[pattern.transpose]), initial=0.0) > SYMMETRY_TOL:
-            return None  # unsymmetric values (e.g. a dynamic electric coupling's scaling)
+        if np.any(values < 0.0) or border.size > MAX_BORDER or border.size == values.size:
+            return None  # indefinite (electric), many multipliers
         key = border.tobytes()
         plan = pattern.bands.get(key)
         if plan is None:
@@ -498,13 +503,11 @@ class LinearSolver:
             return None
 
     def _pardiso_factorize(self, jac: sps.csr_matrix, pattern: _Pattern, data: np.ndarray,
-                           scale: np.ndarray, scaled: sps.csr_matrix) -> Factorization | None:
-        if pattern.transpose is None or \
-                np.max(np.abs(data - data[pattern.transpose]), initial=0.0) > SYMMETRY_TOL:
-            return None  # the symmetric mode reads the upper triangle only
+                           scale: np.ndarray, scaled: sps.csr_matrix) -> Factorization:
+        """PARDISO's symmetric indefinite mode on the upper triangle of the symmetric matrix."""
         if pattern.upper is None:
             pattern.upper = _upper_maps(jac, pattern)
-        src, indices, indptr, _ = pattern.upper
+        src, indices, indptr = pattern.upper
         upper = sps.csr_matrix((np.where(src >= 0, data[src], 0.0), indices, indptr),
                                shape=jac.shape)
         if self._pardiso is None:

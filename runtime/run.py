@@ -101,7 +101,7 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
                          "converged": True,
                          "assembly_seconds": round(result.assembly_seconds, 6),
                          "linear_solve_seconds": round(result.solve_seconds, 6),
-        "linear_solver": dict(result.linear_backends)}
+                         "linear_solver": dict(result.linear_backends)}
     summary["energy"] = problem.energies(x)
     summary["kernel_seconds"] = _kernel_time(problem)
     writer.write_fields(x)
