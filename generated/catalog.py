@@ -3,8 +3,8 @@
 Catalogue of the generated effect kernels, read by the runtime (both backends).
 """
 
-ABI_VERSION = 1
-SIGNATURE = "18350774bf4683ee"
+ABI_VERSION = 2
+SIGNATURE = "d7c9bc61d1c4b565"
 
 EFFECTS = {
     "membrane": {

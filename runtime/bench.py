@@ -257,7 +257,7 @@ def solver_records(min_time: float = 0.3, verbose: bool = True) -> list[dict[str
     cases = [("square plate, mechanical", n, _square_cantilever(n)) for n in (16, 32)]
     cases += [("paper-4.1, coupled", n, load_scene_file("paper-4.1", [f"plate.mesh=[{n},{n}]"]))
               for n in (16, 40)]
-    choices = ["banded", "superlu"] + (["pardiso"] if pardiso_available() else [])
+    choices = ["auto", "banded", "superlu"] + (["pardiso"] if pardiso_available() else [])
     records = []
     for name, n, scene in cases:
         problem = Problem(scene)
@@ -272,10 +272,10 @@ def solver_records(min_time: float = 0.3, verbose: bool = True) -> list[dict[str
                             "asked": choice, "backend": solver.backend,
                             "ms": seconds * 1e3})
     if verbose:
-        print(f"{'matrix':<26} {'mesh':>6} {'unknowns':>9} {'asked':>8} {'used':>9} {'ms':>8}")
+        print(f"{'matrix':<26} {'mesh':>6} {'unknowns':>9} {'asked':>8} {'used':>11} {'ms':>8}")
         for rec in records:
             print(f"{rec['matrix']:<26} {rec['mesh']:>3}×{rec['mesh']:<2} {rec['unknowns']:>9} "
-                  f"{rec['asked']:>8} {rec['backend']:>9} {rec['ms']:>8.2f}")
+                  f"{rec['asked']:>8} {rec['backend']:>11} {rec['ms']:>8.2f}")
     return records
 
 

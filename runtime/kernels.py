@@ -15,12 +15,15 @@ from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .errors import PiezoError
 from .generated import catalog
+
+if TYPE_CHECKING:
+    import scipy.sparse as sps
 
 GENERATED_DIR = Path(catalog.__file__).resolve().parent
 BACKENDS = ("c", "python")
@@ -77,7 +80,9 @@ class Kernel:
 
     ``element(tab, wq, param, eP, eE, want_f, want_K)`` evaluates a batch of elements of
     one size and returns ``(W, f, K)`` (``None`` for what was not asked); ``point(g, p)``
-    evaluates the point density on full 18-vectors (tests).
+    evaluates the point density on full 18-vectors (tests). ``element(..., out=(W, f, K))``
+    lets the C kernels write into the caller's arrays (float64, C order, the shapes of the
+    result) instead of new ones; the Python kernels return new arrays.
     """
 
     def __init__(self, info: EffectInfo, backend: str) -> None:
@@ -91,7 +96,8 @@ class Kernel:
 
     def element(self, tab: np.ndarray, wq: np.ndarray, param: np.ndarray,
                 eP: np.ndarray | None, eE: np.ndarray | None, want_f: bool = True,
-                want_K: bool = True) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+                want_K: bool = True, out: tuple[np.ndarray, ...] | None = None,
+                ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         raise NotImplementedError
 
     def point(self, g: np.ndarray, param: np.ndarray):
@@ -112,7 +118,7 @@ class NumpyKernel(Kernel):
         super().__init__(info, "python")
         self.module = module
 
-    def element(self, tab, wq, param, eP, eE, want_f=True, want_K=True):
+    def element(self, tab, wq, param, eP, eE, want_f=True, want_K=True, out=None):
         self.calls += 1
         n = self._n_elem(eP, eE)
         w, f, k = self.module.element(tab, wq, np.asarray(param), eP, eE, want_f or want_K, want_K)
@@ -138,7 +144,7 @@ class CKernel(Kernel):
     def _ptr(self, a: np.ndarray | None) -> Any:
         return self.ffi.NULL if a is None else self.ffi.cast("double *", a.ctypes.data)
 
-    def element(self, tab, wq, param, eP, eE, want_f=True, want_K=True):
+    def element(self, tab, wq, param, eP, eE, want_f=True, want_K=True, out=None):
         self.calls += 1
         tab = _as_c_array(tab)
         wq = _as_c_array(wq)
@@ -147,9 +153,20 @@ class CKernel(Kernel):
         eE = _as_c_array(eE) if self.info.elec else None
         n = self._n_elem(eP, eE)
         ndof = self.info.ndof
-        w = np.empty(n)
-        f = np.empty((n, ndof)) if want_f else None
-        k = np.empty((n, ndof, ndof)) if want_K else None
+        if out is not None:  # the caller's arrays (kept between calls: no page faults)
+            w, f, k = out
+            if w.shape != (n,) or (want_f and f.shape != (n, ndof)) or \
+                    (want_K and k.shape != (n, ndof, ndof)) or \
+                    not all(a.flags.c_contiguous and a.dtype == np.float64
+                            for a in (w, f, k) if a is not None):
+                raise ValueError(f"{self.name}: out arrays do not fit {n} elements of "
+                                 f"{ndof} unknowns")
+            f = f if want_f else None
+            k = k if want_K else None
+        else:
+            w = np.empty(n)
+            f = np.empty((n, ndof)) if want_f else None
+            k = np.empty((n, ndof, ndof)) if want_K else None
         status = self._element(n, tab.shape[0], self._ptr(tab), self._ptr(wq), self._ptr(param),
                                self._ptr(eP), self._ptr(eE), self._ptr(w), self._ptr(f),
                                self._ptr(k))
@@ -178,17 +195,60 @@ class Backend:
         return self.kernels[effect]
 
     def scatter_add(self, index: np.ndarray, values: np.ndarray, out: np.ndarray) -> None:
-        """out[index[i]] += values[i] for index[i] >= 0 (element matrices into CSR data)."""
+        """out[index[i]] += values[i] for index[i] >= 0 (element matrices into CSR data;
+        ``index`` int32)."""
         if self._c is not None:
             ffi, lib = self._c
-            index = np.ascontiguousarray(index, dtype=np.int64)
+            index = np.ascontiguousarray(index, dtype=np.int32)
             values = np.ascontiguousarray(values, dtype=np.float64)
-            lib.pz_scatter_add(index.size, ffi.cast("long long *", index.ctypes.data),
+            lib.pz_scatter_add(index.size, ffi.cast("int *", index.ctypes.data),
                                ffi.cast("double *", values.ctypes.data),
                                ffi.cast("double *", out.ctypes.data))
             return
         keep = index >= 0
         out += np.bincount(index[keep], weights=values[keep], minlength=out.size)
+
+
+def scale_upper(matrix: sps.csr_matrix, upper: tuple[np.ndarray, np.ndarray, np.ndarray],
+                scale: np.ndarray, transpose: np.ndarray | None) -> tuple[np.ndarray, float]:
+    """The upper triangle of diag(scale) A diag(scale) for the CSR matrix A, on the pattern
+    ``upper`` = (src, indices, indptr): src the position in A of each entry (-1: a diagonal
+    A does not store, 0). Also max |scaled a_ij - scaled a_ji| (``transpose``: the position
+    of each entry's mirror in A; 0.0 when None). int32 index arrays; in C when the kernels
+    are built, else numpy."""
+    src, indices, indptr = upper
+    c = _c_helpers()
+    if c is None:
+        stored = src >= 0
+        a = np.where(stored, matrix.data[src], 0.0)
+        rows = np.repeat(np.arange(indptr.size - 1), np.diff(indptr))
+        weight = scale[rows] * scale[indices]
+        asym = 0.0
+        if transpose is not None:
+            mirror = np.where(stored, matrix.data[transpose[np.where(stored, src, 0)]], 0.0)
+            asym = float(np.max(np.abs(a - mirror) * weight, initial=0.0))
+        return a * weight, asym
+    ffi, lib = c
+
+    arrays = [np.ascontiguousarray(a, dtype=np.int32) for a in (indptr, indices, src)]
+    data = np.ascontiguousarray(matrix.data, dtype=np.float64)
+    s = np.ascontiguousarray(scale, dtype=np.float64)
+    t = None if transpose is None else np.ascontiguousarray(transpose, dtype=np.int32)
+    out = np.empty(src.size)
+    asym = lib.pz_scale_upper(indptr.size - 1, *(ffi.cast("int *", a.ctypes.data) for a in arrays),
+                              ffi.cast("double *", data.ctypes.data),
+                              ffi.cast("double *", s.ctypes.data),
+                              ffi.NULL if t is None else ffi.cast("int *", t.ctypes.data),
+                              ffi.cast("double *", out.ctypes.data))
+    return out, float(asym)
+
+
+def _c_helpers() -> tuple[Any, Any] | None:
+    """The C extension's (ffi, lib) when it is built and current, else None."""
+    try:
+        return load_backend(None)._c
+    except BackendError:
+        return None
 
 
 def manifest() -> dict:

@@ -8,13 +8,18 @@ column), so the mechanical (≈ E h) and electric (≈ χ/h) entries have one si
   of the natural (mesh) order and reverse Cuthill–McKee.
 - ``bordered``: the same with a few multiplier rows [A Cᵀ; C 0] (joints): A banded, the
   multipliers through the m×m Schur complement S = C A⁻¹ Cᵀ.
+- ``pardiso_spd``: when ``pypardiso`` is installed, the positive definite matrices
+  without multipliers of PARDISO_MIN_SIZE unknowns or more go to PARDISO's Cholesky
+  (nested dissection: about half the banded flops on a square plate, and faster from
+  about a thousand unknowns) instead of the banded one.
 - ``pardiso``: the rest (indefinite: electric unknowns, many multipliers) when
   ``pypardiso`` is installed and the system is large enough to gain (symmetric indefinite
-  mode on the upper triangle, the analysis kept per sparsity pattern).
+  mode). Both PARDISO modes read the upper triangle and keep their analysis (ordering,
+  symbolic factorization) per sparsity pattern.
 - ``superlu``: scipy's splu in symmetric mode on the mesh's nested-dissection ordering.
 
-A matrix the Cholesky rejects (not positive definite, or a pivot so small the matrix is
-numerically singular) is factorized by SuperLU/PARDISO instead. PIEZOANCF_SOLVER forces a
+A matrix a Cholesky rejects (not positive definite, or a pivot so small the matrix is
+numerically singular) is factorized by SuperLU/PARDISO's indefinite mode instead. PIEZOANCF_SOLVER forces a
 choice (auto, superlu, banded, pardiso).
 """
 
@@ -24,6 +29,7 @@ import contextlib
 import ctypes
 import glob
 import os
+import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -36,6 +42,8 @@ import scipy.sparse as sps
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
+
+from .kernels import scale_upper
 
 SOLVER_ENV = "PIEZOANCF_SOLVER"
 SOLVER_CHOICES = ("auto", "superlu", "banded", "pardiso")
@@ -57,7 +65,15 @@ RETRY_AFTER = 8
 SYMMETRY_TOL = 1e-10  # |a_ij - a_ji| on the scaled matrix (entries ≤ 1)
 # PARDISO against SuperLU on paper-4.1 (coupled; ms per factorization + solve, best of 3):
 #   16×16 n=2595: 10 vs 34;  40×40 n=15123: 83 vs 304. Below PARDISO_MIN_SIZE SuperLU.
+# PARDISO's Cholesky against the banded one (square plate, one thread, factor + solve, ms;
+# its analysis once per pattern in brackets): 12×12 n=1404: 1.6 (3.4) vs 2.5;
+# 16×16 n=2448: 3.6 (6.2) vs 5.9; 32×32 n=9504: 23 (27) vs 47. Below, banded.
 PARDISO_MIN_SIZE = 1000
+# PARDISO's fill-reducing ordering: minimum degree (iparm(2) = 0) below PARDISO_AMD_MAX
+# unknowns, METIS nested dissection (2) above. ms, one thread, analysis + factorization:
+#   square plate 16×16: 4.9 + 1.5 against 6.0 + 1.6;  32×32: 16 + 9.2 against 29 + 13;
+#   64×64 n=37k: 88 + 73 against 129 + 58;  paper-4.1 40×40 n=15k: 112 + 86 against 110 + 76
+PARDISO_AMD_MAX = 10000
 # sparsity patterns (and their band plans, SuperLU maps) kept for reuse, most recent last:
 # the band plan of a 16×16 plate costs about one factorization
 PATTERN_CACHE_SIZE = 4
@@ -80,12 +96,41 @@ def solver_choice(value: str | None = None) -> str:
     return choice
 
 
-def pardiso_available() -> bool:
+_PYPARDISO: Any = None  # the module, once imported (False: not installed)
+
+
+@contextlib.contextmanager
+def _mkl_path_given() -> Iterator[None]:
+    """pypardiso looks for MKL on every solver it makes (one already on import), by a
+    recursive search of the environment when ``find_library`` fails, as in a venv: 160 ms
+    each here. A pip-installed MKL sits in <prefix>/lib: hand that path to pypardiso
+    (its PYPARDISO_MKL_RT variable) unless the user set one."""
+    found = sorted(glob.glob(os.path.join(sys.prefix, "lib", "libmkl_rt.so*")), key=len)
+    if "PYPARDISO_MKL_RT" in os.environ or not found:
+        yield
+        return
+    os.environ["PYPARDISO_MKL_RT"] = found[0]
     try:
-        import pypardiso  # noqa: F401
-    except (ImportError, OSError):
-        return False
-    return True
+        yield
+    finally:
+        os.environ.pop("PYPARDISO_MKL_RT", None)
+
+
+def _pypardiso() -> Any:
+    """The pypardiso module, or None when it is not installed (or MKL does not load)."""
+    global _PYPARDISO
+    if _PYPARDISO is None:
+        try:
+            with _mkl_path_given():
+                import pypardiso
+            _PYPARDISO = pypardiso
+        except (ImportError, OSError):
+            _PYPARDISO = False
+    return _PYPARDISO or None
+
+
+def pardiso_available() -> bool:
+    return _pypardiso() is not None
 
 
 # ---------------------------------------------------------------- one BLAS thread
@@ -131,9 +176,9 @@ class Factorization:
 
     backend = "none"
 
-    def __init__(self, scale: np.ndarray, scaled: sps.csr_matrix) -> None:
+    def __init__(self, scale: np.ndarray, matrix: sps.csr_matrix) -> None:
         self.scale = scale
-        self.scaled = scaled
+        self.matrix = matrix  # unscaled: the residual check multiplies by the scale
 
     def _solve_scaled(self, b: np.ndarray) -> np.ndarray:
         raise NotImplementedError
@@ -145,7 +190,7 @@ class Factorization:
         if not np.all(np.isfinite(y)):
             raise SingularMatrix("the factorization produced non-finite values")
         # a numerically singular matrix solves to garbage: check the scaled residual
-        err = float(np.linalg.norm(self.scaled @ y - b))
+        err = float(np.linalg.norm(self.scale * (self.matrix @ (self.scale * y)) - b))
         size = max(float(np.linalg.norm(b)), 1e-300)
         if err > 1e-6 * size:
             raise SingularMatrix(f"the linear solve is inaccurate (relative residual "
@@ -157,8 +202,8 @@ class SuperLUFactorization(Factorization):
     backend = "superlu"
 
     def __init__(self, lu: Any, scale: np.ndarray, perm: np.ndarray,
-                 scaled: sps.csr_matrix) -> None:
-        super().__init__(scale, scaled)
+                 matrix: sps.csr_matrix) -> None:
+        super().__init__(scale, matrix)
         self.lu = lu
         self.perm = perm
 
@@ -173,8 +218,8 @@ class BandedFactorization(Factorization):
     multipliers (rows ``border``) the bordered system through S = C A⁻¹ Cᵀ."""
 
     def __init__(self, chol: np.ndarray, order: np.ndarray, border: np.ndarray,
-                 c: np.ndarray | None, scale: np.ndarray, scaled: sps.csr_matrix) -> None:
-        super().__init__(scale, scaled)
+                 c: np.ndarray | None, scale: np.ndarray, matrix: sps.csr_matrix) -> None:
+        super().__init__(scale, matrix)
         self.chol = chol
         self.order = order
         self.border = border
@@ -214,13 +259,12 @@ class BandedFactorization(Factorization):
 
 
 class PardisoFactorization(Factorization):
-    backend = "pardiso"
-
     def __init__(self, handle: _Pardiso, upper: sps.csr_matrix, scale: np.ndarray,
-                 scaled: sps.csr_matrix) -> None:
-        super().__init__(scale, scaled)
+                 matrix: sps.csr_matrix) -> None:
+        super().__init__(scale, matrix)
         self.handle = handle
         self.upper = upper
+        self.backend = "pardiso_spd" if handle.mtype == PARDISO_SPD else "pardiso"
         self.generation = handle.factorize(upper)
 
     def _solve_scaled(self, b: np.ndarray) -> np.ndarray:
@@ -229,38 +273,49 @@ class PardisoFactorization(Factorization):
         return self.handle.solve(self.upper, b)
 
 
+PARDISO_SPD, PARDISO_INDEFINITE = 2, -2  # real symmetric positive definite / indefinite
+PARDISO_NOT_POSITIVE = -4  # its error code when the Cholesky meets a pivot ≤ 0
+
+
 class _Pardiso:
-    """One PARDISO handle (real symmetric indefinite, upper triangle): the analysis
-    (ordering, symbolic factorization) once per pattern, the numeric factorization per
-    matrix. A newer factorization replaces the numbers in the handle (``generation``)."""
+    """One PARDISO handle (real symmetric, upper triangle; ``mtype`` PARDISO_SPD or
+    PARDISO_INDEFINITE): the analysis (ordering, symbolic factorization) once per pattern,
+    the numeric factorization per matrix. A newer factorization replaces the numbers in the
+    handle (``generation``)."""
 
-    def __init__(self) -> None:
-        import pypardiso
-
-        self.solver = pypardiso.PyPardisoSolver(mtype=-2)
-        self.solver.set_iparm(12, 0)  # CSR input (as pypardiso's own check sets it)
+    def __init__(self, mtype: int, n: int) -> None:
+        self.mtype = mtype
+        with _mkl_path_given():
+            self.solver = _pypardiso().PyPardisoSolver(mtype=mtype)
+        # our own parameters (iparm(1) = 1) instead of PARDISO's defaults, which refine
+        # every solution twice (3.1 against 1.2 ms per solve at 32×32; the caller checks
+        # the residual): the ordering by size, pivots perturbed by 1e-8 and Bunch–Kaufman
+        # pivoting (indefinite), refinement only after a perturbed pivot, CSR input
+        ordering = 0 if n < PARDISO_AMD_MAX else 2
+        for number, value in ((1, 1), (2, ordering), (8, 0), (10, 8), (12, 0), (21, 1)):
+            self.solver.set_iparm(number, value)
         self.generation = 0
         self._analysed = False
 
     def _call(self, phase: int, a: sps.csr_matrix, b: np.ndarray) -> np.ndarray:
-        import pypardiso
-
         self.solver.set_phase(phase)
         # one MKL thread, as for the banded Cholesky (two spin-waiting threads on the shared
         # 2-core machine measured 160 ms against 10 ms at 16×16)
         threads = self.solver.libmkl.MKL_Set_Num_Threads_Local(1)
         try:
             return self.solver._call_pardiso(a, b)
-        except pypardiso.pardiso_wrapper.PyPardisoError as exc:
+        except _pypardiso().pardiso_wrapper.PyPardisoError as exc:
+            if self.mtype == PARDISO_SPD and exc.value == PARDISO_NOT_POSITIVE:
+                raise _NotPositive(f"PARDISO Cholesky: error {exc.value}") from exc
             raise SingularMatrix(f"PARDISO: {exc}") from exc
         finally:
             self.solver.libmkl.MKL_Set_Num_Threads_Local(threads)
 
     def factorize(self, a: sps.csr_matrix) -> int:
         dummy = np.zeros(a.shape[0])
+        self.generation += 1  # before the call: a failed one also replaces the numbers
         self._call(22 if self._analysed else 12, a, dummy)
         self._analysed = True
-        self.generation += 1
         return self.generation
 
     def solve(self, a: sps.csr_matrix, b: np.ndarray) -> np.ndarray:
@@ -278,32 +333,31 @@ class _NotPositive(Exception):
 # ---------------------------------------------------------------- per-pattern data
 @dataclass
 class _BandPlan:
-    """Index maps from the CSR data to the band storage of A and the dense C."""
+    """Index maps from the upper triangle to the band storage of A and the dense C."""
 
     order: np.ndarray  # A's unknowns in band order
     border: np.ndarray  # multiplier rows
     bandwidth: int
-    band_src: np.ndarray  # CSR data positions → ...
+    band_src: np.ndarray  # positions in the upper triangle (pattern.upper) → ...
     band_dst: np.ndarray  # ... flat positions in the (b+1, nA) Fortran band array
     c_src: np.ndarray
     c_dst: np.ndarray  # flat positions in the (m, nA) C
-    zero_block: np.ndarray  # CSR data positions of the multiplier-multiplier block
+    zero_block: np.ndarray  # upper-triangle positions of the multiplier-multiplier block
 
 
 def _bandwidth(rows: np.ndarray, cols: np.ndarray, pos: np.ndarray) -> int:
     return int(np.max(np.abs(pos[rows] - pos[cols]), initial=0))
 
 
-def _band_plan(jac: sps.csr_matrix, rows: np.ndarray, border: np.ndarray) -> _BandPlan:
+def _band_plan(jac: sps.csr_matrix, pattern: _Pattern, border: np.ndarray) -> _BandPlan:
+    """Where the entries of the upper triangle (``pattern.upper``) go: A's lower band
+    (its entry (i, j) is A's (j, i) too), C, or the multiplier block."""
     n = jac.shape[0]
     inner = np.ones(n, dtype=bool)
     inner[border] = False
     a_idx = np.flatnonzero(inner)
-    if border.size:
-        sub = jac[a_idx][:, a_idx].tocsr()
-        sub_rows = np.repeat(np.arange(a_idx.size), np.diff(sub.indptr))
-    else:  # no multipliers: A is the whole matrix
-        sub, sub_rows = jac, rows
+    sub = jac[a_idx][:, a_idx].tocsr() if border.size else jac  # A
+    sub_rows = np.repeat(np.arange(a_idx.size), np.diff(sub.indptr))
     # natural order (the mesh's node numbering, along the short side) or RCM: smaller band
     best = np.arange(a_idx.size)
     best_band = _bandwidth(sub_rows, sub.indices, best)
@@ -316,18 +370,21 @@ def _band_plan(jac: sps.csr_matrix, rows: np.ndarray, border: np.ndarray) -> _Ba
     order = a_idx[best]
     where = np.full(n, -1, dtype=np.int64)  # band position of each unknown (-1: multiplier)
     where[order] = np.arange(order.size)
-    wr, wc = where[rows], where[jac.indices]
-    lower = (wr >= 0) & (wc >= 0) & (wr >= wc)
-    band_src = np.flatnonzero(lower)
-    # lower band storage ab[i - j, j] = A[i, j], Fortran order: flat = (i - j) + j (b + 1)
-    band_dst = (wr - wc)[lower] + wc[lower] * (best_band + 1)
+    _, cols, indptr = pattern.upper
+    rows = np.repeat(np.arange(n), np.diff(indptr))
+    wr, wc = where[rows], where[cols]
+    in_a = (wr >= 0) & (wc >= 0)
+    band_src = np.flatnonzero(in_a)
+    # lower band storage ab[i - j, j] = A[i, j] (i ≥ j), Fortran order: flat = (i - j) + j (b + 1)
+    lo, hi = np.minimum(wr, wc)[in_a], np.maximum(wr, wc)[in_a]
+    band_dst = (hi - lo) + lo * (best_band + 1)
     m_row = np.full(n, -1, dtype=np.int64)
     m_row[border] = np.arange(border.size)
-    mr = m_row[rows]
-    in_c = (mr >= 0) & (wc >= 0)
+    mr, mc = m_row[rows], m_row[cols]
+    in_c = (wr >= 0) != (wc >= 0)  # one end a multiplier, the other not
     c_src = np.flatnonzero(in_c)
-    c_dst = mr[in_c] * order.size + wc[in_c]
-    zero_block = np.flatnonzero((mr >= 0) & (wc < 0))
+    c_dst = np.maximum(mr, mc)[in_c] * order.size + np.maximum(wr, wc)[in_c]
+    zero_block = np.flatnonzero((mr >= 0) & (mc >= 0))
     return _BandPlan(order, border, best_band, band_src, band_dst, c_src, c_dst, zero_block)
 
 
@@ -337,12 +394,15 @@ class _Pattern:
 
     rows: np.ndarray  # row of every CSR entry
     diag: np.ndarray  # CSR data position of every diagonal entry (-1: none)
-    transpose: np.ndarray | None  # CSR data position of the (j, i) entry (None: unsymmetric)
+    transpose: np.ndarray | None  # CSR data position (int32) of the (j, i) entry (None: unsymmetric)
     perm: np.ndarray
     # the permuted CSC matrix's data positions, indices, indptr (SuperLU; built on first use)
     superlu: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     bands: dict[bytes, _BandPlan] = field(default_factory=dict)  # by multiplier rows
     upper: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # PARDISO
+    # PARDISO handles by mtype, their analysis done on this pattern: shared by the solvers
+    # of one problem (each static solve makes its own LinearSolver)
+    pardiso: dict[int, _Pardiso] = field(default_factory=dict)
 
 
 def _tagged(jac: sps.csr_matrix) -> sps.csr_matrix:
@@ -362,7 +422,7 @@ def _pattern(jac: sps.csr_matrix, perm: np.ndarray) -> _Pattern:
     flipped.sort_indices()
     symmetric = flipped.nnz == jac.nnz and np.array_equal(flipped.indptr, jac.indptr) and \
         np.array_equal(flipped.indices, jac.indices)
-    transpose = flipped.data.astype(np.int64) - 1 if symmetric else None
+    transpose = (flipped.data - 1).astype(np.int32) if symmetric else None
     return _Pattern(rows, diag, transpose, perm)
 
 
@@ -380,6 +440,10 @@ def _upper_maps(jac: sps.csr_matrix,
     keep = jac.indices >= pattern.rows
     src = np.flatnonzero(keep)
     missing = np.flatnonzero(pattern.diag < 0)
+    if missing.size == 0:  # sorted rows stay sorted (the lexsort below: 15 ms at 32×32)
+        indptr = np.zeros(n + 1, dtype=np.int32)
+        np.cumsum(np.bincount(pattern.rows[src], minlength=n), out=indptr[1:])
+        return src, jac.indices[src].astype(np.int32), indptr
     r = np.concatenate([pattern.rows[src], missing])
     c = np.concatenate([jac.indices[src], missing])
     s = np.concatenate([src, np.full(missing.size, -1)])
@@ -390,6 +454,12 @@ def _upper_maps(jac: sps.csr_matrix,
 
 
 _PATTERNS: dict[tuple, _Pattern] = {}
+
+
+def clear_pattern_cache() -> None:
+    """Forget the kept sparsity patterns (and their band plans and PARDISO analyses): the
+    next solve pays for them again, as a first one does (benchmarks)."""
+    _PATTERNS.clear()
 
 
 # ---------------------------------------------------------------- the solver
@@ -406,15 +476,22 @@ class LinearSolver:
     backend: str = ""  # the backend of the last factorization
     backend_counts: dict[str, int] = field(default_factory=dict)
     _key: tuple | None = None
+    _same: tuple = ()  # the index arrays of the last pattern (kept: compared by identity)
     _pattern: _Pattern | None = None
-    _skip_cholesky: int = 0  # factorizations left before the Cholesky is tried again
-    _pardiso: _Pardiso | None = None
+    _skip_cholesky: int = 0  # factorizations left before a Cholesky is tried again
 
     def __post_init__(self) -> None:
         self.choice = solver_choice(self.choice)
 
     def _pattern_for(self, jac: sps.csr_matrix, perm: np.ndarray) -> _Pattern:
+        # the Problem builds every Jacobian on the same index arrays: same arrays, same
+        # pattern, without hashing them (1 ms at 32×32)
+        same = (jac.indptr, jac.indices, perm)
+        if self._pattern is not None and len(self._same) == 3 and \
+                all(a is b for a, b in zip(same, self._same, strict=True)):
+            return self._pattern
         key = (jac.shape, jac.nnz, jac.indptr.tobytes(), jac.indices.tobytes(), perm.tobytes())
+        self._same = same
         if self._key != key or self._pattern is None:
             # shared by the solvers of one problem (each static solve makes its own solver)
             pattern = _PATTERNS.pop(key, None) or _pattern(jac, perm)
@@ -424,7 +501,6 @@ class LinearSolver:
             self._pattern = pattern
             self._key = key
             self._skip_cholesky = 0
-            self._pardiso = None  # its analysis belongs to the old pattern
         return self._pattern
 
     def factorize(self, jac: sps.csr_matrix, ordering: np.ndarray | None = None) -> Factorization:
@@ -445,20 +521,34 @@ class LinearSolver:
             if partner > 0:
                 scale[i] = 1.0 / partner
         self.scale = scale
-        data = jac.data * scale[pattern.rows] * scale[jac.indices]
-        scaled = sps.csr_matrix((data, jac.indices, jac.indptr), shape=jac.shape)
         factorization: Factorization | None = None
-        # both the Cholesky and PARDISO's symmetric mode read one triangle only: they need
-        # symmetric values (a dynamic electric coupling's row scaling makes them unsymmetric)
-        symmetric = self.choice != "superlu" and pattern.transpose is not None and \
-            np.max(np.abs(data - data[pattern.transpose]), initial=0.0) <= SYMMETRY_TOL
-        if symmetric and self.choice in ("auto", "banded"):
-            factorization = self._cholesky(jac, pattern, values, data, scale, scaled)
-        if symmetric and factorization is None and (self.choice == "pardiso" or (
-                self.choice == "auto" and n >= PARDISO_MIN_SIZE and pardiso_available())):
-            factorization = self._pardiso_factorize(jac, pattern, data, scale, scaled)
+        # the Cholesky and PARDISO's symmetric modes read the scaled upper triangle only:
+        # they need symmetric values (a dynamic electric coupling's row scaling makes them
+        # unsymmetric), checked in the same pass
+        symmetric, upper = False, np.empty(0)
+        if self.choice != "superlu" and pattern.transpose is not None:
+            if pattern.upper is None:
+                pattern.upper = _upper_maps(jac, pattern)
+            upper, asymmetry = scale_upper(jac, pattern.upper, scale, pattern.transpose)
+            symmetric = asymmetry <= SYMMETRY_TOL
+        pardiso = self.choice == "pardiso" or (
+            self.choice == "auto" and n >= PARDISO_MIN_SIZE and pardiso_available())
+        # a Cholesky is worth trying: no negative diagonal (electric unknowns), few zero
+        # ones (multipliers), and no rejection in the last RETRY_AFTER factorizations
+        border = int(np.count_nonzero(values == 0.0))
+        positive = symmetric and self._skip_cholesky == 0 and not np.any(values < 0.0) \
+            and border < values.size
+        self._skip_cholesky = max(self._skip_cholesky - 1, 0)
+        if positive and border == 0 and pardiso:
+            factorization = self._pardiso_factorize(jac, pattern, upper, scale, PARDISO_SPD)
+        if positive and border <= MAX_BORDER and factorization is None and \
+                self._skip_cholesky == 0 and self.choice in ("auto", "banded"):
+            factorization = self._cholesky(jac, pattern, values, upper, scale)
+        if symmetric and factorization is None and pardiso:
+            factorization = self._pardiso_factorize(jac, pattern, upper, scale,
+                                                    PARDISO_INDEFINITE)
         if factorization is None:
-            factorization = self._superlu(pattern, data, scale, scaled, ordering is not None)
+            factorization = self._superlu(jac, pattern, scale, ordering is not None)
         self.factorizations += 1
         self.backend = factorization.backend
         self.backend_counts[self.backend] = self.backend_counts.get(self.backend, 0) + 1
@@ -466,60 +556,63 @@ class LinearSolver:
         self.seconds += time.perf_counter() - start
         return factorization
 
+    def _rejected(self) -> None:
+        """A Cholesky met a matrix that is not positive definite: skip them for a while."""
+        self._skip_cholesky = RETRY_AFTER
+
     def _cholesky(self, jac: sps.csr_matrix, pattern: _Pattern, values: np.ndarray,
-                  data: np.ndarray, scale: np.ndarray,
-                  scaled: sps.csr_matrix) -> Factorization | None:
-        """The banded or bordered Cholesky of the symmetric matrix, or None when it does
-        not apply."""
-        if self._skip_cholesky > 0:
-            self._skip_cholesky -= 1
-            return None
+                  upper: np.ndarray, scale: np.ndarray) -> Factorization | None:
+        """The banded or bordered Cholesky of the symmetric matrix with a positive
+        diagonal and at most MAX_BORDER multipliers (``upper``: its scaled upper triangle),
+        or None when it does not apply."""
         border = np.flatnonzero(values == 0.0)
-        if np.any(values < 0.0) or border.size > MAX_BORDER or border.size == values.size:
-            return None  # indefinite (electric), many multipliers
         key = border.tobytes()
         plan = pattern.bands.get(key)
         if plan is None:
-            plan = pattern.bands[key] = _band_plan(jac, pattern.rows, border)
+            plan = pattern.bands[key] = _band_plan(jac, pattern, border)
         n_a = plan.order.size
         if self.choice == "auto" and n_a * (plan.bandwidth + 1) ** 2 > BANDED_MAX_WORK:
             return None
-        if plan.zero_block.size and np.any(data[plan.zero_block] != 0.0):
+        if plan.zero_block.size and np.any(upper[plan.zero_block] != 0.0):
             return None  # a multiplier-multiplier block: not [A Cᵀ; C 0]
         ab = np.zeros((plan.bandwidth + 1, n_a), order="F")
-        ab.T.reshape(-1)[plan.band_dst] = data[plan.band_src]
+        ab.T.reshape(-1)[plan.band_dst] = upper[plan.band_src]
         c = None
         if border.size:
             c = np.zeros((border.size, n_a))
-            c.reshape(-1)[plan.c_dst] = data[plan.c_src]
+            c.reshape(-1)[plan.c_dst] = upper[plan.c_src]
         try:
             with _one_blas_thread():
                 chol, info = lapack.dpbtrf(ab, lower=1, overwrite_ab=1)
             if info != 0 or np.min(chol[0]) ** 2 < PIVOT_FLOOR:
                 raise _NotPositive(f"dpbtrf info {info}")
-            return BandedFactorization(chol, plan.order, border, c, scale, scaled)
+            return BandedFactorization(chol, plan.order, border, c, scale, jac)
         except _NotPositive:
-            self._skip_cholesky = RETRY_AFTER
+            self._rejected()
             return None
 
-    def _pardiso_factorize(self, jac: sps.csr_matrix, pattern: _Pattern, data: np.ndarray,
-                           scale: np.ndarray, scaled: sps.csr_matrix) -> Factorization:
-        """PARDISO's symmetric indefinite mode on the upper triangle of the symmetric matrix."""
-        if pattern.upper is None:
-            pattern.upper = _upper_maps(jac, pattern)
-        src, indices, indptr = pattern.upper
-        upper = sps.csr_matrix((np.where(src >= 0, data[src], 0.0), indices, indptr),
-                               shape=jac.shape)
-        if self._pardiso is None:
-            self._pardiso = _Pardiso()
-        return PardisoFactorization(self._pardiso, upper, scale, scaled)
+    def _pardiso_factorize(self, jac: sps.csr_matrix, pattern: _Pattern, upper: np.ndarray,
+                           scale: np.ndarray, mtype: int) -> Factorization | None:
+        """PARDISO (``mtype``: Cholesky or symmetric indefinite) on the scaled upper
+        triangle ``upper``; None when its Cholesky finds the matrix not positive."""
+        _, indices, indptr = pattern.upper
+        matrix = sps.csr_matrix((upper, indices, indptr), shape=jac.shape)
+        handle = pattern.pardiso.get(mtype)
+        if handle is None:
+            handle = pattern.pardiso[mtype] = _Pardiso(mtype, jac.shape[0])
+        try:
+            return PardisoFactorization(handle, matrix, scale, jac)
+        except _NotPositive:
+            self._rejected()
+            return None
 
-    def _superlu(self, pattern: _Pattern, data: np.ndarray, scale: np.ndarray,
-                 scaled: sps.csr_matrix, ordered: bool) -> Factorization:
+    def _superlu(self, jac: sps.csr_matrix, pattern: _Pattern, scale: np.ndarray,
+                 ordered: bool) -> Factorization:
         if pattern.superlu is None:
-            pattern.superlu = _superlu_maps(scaled, pattern.perm)
+            pattern.superlu = _superlu_maps(jac, pattern.perm)
         data_map, p_indices, p_indptr = pattern.superlu
-        permuted = sps.csc_matrix((data[data_map], p_indices, p_indptr), shape=scaled.shape)
+        data = jac.data * scale[pattern.rows] * scale[jac.indices]
+        permuted = sps.csc_matrix((data[data_map], p_indices, p_indptr), shape=jac.shape)
         try:
             # the matrix is symmetric: symmetric mode with a small pivot threshold keeps the
             # fill-reducing ordering (pivots stay on the diagonal unless they are tiny)
@@ -527,7 +620,7 @@ class LinearSolver:
                            diag_pivot_thresh=0.01, options={"SymmetricMode": True})
         except RuntimeError as exc:
             raise SingularMatrix(str(exc)) from exc
-        return SuperLUFactorization(lu, scale, pattern.perm, scaled)
+        return SuperLUFactorization(lu, scale, pattern.perm, jac)
 
     def solve(self, jac: sps.csr_matrix, rhs: np.ndarray,
               ordering: np.ndarray | None = None) -> np.ndarray:

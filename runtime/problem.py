@@ -75,6 +75,7 @@ class Problem:
         self.ndpn = 12 if self.electric else 9
         self.n_full = mesh.n_nodes * self.ndpn
         self.kernel_seconds: dict[str, float] = defaultdict(float)
+        self._kernel_buffers: dict[tuple[str, bool], tuple[np.ndarray, ...]] = {}
 
         node_base = np.arange(mesh.n_nodes) * self.ndpn
         conn = mesh.elements
@@ -280,7 +281,10 @@ class Problem:
         n_kept = int(self._elem_keep.sum())
         # position in the CSR data of every element-matrix entry (-1: a fixed unknown's),
         # and of the joint entries (constant 1s)
-        self._k_map = np.full(self._elem_keep.size, -1, dtype=np.int64)
+        if unique.size >= 2**31:
+            raise SceneError("plate.mesh", f"{unique.size} Newton-matrix entries (the CSR "
+                             "indices are 32-bit)", "a coarser mesh")
+        self._k_map = np.full(self._elem_keep.size, -1, dtype=np.int32)
         self._k_map[self._elem_keep] = inverse[:n_kept]
         self._joint_positions = inverse[n_kept:]
         self._nnz = unique.size
@@ -346,7 +350,8 @@ class Problem:
         for name in self.element_kernels:
             info = EFFECT_INFO[name]
             start = time.perf_counter()
-            _, fe, ke = self.backend[name].element(tab, wq, self.params[name], ep, ee, True, want_k)
+            _, fe, ke = self.backend[name].element(tab, wq, self.params[name], ep, ee, True, want_k,
+                                                   out=self._kernel_out(name, want_k))
             self.kernel_seconds[name] += time.perf_counter() - start
             if info.ndof == self.nd and f is None:  # one kernel covers every unknown: no copy
                 f, k = fe, ke
@@ -359,6 +364,19 @@ class Problem:
             if want_k:
                 k[:, sl, sl] += ke
         return f, k
+
+    def _kernel_out(self, name: str, want_k: bool) -> tuple[np.ndarray, ...]:
+        """Output arrays of kernel ``name``, kept between calls: a fresh 10 MB K array per
+        call (32×32 plate) costs page faults, measured 10–30 % of the kernel time. The
+        results are consumed (scattered) before the next call overwrites them."""
+        key = (name, want_k)
+        out = self._kernel_buffers.get(key)
+        if out is None:
+            ne, ndof = self.mesh.n_elements, EFFECT_INFO[name].ndof
+            out = (np.empty(ne), np.empty((ne, ndof)),
+                   np.empty((ne, ndof, ndof)) if want_k else None)
+            self._kernel_buffers[key] = out
+        return out
 
     def residual_and_jacobian(self, x: np.ndarray, lam: np.ndarray, scales: dict[int, float],
                               want_k: bool = True, extra_k: np.ndarray | None = None,

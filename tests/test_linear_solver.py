@@ -172,3 +172,72 @@ def test_pardiso_path_matches_spsolve() -> None:
     problem, jac, rhs = pendulum_matrix(4)
     assert rel(LinearSolver(choice="pardiso").solve(jac, rhs, problem.ordering),
                reference(jac, rhs)) < 1e-10
+
+
+@pytest.mark.skipif(not pardiso_available(), reason="pypardiso is not installed")
+def test_pardiso_cholesky_path_matches_spsolve() -> None:
+    """From PARDISO_MIN_SIZE unknowns a positive definite matrix goes to PARDISO's Cholesky;
+    an indefinite one it rejects goes to PARDISO's indefinite mode, and the Cholesky is
+    tried again RETRY_AFTER factorizations later."""
+    problem = plate_problem(12)
+    jac, rhs = static_matrix(problem)
+    assert jac.shape[0] >= linear.PARDISO_MIN_SIZE
+    solver = LinearSolver(choice="auto")
+    first = solver.factorize(jac, problem.ordering)
+    assert solver.backend == "pardiso_spd"
+    assert rel(first.solve(rhs), reference(jac, rhs)) < 1e-10
+    shifted = (jac - 0.05 * sps.diags(jac.diagonal())).tocsr()  # as in the banded test
+    x = solver.solve(shifted, rhs, problem.ordering)
+    assert solver.backend == "pardiso"
+    assert rel(x, reference(shifted, rhs)) < 1e-10
+    # the rejected Cholesky overwrote the handle's numbers: the first factorization must
+    # still solve its own matrix (it factorizes again)
+    assert rel(first.solve(rhs), reference(jac, rhs)) < 1e-10
+    for _ in range(RETRY_AFTER):
+        solver.factorize(jac, problem.ordering)
+        assert solver.backend == "pardiso"
+    solver.factorize(jac, problem.ordering)
+    assert solver.backend == "pardiso_spd"
+    assert solver.backend_counts == {"pardiso_spd": 2, "pardiso": RETRY_AFTER + 1}
+
+
+@pytest.mark.skipif(not pardiso_available(), reason="pypardiso is not installed")
+def test_pardiso_does_not_solve_the_singular_plate() -> None:
+    problem = plate_problem(12, clamp=False)
+    jac, _ = static_matrix(problem)
+    rhs = np.cos(np.arange(jac.shape[0]))
+    with pytest.raises(SingularMatrix):
+        LinearSolver(choice="pardiso").solve(jac, rhs, problem.ordering)
+
+
+def test_scaled_upper_triangle_in_c_and_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The scaled upper triangle and the asymmetry the Cholesky/PARDISO paths read, from the
+    C helper and from its numpy route, against scipy's triu of D A D."""
+    from piezoancf import kernels
+
+    problem, jac, _ = pendulum_matrix(4)  # multiplier rows: diagonals the CSR lacks
+    jac.sort_indices()
+    pattern = linear._pattern(jac, np.arange(jac.shape[0]))
+    upper = linear._upper_maps(jac, pattern)
+    scale = np.linspace(0.5, 2.0, jac.shape[0])
+    expected = sps.triu(sps.diags(scale) @ jac @ sps.diags(scale)).toarray()
+    c_route = kernels._c_helpers() is not None
+    routes = [False, True] if c_route else [False]
+    for use_c in routes:
+        if not use_c:
+            monkeypatch.setattr(kernels, "_c_helpers", lambda: None)
+        else:
+            monkeypatch.undo()
+        values, asym = kernels.scale_upper(jac, upper, scale, pattern.transpose)
+        got = sps.csr_matrix((values, upper[1], upper[2]), shape=jac.shape).toarray()
+        np.testing.assert_allclose(got, expected, rtol=1e-15, atol=1e-300)
+        assert asym <= linear.SYMMETRY_TOL
+        # one off-diagonal entry changed: the asymmetry is exactly its scaled change
+        k = int(np.flatnonzero(pattern.rows < jac.indices)[7])
+        bumped = jac.copy()
+        bumped.data[k] += 1e-3 / (scale[pattern.rows[k]] * scale[jac.indices[k]])
+        assert kernels.scale_upper(bumped, upper, scale, pattern.transpose)[1] == \
+            pytest.approx(1e-3, rel=1e-9)
+        assert kernels.scale_upper(bumped, upper, scale, None)[1] == 0.0
+    if not c_route:
+        pytest.skip("the C kernels are not built: numpy route only")

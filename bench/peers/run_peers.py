@@ -25,6 +25,8 @@ sys.path.insert(0, str(HERE))
 import exudyn_cases as ex  # noqa: E402  (imports exudyn, fast build)
 import piezoancf_cases as pz  # noqa: E402
 
+from piezoancf.linear import SOLVER_ENV, clear_pattern_cache  # noqa: E402
+
 ROOT = HERE.parent.parent
 
 # 1. the end-shear cantilever (Sze, Liu & Lo 2004 benchmark data: P = 4, u ≈ -3.29, w ≈ 6.70)
@@ -58,8 +60,43 @@ def rel(a: float, b: float) -> float:
     return abs(a - b) / max(abs(b), 1e-300)
 
 
+def solver_name(rec: dict[str, Any]) -> str:
+    return ", ".join(sorted(rec.get("linear_solver", {}))) or "—"
+
+
 def per_iteration(rec: dict[str, Any]) -> float:
     return rec["wall_s"] / max(rec["newton_iterations"], 1) * 1e3
+
+
+WARM_UP = "square plate 12×12 (piezoancf) and 4×4 (Exudyn), one load step"
+
+
+def warm_up() -> None:
+    """One untimed solve in each code first, so that one-off initialization of a process
+    (MKL's, on piezoancf's first PARDISO call: about 30 ms) is not charged to the first
+    case that happens to need it."""
+    print(f"[warm-up] {WARM_UP}", flush=True)
+    pz.cantilever(**SQUARE, nx=12, ny=12, force=SQUARE_FORCE, time_iteration=False)
+    ex.cantilever(**SQUARE, nx=4, ny=4, force=SQUARE_FORCE)
+
+
+def banded_only(params: dict[str, Any], mesh: tuple[int, int], force: float,
+                steps: int) -> dict[str, Any]:
+    """piezoancf as installed without the ``fast`` extra (no PARDISO): banded Cholesky,
+    from the same start as the first solve (no sparsity pattern kept from it)."""
+    clear_pattern_cache()
+    before = os.environ.get(SOLVER_ENV)
+    os.environ[SOLVER_ENV] = "banded"
+    try:
+        rec = pz.cantilever(**params, nx=mesh[0], ny=mesh[1], force=force, load_steps=steps,
+                            time_iteration=False)
+    finally:
+        if before is None:
+            os.environ.pop(SOLVER_ENV)
+        else:
+            os.environ[SOLVER_ENV] = before
+    rec["wall_per_iteration_ms"] = per_iteration(rec)
+    return rec
 
 
 def static_pair(case: str, params: dict[str, Any], mesh: tuple[int, int], force: float,
@@ -76,6 +113,11 @@ def static_pair(case: str, params: dict[str, Any], mesh: tuple[int, int], force:
            "ratio_wall_per_iteration": peer["wall_per_iteration_ms"] / ours["wall_per_iteration_ms"],
            "ratio_vs_iteration_ms": peer["wall_per_iteration_ms"] / ours["iteration_ms"],
            "ratio_total": peer["wall_s"] / ours["wall_s"]}
+    if case == "square":
+        banded = banded_only(params, mesh, force, steps)
+        rec["piezoancf_banded"] = banded
+        rec["ratio_banded_wall_per_iteration"] = \
+            peer["wall_per_iteration_ms"] / banded["wall_per_iteration_ms"]
     print(f"   piezoancf tip {ours['tip']}, {ours['newton_iterations']} its, "
           f"{ours['wall_per_iteration_ms']:.2f} ms/it (one iteration {ours['iteration_ms']:.2f} ms)")
     print(f"   exudyn    tip {peer['tip']}, {peer['newton_iterations']} its, "
@@ -143,19 +185,25 @@ def markdown(result: dict[str, Any]) -> str:
                 f"E = {s['young']:g}, ν = {s['poisson']:g}; clamped at x = 0, total force "
                 f"{SQUARE_FORCE:g} N along +z on x = L, one load step)", "",
                 "| mesh | unknowns (ours) | tip uz piezoancf | tip uz Exudyn | rel. diff "
-                "| Newton its (ours / Exudyn) | ms/it ours (one it.) | ms/it Exudyn "
-                "| ratio per it. | ratio total |",
-                "|---|---|---|---|---|---|---|---|---|---|"]
+                "| Newton its (ours / Exudyn) | ms/it ours (one it.) | linear solver (ours) "
+                "| ms/it Exudyn | ratio per it. | ratio total "
+                "| ms/it ours, banded only | ratio, banded only |",
+                "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in sq:
             a, b = r["piezoancf"], r["exudyn"]
+            c = r.get("piezoancf_banded")
+            banded = (f"{c['wall_per_iteration_ms']:.2f} | "
+                      f"{r['ratio_banded_wall_per_iteration']:.1f}×") if c else "— | —"
             out.append(
                 f"| {r['mesh'][0]}×{r['mesh'][1]} | {a['unknowns']} | {a['tip'][2]:.7g} "
                 f"| {b['tip'][2]:.7g} | {r['tip_rel_diff'].get('z', 0):.1e} "
                 f"| {a['newton_iterations']} / {b['newton_iterations']} "
                 f"| {a['wall_per_iteration_ms']:.2f} ({a['iteration_ms']:.2f}) "
+                f"| {solver_name(a)} "
                 f"| {b['wall_per_iteration_ms']:.1f} | {r['ratio_wall_per_iteration']:.1f}× "
-                f"| {r['ratio_total']:.1f}× |")
-        out.append("")
+                f"| {r['ratio_total']:.1f}× | {banded} |")
+        out += ["", "*Banded only*: piezoancf as installed without the optional `fast` extra "
+                "(no PARDISO; `PIEZOANCF_SOLVER=banded`), the same solve again.", ""]
     pe = [r for r in result["records"] if r["case"] == "pendulum"]
     if pe:
         p = PENDULUM
@@ -211,10 +259,13 @@ def markdown(result: dict[str, Any]) -> str:
             "matters); the table gives the actual differences.",
             "- **Quadrature.** 5×5 Gauss in both for stiffness; Exudyn integrates the mass "
             "matrix with 5×5 Gauss (exact), piezoancf exactly.", ""]
+    solvers = "; ".join(f"{r['case']} {r['mesh'][0]}×{r['mesh'][1]}: {solver_name(r['piezoancf'])}"
+                        for r in result["records"] if r["case"] != "square")
     out += ["ms/it: solve wall time / Newton iterations (piezoancf: also one iteration at the "
             "converged state, residual + exact Jacobian + factorization and solve, best of 3, in "
-            "brackets; piezoancf's linear solver: banded Cholesky for the cantilevers and the "
-            "square plate, bordered Cholesky for the pendulum, one BLAS thread); "
+            "brackets). piezoancf's linear solver (`summary.json` names: `banded` and "
+            "`bordered` Cholesky, `pardiso_spd` PARDISO's Cholesky, one BLAS/MKL thread): "
+            f"{solvers}. Before the cases, each code ran one untimed solve ({WARM_UP}). "
             "ratio = Exudyn / piezoancf ms/it. Iteration counts differ because the stopping "
             "tests differ (piezoancf: increments ≤ 1e-10 × plate size; Exudyn: residual ≤ 1e-8 × "
             "its initial value, its default, since 1e-10 does not converge there).", ""]
@@ -235,6 +286,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     only = set(args.only or ("cantilever", "square", "pendulum"))
     start = time.perf_counter()
+    warm_up()
     records: list[dict[str, Any]] = []
     if "cantilever" in only:
         meshes = [(16, 1)] if args.quick else [(16, 1), (32, 2)]
@@ -255,7 +307,8 @@ def main(argv: list[str] | None = None) -> int:
               "parameters": {"cantilever": CANTILEVER, "cantilever_force": CANTILEVER_FORCE,
                              "cantilever_steps": CANTILEVER_STEPS, "small_force": SMALL_FORCE,
                              "square": SQUARE, "square_force": SQUARE_FORCE,
-                             "pendulum": PENDULUM, "dt": PENDULUM_DT, "rho_inf": PENDULUM_RHO},
+                             "pendulum": PENDULUM, "dt": PENDULUM_DT, "rho_inf": PENDULUM_RHO,
+                             "warm_up": WARM_UP},
               "run_seconds": time.perf_counter() - start}
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(result, indent=2) + "\n")
