@@ -4,7 +4,7 @@ Catalogue of the generated effect kernels, read by the runtime (both backends).
 """
 
 ABI_VERSION = 2
-SIGNATURE = "d7c9bc61d1c4b565"
+SIGNATURE = "e997a89127337377"
 
 EFFECTS = {
     "membrane": {

@@ -13,7 +13,7 @@
 #define PIEZOANCF_KERNELS_H
 
 #define PZ_ABI_VERSION 2
-#define PZ_SIGNATURE "d7c9bc61d1c4b565"
+#define PZ_SIGNATURE "e997a89127337377"
 
 /* membrane: 6 point variables, 3 parameters, 36 element unknowns */
 #define PZ_MEMBRANE_NV 6
@@ -58,7 +58,8 @@
 /* cdef-begin (read by runtime/_build.py: plain prototypes only) */
 int pz_abi_version(void);
 const char *pz_signature(void);
-int pz_scatter_add(long long n, const int *map, const double *values, double *out);
+int pz_scatter_upper(long long n_elem, int nd, int n_pairs, const int *local, const int *map, const double *values, double *out);
+int pz_copy_entries(long long n, const int *dst, const int *src, double *out);
 double pz_scale_upper(int n, const int *indptr, const int *indices, const int *src, const double *data, const double *scale, const int *transpose, double *out);
 int pz_membrane_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
 int pz_membrane_point(int n, const double *g, const double *param, double *W, double *dW, double *H);

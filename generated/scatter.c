@@ -3,8 +3,13 @@
  * Assembly helpers of the runtime, one pass each and no temporaries (numpy's gathers took
  * as long as the kernels: 4.1 at 40×40; the factorization's scaling at 32×32).
  *
- * pz_scatter_add: element matrices into the global CSR data, out[map[i]] += values[i] for
- * every map[i] >= 0 (entries of fixed unknowns have map -1).
+ * pz_scatter_upper: symmetric element matrices values[n_elem][nd][nd] into the global CSR
+ * data by their upper triangles only (half the memory read): the t-th of the n_pairs
+ * entries (local[t] = a nd + b, a <= b) of element e adds to out[map[e][t]], the CSR
+ * position of the global pair's upper entry (-1: a fixed unknown's).
+ *
+ * pz_copy_entries: out[dst[q]] = out[src[q]] (the strictly lower CSR entries from their
+ * mirrors, once every upper entry is summed).
  *
  * pz_scale_upper: the upper triangle of the symmetrically scaled CSR matrix A (data),
  * out[u] = s_i a_k s_j for its entries u = (i, j), i <= j, taken from A's entry k = src[u]
@@ -16,12 +21,22 @@
 
 #include "kernels.h"
 
-int pz_scatter_add(long long n, const int *map, const double *values, double *out)
+int pz_scatter_upper(long long n_elem, int nd, int n_pairs, const int *local, const int *map,
+                     const double *values, double *out)
 {
-    for (long long i = 0; i < n; ++i) {
-        const int m = map[i];
-        if (m >= 0) out[m] += values[i];
+    for (long long e = 0; e < n_elem; ++e) {
+        const double *v = values + e * nd * nd;
+        const int *m = map + e * n_pairs;
+        for (int t = 0; t < n_pairs; ++t) {
+            if (m[t] >= 0) out[m[t]] += v[local[t]];
+        }
     }
+    return 0;
+}
+
+int pz_copy_entries(long long n, const int *dst, const int *src, double *out)
+{
+    for (long long q = 0; q < n; ++q) out[dst[q]] = out[src[q]];
     return 0;
 }
 

@@ -203,15 +203,18 @@ def newton_records(meshes: tuple[int, ...] = (6, 20, 40), scene_name: str = "pap
         x = result.steps[-1].x
         lam = result.steps[-1].lam
         scales = problem.load_scales(1.0)
-        assembly = best_time(lambda p=problem, x=x, lam=lam, s=scales:
-                             p.residual_and_jacobian(x, lam, s), min_time, 3)
-        ep = x[problem.mech_dofs]
-        ee = x[problem.elec_dofs] if problem.electric else None
-        rule = problem.rule
-        kernels = sum(best_time(lambda k=problem.backend[name], p=problem.params[name], r=rule,
-                                ep=ep, ee=ee: k.element(r.tab, r.wq, p, ep, ee, True, True),
-                                min_time / 2, 3)
-                      for name in problem.element_kernels)
+        # the fastest of the assembly calls, and the time its kernels took inside it
+        # (Problem.kernel_seconds, summed over the chunks of elements)
+        problem.residual_and_jacobian(x, lam, scales)
+        assembly = kernels = float("inf")
+        deadline = time.perf_counter() + min_time
+        while time.perf_counter() < deadline or assembly == float("inf"):
+            before = sum(problem.kernel_seconds.values())
+            start = time.perf_counter()
+            problem.residual_and_jacobian(x, lam, scales)
+            wall = time.perf_counter() - start
+            if wall < assembly:
+                assembly, kernels = wall, sum(problem.kernel_seconds.values()) - before
         r, jac = problem.residual_and_jacobian(x, lam, scales)
         linear = LinearSolver()
         solve = best_time(lambda j=jac, r=r, s=linear, o=problem.ordering: s.solve(j, -r, o),

@@ -194,19 +194,46 @@ class Backend:
     def __getitem__(self, effect: str) -> Kernel:
         return self.kernels[effect]
 
-    def scatter_add(self, index: np.ndarray, values: np.ndarray, out: np.ndarray) -> None:
-        """out[index[i]] += values[i] for index[i] >= 0 (element matrices into CSR data;
-        ``index`` int32)."""
+    def scatter_upper(self, plan: ScatterPlan, values: np.ndarray, out: np.ndarray,
+                      elements: slice = slice(None)) -> None:
+        """out += the symmetric element matrices ``values`` (n, nd, nd) of ``elements``,
+        by their upper triangles, into the upper CSR entries the ``plan`` names (the lower
+        ones are mirrored afterwards: ``copy_entries``)."""
+        values = np.ascontiguousarray(values, dtype=np.float64)
+        index = plan.map[elements]
         if self._c is not None:
             ffi, lib = self._c
-            index = np.ascontiguousarray(index, dtype=np.int32)
-            values = np.ascontiguousarray(values, dtype=np.float64)
-            lib.pz_scatter_add(index.size, ffi.cast("int *", index.ctypes.data),
-                               ffi.cast("double *", values.ctypes.data),
-                               ffi.cast("double *", out.ctypes.data))
+            lib.pz_scatter_upper(values.shape[0], values.shape[1], plan.local.size,
+                                 ffi.cast("int *", plan.local.ctypes.data),
+                                 ffi.cast("int *", index.ctypes.data),
+                                 ffi.cast("double *", values.ctypes.data),
+                                 ffi.cast("double *", out.ctypes.data))
             return
+        upper = values.reshape(values.shape[0], -1)[:, plan.local].ravel()
+        index = index.ravel()
         keep = index >= 0
-        out += np.bincount(index[keep], weights=values[keep], minlength=out.size)
+        out += np.bincount(index[keep], weights=upper[keep], minlength=out.size)
+
+    def copy_entries(self, dst: np.ndarray, src: np.ndarray, out: np.ndarray) -> None:
+        """out[dst] = out[src] (int32 positions)."""
+        if self._c is not None:
+            ffi, lib = self._c
+            lib.pz_copy_entries(dst.size, ffi.cast("int *", dst.ctypes.data),
+                                ffi.cast("int *", src.ctypes.data),
+                                ffi.cast("double *", out.ctypes.data))
+            return
+        out[dst] = out[src]
+
+
+@dataclass
+class ScatterPlan:
+    """Where the element matrices' upper triangles go in the CSR data (int32 arrays):
+    ``local`` the flat local positions a nd + b (a <= b) and ``map`` (n_elem, len(local))
+    the CSR position of each one's global upper entry (-1: a fixed unknown's). ``map``'s
+    rows must be C-contiguous slices (one element block after another)."""
+
+    local: np.ndarray
+    map: np.ndarray
 
 
 def scale_upper(matrix: sps.csr_matrix, upper: tuple[np.ndarray, np.ndarray, np.ndarray],

@@ -21,12 +21,17 @@ import scipy.sparse as sps
 from .effects import EffectPlan, plan_effects
 from .errors import SceneError
 from .generated import shape
-from .kernels import EFFECT_INFO, Backend, load_backend
+from .kernels import EFFECT_INFO, Backend, ScatterPlan, load_backend
 from .mesh import LOCAL_EDGES, PlateMesh
 from .quadrature import area_rule, edge_rule
 from .scene import MECHANICAL_COMPONENTS, Load, Scene
 
 OUT_OF_PLANE = (2, 5, 8)  # uz, rx_z, ry_z of a node's 9 mechanical coordinates
+
+
+# elements per kernel call when K is assembled: measured on 4.1 at 40×40 (kernel + scatter,
+# ms): all 1600 at once 20.4, chunks of CHUNK_MEASURED
+ASSEMBLY_CHUNK = 64
 
 
 @dataclass
@@ -75,7 +80,7 @@ class Problem:
         self.ndpn = 12 if self.electric else 9
         self.n_full = mesh.n_nodes * self.ndpn
         self.kernel_seconds: dict[str, float] = defaultdict(float)
-        self._kernel_buffers: dict[tuple[str, bool], tuple[np.ndarray, ...]] = {}
+        self._kernel_buffers: dict[tuple[str, bool, int], tuple[np.ndarray, ...]] = {}
 
         node_base = np.arange(mesh.n_nodes) * self.ndpn
         conn = mesh.elements
@@ -262,35 +267,54 @@ class Problem:
                               params)
 
     def _setup_pattern(self) -> None:
-        """CSR pattern of the free unknowns (+ multipliers) and the scatter map, once."""
+        """CSR pattern of the free unknowns (+ multipliers) and the scatter plan, once.
+
+        The element matrices are symmetric: only their upper triangles are scattered, into
+        the upper entry (i <= j) of each global pair, and the lower entries are mirrored.
+        """
         loc = self.full_to_free[self.elem_dofs]  # (n_elem, nd)
-        rows = np.broadcast_to(loc[:, :, None], (loc.shape[0], self.nd, self.nd))
-        cols = np.broadcast_to(loc[:, None, :], (loc.shape[0], self.nd, self.nd))
-        keep = (rows >= 0) & (cols >= 0)
-        self._elem_keep = keep.ravel()
-        n = self.n_unknowns
-        r = rows.ravel()[self._elem_keep]
-        c = cols.ravel()[self._elem_keep]
-        # joint rows: Φ_q has a 1 at (multiplier, dof) and its transpose
+        n, nd = self.n_unknowns, self.nd
+        a, b = np.triu_indices(nd)
+        gi, gj = loc[:, a], loc[:, b]
+        keep = (gi >= 0) & (gj >= 0)
+        lo = np.minimum(gi, gj)[keep].astype(np.int64)
+        hi = np.maximum(gi, gj)[keep].astype(np.int64)
+        # joint rows: Φ_q has a 1 at (multiplier, dof) and its transpose; multipliers come
+        # after the free unknowns, so (dof, multiplier) is the upper entry
         jr = self.free.size + np.arange(self.n_mult)
         jc = self.full_to_free[self.joint_dofs]
-        r = np.concatenate([r, jr, jc])
-        c = np.concatenate([c, jc, jr])
-        keys = r.astype(np.int64) * n + c
-        unique, inverse = np.unique(keys, return_inverse=True)
-        n_kept = int(self._elem_keep.sum())
-        # position in the CSR data of every element-matrix entry (-1: a fixed unknown's),
-        # and of the joint entries (constant 1s)
-        if unique.size >= 2**31:
-            raise SceneError("plate.mesh", f"{unique.size} Newton-matrix entries (the CSR "
+        upper_keys, inverse = np.unique(np.concatenate([lo * n + hi, jc * n + jr]),
+                                        return_inverse=True)
+        ui, uj = upper_keys // n, upper_keys % n
+        off = ui != uj
+        keys = np.concatenate([upper_keys, uj[off] * n + ui[off]])  # + the lower mirrors
+        if keys.size >= 2**31:
+            raise SceneError("plate.mesh", f"{keys.size} Newton-matrix entries (the CSR "
                              "indices are 32-bit)", "a coarser mesh")
-        self._k_map = np.full(self._elem_keep.size, -1, dtype=np.int32)
-        self._k_map[self._elem_keep] = inverse[:n_kept]
-        self._joint_positions = inverse[n_kept:]
-        self._nnz = unique.size
-        self._indices = (unique % n).astype(np.int32)
-        self._indptr = np.searchsorted(unique // n, np.arange(n + 1)).astype(np.int32)
+        order = np.argsort(keys)
+        position = np.empty(keys.size, dtype=np.int64)  # CSR data position of each key
+        position[order] = np.arange(keys.size)
+        upper_pos = position[:upper_keys.size]
+        mirror_of = np.full(upper_keys.size, -1, dtype=np.int64)
+        mirror_of[off] = position[upper_keys.size:]
+        n_kept = lo.size
+        k_map = np.full(keep.shape, -1, dtype=np.int32)
+        k_map[keep] = upper_pos[inverse[:n_kept]]
+        self._scatter = ScatterPlan(local=(a * nd + b).astype(np.int32), map=k_map)
+        # the strictly lower entries and the upper ones they mirror
+        self._mirror = (mirror_of[off].astype(np.int32), upper_pos[off].astype(np.int32))
+        # an edge moment's K (36×36: e_P only) on its elements
+        mech = b < 36
+        self._edge_plans = [ScatterPlan(local=(a[mech] * 36 + b[mech]).astype(np.int32),
+                                        map=np.ascontiguousarray(k_map[em.elements][:, mech]))
+                            for em in self.edge_moments]
+        joints = inverse[n_kept:]
+        self._joint_positions = np.concatenate([upper_pos[joints], mirror_of[joints]])
         self._joint_values = np.ones(2 * self.n_mult)
+        sorted_keys = keys[order]
+        self._nnz = keys.size
+        self._indices = (sorted_keys % n).astype(np.int32)
+        self._indptr = np.searchsorted(sorted_keys // n, np.arange(n + 1)).astype(np.int32)
         # fill-reducing order of the unknowns: nodes by nested dissection, multipliers last
         # (also on small meshes: on 4.4 at 6×6 it beat SuperLU's minimum degree by 20 %)
         nodes = self.mesh.nested_dissection()
@@ -330,15 +354,18 @@ class Problem:
         return scales
 
     def element_arrays(self, x: np.ndarray, want_k: bool = True,
-                       energies: dict[str, float] | None = None):
-        """Element forces (n_elem, nd) and Jacobians (n_elem, nd, nd) of the active kernels.
+                       energies: dict[str, float] | None = None,
+                       elements: slice = slice(None)):
+        """Element forces (n, nd) and Jacobians (n, nd, nd) of the active kernels on
+        ``elements`` (all by default). The arrays are the Problem's own, overwritten by
+        the next call.
 
         With ``energies``, only energies are evaluated, effect by effect (never fused, so
         each effect's share is known), and written into the dict.
         """
-        ep = x[self.mech_dofs]
-        ee = x[self.elec_dofs] if self.electric else None
-        ne = self.mesh.n_elements
+        ep = x[self.mech_dofs[elements]]
+        ee = x[self.elec_dofs[elements]] if self.electric else None
+        ne = ep.shape[0]
         tab, wq = self.rule.tab, self.rule.wq
         if energies is not None:
             for name in self.plan.kernels():
@@ -351,7 +378,7 @@ class Problem:
             info = EFFECT_INFO[name]
             start = time.perf_counter()
             _, fe, ke = self.backend[name].element(tab, wq, self.params[name], ep, ee, True, want_k,
-                                                   out=self._kernel_out(name, want_k))
+                                                   out=self._kernel_out(name, want_k, ne))
             self.kernel_seconds[name] += time.perf_counter() - start
             if info.ndof == self.nd and f is None:  # one kernel covers every unknown: no copy
                 f, k = fe, ke
@@ -365,14 +392,14 @@ class Problem:
                 k[:, sl, sl] += ke
         return f, k
 
-    def _kernel_out(self, name: str, want_k: bool) -> tuple[np.ndarray, ...]:
-        """Output arrays of kernel ``name``, kept between calls: a fresh 10 MB K array per
-        call (32×32 plate) costs page faults, measured 10–30 % of the kernel time. The
-        results are consumed (scattered) before the next call overwrites them."""
-        key = (name, want_k)
+    def _kernel_out(self, name: str, want_k: bool, ne: int) -> tuple[np.ndarray, ...]:
+        """Output arrays of kernel ``name`` for ``ne`` elements, kept between calls (a fresh
+        10 MB K array per call, 32×32 plate, cost page faults: 10–30 % of the kernel
+        time). The results are consumed before the next call overwrites them."""
+        key = (name, want_k, ne)
         out = self._kernel_buffers.get(key)
         if out is None:
-            ne, ndof = self.mesh.n_elements, EFFECT_INFO[name].ndof
+            ndof = EFFECT_INFO[name].ndof
             out = (np.empty(ne), np.empty((ne, ndof)),
                    np.empty((ne, ndof, ndof)) if want_k else None)
             self._kernel_buffers[key] = out
@@ -386,8 +413,22 @@ class Problem:
         ``extra_k`` (nd×nd per element, e.g. β' M) and ``extra_f`` (full vector, e.g. M a)
         let the dynamic solver add inertia through the same scatter.
         """
-        f_el, k_el = self.element_arrays(x, want_k)
-        for em in self.edge_moments:
+        data = np.zeros(self._nnz) if want_k else None
+        if want_k:
+            # kernel and scatter in chunks of elements: each chunk's K stays in the cache
+            # between the two (the whole K of 4.1 at 40×40 is 29 MB)
+            ne = self.mesh.n_elements
+            f_el = np.empty((ne, self.nd))
+            for first in range(0, ne, ASSEMBLY_CHUNK):
+                chunk = slice(first, min(first + ASSEMBLY_CHUNK, ne))
+                f_c, k_c = self.element_arrays(x, True, elements=chunk)
+                if extra_k is not None:
+                    k_c[:, :36, :36] += extra_k
+                f_el[chunk] = f_c
+                self.backend.scatter_upper(self._scatter, k_c, data, elements=chunk)
+        else:
+            f_el, _ = self.element_arrays(x, False)
+        for em, plan in zip(self.edge_moments, self._edge_plans, strict=True):
             scale = scales[em.load_index]
             kernel = self.backend["edge_moment"]
             start = time.perf_counter()
@@ -396,9 +437,7 @@ class Problem:
             self.kernel_seconds["edge_moment"] += time.perf_counter() - start
             f_el[em.elements, :36] += fe
             if want_k:
-                k_el[em.elements, :36, :36] += ke
-        if want_k and extra_k is not None:
-            k_el[:, :36, :36] += extra_k
+                self.backend.scatter_upper(plan, ke, data)
         full = np.bincount(self.elem_dofs.ravel(), weights=f_el.ravel(), minlength=self.n_full)
         for i, vec in self.load_vectors.items():
             full += scales[i] * vec
@@ -409,8 +448,7 @@ class Problem:
         r = np.concatenate([full[self.free], x[self.joint_dofs] - self.joint_targets])
         jac = None
         if want_k:
-            data = np.zeros(self._nnz)
-            self.backend.scatter_add(self._k_map, k_el.reshape(-1), data)
+            self.backend.copy_entries(*self._mirror, data)
             data[self._joint_positions] += self._joint_values
             n = self.n_unknowns
             jac = sps.csr_matrix((data, self._indices, self._indptr), shape=(n, n))
