@@ -17,7 +17,6 @@ the backend, and resuming with a different scene or backend is refused.
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from .errors import PiezoError
+from .output import atomic_write
 
 __all__ = ["CHECKPOINT_NAME", "Checkpoint", "CheckpointError", "checkpoint_interval",
            "read_checkpoint", "scene_fingerprint", "write_checkpoint"]
@@ -81,14 +81,11 @@ def checkpoint_interval(n_steps: int, output_every: int) -> int:
 def write_checkpoint(out_dir: Path | str, ck: Checkpoint) -> Path:
     """Write ``out_dir/checkpoint.npz`` atomically and return its path."""
     path = Path(out_dir) / CHECKPOINT_NAME
-    tmp = path.with_name(path.name + ".tmp")
     arrays = {name: np.asarray(getattr(ck, name), dtype=float) for name in _ARRAYS}
     meta = {"format": FORMAT, "step": int(ck.step), "t": float(ck.t), "scene": ck.scene,
             "backend": ck.backend, "history": ck.history}
-    with open(tmp, "wb") as fh:
-        np.savez(fh, meta=np.array(json.dumps(meta, default=_json_default)), **arrays)
-        fh.flush()
-    os.replace(tmp, path)
+    atomic_write(path, lambda fh: np.savez(
+        fh, meta=np.array(json.dumps(meta, default=_json_default)), **arrays))
     return path
 
 

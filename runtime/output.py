@@ -9,18 +9,33 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
 from .problem import Problem
 
 
+def atomic_write(path: Path, write: Callable[[BinaryIO], None]) -> None:
+    """``write(file)`` into ``path.tmp``, flushed, then renamed onto ``path`` (atomic: a
+    reader or a kill mid-write never sees half a file). An exception on the way (also the
+    KeyboardInterrupt of Ctrl-C or SIGTERM) removes the partial ``.tmp``."""
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            write(fh)
+            fh.flush()  # readable after a kill; no fsync (costly, only for power loss)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def _write_json(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=json_default) + "\n")
-    os.replace(tmp, path)  # atomic: a reader never sees half a summary
+    text = (json.dumps(data, indent=2, default=json_default) + "\n").encode()
+    atomic_write(path, lambda fh: fh.write(text))
 
 
 def json_default(obj: Any) -> Any:
@@ -85,11 +100,7 @@ class ResultWriter:
         arrays = {"x": x, "label": np.array(label)}
         for key, value in (extra or {}).items():
             arrays[key] = np.asarray(value)
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
-            fh.flush()  # readable after a kill; no fsync per step (costly, only for power loss)
-        os.replace(tmp, path)  # atomic: a kill mid-write never leaves half a step file
+        atomic_write(path, lambda fh: np.savez(fh, **arrays))
         self.count += 1
 
     def write_fields(self, x: np.ndarray, name: str = "fields") -> None:
