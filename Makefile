@@ -50,7 +50,7 @@ bench: $(STAMP)
 
 # piezoancf against Exudyn (optional extra "peers"): results/bench/peers.json, docs/peers.md
 bench-peers: $(STAMP)
-	$(BIN)/python -m pip install -q --no-build-isolation -e ".[peers]"
+	$(BIN)/python -m pip install -q --no-build-isolation -e ".[peers,fast]"
 	mkdir -p results/bench
 	$(BIN)/python bench/peers/run_peers.py --json results/bench/peers.json --md docs/peers.md
 

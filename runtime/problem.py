@@ -300,11 +300,17 @@ class Problem:
         n_kept = lo.size
         k_map = np.full(keep.shape, -1, dtype=np.int32)
         k_map[keep] = upper_pos[inverse[:n_kept]]
-        self._scatter = ScatterPlan(local=(a * nd + b).astype(np.int32), map=k_map)
-        # the strictly lower entries and the upper ones they mirror
-        self._mirror = (mirror_of[off].astype(np.int32), upper_pos[off].astype(np.int32))
+        # local pairs no element keeps (the z rows of the in-plane model: 44 % on 4.1) are
+        # left out of the scatter loop altogether
+        used = keep.any(axis=0)
+        self._scatter = ScatterPlan(local=(a * nd + b)[used].astype(np.int32),
+                                    map=np.ascontiguousarray(k_map[:, used]))
+        # the strictly lower entries and the upper ones they mirror, in CSR order
+        lower, mirrored = mirror_of[off], upper_pos[off]
+        by_row = np.argsort(lower)
+        self._mirror = (lower[by_row].astype(np.int32), mirrored[by_row].astype(np.int32))
         # an edge moment's K (36×36: e_P only) on its elements
-        mech = b < 36
+        mech = used & (b < 36)
         self._edge_plans = [ScatterPlan(local=(a[mech] * 36 + b[mech]).astype(np.int32),
                                         map=np.ascontiguousarray(k_map[em.elements][:, mech]))
                             for em in self.edge_moments]

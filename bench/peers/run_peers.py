@@ -210,11 +210,12 @@ def markdown(result: dict[str, Any]) -> str:
         out += [f"## 3. Plate pendulum ({p['size']:g} × {p['size']:g} × {p['thickness']:g} m, "
                 f"E = {p['young']:g} Pa, ν = {p['poisson']:g}, ρ = {p['density']:g}; corner on a "
                 f"spherical joint, gravity; dt = {PENDULUM_DT:g}, ρ∞ = {PENDULUM_RHO:g})", "",
-                "Newton: `default` is each code's default (both modified Newton: piezoancf "
-                "refactorizes once per step, Exudyn keeps one Jacobian for the whole run while "
-                "it contracts); `full` refactorizes every iteration in both.", "",
+                "Newton: `default` is each code's default (both modified Newton: each keeps "
+                "its factorization over many steps while the iteration contracts fast enough); "
+                "`full` refactorizes every iteration in both. The iteration counts differ with "
+                "the stopping tests (below).", "",
                 "| mesh | t_end | Newton | total s ours | total s Exudyn | ms/step ours | "
-                "ms/step Exudyn | its (ours / Exudyn) | Exudyn Jacobians | ratio total "
+                "ms/step Exudyn | its (ours / Exudyn) | Jacobians (ours / Exudyn) | ratio total "
                 "| max corner diff (m) |",
                 "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in pe:
@@ -223,7 +224,8 @@ def markdown(result: dict[str, Any]) -> str:
                 f"| {r['mesh'][0]}×{r['mesh'][1]} | {r['t_end']:g} | {r['mode']} "
                 f"| {a['wall_s']:.2f} | {b['wall_s']:.2f} | {a['ms_per_step']:.2f} "
                 f"| {b['ms_per_step']:.2f} | {a['newton_iterations']} / {b['newton_iterations']} "
-                f"| {b['jacobians']} | {r['ratio_total']:.1f}× | {max(r['corner_abs_diff_m']):.1e} |")
+                f"| {sum(a.get('linear_solver', {}).values())} / {b['jacobians']} "
+                f"| {r['ratio_total']:.1f}× | {max(r['corner_abs_diff_m']):.1e} |")
         out.append("")
         for r in pe:
             if r["mode"] != "default":
