@@ -16,8 +16,8 @@ def gauss_normals(problem: Problem, x: np.ndarray) -> np.ndarray:
     """``n = r_x × r_y`` at every element's Gauss points: shape (elements, points, 3)."""
     e = x[problem.mech_dofs].reshape(-1, 12, 3)
     tab = problem.rule.tab
-    rx = np.einsum("qk,ekc->eqc", tab[:, 1, :], e)
-    ry = np.einsum("qk,ekc->eqc", tab[:, 2, :], e)
+    rx = tab[:, 1, :] @ e  # (points, 12) @ (elements, 12, 3): batched BLAS, not einsum
+    ry = tab[:, 2, :] @ e
     return np.cross(rx, ry)
 
 
@@ -32,7 +32,7 @@ def inverted_element(problem: Problem, x: np.ndarray, x_prev: np.ndarray) -> str
     n = gauss_normals(problem, x)
     n_prev = gauss_normals(problem, x_prev)
     area = np.linalg.norm(n, axis=2)
-    turn = np.einsum("eqc,eqc->eq", n, n_prev)
+    turn = (n * n_prev).sum(axis=2)
     bad = ~np.isfinite(area) | (area <= MIN_AREA_STRETCH) | (turn <= 0.0)
     if not bad.any():
         return None
