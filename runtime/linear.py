@@ -435,7 +435,7 @@ def _superlu_maps(jac: sps.csr_matrix,
 def _upper_maps(jac: sps.csr_matrix,
                 pattern: _Pattern) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The upper triangle with every diagonal entry present (PARDISO needs them, zero or
-    not): CSR data positions (-1: an added zero diagonal), indices, indptr."""
+    not): CSR data positions (-1: an added zero diagonal), indices, indptr, all int32."""
     n = jac.shape[0]
     keep = jac.indices >= pattern.rows
     src = np.flatnonzero(keep)
@@ -443,14 +443,14 @@ def _upper_maps(jac: sps.csr_matrix,
     if missing.size == 0:  # sorted rows stay sorted (the lexsort below: 15 ms at 32×32)
         indptr = np.zeros(n + 1, dtype=np.int32)
         np.cumsum(np.bincount(pattern.rows[src], minlength=n), out=indptr[1:])
-        return src, jac.indices[src].astype(np.int32), indptr
+        return src.astype(np.int32), jac.indices[src].astype(np.int32), indptr
     r = np.concatenate([pattern.rows[src], missing])
     c = np.concatenate([jac.indices[src], missing])
     s = np.concatenate([src, np.full(missing.size, -1)])
     order = np.lexsort((c, r))
     r, c, s = r[order], c[order], s[order]
     indptr = np.searchsorted(r, np.arange(n + 1)).astype(np.int32)
-    return s, c.astype(np.int32), indptr
+    return s.astype(np.int32), c.astype(np.int32), indptr
 
 
 _PATTERNS: dict[tuple, _Pattern] = {}

@@ -29,8 +29,10 @@ from .scene import MECHANICAL_COMPONENTS, Load, Scene
 OUT_OF_PLANE = (2, 5, 8)  # uz, rx_z, ry_z of a node's 9 mechanical coordinates
 
 
-# elements per kernel call when K is assembled: measured on 4.1 at 40×40 (kernel + scatter,
-# ms): all 1600 at once 20.4, chunks of CHUNK_MEASURED
+# elements per kernel call when K is assembled, so that a chunk's K (64 × 48² doubles,
+# 1.2 MB) is still in the cache when it is scattered. Residual + Jacobian of 4.1 at 40×40,
+# ms (kernels + the rest): all 1600 elements at once 21.7 (16.2 + 5.5); chunks of 16: 19.4;
+# 32: 17.8; 64: 18.0 (13.8 + 4.3); 128: 18.4; 256: 18.3
 ASSEMBLY_CHUNK = 64
 
 
