@@ -142,7 +142,9 @@ class CKernel(Kernel):
         self._point = getattr(lib, f"pz_{info.name}_point")
 
     def _ptr(self, a: np.ndarray | None) -> Any:
-        return self.ffi.NULL if a is None else self.ffi.cast("double *", a.ctypes.data)
+        # from_buffer: 0.17 µs against 1.1 for a cast of ctypes.data (8 per call), and the
+        # cdata keeps the array alive for the call
+        return self.ffi.NULL if a is None else self.ffi.from_buffer("double[]", a)
 
     def element(self, tab, wq, param, eP, eE, want_f=True, want_K=True, out=None):
         self.calls += 1
@@ -204,10 +206,10 @@ class Backend:
         if self._c is not None:
             ffi, lib = self._c
             lib.pz_scatter_upper(values.shape[0], values.shape[1], plan.local.size,
-                                 ffi.cast("int *", plan.local.ctypes.data),
-                                 ffi.cast("int *", index.ctypes.data),
-                                 ffi.cast("double *", values.ctypes.data),
-                                 ffi.cast("double *", out.ctypes.data))
+                                 ffi.from_buffer("int[]", plan.local),
+                                 ffi.from_buffer("int[]", index),
+                                 ffi.from_buffer("double[]", values),
+                                 ffi.from_buffer("double[]", out))
             return
         upper = values.reshape(values.shape[0], -1)[:, plan.local].ravel()
         index = index.ravel()
@@ -218,9 +220,9 @@ class Backend:
         """out[dst] = out[src] (int32 positions)."""
         if self._c is not None:
             ffi, lib = self._c
-            lib.pz_copy_entries(dst.size, ffi.cast("int *", dst.ctypes.data),
-                                ffi.cast("int *", src.ctypes.data),
-                                ffi.cast("double *", out.ctypes.data))
+            lib.pz_copy_entries(dst.size, ffi.from_buffer("int[]", dst),
+                                ffi.from_buffer("int[]", src),
+                                ffi.from_buffer("double[]", out))
             return
         out[dst] = out[src]
 
@@ -262,11 +264,11 @@ def scale_upper(matrix: sps.csr_matrix, upper: tuple[np.ndarray, np.ndarray, np.
     s = np.ascontiguousarray(scale, dtype=np.float64)
     t = None if transpose is None else np.ascontiguousarray(transpose, dtype=np.int32)
     out = np.empty(src.size)
-    asym = lib.pz_scale_upper(indptr.size - 1, *(ffi.cast("int *", a.ctypes.data) for a in arrays),
-                              ffi.cast("double *", data.ctypes.data),
-                              ffi.cast("double *", s.ctypes.data),
-                              ffi.NULL if t is None else ffi.cast("int *", t.ctypes.data),
-                              ffi.cast("double *", out.ctypes.data))
+    asym = lib.pz_scale_upper(indptr.size - 1, *(ffi.from_buffer("int[]", a) for a in arrays),
+                              ffi.from_buffer("double[]", data),
+                              ffi.from_buffer("double[]", s),
+                              ffi.NULL if t is None else ffi.from_buffer("int[]", t),
+                              ffi.from_buffer("double[]", out))
     return out, float(asym)
 
 

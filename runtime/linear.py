@@ -179,6 +179,7 @@ class Factorization:
     def __init__(self, scale: np.ndarray, matrix: sps.csr_matrix) -> None:
         self.scale = scale
         self.matrix = matrix  # unscaled: the residual check multiplies by the scale
+        self.checked = False  # the residual of a solve was checked once
 
     def _solve_scaled(self, b: np.ndarray) -> np.ndarray:
         raise NotImplementedError
@@ -189,12 +190,16 @@ class Factorization:
             y = self._solve_scaled(b)
         if not np.all(np.isfinite(y)):
             raise SingularMatrix("the factorization produced non-finite values")
-        # a numerically singular matrix solves to garbage: check the scaled residual
-        err = float(np.linalg.norm(self.scale * (self.matrix @ (self.scale * y)) - b))
-        size = max(float(np.linalg.norm(b)), 1e-300)
-        if err > 1e-6 * size:
-            raise SingularMatrix(f"the linear solve is inaccurate (relative residual "
-                                 f"{err / size:.1e})")
+        if not self.checked:
+            # a numerically singular matrix solves to garbage: check the scaled residual of
+            # the first solve (modified Newton solves with one factorization many times; a
+            # matrix-vector product each was 8 % of a 4×4 pendulum's run)
+            err = float(np.linalg.norm(self.scale * (self.matrix @ (self.scale * y)) - b))
+            size = max(float(np.linalg.norm(b)), 1e-300)
+            if err > 1e-6 * size:
+                raise SingularMatrix(f"the linear solve is inaccurate (relative residual "
+                                     f"{err / size:.1e})")
+            self.checked = True
         return self.scale * y
 
 
@@ -251,7 +256,8 @@ class BandedFactorization(Factorization):
         u = self._a_solve(b[self.order])
         if self.c is not None:
             d = self.s_d
-            lam = scipy.linalg.cho_solve(self.s_chol, (self.c @ u - b[self.border]) / d) / d
+            lam = scipy.linalg.cho_solve(self.s_chol, (self.c @ u - b[self.border]) / d,
+                                         check_finite=False) / d  # solve() checks the result
             u = u - self.x_c @ lam
             y[self.border] = lam
         y[self.order] = u

@@ -418,13 +418,14 @@ class Problem:
                               extra_f: np.ndarray | None = None):
         """R over the free unknowns and multiplier rows; K as CSR (None if not wanted).
 
-        ``extra_k`` (nd×nd per element, e.g. β' M) and ``extra_f`` (full vector, e.g. M a)
-        let the dynamic solver add inertia through the same scatter.
+        ``extra_k`` (36×36 on every element's e_P, e.g. β' M) and ``extra_f`` (full vector,
+        e.g. M a) let the dynamic solver add inertia through the same scatter.
         """
-        data = np.zeros(self._nnz) if want_k else None
+        data = None
         if want_k:
             # kernel and scatter in chunks of elements: each chunk's K stays in the cache
             # between the two (the whole K of 4.1 at 40×40 is 29 MB)
+            data = np.zeros(self._nnz)
             ne = self.mesh.n_elements
             f_el = np.empty((ne, self.nd))
             for first in range(0, ne, ASSEMBLY_CHUNK):
