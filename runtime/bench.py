@@ -250,23 +250,44 @@ def _square_cantilever(n: int):
     return model.to_scene()
 
 
+def _pendulum(n: int):
+    """The plate pendulum of bench/peers (0.3 m square, corner on a spherical joint)."""
+    from .model import Material, Model, loads
+
+    model = Model(name="pendulum", analysis="dynamic")
+    plate = model.add_plate(size=(0.3, 0.3), thickness=0.01, mesh=(n, n), quadrature=5,
+                            material=Material(young=1e6, poisson=0.3, density=7810.0))
+    model.add_joint(plate.node(0.0, 0.0), kind="spherical")
+    model.add_load(loads.Gravity((0.0, 0.0, -9.81)))
+    model.set_dynamic(t_end=0.01, dt=1e-3)
+    return model.to_scene()
+
+
 def solver_records(min_time: float = 0.3, verbose: bool = True) -> list[dict[str, Any]]:
     """ms per scaled factorization + solve of one Newton matrix (at the reference state) by
     each linear-solver path that takes it, measured in the same run."""
+    from .dynamic import alpha_parameters, iteration_matrix
     from .linear import LinearSolver, pardiso_available
     from .problem import Problem
     from .scene import load_scene_file
 
     cases = [("square plate, mechanical", n, _square_cantilever(n)) for n in (16, 32)]
+    cases += [("pendulum, dynamic, joint", 32, _pendulum(32))]
     cases += [("paper-4.1, coupled", n, load_scene_file("paper-4.1", [f"plate.mesh=[{n},{n}]"]))
               for n in (16, 40)]
     choices = ["auto", "banded", "superlu"] + (["pardiso"] if pardiso_available() else [])
     records = []
     for name, n, scene in cases:
         problem = Problem(scene)
-        scales = problem.load_scales(1.0)
+        scales = problem.load_scales(1.0, 0.0 if scene.analysis == "dynamic" else None)
         x = problem.prescribed(problem.reference_state(), scales)
-        r, jac = problem.residual_and_jacobian(x, np.zeros(problem.n_mult), scales)
+        lam = np.zeros(problem.n_mult)
+        if scene.analysis == "dynamic":  # M/(βh²) + K with the joint's multipliers, h = 1 ms
+            bp = 1.0 / (alpha_parameters(0.9)[3] * 1e-3 ** 2)
+            jac = iteration_matrix(problem, x, lam, scales, bp, scaled=False)
+            r = np.cos(np.arange(jac.shape[0]))
+        else:
+            r, jac = problem.residual_and_jacobian(x, lam, scales)
         for choice in choices:
             solver = LinearSolver(choice=choice)
             seconds = best_time(lambda s=solver, j=jac, r=r, o=problem.ordering:
@@ -275,10 +296,10 @@ def solver_records(min_time: float = 0.3, verbose: bool = True) -> list[dict[str
                             "asked": choice, "backend": solver.backend,
                             "ms": seconds * 1e3})
     if verbose:
-        print(f"{'matrix':<26} {'mesh':>6} {'unknowns':>9} {'asked':>8} {'used':>11} {'ms':>8}")
+        print(f"{'matrix':<26} {'mesh':>6} {'unknowns':>9} {'asked':>8} {'used':>21} {'ms':>8}")
         for rec in records:
             print(f"{rec['matrix']:<26} {rec['mesh']:>3}×{rec['mesh']:<2} {rec['unknowns']:>9} "
-                  f"{rec['asked']:>8} {rec['backend']:>11} {rec['ms']:>8.2f}")
+                  f"{rec['asked']:>8} {rec['backend']:>21} {rec['ms']:>8.2f}")
     return records
 
 

@@ -8,10 +8,11 @@ column), so the mechanical (≈ E h) and electric (≈ χ/h) entries have one si
   of the natural (mesh) order and reverse Cuthill–McKee.
 - ``bordered``: the same with a few multiplier rows [A Cᵀ; C 0] (joints): A banded, the
   multipliers through the m×m Schur complement S = C A⁻¹ Cᵀ.
-- ``pardiso_spd``: when ``pypardiso`` is installed, the positive definite matrices
-  without multipliers of PARDISO_MIN_SIZE unknowns or more go to PARDISO's Cholesky
-  (nested dissection: about half the banded flops on a square plate, and faster from
-  about a thousand unknowns) instead of the banded one.
+- ``pardiso_spd``: when ``pypardiso`` is installed, the positive definite matrices of
+  PARDISO_MIN_SIZE unknowns or more go to PARDISO's Cholesky (nested dissection or minimum
+  degree: about half the banded flops on a square plate, and faster from about a thousand
+  unknowns) instead of the banded one; ``pardiso_spd_bordered`` the same for A with a few
+  multipliers, through the Schur complement as ``bordered``.
 - ``pardiso``: the rest (indefinite: electric unknowns, many multipliers) when
   ``pypardiso`` is installed and the system is large enough to gain (symmetric indefinite
   mode). Both PARDISO modes read the upper triangle and keep their analysis (ordering,
@@ -218,18 +219,17 @@ class SuperLUFactorization(Factorization):
         return y
 
 
-class BandedFactorization(Factorization):
-    """Cholesky of the positive block A (band storage, in band order ``order``); with
-    multipliers (rows ``border``) the bordered system through S = C A⁻¹ Cᵀ."""
+class BorderedFactorization(Factorization):
+    """A factorization of the block A (unknowns ``order``, all when None; subclasses solve
+    with it); with multipliers (rows ``border``, C their rows of the matrix in A's order)
+    the bordered system [A Cᵀ; C 0] through the m×m Schur complement S = C A⁻¹ Cᵀ."""
 
-    def __init__(self, chol: np.ndarray, order: np.ndarray, border: np.ndarray,
-                 c: np.ndarray | None, scale: np.ndarray, matrix: sps.csr_matrix) -> None:
+    def __init__(self, order: np.ndarray | None, border: np.ndarray, c: np.ndarray | None,
+                 scale: np.ndarray, matrix: sps.csr_matrix) -> None:
         super().__init__(scale, matrix)
-        self.chol = chol
         self.order = order
         self.border = border
         self.c = c
-        self.backend = "bordered" if border.size else "banded"
         if c is not None:
             self.x_c = self._a_solve(c.T)  # A⁻¹ Cᵀ
             s = c @ self.x_c
@@ -245,13 +245,11 @@ class BandedFactorization(Factorization):
             self.s_d = d
 
     def _a_solve(self, b: np.ndarray) -> np.ndarray:
-        with _one_blas_thread():
-            x, info = lapack.dpbtrs(self.chol, b, lower=1)
-        if info != 0:
-            raise SingularMatrix(f"LAPACK dpbtrs: info {info}")
-        return x
+        raise NotImplementedError
 
     def _solve_scaled(self, b: np.ndarray) -> np.ndarray:
+        if self.order is None:
+            return self._a_solve(b)
         y = np.empty_like(b)
         u = self._a_solve(b[self.order])
         if self.c is not None:
@@ -264,16 +262,37 @@ class BandedFactorization(Factorization):
         return y
 
 
-class PardisoFactorization(Factorization):
-    def __init__(self, handle: _Pardiso, upper: sps.csr_matrix, scale: np.ndarray,
+class BandedFactorization(BorderedFactorization):
+    """LAPACK's banded Cholesky of A (band storage, in band order ``order``)."""
+
+    def __init__(self, chol: np.ndarray, order: np.ndarray, border: np.ndarray,
+                 c: np.ndarray | None, scale: np.ndarray, matrix: sps.csr_matrix) -> None:
+        self.chol = chol
+        self.backend = "bordered" if border.size else "banded"
+        super().__init__(order, border, c, scale, matrix)
+
+    def _a_solve(self, b: np.ndarray) -> np.ndarray:
+        with _one_blas_thread():
+            x, info = lapack.dpbtrs(self.chol, b, lower=1)
+        if info != 0:
+            raise SingularMatrix(f"LAPACK dpbtrs: info {info}")
+        return x
+
+
+class PardisoFactorization(BorderedFactorization):
+    """PARDISO on A's upper triangle ``upper`` (the whole matrix when ``order`` is None)."""
+
+    def __init__(self, handle: _Pardiso, upper: sps.csr_matrix, order: np.ndarray | None,
+                 border: np.ndarray, c: np.ndarray | None, scale: np.ndarray,
                  matrix: sps.csr_matrix) -> None:
-        super().__init__(scale, matrix)
         self.handle = handle
         self.upper = upper
-        self.backend = "pardiso_spd" if handle.mtype == PARDISO_SPD else "pardiso"
+        self.backend = ("pardiso_spd" if handle.mtype == PARDISO_SPD else "pardiso") + \
+            ("_bordered" if border.size else "")
         self.generation = handle.factorize(upper)
+        super().__init__(order, border, c, scale, matrix)
 
-    def _solve_scaled(self, b: np.ndarray) -> np.ndarray:
+    def _a_solve(self, b: np.ndarray) -> np.ndarray:
         if self.handle.generation != self.generation:  # the handle holds a newer matrix
             self.generation = self.handle.factorize(self.upper)
         return self.handle.solve(self.upper, b)
@@ -384,14 +403,58 @@ def _band_plan(jac: sps.csr_matrix, pattern: _Pattern, border: np.ndarray) -> _B
     # lower band storage ab[i - j, j] = A[i, j] (i ≥ j), Fortran order: flat = (i - j) + j (b + 1)
     lo, hi = np.minimum(wr, wc)[in_a], np.maximum(wr, wc)[in_a]
     band_dst = (hi - lo) + lo * (best_band + 1)
-    m_row = np.full(n, -1, dtype=np.int64)
+    return _BandPlan(order, border, best_band, band_src, band_dst,
+                     *_border_maps(rows, cols, where, border))
+
+
+def _border_maps(rows: np.ndarray, cols: np.ndarray, where: np.ndarray,
+                 border: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For the upper-triangle entries (``rows``, ``cols``): the positions of C's entries
+    and their flat positions in the (m, nA) C (``where``: each unknown's place in A, -1 for
+    a multiplier), and the positions of the multiplier-multiplier block."""
+    n_a = int(np.count_nonzero(where >= 0))
+    m_row = np.full(where.size, -1, dtype=np.int64)
     m_row[border] = np.arange(border.size)
+    wr, wc = where[rows], where[cols]
     mr, mc = m_row[rows], m_row[cols]
     in_c = (wr >= 0) != (wc >= 0)  # one end a multiplier, the other not
     c_src = np.flatnonzero(in_c)
-    c_dst = np.maximum(mr, mc)[in_c] * order.size + np.maximum(wr, wc)[in_c]
+    c_dst = np.maximum(mr, mc)[in_c] * n_a + np.maximum(wr, wc)[in_c]
     zero_block = np.flatnonzero((mr >= 0) & (mc >= 0))
-    return _BandPlan(order, border, best_band, band_src, band_dst, c_src, c_dst, zero_block)
+    return c_src, c_dst, zero_block
+
+
+@dataclass
+class _BlockPlan:
+    """The positive block A of [A Cᵀ; C 0] for PARDISO: its unknowns ``order`` (ascending),
+    its upper triangle taken from the matrix's (positions ``src`` in pattern.upper; CSR
+    ``indices``, ``indptr`` in A's numbering), C's maps, and the handle analysed on A."""
+
+    order: np.ndarray
+    src: np.ndarray
+    indices: np.ndarray
+    indptr: np.ndarray
+    c_src: np.ndarray
+    c_dst: np.ndarray
+    zero_block: np.ndarray
+    handle: _Pardiso | None = None
+
+
+def _block_plan(pattern: _Pattern, border: np.ndarray) -> _BlockPlan:
+    _, cols, indptr = pattern.upper
+    n = indptr.size - 1
+    rows = np.repeat(np.arange(n), np.diff(indptr))
+    inner = np.ones(n, dtype=bool)
+    inner[border] = False
+    order = np.flatnonzero(inner)
+    where = np.full(n, -1, dtype=np.int64)
+    where[order] = np.arange(order.size)
+    in_a = inner[rows] & inner[cols]  # ascending order: upper entries stay upper and sorted
+    src = np.flatnonzero(in_a).astype(np.int32)
+    a_indptr = np.zeros(order.size + 1, dtype=np.int32)
+    np.cumsum(np.bincount(where[rows[in_a]], minlength=order.size), out=a_indptr[1:])
+    return _BlockPlan(order, src, where[cols[in_a]].astype(np.int32), a_indptr,
+                      *_border_maps(rows, cols, where, border))
 
 
 @dataclass
@@ -405,6 +468,7 @@ class _Pattern:
     # the permuted CSC matrix's data positions, indices, indptr (SuperLU; built on first use)
     superlu: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     bands: dict[bytes, _BandPlan] = field(default_factory=dict)  # by multiplier rows
+    blocks: dict[bytes, _BlockPlan] = field(default_factory=dict)  # by multiplier rows
     upper: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # PARDISO
     # PARDISO handles by mtype, their analysis done on this pattern: shared by the solvers
     # of one problem (each static solve makes its own LinearSolver)
@@ -545,8 +609,8 @@ class LinearSolver:
         positive = symmetric and self._skip_cholesky == 0 and not np.any(values < 0.0) \
             and border < values.size
         self._skip_cholesky = max(self._skip_cholesky - 1, 0)
-        if positive and border == 0 and pardiso:
-            factorization = self._pardiso_factorize(jac, pattern, upper, scale, PARDISO_SPD)
+        if positive and border <= MAX_BORDER and pardiso:
+            factorization = self._pardiso_cholesky(jac, pattern, values, upper, scale)
         if positive and border <= MAX_BORDER and factorization is None and \
                 self._skip_cholesky == 0 and self.choice in ("auto", "banded"):
             factorization = self._cholesky(jac, pattern, values, upper, scale)
@@ -597,9 +661,35 @@ class LinearSolver:
             self._rejected()
             return None
 
+    def _pardiso_cholesky(self, jac: sps.csr_matrix, pattern: _Pattern, values: np.ndarray,
+                          upper: np.ndarray, scale: np.ndarray) -> Factorization | None:
+        """PARDISO's Cholesky of the matrix, or with a few multipliers (zero diagonal) of
+        its positive block A, the bordered system through the Schur complement; None when
+        it does not apply or finds the matrix not positive."""
+        border = np.flatnonzero(values == 0.0)
+        if border.size == 0:
+            return self._pardiso_factorize(jac, pattern, upper, scale, PARDISO_SPD)
+        key = border.tobytes()
+        plan = pattern.blocks.get(key)
+        if plan is None:
+            plan = pattern.blocks[key] = _block_plan(pattern, border)
+        if plan.zero_block.size and np.any(upper[plan.zero_block] != 0.0):
+            return None  # a multiplier-multiplier block: not [A Cᵀ; C 0]
+        n_a = plan.order.size
+        a_upper = sps.csr_matrix((upper[plan.src], plan.indices, plan.indptr), shape=(n_a, n_a))
+        c = np.zeros((border.size, n_a))
+        c.reshape(-1)[plan.c_dst] = upper[plan.c_src]
+        if plan.handle is None:
+            plan.handle = _Pardiso(PARDISO_SPD, n_a)
+        try:
+            return PardisoFactorization(plan.handle, a_upper, plan.order, border, c, scale, jac)
+        except _NotPositive:
+            self._rejected()
+            return None
+
     def _pardiso_factorize(self, jac: sps.csr_matrix, pattern: _Pattern, upper: np.ndarray,
                            scale: np.ndarray, mtype: int) -> Factorization | None:
-        """PARDISO (``mtype``: Cholesky or symmetric indefinite) on the scaled upper
+        """PARDISO (``mtype``: Cholesky or symmetric indefinite) on the whole scaled upper
         triangle ``upper``; None when its Cholesky finds the matrix not positive."""
         _, indices, indptr = pattern.upper
         matrix = sps.csr_matrix((upper, indices, indptr), shape=jac.shape)
@@ -607,7 +697,8 @@ class LinearSolver:
         if handle is None:
             handle = pattern.pardiso[mtype] = _Pardiso(mtype, jac.shape[0])
         try:
-            return PardisoFactorization(handle, matrix, scale, jac)
+            return PardisoFactorization(handle, matrix, None, np.empty(0, dtype=np.int64),
+                                        None, scale, jac)
         except _NotPositive:
             self._rejected()
             return None

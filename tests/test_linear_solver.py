@@ -241,3 +241,25 @@ def test_scaled_upper_triangle_in_c_and_numpy(monkeypatch: pytest.MonkeyPatch) -
         assert kernels.scale_upper(bumped, upper, scale, None)[1] == 0.0
     if not c_route:
         pytest.skip("the C kernels are not built: numpy route only")
+
+
+@pytest.mark.skipif(not pardiso_available(), reason="pypardiso is not installed")
+def test_pardiso_cholesky_with_joint_multipliers_matches_spsolve() -> None:
+    """A 12×12 pendulum's dynamic matrix (1524 unknowns, three multipliers): PARDISO's
+    Cholesky of the positive block and the multipliers through the Schur complement."""
+    problem, jac, rhs = pendulum_matrix(12)
+    assert jac.shape[0] >= linear.PARDISO_MIN_SIZE and problem.n_mult == 3
+    solver = LinearSolver(choice="auto")
+    x = solver.solve(jac, rhs, problem.ordering)
+    assert solver.backend == "pardiso_spd_bordered"
+    assert rel(x, reference(jac, rhs)) < 1e-10
+    banded = LinearSolver(choice="banded")
+    assert rel(banded.solve(jac, rhs, problem.ordering), x) < 1e-10
+    assert banded.backend == "bordered"
+    # an indefinite block (the scaled block's smallest eigenvalue is 0.088): rejected by the
+    # Cholesky, solved by PARDISO's indefinite mode
+    d = jac.diagonal()
+    shifted = (jac - 0.2 * sps.diags(np.where(d > 0, d, 0.0))).tocsr()
+    x = solver.solve(shifted, rhs, problem.ordering)
+    assert solver.backend == "pardiso"
+    assert rel(x, reference(shifted, rhs)) < 1e-10
