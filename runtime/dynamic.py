@@ -74,21 +74,27 @@ def mass_matrix(problem: Problem) -> sps.csr_matrix:
 
 
 def _scaling(problem: Problem, bp: float) -> tuple[np.ndarray, np.ndarray]:
-    """Row and column scalings of the Bottasso–Dopico–Trainelli scaled Newton matrix."""
+    """Row and column scalings of the Bottasso–Dopico–Trainelli scaled Newton matrix, in
+    their symmetric form: mechanical rows and columns by 1/sqrt(β'), multiplier rows and
+    columns by sqrt(β'). That is D_r J D_c (mechanical rows by 1/β', unknowns Δλ/β') up to
+    the diagonal similarity (D_r/D_c)^(-1/2), so the same condition as h → 0 (the
+    mechanical block tends to M, the coupling to 0), and it keeps the coupled matrix
+    symmetric, so the symmetric factorizations (PARDISO) take it; the one-sided form had
+    to go to SuperLU (paper-4.4 at 12×12, 100 steps: 2.0 s against 5.3 s with modified
+    Newton, 3.1 against 16.9 s with full Newton, the same states to the Newton tolerance)."""
     n_free = problem.free.size
-    row = np.ones(problem.n_unknowns)
-    row[:n_free][~problem.free_is_electric] = 1.0 / bp
-    col = np.ones(problem.n_unknowns)
-    col[n_free:] = bp
-    return row, col
+    scale = np.ones(problem.n_unknowns)
+    scale[:n_free][~problem.free_is_electric] = 1.0 / np.sqrt(bp)
+    scale[n_free:] = np.sqrt(bp)
+    return scale, scale
 
 
 def iteration_matrix(problem: Problem, x: np.ndarray, lam: np.ndarray,
                      scales: dict[int, float], bp: float, scaled: bool = True) -> sps.csr_matrix:
     """The Newton matrix ``[Mβ' + K_t, K_qφ, Φ_qᵀ; G_q, G_φ, 0; Φ_q, 0, 0]`` at (x, λ).
 
-    With ``scaled`` the mechanical rows are divided by β' and the multiplier columns
-    multiplied by β' (unknown Δλ̃ = Δλ/β'), as the integrator solves it.
+    With ``scaled`` it is S J S as the integrator solves it (``_scaling``: mechanical rows
+    and columns by 1/sqrt(β'), multiplier rows and columns by sqrt(β')).
     """
     _, jac = problem.residual_and_jacobian(x, lam, scales, extra_k=bp * problem.mass_full)
     if not scaled:
@@ -329,7 +335,7 @@ class _Integrator:
             # dropped at every checkpoint, so a resumed run repeats the original exactly.
             r, jac = self.assemble(x, lam, scales, vdot, bp, want_k=factorization is None)
             if factorization is None:
-                if self.scaled:  # in place: D_row J D_col on the CSR data
+                if self.scaled:  # in place: S J S on the CSR data
                     jac.data *= np.repeat(row, np.diff(jac.indptr)) * col[jac.indices]
                 factorization = self.factorize(jac, p.ordering)
             y = self.solve_with(factorization, -row * r)

@@ -14,14 +14,15 @@ column), so the mechanical (≈ E h) and electric (≈ χ/h) entries have one si
   unknowns) instead of the banded one; ``pardiso_spd_bordered`` the same for A with a few
   multipliers, through the Schur complement as ``bordered``.
 - ``pardiso``: the rest (indefinite: electric unknowns, many multipliers) when
-  ``pypardiso`` is installed and the system is large enough to gain (symmetric indefinite
-  mode). Both PARDISO modes read the upper triangle and keep their analysis (ordering,
-  symbolic factorization) per sparsity pattern.
-- ``superlu``: scipy's splu in symmetric mode on the mesh's nested-dissection ordering.
+  ``pypardiso`` is installed (symmetric indefinite mode, at every size). Both PARDISO
+  modes read the upper triangle and keep their analysis (ordering, symbolic
+  factorization) per sparsity pattern.
+- ``superlu``: scipy's splu in symmetric mode on the mesh's nested-dissection ordering
+  (the indefinite matrices without ``pypardiso``, and unsymmetric ones).
 
 A matrix a Cholesky rejects (not positive definite, or a pivot so small the matrix is
-numerically singular) is factorized by SuperLU/PARDISO's indefinite mode instead. PIEZOANCF_SOLVER forces a
-choice (auto, superlu, banded, pardiso).
+numerically singular) is factorized by PARDISO's indefinite mode or SuperLU instead.
+PIEZOANCF_SOLVER forces a choice (auto, superlu, banded, pardiso).
 """
 
 from __future__ import annotations
@@ -64,11 +65,12 @@ PIVOT_FLOOR = 1e-12
 # then the Cholesky is tried again, so a problem that becomes positive again uses it
 RETRY_AFTER = 8
 SYMMETRY_TOL = 1e-10  # |a_ij - a_ji| on the scaled matrix (entries ≤ 1)
-# PARDISO against SuperLU on paper-4.1 (coupled; ms per factorization + solve, best of 3):
-#   16×16 n=2595: 10 vs 34;  40×40 n=15123: 83 vs 304. Below PARDISO_MIN_SIZE SuperLU.
-# PARDISO's Cholesky against the banded one (square plate, one thread, factor + solve, ms;
-# its analysis once per pattern in brackets): 12×12 n=1404: 1.6 (3.4) vs 2.5;
-# 16×16 n=2448: 3.6 (6.2) vs 5.9; 32×32 n=9504: 23 (27) vs 47. Below, banded.
+# PARDISO's indefinite mode against SuperLU on paper-4.1 (coupled; ms per factorization +
+# solve, best of 3; the first, with the analysis, in brackets): 3×3 n=138: 0.24 vs 0.57;
+# 6×6 n=435: 0.74 (3.2) vs 2.3 (3.6); 12×12 n=1515: 2.5 (10.6) vs 10.6 (14.1); 40×40: 70 vs
+# 233. It is used at every size. PARDISO's Cholesky against the banded one (square plate):
+# 8×8 n=648: 0.75 (3.9) vs 0.71 (3.1); 12×12 n=1404: 1.6 (7.4) vs 1.8 (6.6); 16×16: 3.0 vs
+# 4.1; 32×32: 20 vs 41. It is used from PARDISO_MIN_SIZE unknowns.
 PARDISO_MIN_SIZE = 1000
 # PARDISO's fill-reducing ordering: minimum degree (iparm(2) = 0) below PARDISO_AMD_MAX
 # unknowns, METIS nested dissection (2) above. ms, one thread, analysis + factorization:
@@ -593,23 +595,24 @@ class LinearSolver:
         self.scale = scale
         factorization: Factorization | None = None
         # the Cholesky and PARDISO's symmetric modes read the scaled upper triangle only:
-        # they need symmetric values (a dynamic electric coupling's row scaling makes them
-        # unsymmetric), checked in the same pass
+        # they need symmetric values (a matrix scaled on one side only is not), checked in
+        # the same pass
         symmetric, upper = False, np.empty(0)
         if self.choice != "superlu" and pattern.transpose is not None:
             if pattern.upper is None:
                 pattern.upper = _upper_maps(jac, pattern)
             upper, asymmetry = scale_upper(jac, pattern.upper, scale, pattern.transpose)
             symmetric = asymmetry <= SYMMETRY_TOL
-        pardiso = self.choice == "pardiso" or (
-            self.choice == "auto" and n >= PARDISO_MIN_SIZE and pardiso_available())
+        # PARDISO: its indefinite mode at every size, its Cholesky from PARDISO_MIN_SIZE
+        pardiso = self.choice == "pardiso" or (self.choice == "auto" and pardiso_available())
+        pardiso_cholesky = pardiso and (self.choice == "pardiso" or n >= PARDISO_MIN_SIZE)
         # a Cholesky is worth trying: no negative diagonal (electric unknowns), few zero
         # ones (multipliers), and no rejection in the last RETRY_AFTER factorizations
         border = int(np.count_nonzero(values == 0.0))
         positive = symmetric and self._skip_cholesky == 0 and not np.any(values < 0.0) \
             and border < values.size
         self._skip_cholesky = max(self._skip_cholesky - 1, 0)
-        if positive and border <= MAX_BORDER and pardiso:
+        if positive and border <= MAX_BORDER and pardiso_cholesky:
             factorization = self._pardiso_cholesky(jac, pattern, values, upper, scale)
         if positive and border <= MAX_BORDER and factorization is None and \
                 self._skip_cholesky == 0 and self.choice in ("auto", "banded"):

@@ -18,6 +18,7 @@ import tomllib
 from piezoancf.dynamic import (
     _Integrator,
     _NewtonFailed,
+    _scaling,
     alpha_parameters,
     beta_prime,
     iteration_matrix,
@@ -342,6 +343,31 @@ def test_newton_bounded_for_tiny_steps_and_scaling_keeps_condition() -> None:
     assert 3.7 < slope < 4.3, msg
     assert max(scaled) < 1e7 and max(scaled) / min(scaled) < 1.1, msg
     assert raw[-1] > 1e10 * scaled[-1], msg
+
+
+def test_scaled_coupled_iteration_matrix_is_symmetric_and_solves_the_same() -> None:
+    """The scaled Newton matrix S J S of a coupled pendulum with a joint (paper-4.4 at 3×3)
+    is symmetric, so the symmetric factorizations take it (the one-sided Bottasso scaling,
+    mechanical rows by 1/β', is not), and S (S J S)⁻¹ S r equals J⁻¹ r from a dense solve
+    of the unscaled, Jacobi-scaled matrix."""
+    problem = Problem(load_scene_file("paper-4.4", ["plate.mesh=[3,3]"]))
+    assert problem.electric and problem.n_mult == 3
+    scales = problem.load_scales(1.0, 0.0)
+    x = problem.prescribed(problem.reference_state(), scales)
+    x[problem.free] += 1e-4 * np.sin(np.arange(problem.free.size))
+    lam = np.zeros(problem.n_mult)
+    for dt in (1e-3, 1e-6):
+        bp = beta_prime(0.9, dt)
+        raw = iteration_matrix(problem, x, lam, scales, bp, scaled=False).toarray()
+        scaled = iteration_matrix(problem, x, lam, scales, bp).toarray()
+        assert np.max(np.abs(scaled - scaled.T)) <= 1e-14 * np.max(np.abs(scaled))
+        row, col = _scaling(problem, bp)
+        r = np.cos(np.arange(raw.shape[0]))
+        got = col * np.linalg.solve(scaled, row * r)
+        diag = np.abs(np.diag(raw))
+        d = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))
+        expected = d * np.linalg.solve(d[:, None] * raw * d[None, :], d * r)
+        assert np.linalg.norm(got - expected) <= 1e-8 * np.linalg.norm(expected)
 
 
 # ----------------------------------------------------------------------------- 7. pin

@@ -105,12 +105,13 @@ def test_indefinite_mechanical_matrix_falls_back_and_recovers() -> None:
     assert np.all(shifted.diagonal() > 0)
     solver = LinearSolver(choice="auto")
     x = solver.solve(shifted, rhs, problem.ordering)
-    assert solver.backend == "superlu"
+    indefinite = "pardiso" if pardiso_available() else "superlu"
+    assert solver.backend == indefinite
     assert rel(x, reference(shifted, rhs)) < 1e-10
     # the rule: the next RETRY_AFTER factorizations skip the Cholesky, then it is tried again
     for _ in range(RETRY_AFTER):
         solver.factorize(jac, problem.ordering)
-        assert solver.backend == "superlu"
+        assert solver.backend == indefinite
     x = solver.solve(jac, rhs, problem.ordering)
     assert solver.backend == "banded"
     assert rel(x, reference(jac, rhs)) < 1e-10
