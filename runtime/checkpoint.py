@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from .errors import PiezoError
-from .output import atomic_write
+from .output import atomic_write, json_default
 
 __all__ = ["CHECKPOINT_NAME", "Checkpoint", "CheckpointError", "checkpoint_interval",
            "read_checkpoint", "scene_fingerprint", "write_checkpoint"]
@@ -85,7 +85,7 @@ def write_checkpoint(out_dir: Path | str, ck: Checkpoint) -> Path:
     meta = {"format": FORMAT, "step": int(ck.step), "t": float(ck.t), "scene": ck.scene,
             "backend": ck.backend, "history": ck.history}
     atomic_write(path, lambda fh: np.savez(
-        fh, meta=np.array(json.dumps(meta, default=_json_default)), **arrays))
+        fh, meta=np.array(json.dumps(meta, default=json_default)), **arrays))
     return path
 
 
@@ -116,11 +116,3 @@ def read_checkpoint(out_dir: Path | str, scene: Any | None = None,
                               f"{ck.backend} backend, not {backend} (bit-for-bit continuation "
                               "needs the same one)")
     return ck
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serialisable: {type(obj)}")

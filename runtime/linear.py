@@ -608,15 +608,15 @@ class LinearSolver:
         pardiso_cholesky = pardiso and (self.choice == "pardiso" or n >= PARDISO_MIN_SIZE)
         # a Cholesky is worth trying: no negative diagonal (electric unknowns), few zero
         # ones (multipliers), and no rejection in the last RETRY_AFTER factorizations
-        border = int(np.count_nonzero(values == 0.0))
+        border = np.flatnonzero(values == 0.0)
         positive = symmetric and self._skip_cholesky == 0 and not np.any(values < 0.0) \
-            and border < values.size
+            and border.size < values.size
         self._skip_cholesky = max(self._skip_cholesky - 1, 0)
-        if positive and border <= MAX_BORDER and pardiso_cholesky:
-            factorization = self._pardiso_cholesky(jac, pattern, values, upper, scale)
-        if positive and border <= MAX_BORDER and factorization is None and \
+        if positive and border.size <= MAX_BORDER and pardiso_cholesky:
+            factorization = self._pardiso_cholesky(jac, pattern, border, upper, scale)
+        if positive and border.size <= MAX_BORDER and factorization is None and \
                 self._skip_cholesky == 0 and self.choice in ("auto", "banded"):
-            factorization = self._cholesky(jac, pattern, values, upper, scale)
+            factorization = self._cholesky(jac, pattern, border, upper, scale)
         if symmetric and factorization is None and pardiso:
             factorization = self._pardiso_factorize(jac, pattern, upper, scale,
                                                     PARDISO_INDEFINITE)
@@ -633,12 +633,11 @@ class LinearSolver:
         """A Cholesky met a matrix that is not positive definite: skip them for a while."""
         self._skip_cholesky = RETRY_AFTER
 
-    def _cholesky(self, jac: sps.csr_matrix, pattern: _Pattern, values: np.ndarray,
+    def _cholesky(self, jac: sps.csr_matrix, pattern: _Pattern, border: np.ndarray,
                   upper: np.ndarray, scale: np.ndarray) -> Factorization | None:
         """The banded or bordered Cholesky of the symmetric matrix with a positive
-        diagonal and at most MAX_BORDER multipliers (``upper``: its scaled upper triangle),
-        or None when it does not apply."""
-        border = np.flatnonzero(values == 0.0)
+        diagonal and at most MAX_BORDER multipliers (rows ``border``; ``upper``: its scaled
+        upper triangle), or None when it does not apply."""
         key = border.tobytes()
         plan = pattern.bands.get(key)
         if plan is None:
@@ -664,12 +663,11 @@ class LinearSolver:
             self._rejected()
             return None
 
-    def _pardiso_cholesky(self, jac: sps.csr_matrix, pattern: _Pattern, values: np.ndarray,
+    def _pardiso_cholesky(self, jac: sps.csr_matrix, pattern: _Pattern, border: np.ndarray,
                           upper: np.ndarray, scale: np.ndarray) -> Factorization | None:
-        """PARDISO's Cholesky of the matrix, or with a few multipliers (zero diagonal) of
-        its positive block A, the bordered system through the Schur complement; None when
-        it does not apply or finds the matrix not positive."""
-        border = np.flatnonzero(values == 0.0)
+        """PARDISO's Cholesky of the matrix, or with a few multipliers (rows ``border``,
+        zero diagonal) of its positive block A, the bordered system through the Schur
+        complement; None when it does not apply or finds the matrix not positive."""
         if border.size == 0:
             return self._pardiso_factorize(jac, pattern, upper, scale, PARDISO_SPD)
         key = border.tobytes()
