@@ -5,6 +5,8 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.piezoancf-installed
 GENERATED := $(wildcard generated/*.c generated/*.h generated/*.py)
 PYTEST_ARGS ?=
+# extras installed with the package; CI adds "fast" so the PARDISO path is tested too
+EXTRAS ?= codegen,dev
 
 .PHONY: all demo test codegen codegen-check build bench bench-peers paper lint clean
 
@@ -14,9 +16,9 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip "setuptools>=64" wheel cffi
 
-# Editable install with the codegen and dev extras; compiles generated/*.c (cffi).
+# Editable install with the codegen and dev extras (EXTRAS); compiles generated/*.c (cffi).
 $(STAMP): $(BIN)/python pyproject.toml setup.py runtime/_build.py $(GENERATED)
-	$(BIN)/python -m pip install -q --no-build-isolation -e ".[codegen,dev]"
+	$(BIN)/python -m pip install -q --no-build-isolation -e ".[$(EXTRAS)]"
 	@$(BIN)/python -c "from piezoancf.kernels import load_backend as b; print('piezoancf kernels:', b().reason)"
 	@touch $(STAMP)
 

@@ -245,7 +245,7 @@ def _square_cantilever(n: int):
     model = Model(name="square-cantilever")
     plate = model.add_plate(size=(1.0, 1.0), thickness=0.01, mesh=(n, n), quadrature=5,
                             material=Material(young=1e7, poisson=0.3, density=1.0))
-    model.clamp(plate.edge(x=0.0))
+    model.fix_all(plate.edge(x=0.0))  # as bench/peers holds it: all 9 coordinates
     model.add_load(loads.EdgeForce(plate.edge(x=1.0), (0.0, 0.0, 0.01)))
     return model.to_scene()
 

@@ -1,11 +1,18 @@
 """Checks of a state or a set-up that turn a would-be garbage result into a clear error:
-inverted (collapsed or folded) elements, rigid-body motion no bc holds."""
+inverted (collapsed or folded) elements, rigid-body motion no bc holds, an in-plane state
+that buckles out of its plane."""
 
 from __future__ import annotations
 
-import numpy as np
+import copy
+import dataclasses
 
-from .problem import Problem
+import numpy as np
+import scipy.sparse as sps
+
+from .kernels import EFFECT_INFO
+from .linear import LinearSolver, SingularMatrix
+from .problem import ASSEMBLY_CHUNK, OUT_OF_PLANE, Problem
 
 #: a converged state whose area stretch sqrt(det a_ab) (= |r_x × r_y|) falls below this at a
 #: Gauss point is a collapsed (inverted) element, not a result
@@ -120,3 +127,162 @@ def load_value(problem: Problem, i: int, factor: float) -> str:
             shown = f"{float(v):.6g}" if v.ndim == 0 else "[" + ", ".join(f"{c:.6g}" for c in v) + "]"
             return f"{load.kind} {name} = {shown}{unit}"
     return f"{load.kind} × {factor:.6g}"
+
+
+# ---------------------------------------------------------------- out-of-plane stability
+#: the out-of-plane rigid motions (translation along z, rotation about x, about y) in a
+#: node's (uz, rx_z, ry_z) at reference position (X, Y): z = 1, z = Y, z = −X
+def _rigid_out_of_plane(nodes: np.ndarray) -> np.ndarray:
+    """(n_nodes, 3 coordinates, 3 motions)."""
+    one, zero = np.ones(len(nodes)), np.zeros(len(nodes))
+    return np.stack([np.stack([one, zero, zero], 1),
+                     np.stack([nodes[:, 1], zero, one], 1),
+                     np.stack([-nodes[:, 0], -one, zero], 1)], axis=2)
+
+
+class OutOfPlaneStability:
+    """The in-plane model's self-check: is its planar state stable out of its plane?
+
+    The in-plane model drops ``bending`` and the out-of-plane coordinates (uz, rx_z, ry_z),
+    which is exact only while the planar state is stable. At a planar state the energy is
+    even in the out-of-plane coordinates (membrane strain ½(r_α·r_β − δ) and the piezo
+    coupling through it are quadratic in them, the curvature changes sign with them), so
+    the Hessian of the full energy has no coupling between them and the in-plane or electric
+    unknowns: its out-of-plane block, the membrane (and piezo) geometric stiffness of the
+    in-plane stress plus the bending stiffness, decides the stability alone. The same
+    decoupling settles the electric unknowns: the stability of a coupled equilibrium is
+    that of the mechanical block with φ condensed out (open circuit: φ follows Gauss's law
+    for every δq, K_qq − K_qφ K_φφ⁻¹ K_φq) or held (electrodes, ground: K_qq), and with
+    K_zφ = 0 both are K_zz, evaluated at the solved φ (whose effect, the piezo stress,
+    is in K_zz's geometric part).
+
+    The block is assembled from the generated kernels (the scene's mechanical ones plus
+    bending, fused when a fused kernel has exactly those effects) on the out-of-plane
+    coordinates the supports leave free, and tested by a banded Cholesky attempt (the
+    project's LinearSolver): it is definite or not, with no iteration count to tune, and
+    with 3 unknowns per node its band is cheap. A Lanczos estimate of the smallest
+    eigenvalue (eigsh without shift-invert) converges slowly on a bending spectrum
+    (condition ∝ mesh⁴), and with shift-invert needs the factorization anyway.
+
+    Cost, paper-4.1 (C kernels, one BLAS thread, best of 7–9 on a shared 2-core machine):
+    24×24 25–35 ms (the kernel ~90 %, the Cholesky 3–5 ms) against 250–360 ms a Newton
+    iteration (SuperLU); 40×40 85–100 ms against 0.9–1.3 s: 0.10–0.15 of an iteration. The
+    kernel with bending costs about twice the in-plane one (README: 16.0 against 8.85 µs an
+    element), so the check is about two assemblies: with PARDISO (40×40: 68 ms a
+    factorization) it would be about 0.4 of an iteration.
+    """
+
+    def __init__(self, problem: Problem) -> None:
+        p = self.problem = problem
+        self.kernels = _full_energy_kernels(problem)
+        n_nodes = p.mesh.n_nodes
+        held = _held_out_of_plane(problem)
+        self.free_z = np.flatnonzero(~held.ravel())  # index node * 3 + (0: uz, 1: rx_z, 2: ry_z)
+        z_to_free = np.full(3 * n_nodes, -1)
+        z_to_free[self.free_z] = np.arange(self.free_z.size)
+        n = self.n = self.free_z.size
+        # an element's out-of-plane coordinates among its 36 mechanical ones (9 per node)
+        self.local = (9 * np.arange(4)[:, None] + np.array(OUT_OF_PLANE)).ravel()
+        loc = z_to_free[(3 * p.mesh.elements[:, :, None] + np.arange(3)).reshape(-1, 12)]
+        gi, gj = loc[:, :, None], loc[:, None, :]
+        keep = ((gi >= 0) & (gj >= 0)).reshape(-1, 144)
+        keys = (gi * n + gj).reshape(-1, 144)[keep]
+        unique, self.position = np.unique(keys, return_inverse=True)
+        self.keep = keep
+        self.indices = (unique % n).astype(np.int32)
+        self.indptr = np.searchsorted(unique // n, np.arange(n + 1)).astype(np.int32)
+        self._buffers: dict[tuple[str, int], tuple[np.ndarray, np.ndarray]] = {}
+
+    def matrix(self, x: np.ndarray) -> sps.csr_matrix:
+        """The out-of-plane block of the full energy's Hessian at ``x`` (free coordinates)."""
+        p = self.problem
+        ne = p.mesh.n_elements
+        blocks = np.empty((ne, 12, 12))
+        tab, wq = p.rule.tab, p.rule.wq
+        for first in range(0, ne, ASSEMBLY_CHUNK):
+            chunk = slice(first, min(first + ASSEMBLY_CHUNK, ne))
+            ep = x[p.mech_dofs[chunk]]
+            ee = x[p.elec_dofs[chunk]] if p.electric else None
+            blocks[chunk] = 0.0
+            for name in self.kernels:
+                _, _, k = p.backend[name].element(tab, wq, p.params[name], ep, ee, False, True,
+                                                  out=self._out(name, ep.shape[0]))
+                blocks[chunk] += k[:, self.local][:, :, self.local]
+        blocks = 0.5 * (blocks + blocks.transpose(0, 2, 1))  # exactly symmetric for Cholesky
+        data = np.bincount(self.position, weights=blocks.reshape(ne, 144)[self.keep],
+                           minlength=self.indices.size)
+        return sps.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+
+    def stable(self, x: np.ndarray) -> bool:
+        """Whether the block at the planar state ``x`` is positive definite."""
+        if self.n == 0:
+            return True
+        k = self.matrix(x)
+        if np.any(k.diagonal() <= 0.0):
+            return False  # (and a zero would be taken for a multiplier row by the solver)
+        try:
+            # a fresh solver: one that rejected a matrix skips its Cholesky for a while
+            return LinearSolver(choice="banded").factorize(k).backend == "banded"
+        except SingularMatrix:
+            return False
+
+    def _out(self, name: str, ne: int) -> tuple[np.ndarray, None, np.ndarray]:
+        key = (name, ne)
+        if key not in self._buffers:
+            ndof = EFFECT_INFO[name].ndof
+            self._buffers[key] = (np.empty(ne), np.empty((ne, ndof, ndof)))
+        w, k = self._buffers[key]
+        return w, None, k
+
+
+def _full_energy_kernels(problem: Problem) -> tuple[str, ...]:
+    """The kernels of the full energy's mechanical part: the scene's plus bending (fused
+    when one kernel has exactly those effects; dielectric has no mechanical unknowns)."""
+    wanted = set(problem.plan.kernels()) | {"bending"}
+    for name, info in EFFECT_INFO.items():
+        if info.fused and set(info.components) == wanted:
+            return (name,)
+    return tuple(k for k in sorted(wanted) if EFFECT_INFO[k].mech)
+
+
+def _held_out_of_plane(problem: Problem) -> np.ndarray:
+    """(n_nodes, 3) mask of the out-of-plane coordinates (uz, rx_z, ry_z) held for the check.
+
+    What the supports hold as the plate model (bending on) holds it: the Problem's own
+    support set-up on a copy that keeps the out-of-plane coordinates, so the check follows
+    whatever a preset holds. Joints hold uz. Out-of-plane rigid motions the supports leave
+    free (an in-plane support: e.g. only ux, uy held) are neutral, not buckling: they are
+    removed by holding uz at as few corners as make them held (statically determinate,
+    so no deformation is stiffened). A free plate's rotation under compressive dead loads
+    is then not reported.
+    """
+    p = problem
+    plate = copy.copy(p)
+    plate.plan = dataclasses.replace(p.plan, in_plane=False)
+    Problem._setup_fixed(plate)
+    held = plate.fixed.reshape(p.mesh.n_nodes, p.ndpn)[:, list(OUT_OF_PLANE)].copy()
+    for i, joint in enumerate(p.scene.joints):
+        held[p.mesh.select_nodes(joint.at, f"joint.{i}.at"), 0] = True
+    rigid = _rigid_out_of_plane(p.mesh.nodes)
+    rows = rigid[held]  # (held coordinates, 3 motions)
+    rank = np.linalg.matrix_rank(rows) if rows.size else 0
+    nx, ny = p.mesh.nx, p.mesh.ny
+    for i, j in ((0, 0), (nx, 0), (0, ny), (nx, ny)):  # the corners
+        if rank == 3:
+            break
+        node = int(p.mesh.node_id(i, j))
+        trial = np.vstack([rows, rigid[node, 0]])
+        if np.linalg.matrix_rank(trial) > rank:
+            held[node, 0], rows, rank = True, trial, rank + 1
+    return held
+
+
+def buckling_message(stable_until: str) -> str:
+    """Why an in-plane solve stops when its state is unstable out of its plane."""
+    return ("the plate buckles out of its plane: the in-plane state is unstable (its "
+            "out-of-plane stiffness, the geometric stiffness of the in-plane stress plus the "
+            "bending stiffness, with the supports, is not positive definite), so the in-plane "
+            f"model (bending off, out-of-plane unknowns dropped) has no result here; "
+            f"{stable_until}. To follow the buckled plate, put the out-of-plane unknowns on: "
+            "add 'bending' to effects = [...] and a small out-of-plane imperfection (e.g. a "
+            "tiny out-of-plane component of the load)")

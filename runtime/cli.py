@@ -56,12 +56,28 @@ def cmd_explain(args: argparse.Namespace) -> int:
     print(f"scene {scene.name}: {scene.analysis}, {scene.plate.mesh[0]}×{scene.plate.mesh[1]} "
           f"elements, {nq}×{nq} Gauss points, model: "
           f"{'in-plane (out-of-plane unknowns dropped)' if plan.in_plane else 'plate'}")
+    if plan.in_plane:
+        print("stability: dropping bending is exact only while the planar state is stable, so "
+              "the in-plane model is checked for out-of-plane stability after every solve "
+              "(each static load step, each dynamic output step): the out-of-plane block of the "
+              "full energy's Hessian (geometric stiffness of the in-plane stress + bending, "
+              "supports applied) must be positive definite, else the run stops: the plate "
+              "buckles out of its plane")
+    if "bending" in plan.effects and min(scene.plate.mesh) == 1:
+        across = "the width (y)" if scene.plate.mesh[1] == 1 else "the length (x)"
+        print(f"warning: one element across {across} with bending on: the element is "
+              "non-conforming (its slope r_x may jump across element edges x = const, r_y "
+              "across y = const), and with one element across a plate that curls finds "
+              "kinks at no bending cost (a strip rolled twice around: 1.23 % tip error on "
+              "16×1, 0.23 % on 16×2); use at least two elements across any direction that "
+              "carries large bending")
     print("effects:")
     from .effects import ORDER
 
     for effect in ORDER:
         mark = "+" if effect in plan.effects else "-"
         print(f"  {mark} {effect:<11} {plan.reasons[effect]}")
+    _explain_supports(problem)
     counts = problem.unknown_counts()
     print("unknowns: " + ", ".join(f"{k} {v}" for k, v in counts.items()) +
           f" (total {problem.n_unknowns})")
@@ -85,6 +101,23 @@ def cmd_explain(args: argparse.Namespace) -> int:
         print(f"predicted kernel work per Newton iteration: {ops_total / 1e6:.1f} Mop "
               "(run make bench for a time estimate)")
     return 0
+
+
+def _explain_supports(problem) -> None:
+    """What each [[bc]] holds, node by node (see piezoancf.supports)."""
+    from .mesh import describe
+    from .supports import COORDINATES, held_coordinates
+
+    for i, bc in enumerate(problem.scene.bcs):
+        nodes = problem.mesh.select_nodes(bc.at, f"bc.{i}.at")
+        held = held_coordinates(problem.mesh, nodes, bc.fix)
+        patterns: dict[str, int] = {}
+        for row in held:
+            names = ", ".join(name for name, on in zip(COORDINATES, row, strict=True) if on)
+            patterns[names] = patterns.get(names, 0) + 1
+        fix = bc.fix if isinstance(bc.fix, str) else "[" + ", ".join(bc.fix) + "]"
+        print(f"support bc.{i} ({fix} at {describe(bc.at)}, {nodes.size} node(s)): holds " +
+              "; ".join(f"{names} on {count} node(s)" for names, count in patterns.items()))
 
 
 def _predicted_cost(problem, kernels) -> float | None:

@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sps
 
 from .checkpoint import Checkpoint
+from .checks import OutOfPlaneStability, buckling_message
 from .errors import SolveError
 from .kernels import KernelError
 from .problem import Problem
@@ -227,14 +228,11 @@ class _Integrator:
             self.linear.seconds += time.perf_counter() - start
 
     # -- convergence in physical units
-    def increments_ok(self, dq, dphi, dlam, x, lam) -> bool:
-        if np.max(np.abs(dq), initial=0.0) > self.tol * self.size:
+    def increments_ok(self, dfree, dlam, x, lam) -> bool:
+        """Per field in its own scale (``Problem.increment_converged``), multipliers against
+        the larger of |λ| and a force scale."""
+        if not self.p.increment_converged(dfree, x, self.tol):
             return False
-        if dphi.size:
-            phi = x[self.elec_free]
-            phi_scale = max(np.max(np.abs(phi), initial=0.0), self.p.potential_per_strain)
-            if np.max(np.abs(dphi)) > self.tol * phi_scale:
-                return False
         if dlam.size:
             lam_scale = max(np.max(np.abs(lam), initial=0.0), self.force_scale)
             if np.max(np.abs(dlam)) > self.tol * lam_scale:
@@ -323,7 +321,6 @@ class _Integrator:
         if not self.scaled:
             row = col = np.ones_like(row)
         mech_local = ~p.free_is_electric
-        elec_local = p.free_is_electric
         it, norm0, previous = 0, 0.0, np.inf
         same_h = self.kept_h is not None and abs(self.kept_h - h) <= 1e-9 * h
         factorization = self.kept if same_h else None
@@ -351,14 +348,13 @@ class _Integrator:
                 raise _NewtonFailed("non-finite Newton increment")
             dfree = d[:self.n_free]
             dq = dfree[mech_local]
-            dphi = dfree[elec_local]
             dlam = d[self.n_free:]
             x[p.free] += dfree
             v[mf] += gp * dq
             vdot[mf] += bp * dq
             lam += dlam
             self.result.newton_iterations += 1
-            if self.increments_ok(dq, dphi, dlam, x, lam):
+            if self.increments_ok(dfree, dlam, x, lam):
                 break
             if it >= 3 and norm <= self.tol * norm0:
                 break
@@ -416,6 +412,13 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     result = DynamicResult(rho_inf=settings.rho_inf, dt=settings.dt)
     integ = _Integrator(problem, settings.rho_inf, tolerance, max_iterations, result, scaled,
                         newton or settings.newton)
+    # the in-plane model checks its state for out-of-plane stability at every output step,
+    # not every step: the check costs about two assemblies, more than a modified-Newton step
+    # that keeps its factorization (paper-4.3 at 12×12, output every step: 2.4× the run
+    # time). A frozen-time test: with the out-of-plane motion decoupled at a planar state,
+    # M z̈ + K_zz(t) z = 0 diverges where K_zz is not positive definite (a parametric
+    # resonance with K_zz positive definite throughout is not detected)
+    stability = OutOfPlaneStability(problem) if problem.plan.in_plane else None
     x_ref = problem.reference_state()
     x_init = x_ref.copy() if x0 is None else np.asarray(x0, dtype=float).copy()
     if resume is not None:
@@ -509,6 +512,11 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
             result.step_iterations.append(its_step)
             step = DynamicStep(k, t, state[0], state[1], state[4], its_step, sub,
                                state[2], state[3])
+            output = k % settings.output_every == 0 or k == n_steps
+            if output and stability is not None and not stability.stable(state[0]):
+                last = f"the previous output step (t = {result.t[-1]:.6g} s) was stable" \
+                    if result.t else "at the first output step"
+                fail(f"dynamic step {k}/{n_steps} (t = {t:.6g} s)", buckling_message(last))
             if on_step is not None:
                 on_step(step)
             if k % settings.output_every == 0 or k == n_steps:

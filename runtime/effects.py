@@ -165,3 +165,18 @@ def _check_explicit(scene: Scene, explicit: set[str]) -> None:
         raise SceneError("effects", "a dynamic analysis needs inertia", "add 'inertia'")
     if any(load.kind == "gravity" for load in scene.loads) and "gravity" not in explicit:
         raise SceneError("effects", "a gravity load needs the gravity effect", "add 'gravity'")
+    if "dielectric" not in explicit:
+        # without the electric field there are no potential unknowns to hold or report
+        for i, bc in enumerate(scene.bcs):
+            if "phi" in bc.components:
+                raise SceneError(f"bc.{i}.fix", f"bc.{i} holds the potential (phi), but "
+                                 "effects = [...] leaves out the electric field (piezo, "
+                                 "dielectric): there is no potential to hold",
+                                 "add 'piezo' and 'dielectric' to effects, or fix mechanical "
+                                 "components only")
+        for i, probe in enumerate(scene.probes):
+            if "phi" in probe.quantities:
+                raise SceneError(f"probe.{i}.quantities", f"probe {probe.name!r} reports the "
+                                 "potential (phi), but effects = [...] leaves out the electric "
+                                 "field (piezo, dielectric): there is no potential to report",
+                                 "add 'piezo' and 'dielectric' to effects, or ux, uy, uz only")

@@ -45,6 +45,7 @@ import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
 
+from .errors import SceneError
 from .kernels import scale_upper
 
 SOLVER_ENV = "PIEZOANCF_SOLVER"
@@ -90,12 +91,13 @@ def solver_choice(value: str | None = None) -> str:
     """The solver named by ``value`` or the environment (PIEZOANCF_SOLVER), checked."""
     choice = (os.environ.get(SOLVER_ENV, "auto") if value is None else value).strip().lower()
     choice = choice or "auto"
+    # bad input like a scene key's: one line naming the variable (the CLI exits with 2)
     if choice not in SOLVER_CHOICES:
-        raise ValueError(f"{SOLVER_ENV}={choice!r}: allowed values are "
-                         f"{', '.join(SOLVER_CHOICES)}")
+        raise SceneError(SOLVER_ENV, f"unknown linear solver {choice!r}",
+                         ", ".join(SOLVER_CHOICES))
     if choice == "pardiso" and not pardiso_available():
-        raise ValueError(f"{SOLVER_ENV}=pardiso needs the pypardiso package "
-                         "(pip install piezoancf[fast])")
+        raise SceneError(SOLVER_ENV, "pardiso needs the pypardiso package, which is not "
+                         "installed", "auto, superlu, banded, or pip install piezoancf[fast]")
     return choice
 
 

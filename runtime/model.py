@@ -40,6 +40,7 @@ from .scene import (
     load_scene_dict,
     load_scene_file,
     scene_to_dict,
+    set_key,
 )
 
 if TYPE_CHECKING:
@@ -96,6 +97,18 @@ def _vec(value: Any) -> Any:
             return tuple(value.tolist())
     except ImportError:  # pragma: no cover
         pass
+    return value
+
+
+def _scene_value(value: Any) -> Any:
+    """A Python value as a scene table holds it (what TOML parses to: tuples and numpy
+    arrays as lists, numpy scalars as numbers)."""
+    if isinstance(value, Mapping):
+        return {str(k): _scene_value(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_scene_value(v) for v in value]
+    if hasattr(value, "tolist"):  # numpy
+        return _scene_value(value.tolist())
     return value
 
 
@@ -425,13 +438,19 @@ class Model:
         return self._plate
 
     def fix(self, selection: SelectionLike, components: str | Sequence[str]) -> None:
-        """Fix components (``["ux", "uz"]``, or a preset ``"clamp"``/``"pin"``/``"ground"``)."""
+        """Fix components (``["ux", "uz"]``, or a preset ``"clamp"``/``"pin"``/``"all"``/``"ground"``)."""
         fix: Any = components if isinstance(components, str) else list(components)
         self._commit({}, append=("bc", {"at": _selection_dict(selection, "bc.at"), "fix": fix}))
 
     def clamp(self, selection: SelectionLike) -> None:
-        """Fix all 9 mechanical coordinates (position and both slopes)."""
+        """Clamp: at a point the position and orientation (6 coordinates, the strain stays
+        free); along a line the position, the slope along the line and no rotation about
+        it (7 per node). See :mod:`piezoancf.supports`."""
         self.fix(selection, "clamp")
+
+    def fix_all(self, selection: SelectionLike) -> None:
+        """Fix all 9 mechanical coordinates (position and both slopes: the strain too)."""
+        self.fix(selection, "all")
 
     def pin(self, selection: SelectionLike) -> None:
         """Fix the position (ux, uy, uz) only."""
@@ -486,6 +505,20 @@ class Model:
         self._commit({"output": table}, need_plate=False)
 
     # ------------------------------------------------------------------ scenes
+    def set(self, key: str, value: Any) -> None:
+        """Set one scene key, as ``piezoancf run --set KEY=VALUE`` does, with a Python value:
+        ``model.set("plate.mesh", [12, 12])``, ``model.set("load.0.value", 0.02)``.
+
+        The same rules and checks as ``--set`` (a dotted key, list items by index; the whole
+        scene validated); a bad key or value raises its SceneError and changes nothing.
+        """
+        data = copy.deepcopy(self._data)
+        set_key(data, key, _scene_value(value))
+        scene = self._validate(data)
+        self._data = data
+        if "plate" in data and "material" in data:
+            self._plate = PlateHandle(scene.plate)
+
     def to_dict(self) -> dict[str, Any]:
         """The scene table (what a TOML scene file parses to), a copy."""
         return copy.deepcopy(self._data)

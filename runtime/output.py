@@ -11,11 +11,14 @@ import json
 import os
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 
 from .problem import Problem
+
+if TYPE_CHECKING:
+    from .results import Result
 
 
 def atomic_write(path: Path, write: Callable[[BinaryIO], None]) -> None:
@@ -103,13 +106,17 @@ class ResultWriter:
         atomic_write(path, lambda fh: np.savez(fh, **arrays))
         self.count += 1
 
-    def write_fields(self, x: np.ndarray, name: str = "fields") -> None:
+    def write_fields(self, x: np.ndarray, name: str = "fields",
+                     result: Result | None = None) -> None:
+        """``name``.npz (nodal arrays) and ``name``.vtu; with ``result`` (of the state x) the
+        npz also holds what :meth:`Result.save` writes, so ``Result.load`` reads it."""
         if not self.fields:
             return
         mesh = self.problem.mesh
         data = nodal_fields(self.problem, x)
-        np.savez(self.out_dir / f"{name}.npz", nodes=mesh.nodes, elements=mesh.elements,
-                 state=x, **data)
+        arrays = result.to_arrays() if result is not None else {}  # state, reference: the same
+        arrays.update(nodes=mesh.nodes, elements=mesh.elements, state=x, **data)
+        np.savez(self.out_dir / f"{name}.npz", **arrays)
         self.write_vtu(x, self.out_dir / f"{name}.vtu")
 
     def write_vtu(self, x: np.ndarray, path: Path) -> None:

@@ -2,15 +2,19 @@
 
 ``run_paper(out_dir)`` reproduces, from the packaged scenes ``paper-4.1`` and ``paper-4.2``:
 
-- ``table2_convergence.csv/.png``: 4.1 at q = 0.01 C/m² on meshes 2×2 … 12×12 (16×16
-  unless quick): u_x, u_y at A (0.1, 0.1) and B (0.1, 0.05), the difference from the
-  finest mesh, Newton iterations and wall time;
+- ``table2_convergence.csv/.png``: on meshes 1×1 … 12×12 (16×16 and 24×24 unless quick),
+  4.1 at q = 0.01 C/m²: u_x, u_y at A (0.1, 0.1) and B (0.1, 0.05) and their difference
+  from the free-plate closed form (the corner clamp is statically determinate, so the
+  patch deforms as a free one: round-off on every mesh), Newton iterations and wall time;
+  and 4.2 at 10 kPa: the potential φ(0, W/2) in the middle of the clamped edge and its
+  change from the previous mesh (shrinking under refinement);
 - ``table3_charge_sweep.csv`` + ``fig5_charge_sweep.png``: q = 0.01 … 0.05 C/m² at 6×6,
   with u/q per q (constant: the response is linear in q at small strain);
 - ``fig6_large_charge.csv/.png``: q = 1 C/m² at 6×6 (load-stepped), probe values and the
   nodal displacement field, with the deformed mesh over the reference;
 - ``fig8_sensing.csv/.png``: 4.2 for σ = 10 … 50 kPa, the potential at A, B and C, and the
-  potential distribution for 50 kPa (largest near the clamp).
+  potential distribution for 50 kPa (largest at the clamped edge's corners, where the
+  stress concentrates).
 
 Run as ``python -m piezoancf.paper --out DIR [--quick]``.
 """
@@ -33,7 +37,8 @@ from .static import StaticResult, solve_static
 
 __all__ = ["run_paper", "main"]
 
-TABLE2_MESHES = (2, 3, 4, 5, 6, 8, 12, 16)
+TABLE2_MESHES = (1, 2, 3, 4, 6, 8, 12, 16, 24)
+QUICK_MAX_MESH = 12
 TABLE3_CHARGES = (0.01, 0.02, 0.03, 0.04, 0.05)  # C/m^2
 LARGE_CHARGE = 1.0  # C/m^2
 LARGE_CHARGE_STEPS = 10
@@ -105,36 +110,54 @@ def _mesh_lines(problem: Problem, mech: np.ndarray, per_element: int = 8):
 
 
 # ------------------------------------------------------------------------- studies
+def free_plate_displacement(problem: Problem, x: float, y: float) -> tuple[float, float]:
+    """4.1's closed form (a free plate under uniform charge q, FORMULATION §10.1): the
+    stress-free Green–Lagrange strain ε0_xx = d31 Ẽ_z, ε0_yy = d32 Ẽ_z with Ẽ_z = −q/χ^T,
+    so r = (x √(1 + 2 ε0_xx), y √(1 + 2 ε0_yy)) about the clamped corner (0, 0), whose
+    orientation the clamp holds."""
+    material = problem.material
+    q = next(load.value for load in problem.scene.loads if load.kind == "surface_charge")
+    field = -q / material.chi_T
+    stretch_x = np.sqrt(1.0 + 2.0 * material.d31 * field)
+    stretch_y = np.sqrt(1.0 + 2.0 * material.d32 * field)
+    return x * (stretch_x - 1.0), y * (stretch_y - 1.0)
+
+
 def table2_convergence(out_dir: Path, quick: bool = False) -> list[dict]:
-    meshes = [n for n in TABLE2_MESHES if not (quick and n > 12)]
-    rows = []
+    meshes = [n for n in TABLE2_MESHES if not (quick and n > QUICK_MAX_MESH)]
+    rows: list[dict] = []
     for n in meshes:
         problem, result, x, seconds = _solve("paper-4.1", [f"plate.mesh=[{n},{n}]"])
         row = {"mesh": f"{n}x{n}", "n": n, **_probe_row(problem, x),
                "unknowns": problem.n_unknowns, "iterations": result.newton_iterations,
                "wall_time_s": seconds}
+        for probe in problem.scene.probes:
+            ux, uy = free_plate_displacement(problem, *probe.at)
+            row[f"err_{probe.name}"] = float(np.hypot(row[f"ux_{probe.name}"] - ux,
+                                                      row[f"uy_{probe.name}"] - uy))
+        sensing, _, x42, seconds42 = _solve("paper-4.2", [f"plate.mesh=[{n},{n}]"])
+        row["phi_clamp_42"] = sensing.probe_values(x42)["C"]["phi"]
+        row["dphi_clamp_42"] = row["phi_clamp_42"] - rows[-1]["phi_clamp_42"] if rows else \
+            float("nan")
+        row["wall_time_42_s"] = seconds42
         rows.append(row)
-    finest = rows[-1]
-    for row in rows:
-        for p in ("A", "B"):
-            row[f"err_{p}"] = float(np.hypot(row[f"ux_{p}"] - finest[f"ux_{p}"],
-                                             row[f"uy_{p}"] - finest[f"uy_{p}"]))
     _write_csv(out_dir / "table2_convergence.csv", rows)
 
     plt = _pyplot()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
     ns = [r["n"] for r in rows]
-    for key, style in (("ux_A", "o-"), ("uy_A", "s-"), ("ux_B", "o--"), ("uy_B", "s--")):
-        ax1.plot(ns, [r[key] * 1e6 for r in rows], style, label=key.replace("_", " at "))
+    for p, style in (("A", "o-"), ("B", "s--")):
+        # the difference is round-off: drawn at 1e-18 m when it is exactly zero
+        ax1.semilogy(ns, [max(r[f"err_{p}"], 1e-18) for r in rows], style,
+                     label=f"|u − u_closed form| at {p}")
     ax1.set_xlabel("elements per side")
-    ax1.set_ylabel("displacement (µm)")
-    ax1.set_title("4.1, q = 0.01 C/m²")
+    ax1.set_ylabel("difference from the closed form (m)")
+    ax1.set_title(f"4.1, q = 0.01 C/m² (|u_A| = {np.hypot(rows[0]['ux_A'], rows[0]['uy_A']):.3g} m)")
     ax1.legend()
-    for p in ("A", "B"):
-        ax2.loglog(ns[:-1], [r[f"err_{p}"] for r in rows[:-1]], "o-", label=f"|u − u_finest| at {p}")
+    ax2.plot(ns, [r["phi_clamp_42"] for r in rows], "o-")
     ax2.set_xlabel("elements per side")
-    ax2.set_ylabel(f"difference from {finest['mesh']} (m)")
-    ax2.legend()
+    ax2.set_ylabel("φ(0, W/2) (V)")
+    ax2.set_title("4.2, 10 kPa: potential in the middle of the clamped edge")
     fig.tight_layout()
     fig.savefig(out_dir / "table2_convergence.png", dpi=120)
     plt.close(fig)
@@ -226,6 +249,8 @@ def fig8_sensing(out_dir: Path) -> list[dict]:
                **_probe_row(problem, x, ("ux", "uy"), ("A", "B"))}
         _, elec = problem.nodal(x)
         row["phi_max"] = float(elec[:, 0].max())
+        row["x_phi_max"], row["y_phi_max"] = (float(c) for c in
+                                              problem.mesh.nodes[int(np.argmax(elec[:, 0]))])
         row["phi_min"] = float(elec[:, 0].min())
         row["iterations"] = result.newton_iterations
         row["wall_time_s"] = seconds
@@ -279,15 +304,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                                      description="Reproduce the paper's tables of 4.1 and 4.2.")
     parser.add_argument("--out", type=Path, default=Path("results/paper"),
                         help="output folder (default results/paper)")
-    parser.add_argument("--quick", action="store_true", help="skip the 16x16 mesh")
+    parser.add_argument("--quick", action="store_true", help="skip the 16x16 and 24x24 meshes")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     tables = run_paper(args.out, quick=args.quick)
-    print("table 2 (4.1, q = 0.01 C/m^2):")
+    print("table 2 (4.1, q = 0.01 C/m^2, difference from the closed form; 4.2 at 10 kPa, "
+          "phi in the middle of the clamped edge):")
     for r in tables["table2_convergence"]:
         print(f"  {r['mesh']:>6}: ux_A = {r['ux_A']:.6e}  uy_A = {r['uy_A']:.6e}  "
-              f"ux_B = {r['ux_B']:.6e}  uy_B = {r['uy_B']:.6e}  its = {r['iterations']}  "
-              f"{r['wall_time_s']:.3f} s")
+              f"err_A = {r['err_A']:.1e}  err_B = {r['err_B']:.1e}  its = {r['iterations']}  "
+              f"{r['wall_time_s']:.3f} s | phi(0, W/2) = {r['phi_clamp_42']:.5f} V "
+              f"(change {r['dphi_clamp_42']:+.1e})")
     print("table 3 (6x6):")
     for r in tables["table3_charge_sweep"]:
         print(f"  q = {r['q']:.2f}: ux_A = {r['ux_A']:.6e}  uy_A = {r['uy_A']:.6e}")

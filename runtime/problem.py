@@ -24,7 +24,8 @@ from .generated import shape
 from .kernels import EFFECT_INFO, Backend, ScatterPlan, load_backend
 from .mesh import LOCAL_EDGES, PlateMesh
 from .quadrature import area_rule, edge_rule
-from .scene import MECHANICAL_COMPONENTS, Load, Scene
+from .scene import Load, Scene
+from .supports import held_coordinates
 
 OUT_OF_PLANE = (2, 5, 8)  # uz, rx_z, ry_z of a node's 9 mechanical coordinates
 
@@ -133,22 +134,8 @@ class Problem:
         fixed = np.zeros(self.n_full, dtype=bool)
         for i, bc in enumerate(self.scene.bcs):
             nodes = self.mesh.select_nodes(bc.at, f"bc.{i}.at")
-            # A value held along a whole line also holds its derivative along the line (the
-            # Hermite interpolant would otherwise bulge between nodes): x = c lines fix the
-            # y-derivative (slope r_y, φ_y), y = c lines the x-derivative (r_x, φ_x).
-            along = None
-            if bc.at.is_edge:
-                along = 2 if bc.at.x is not None else 1  # slot of r_y or r_x per node
-            for comp in bc.components:
-                if comp == "phi":
-                    fixed[nodes * self.ndpn + 9] = True
-                    if along is not None and self.electric:
-                        fixed[nodes * self.ndpn + 9 + along] = True
-                    continue
-                c = MECHANICAL_COMPONENTS.index(comp)
-                fixed[nodes * self.ndpn + c] = True
-                if along is not None and c < 3:
-                    fixed[nodes * self.ndpn + 3 * along + c] = True
+            held = held_coordinates(self.mesh, nodes, bc.fix)[:, :self.ndpn]
+            fixed[(nodes[:, None] * self.ndpn + np.arange(self.ndpn))[held]] = True
         if self.plan.in_plane:
             for c in OUT_OF_PLANE:
                 fixed[np.arange(self.mesh.n_nodes) * self.ndpn + c] = True
@@ -172,9 +159,13 @@ class Problem:
                      np.arange(3)).ravel()] = True
         self.is_electric_dof = is_elec
         self.free_is_electric = is_elec[self.free]
+        slot = self.free % self.ndpn
+        self.free_is_slope = (slot >= 3) & (slot < 9)
 
     def _setup_joints(self) -> None:
-        """Spherical joints: Φ = r_node − p = 0, three multipliers each (Φ_q constant)."""
+        """Spherical joints: Φ = r_node − p = 0, a multiplier per position coordinate that
+        is an unknown (Φ_q constant): three, or ux, uy in the in-plane model, which holds uz
+        at its reference already (a joint off the plane makes the scene a plate)."""
         rows, cols, targets = [], [], []
         ref = self.reference_state()
         for i, joint in enumerate(self.scene.joints):
@@ -184,9 +175,11 @@ class Problem:
                                  f"selection matches {nodes.size}", "{ x = ..., y = ... }")
             for c in range(3):
                 dof = int(nodes[0]) * self.ndpn + c
+                if self.plan.in_plane and c in OUT_OF_PLANE:
+                    continue  # uz: no unknown of the in-plane model
                 if self.fixed[dof]:
-                    raise SceneError(f"joint.{i}.at", "the joint's node is already fixed by a "
-                                     "bc", "a joint or a pin, not both")
+                    raise SceneError(f"joint.{i}.at", f"the joint's node has u{'xyz'[c]} "
+                                     "already fixed by a bc", "a joint or a pin, not both")
                 rows.append(len(rows))
                 cols.append(dof)
                 targets.append(ref[dof] if joint.position is None else joint.position[c])
@@ -201,6 +194,23 @@ class Problem:
         if not m.is_piezoelectric:
             return 1.0
         return self.scene.plate.thickness * max(abs(m.e31), abs(m.e32)) / m.chi33_bar
+
+    def increment_converged(self, d: np.ndarray, x: np.ndarray, tol: float) -> bool:
+        """Newton increments ``d`` (over the free unknowns) below ``tol`` per field, each in
+        its own scale: positions (m) against the plate size, slopes (dimensionless) against
+        1, potentials (V) against the larger of |φ| and the potential a unit membrane strain
+        induces (h ē31/χ̄33). A strain error of about tol is then allowed in every field."""
+        elec, slope = self.free_is_electric, self.free_is_slope
+        size = max(self.mesh.length, self.mesh.width)
+        if np.max(np.abs(d[~elec & ~slope]), initial=0.0) > tol * size:
+            return False
+        if np.max(np.abs(d[slope]), initial=0.0) > tol:
+            return False
+        if not elec.any():
+            return True
+        phi = x[self.free[elec]]
+        phi_scale = max(np.max(np.abs(phi), initial=0.0), self.potential_per_strain)
+        return bool(np.max(np.abs(d[elec])) <= tol * phi_scale)
 
     @property
     def n_unknowns(self) -> int:
@@ -477,15 +487,17 @@ class Problem:
         q, phi = self.nodal(x)
         ref = self._reference_nodal
         out = {}
-        for probe in self.scene.probes:
+        for i, probe in enumerate(self.scene.probes):
             elem, xi, eta = self.mesh.locate(*probe.at, key=f"probe {probe.name}")
             r = self.mesh.evaluate(q, elem, xi, eta)
             r0 = self.mesh.evaluate(ref, elem, xi, eta)
             values = {}
             for quantity in probe.quantities:
                 if quantity == "phi":
-                    values["phi"] = float(self.mesh.evaluate(phi, elem, xi, eta)[0]) \
-                        if phi is not None else 0.0
+                    if phi is None:  # the scene loader and plan_effects reject such a probe
+                        raise SceneError(f"probe.{i}.quantities", "phi without electric "
+                                         "unknowns", "add 'piezo' and 'dielectric' to effects")
+                    values["phi"] = float(self.mesh.evaluate(phi, elem, xi, eta)[0])
                 else:
                     c = "xyz".index(quantity[1])
                     values[quantity] = float(r[c] - r0[c])

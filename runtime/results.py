@@ -232,6 +232,13 @@ class Result:
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "wb") as fh:
+            np.savez(fh, **self.to_arrays())  # type: ignore[arg-type]
+        return path
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """What :meth:`save` writes (arrays + JSON metadata), also into a run's fields.npz."""
         arrays: dict[str, np.ndarray] = {}
         for name in ARRAYS:
             value = getattr(self, name)
@@ -253,15 +260,19 @@ class Result:
             "backend": self.backend,
         }
         arrays[_META_KEY] = np.array(json.dumps(meta, default=_json_default))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "wb") as fh:
-            np.savez(fh, **arrays)  # type: ignore[arg-type]
-        return path
+        return arrays
 
     @classmethod
     def load(cls, path: str | Path) -> Result:
-        """A result written by :meth:`save`."""
+        """A result written by :meth:`save`, or a ``piezoancf run`` folder (its fields.npz:
+        the final state)."""
         path = Path(path)
+        if path.is_dir():
+            if not (path / "fields.npz").is_file():
+                raise SceneError(str(path), "the folder has no fields.npz (the final state a "
+                                 "finished piezoancf run writes, unless output.fields = false)",
+                                 "a run's output folder or a file written by Result.save")
+            path = path / "fields.npz"
         try:
             npz = np.load(path, allow_pickle=False)
         except (OSError, ValueError) as exc:

@@ -11,6 +11,7 @@ import numpy as np
 from .errors import SolveError
 from .output import ResultWriter
 from .problem import Problem
+from .results import Result
 from .scene import Scene
 from .static import StaticStep, solve_static
 
@@ -104,7 +105,8 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
                          "linear_solver": dict(result.linear_backends)}
     summary["energy"] = problem.energies(x)
     summary["kernel_seconds"] = _kernel_time(problem)
-    writer.write_fields(x)
+    writer.write_fields(x, result=Result.from_static(problem, result,
+                                                     time.perf_counter() - start))
     if problem.scene.output.plots:
         from .plots import contour_plots
 
@@ -177,7 +179,8 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
         "linear_solver": dict(result.linear_backends)}
     summary["kernel_seconds"] = _kernel_time(problem)
     if result.x or resume is not None:
-        writer.write_fields(result.x[-1] if result.x else resume.x)
+        writer.write_fields(result.x[-1] if result.x else resume.x,
+                            result=Result.from_dynamic(problem, result) if result.x else None)
     if problem.scene.output.plots:
         from .plots import history_plots
 

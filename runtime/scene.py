@@ -63,6 +63,7 @@ __all__ = [
     "packaged_scenes",
     "resolve_scene_path",
     "scene_to_dict",
+    "set_key",
 ]
 
 SCENES_DIR = Path(__file__).resolve().parent / "scenes"
@@ -73,10 +74,13 @@ EFFECTS = ("membrane", "bending", "piezo", "dielectric", "inertia", "gravity")
 MECHANICAL_COMPONENTS = ("ux", "uy", "uz", "rx_x", "rx_y", "rx_z", "ry_x", "ry_y", "ry_z")
 #: Every name allowed in a ``fix`` list.
 COMPONENTS = (*MECHANICAL_COMPONENTS, "phi")
-#: The named ``fix`` presets and the components they fix.
+#: The named ``fix`` presets and the components they may hold (what a support holds
+#: node by node, e.g. a clamp's slope components on a line or at a point, is decided in
+#: ``supports.held_coordinates``).
 FIX_PRESETS: dict[str, tuple[str, ...]] = {
-    "clamp": MECHANICAL_COMPONENTS,
+    "clamp": ("ux", "uy", "uz", "rx_x", "rx_y", "rx_z", "ry_x", "ry_y", "ry_z"),
     "pin": ("ux", "uy", "uz"),
+    "all": MECHANICAL_COMPONENTS,
     "ground": ("phi",),
 }
 PROBE_QUANTITIES = ("ux", "uy", "uz", "phi")
@@ -171,7 +175,8 @@ class Plate:
 
 @dataclass(frozen=True)
 class BoundaryCondition:
-    """``fix`` is ``"clamp"``, ``"pin"``, ``"ground"`` or a tuple of component names."""
+    """``fix`` is ``"clamp"``, ``"pin"``, ``"all"``, ``"ground"`` or a tuple of component
+    names (what each holds: :mod:`piezoancf.supports`)."""
 
     at: Selection
     fix: str | tuple[str, ...]
@@ -506,7 +511,7 @@ def _plate(value: Any) -> Plate:
 
 def _bc(value: dict[str, Any], key: str, plate: Plate, material: Material) -> BoundaryCondition:
     _check_keys(value, BC_KEYS, key)
-    fix_allowed = ('"clamp", "pin", "ground" or a list of components from: '
+    fix_allowed = ('"clamp", "pin", "all", "ground" or a list of components from: '
                    + ", ".join(COMPONENTS))
     at = _selection(_require(value, "at", key, "a selection such as { x = 0.0 }"),
                     f"{key}.at", plate)
@@ -852,6 +857,9 @@ def _parse_override_value(text: str) -> Any:
     return parsed["v"]
 
 
+_KEY_ALLOWED = "a dotted path such as plate.mesh or load.0.value"
+
+
 def apply_overrides(data: Mapping[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
     """A copy of ``data`` with each ``KEY=VALUE`` applied, in order.
 
@@ -870,48 +878,54 @@ def apply_overrides(data: Mapping[str, Any], overrides: Sequence[str]) -> dict[s
             raise SceneError(str(override), "malformed override (no '=')",
                              "KEY=VALUE, e.g. plate.mesh=[8,8] or load.0.value=0.02")
         raw_key, raw_value = override.split("=", 1)
-        key = raw_key.strip()
-        parts = [p.strip() for p in key.split(".")]
-        if not key or any(not p for p in parts):
-            raise SceneError(key or override, "malformed override key",
-                             "a dotted path such as plate.mesh or load.0.value")
-        value = _parse_override_value(raw_value.strip())
-        current: Any = result
-        for i, part in enumerate(parts):
-            last = i == len(parts) - 1
-            here = ".".join(parts[: i + 1])
-            if isinstance(current, dict):
-                if last:
-                    current[part] = value
-                    break
-                nxt = current.get(part)
-                if nxt is None:
-                    if parts[i + 1].isdigit():
-                        raise SceneError(key, f"{here} does not exist, so {parts[i + 1]} "
-                                         "cannot index it", "indices of existing arrays")
-                    nxt = current[part] = {}
-                elif i == 0 and part == "material" and isinstance(nxt, str):
-                    nxt = current[part] = dict(get_material(nxt, "material").to_dict())
-                current = nxt
-            elif isinstance(current, list):
-                parent = ".".join(parts[:i])
-                if not part.isdigit():
-                    raise SceneError(key, f"{parent} is an array; {part!r} is not an index",
-                                     f"0..{len(current) - 1}" if current else "no index")
-                index = int(part)
-                if index >= len(current):
-                    raise SceneError(key, f"index {index} out of range: {parent} has "
-                                     f"{len(current)} item(s)",
-                                     f"0..{len(current) - 1}" if current else "no index")
-                if last:
-                    current[index] = value
-                    break
-                current = current[index]
-            else:
-                parent = ".".join(parts[:i])
-                raise SceneError(key, f"{parent} is {_describe(current)}, not a table",
-                                 f"set {parent} itself")
+        if not raw_key.strip():
+            raise SceneError(override, "malformed override key", _KEY_ALLOWED)
+        set_key(result, raw_key, _parse_override_value(raw_value.strip()))
     return result
+
+
+def set_key(data: dict[str, Any], key: str, value: Any) -> None:
+    """Set the dotted ``key`` of the scene table ``data`` to ``value``, in place: the path
+    walk of :func:`apply_overrides` (same rules, same SceneErrors), for a parsed value."""
+    key = key.strip()
+    parts = [p.strip() for p in key.split(".")]
+    if not key or any(not p for p in parts):
+        raise SceneError(key or repr(key), "malformed override key", _KEY_ALLOWED)
+    current: Any = data
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        here = ".".join(parts[: i + 1])
+        if isinstance(current, dict):
+            if last:
+                current[part] = value
+                break
+            nxt = current.get(part)
+            if nxt is None:
+                if parts[i + 1].isdigit():
+                    raise SceneError(key, f"{here} does not exist, so {parts[i + 1]} "
+                                     "cannot index it", "indices of existing arrays")
+                nxt = current[part] = {}
+            elif i == 0 and part == "material" and isinstance(nxt, str):
+                nxt = current[part] = dict(get_material(nxt, "material").to_dict())
+            current = nxt
+        elif isinstance(current, list):
+            parent = ".".join(parts[:i])
+            if not part.isdigit():
+                raise SceneError(key, f"{parent} is an array; {part!r} is not an index",
+                                 f"0..{len(current) - 1}" if current else "no index")
+            index = int(part)
+            if index >= len(current):
+                raise SceneError(key, f"index {index} out of range: {parent} has "
+                                 f"{len(current)} item(s)",
+                                 f"0..{len(current) - 1}" if current else "no index")
+            if last:
+                current[index] = value
+                break
+            current = current[index]
+        else:
+            parent = ".".join(parts[:i])
+            raise SceneError(key, f"{parent} is {_describe(current)}, not a table",
+                             f"set {parent} itself")
 
 
 # ================================================================ writing back

@@ -17,7 +17,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .checks import inverted_element, load_value, rigid_body_modes
+from .checks import (
+    OutOfPlaneStability,
+    buckling_message,
+    inverted_element,
+    load_value,
+    rigid_body_modes,
+)
 from .errors import SolveError
 from .kernels import KernelError
 from .linear import Factorization, LinearSolver, SingularMatrix  # noqa: F401 (re-exported)
@@ -53,22 +59,9 @@ class StaticResult:
 
 
 def _increment_ok(problem: Problem, dx: np.ndarray, x: np.ndarray, tol: float) -> bool:
-    """Increments below tol in physical units: metres (vs the plate size) and volts.
-
-    Volts are measured against the larger of |φ| and the potential a unit membrane strain
-    induces (h ē31/χ̄33): a strain error of tol then allows a potential error of about
-    tol times that, so both fields are converged to the same strain-equivalent accuracy.
-    """
-    n_free = problem.free.size
-    d = dx[:n_free]
-    elec = problem.free_is_electric
-    size = max(problem.mesh.length, problem.mesh.width)
-    mech_ok = np.max(np.abs(d[~elec]), initial=0.0) <= tol * size
-    if not elec.any():
-        return bool(mech_ok)
-    phi = x[problem.free[elec]]
-    phi_scale = max(np.max(np.abs(phi), initial=0.0), problem.potential_per_strain)
-    return bool(mech_ok and np.max(np.abs(d[elec])) <= tol * phi_scale)
+    """The free unknowns' increments converged per field (``Problem.increment_converged``);
+    the multiplier part of ``dx`` is judged through the residual of the joints' rows."""
+    return problem.increment_converged(dx[:problem.free.size], x, tol)
 
 
 def newton(problem: Problem, x: np.ndarray, lam: np.ndarray, scales: dict[int, float],
@@ -164,6 +157,8 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
                          "or pins) or a [[joint]]")
     result = StaticResult()
     linear = LinearSolver()
+    # the in-plane model checks every converged load step for out-of-plane stability
+    stability = OutOfPlaneStability(problem) if problem.plan.in_plane else None
     x = problem.reference_state()
     lam = np.zeros(problem.n_mult)
     factor, increment, cuts_in_row = 0.0, 1.0 / steps, 0
@@ -192,6 +187,19 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
                                  "load increment") from exc
             increment /= 2.0
             continue
+        if stability is not None and not stability.stable(x_new):
+            # an equilibrium of the in-plane model, but not the plate's: no smaller increment
+            # helps, so stop here, the finished (stable) steps kept
+            loads = "; ".join(f"load.{i}: {load_value(problem, i, target)}"
+                              for i in range(len(problem.scene.loads)))
+            where = f"load step {step_no + 1} (load factor {target:.6g}" + \
+                (f"; {loads})" if loads else ")")
+            why = buckling_message(f"load step {step_no} (load factor {factor:.6g}) was the "
+                                   "last stable one" if step_no else "the unloaded plate "
+                                   "(load factor 0) was the last stable state")
+            result.message = f"{where}: {why}"
+            result.solve_seconds, result.linear_backends = linear.seconds, linear.backend_counts
+            raise SolveError(where, why)
         step_no += 1
         cuts_in_row = 0
         factor = target

@@ -77,11 +77,14 @@ def test_scatter_matches_a_dense_element_by_element_assembly(make, monkeypatch) 
     assert np.max(np.abs(data - jac.data)) <= 1e-13 * scale
 
 
-@pytest.mark.parametrize("make", [coupled_problem, edge_moment_problem])
-def test_newton_matrix_is_the_derivative_of_the_residual(make, monkeypatch) -> None:
+# measured max |fd − exact|: coupled 3.5e-10 (round-off, ~10× margin), edge moment 2.0e-7
+# (truncation of the strip's stretch, ~3×)
+@pytest.mark.parametrize("make, bound", [(coupled_problem, 3.5e-9), (edge_moment_problem, 6e-7)])
+def test_newton_matrix_is_the_derivative_of_the_residual(make, bound, monkeypatch) -> None:
     """Central differences of R, compared in the Jacobi-scaled unknowns (d = 1/sqrt|K_ii|:
-    mechanical and electric entries of one size, ≤ 1): step h = 1e-4 in those units, so
-    truncation (∝ h²) and round-off (∝ 1e-16/h) both stay below the 1e-6 tolerance."""
+    mechanical and electric entries of one size, ≤ 1): step h = 2e-5 in those units, so
+    truncation (∝ h²; 5e-6 measured at h = 1e-4 on the clamped strip's free stretch r_x,x)
+    and round-off (∝ 1e-16/h) both stay below the bound."""
     monkeypatch.setattr(problem_module, "ASSEMBLY_CHUNK", 4)
     problem = make()
     x, lam, scales = deformed_state(problem)
@@ -89,7 +92,7 @@ def test_newton_matrix_is_the_derivative_of_the_residual(make, monkeypatch) -> N
     jac = jac.toarray()
     d = 1.0 / np.sqrt(np.abs(np.diag(jac)[:problem.free.size]))
     rng = np.random.default_rng(5)
-    h = 1e-4
+    h = 2e-5
     for col in rng.choice(problem.free.size, size=min(12, problem.free.size), replace=False):
         xp, xm = x.copy(), x.copy()
         xp[problem.free[col]] += h * d[col]
@@ -98,4 +101,4 @@ def test_newton_matrix_is_the_derivative_of_the_residual(make, monkeypatch) -> N
         rm, _ = problem.residual_and_jacobian(xm, lam, scales, want_k=False)
         fd = (rp - rm)[:problem.free.size] / (2 * h) * d
         exact = d * jac[:problem.free.size, col] * d[col]
-        assert np.max(np.abs(fd - exact)) <= 1e-6
+        assert np.max(np.abs(fd - exact)) <= bound

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
 
 from piezoancf.cli import EXIT_BAD_INPUT, EXIT_SOLVE_FAILED, main
+from piezoancf.materials import PVDF
 
 
 def test_run_writes_the_contracted_summary_and_files(tmp_path, capsys):
@@ -19,8 +21,9 @@ def test_run_writes_the_contracted_summary_and_files(tmp_path, capsys):
         assert key in summary
     assert summary["scene"] == "paper-4.1" and summary["analysis"] == "static"
     assert summary["solver"]["converged"] is True
-    # 4×4 nodes × 12 unknowns, minus 9 clamped and the in-plane model's 3 per node
-    assert summary["unknowns"] == {"mechanical": 16 * 9 - 9 - 3 * 15, "electrical": 48,
+    # 4×4 nodes × 12 unknowns, minus the in-plane model's 3 per node and the corner clamp's
+    # ux, uy, rx_y (its other held coordinates, rx_z and ry_z, are out of plane)
+    assert summary["unknowns"] == {"mechanical": 16 * 9 - 3 * 16 - 3, "electrical": 48,
                                    "multipliers": 0}
     fields = np.load(out / "fields.npz")
     assert fields["displacement"].shape == (16, 3)
@@ -38,7 +41,12 @@ def test_set_override_changes_the_result_linearly(tmp_path):
           "--set", "load.0.value=0.005"])
     ua = json.loads((a / "summary.json").read_text())["probes"]["A"]["ux"]
     ub = json.loads((b / "summary.json").read_text())["probes"]["A"]["ux"]
-    assert np.isclose(ub / ua, 0.5, rtol=1e-3)  # small strain: displacement ∝ charge
+    # 4.1 is the free plate (FORMULATION §10.1, §12): u_x(A) = L (sqrt(1 + 2 d31 Ẽ_z) − 1),
+    # Ẽ_z = −q/χ^T, so the override is seen exactly (the old check, u ∝ q within 1e-3, left
+    # the Green–Lagrange departure of 5.4e-4 unchecked); measured 2e-13 and 5.0e-10
+    for u, q in ((ua, 0.01), (ub, 0.005)):
+        expected = 0.1 * (math.sqrt(1.0 + 2.0 * PVDF.d31 * (-q / PVDF.chi_T)) - 1.0)
+        assert u == pytest.approx(expected, rel=2e-9), q
 
 
 @pytest.mark.parametrize("override, key", [
@@ -75,6 +83,21 @@ def test_list_and_explain(capsys):
     assert "+ piezo" in text and "- bending" in text and "in-plane" in text
     assert "pz_coupled_inplane_element" in text and "membrane + piezo + dielectric" in text
     assert "pz_bending_element" not in text and "pz_coupled_element" not in text
+    assert "warning" not in text
+    # a line clamp: position, the slope along the line and no rotation about it (7 a node)
+    assert "support bc.0 (clamp at { x = 0 }, 7 node(s)): holds ux, uy, uz, rx_z, ry_x, ry_y, " \
+        "ry_z on 7 node(s)" in text
+
+
+def test_explain_warns_of_one_element_across_with_bending(capsys):
+    """The element is non-conforming: one element across a curling plate finds kinks
+    (README, 'One element across')."""
+    assert main(["explain", "hard-rollup", "--set", "plate.mesh=[16,1]"]) == 0
+    assert "warning: one element across the width (y) with bending on" in capsys.readouterr().out
+    for mesh in ("[16,2]", "[1,1]"):  # two across; or bending off (a 1×1 in-plane patch)
+        scene = "hard-rollup" if mesh == "[16,2]" else "paper-4.1"
+        assert main(["explain", scene, "--set", f"plate.mesh={mesh}"]) == 0
+        assert "warning: one element across" not in capsys.readouterr().out
 
 
 def test_dynamic_run_writes_histories_energy_and_series(tmp_path):

@@ -27,6 +27,7 @@ from piezoancf.dynamic import (
 )
 from piezoancf.errors import SolveError
 from piezoancf.problem import Problem
+from piezoancf.quadrature import area_rule
 from piezoancf.scene import DynamicSettings, load_scene_dict, load_scene_file, resolve_scene_path
 from piezoancf.static import solve_static
 
@@ -128,7 +129,8 @@ def test_alpha_parameters_arnold_bruls(rho: float) -> None:
     rhs = np.array([[1, 1, 0, 0.5 - beta], [0, 1, 0, 1 - gamma], [0, 0, af, -am],
                     [0, 0, 0, 0]], dtype=float)
     amp = np.linalg.solve(lhs, rhs)
-    assert np.max(np.abs(np.linalg.eigvals(amp))) == pytest.approx(rho, abs=1e-3)
+    # measured |ρ(A) − ρ∞| ≤ 1.0e-4 at ω h = 1e6 (0 for ρ∞ = 1)
+    assert np.max(np.abs(np.linalg.eigvals(amp))) == pytest.approx(rho, abs=3e-4)
 
 
 # ----------------------------------------------------------------------------- 1. period
@@ -146,7 +148,8 @@ def test_cantilever_period_matches_eigenvalue_and_converges_like_dt2() -> None:
     # closed form for a slender cantilever: ω1 = 1.8751² √(EI/(ρA L⁴)), plate ν = 0
     ei = ELASTIC["young"] * STRIP["width"] * STRIP["thickness"] ** 3 / 12
     rho_a = ELASTIC["density"] * STRIP["width"] * STRIP["thickness"]
-    assert omega[0] == pytest.approx(1.87510407**2 * np.sqrt(ei / rho_a), rel=1e-3)
+    # measured −2.2e-6 (the 8-element mesh's discretization error)
+    assert omega[0] == pytest.approx(1.87510407**2 * np.sqrt(ei / rho_a), rel=7e-6)
     errors = []
     for n in (16, 32):
         h = t1 / n
@@ -155,12 +158,15 @@ def test_cantilever_period_matches_eigenvalue_and_converges_like_dt2() -> None:
         t = np.array(res.t)
         tip = np.array([p["tip"]["uz"] for p in res.probes])
         eta, _ = modal(dyn, m, modes[:, 0], res.x, res.v)
+        # measured 9.6e-3 (n = 16), 4.1e-3 (n = 32): the higher modes in the tip signal
         assert period(t, tip) == pytest.approx(t1, rel=0.02)
         err = period(t, eta) / t1 - 1.0
         half = omega[0] * h / 2
-        assert err == pytest.approx(half / np.arctan(half) - 1.0, rel=0.02)
+        # measured 1.8e-3 (n = 16), 2.9e-3 (n = 32) relative to the closed form
+        assert err == pytest.approx(half / np.arctan(half) - 1.0, rel=0.01)
         errors.append(err)
-    assert errors[0] / errors[1] > 3.0, f"period errors {errors}"
+    # closed form ≈ (ω h)²/12: ratio 4 on halving dt; measured 3.97
+    assert 3.8 < errors[0] / errors[1] < 4.1, f"period errors {errors}"
 
 
 # ----------------------------------------------------------------------------- 3. damping
@@ -193,11 +199,16 @@ def test_rho_inf_damps_unresolved_mode_and_rho_one_conserves() -> None:
     total1, high1 = out[1.0]
     total0, high0 = out[0.0]
     e0 = total1[0]
-    assert e_high0 == pytest.approx(0.5 * e0, rel=1e-3)  # half of the energy is in mode k
-    assert np.max(np.abs(total1 - e0)) < 1e-6 * e0, "rho_inf = 1 must conserve energy"
-    assert np.max(np.abs(high1 - e_high0)) < 1e-4 * e_high0
-    assert high0[-1] < 1e-6 * e_high0, "rho_inf = 0 must annihilate the unresolved mode"
-    assert e0 - total0[-1] > 0.99 * e_high0
+    # half of the energy is in mode k (measured 5.6e-8 off: the static state's own mode-k part)
+    assert e_high0 == pytest.approx(0.5 * e0, rel=2e-7)
+    # measured 2.1e-7 (the same with superlu and banded): the strip's geometric nonlinearity
+    assert np.max(np.abs(total1 - e0)) < 6e-7 * e0, "rho_inf = 1 must conserve energy"
+    assert np.max(np.abs(high1 - e_high0)) < 1.3e-6 * e_high0  # measured 4.3e-7
+    # measured 1.1e-27 after 20 steps: the mode's amplitude is at round-off (3e-14)
+    assert high0[-1] < 1e-24 * e_high0, "rho_inf = 0 must annihilate the unresolved mode"
+    # the whole high mode is lost, and ρ∞ = 0 damps the resolved modes a little too
+    # (measured loss 1.264 e_high0)
+    assert 1.0 * e_high0 < e0 - total0[-1] < 1.3 * e_high0
 
 
 # ----------------------------------------------------------------------------- 2. order
@@ -241,8 +252,9 @@ def test_second_order_convergence_coupled_with_joint() -> None:
     order_q = np.log2(np.array(err_q[:-1]) / np.array(err_q[1:]))
     order_phi = np.log2(np.array(err_phi[:-1]) / np.array(err_phi[1:]))
     msg = f"errors q {err_q}, phi {err_phi}; orders q {order_q}, phi {order_phi}"
-    assert np.all(order_q >= 1.8), msg
-    assert np.all(order_phi >= 1.8), msg
+    # measured orders 1.93, 2.03 (q) and 1.93, 2.04 (φ); final error 4.5e-4
+    assert np.all((order_q >= 1.8) & (order_q <= 2.2)), msg
+    assert np.all((order_phi >= 1.8) & (order_phi <= 2.2)), msg
     assert err_q[-1] < 1e-3, msg
 
 
@@ -252,8 +264,9 @@ def test_pendulum_energy_conserved_rho_one() -> None:
 
     FORMULATION §8: T + V_g + U + U_e is conserved (no dissipation, fixed joint); with V_g
     from the initial position the initial total is 0. Drift scale: m g L (weight × plate
-    size), here 0.4715 J. Bound: 0.5 % of m g L, and the motion is not trivial (the kinetic
-    energy reaches > 10 % of m g L)."""
+    size), here 0.4715 J. Bound: 7e-5 m g L (measured 2.40e-5, the same to 1e-12 with the
+    superlu and banded solvers), and the motion is not trivial (the kinetic energy reaches
+    > 50 % of m g L; measured 0.71)."""
     scene = load_scene_file("paper-4.4", ["plate.mesh=[3,3]", "dynamic.t_end=0.3"])
     problem = Problem(scene)
     res = solve_dynamic(problem, progress=False)
@@ -262,9 +275,9 @@ def test_pendulum_energy_conserved_rho_one() -> None:
     total = np.array(res.energy["total"])
     assert res.energy["gravity"][0] == 0.0
     assert abs(total[0]) < 1e-12 * mgl
-    assert max(res.energy["kinetic"]) > 0.1 * mgl
+    assert max(res.energy["kinetic"]) > 0.5 * mgl
     drift = np.max(np.abs(total - total[0])) / mgl
-    assert drift < 5e-3, f"energy drift {drift:.3e} of m g L = {mgl:.4f} J"
+    assert drift < 7e-5, f"energy drift {drift:.3e} of m g L = {mgl:.4f} J"
     # the probe and energies are recorded at every output step
     assert len(res.t) == len(res.probes) == len(total) == 301
     assert set(res.energy) == {"kinetic", "gravity", "elastic", "electric", "total"}
@@ -274,8 +287,9 @@ def test_pendulum_energy_conserved_rho_one() -> None:
 def test_paper_4_3_quasi_static_amplitude() -> None:
     """paper-4.3: 10 Hz is far below the lowest in-plane eigenfrequency (eigh of (K, M) of
     the in-plane model), so the response is quasi-static: the u_x amplitude at A equals the
-    static solution at 10 kV (solve_static of the same scene made static) within 1 %. The
-    dynamic amplification 1/(1 − (f/f1)²) − 1 is < 1e-3 (closed form, single mode)."""
+    static solution at 10 kV (solve_static of the same scene made static) within 2.5e-4,
+    about 3× the dynamic amplification 1/(1 − (f/f1)²) − 1 = 8e-5 (closed form, single
+    mode)."""
     path = resolve_scene_path("paper-4.3")
     with open(path, "rb") as fh:
         data = tomllib.load(fh)
@@ -284,8 +298,8 @@ def test_paper_4_3_quasi_static_amplitude() -> None:
     k, m = free_k_m(dyn)
     f1 = np.sqrt(sla.eigh(k, m, eigvals_only=True, subset_by_index=[0, 0])[0]) / (2 * np.pi)
     f_drive = data["load"][0]["frequency"]
-    assert f1 > 30 * f_drive, f"lowest in-plane eigenfrequency {f1:.1f} Hz"
-    assert 1 / (1 - (f_drive / f1) ** 2) - 1 < 1e-3
+    assert f1 > 100 * f_drive, f"lowest in-plane eigenfrequency {f1:.1f} Hz"  # 1114 Hz
+    assert 1 / (1 - (f_drive / f1) ** 2) - 1 < 1e-4  # 8.05e-5
 
     static_data = copy.deepcopy(data)
     static_data["analysis"] = "static"
@@ -298,10 +312,11 @@ def test_paper_4_3_quasi_static_amplitude() -> None:
 
     res = solve_dynamic(dyn, progress=False)
     ux = np.array([p["A"]["ux"] for p in res.probes])
-    assert np.max(np.abs(ux)) == pytest.approx(abs(ux_static), rel=0.01)
+    # measured 1.1e-5: within ~3× the single-mode amplification (8.05e-5)
+    assert np.max(np.abs(ux)) == pytest.approx(abs(ux_static), rel=2.5e-4)
     t = np.array(res.t)
     at_peak = ux[np.argmin(np.abs(t - 0.025))]  # V = +10 kV at t = 1/(4 f)
-    assert at_peak == pytest.approx(ux_static, rel=0.01)
+    assert at_peak == pytest.approx(ux_static, rel=6e-4)  # measured −1.9e-4
 
 
 # ----------------------------------------------------------------------------- 6. scaling
@@ -322,9 +337,10 @@ def test_newton_bounded_for_tiny_steps_and_scaling_keeps_condition() -> None:
                                  progress=False)
         assert modified.converged and modified.cuts == 0
         modified_iterations.append(modified.max_iterations)
-        # both variants converge to the same states (to the Newton tolerance)
+        # both variants converge to the same states, to the Newton tolerance (increments
+        # ≤ 1e-10 of the plate size: the bound; measured ≤ 1.9e-12 of it, at dt = 1e-2)
         np.testing.assert_allclose(problem.nodal(modified.x[-1])[0], problem.nodal(res.x[-1])[0],
-                                   rtol=0, atol=1e-8 * 0.3)
+                                   rtol=0, atol=1e-10 * 0.3)
     # the scaled iteration matrix keeps modified Newton as cheap at 1e-7 as at 1e-2
     assert modified_iterations[-1] <= modified_iterations[0], modified_iterations
 
@@ -340,9 +356,11 @@ def test_newton_bounded_for_tiny_steps_and_scaling_keeps_condition() -> None:
         scaled.append(np.linalg.cond(iteration_matrix(mech, x, lam, scales, bp).toarray()))
     slope = -np.polyfit(np.log(dts), np.log(raw), 1)[0]
     msg = f"dt {dts}: unscaled cond {np.array(raw)}, scaled cond {np.array(scaled)}"
-    assert 3.7 < slope < 4.3, msg
-    assert max(scaled) < 1e7 and max(scaled) / min(scaled) < 1.1, msg
-    assert raw[-1] > 1e10 * scaled[-1], msg
+    assert 3.9 < slope < 4.1, msg  # measured 4.001 (kept wider: SVD of cond ~1e25, below)
+    # measured 7.83e5 at every dt (ratio 1 + 1.7e-5); raw / scaled 1.2e19 at 1e-7
+    assert max(scaled) < 2.5e6 and max(scaled) / min(scaled) < 1.0001, msg
+    # ~100× margin: the SVD of a matrix with cond ~1e25 depends on the LAPACK build
+    assert raw[-1] > 1e17 * scaled[-1], msg
 
 
 def test_scaled_coupled_iteration_matrix_is_symmetric_and_solves_the_same() -> None:
@@ -367,25 +385,72 @@ def test_scaled_coupled_iteration_matrix_is_symmetric_and_solves_the_same() -> N
         diag = np.abs(np.diag(raw))
         d = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))
         expected = d * np.linalg.solve(d[:, None] * raw * d[None, :], d * r)
-        assert np.linalg.norm(got - expected) <= 1e-8 * np.linalg.norm(expected)
+        # round-off × cond (~1e15 for the dense matrices): measured 6.5e-13, 1.3e-13
+        assert np.linalg.norm(got - expected) <= 1e-11 * np.linalg.norm(expected)
+
+
+def centre_of_mass(problem: Problem, x: np.ndarray) -> np.ndarray:
+    """∫ r dA / A by 4×4 Gauss quadrature of the interpolated position field (exact for the
+    element's cubic field; uniform ρ h), independent of the mass matrix."""
+    mesh = problem.mesh
+    rule = area_rule(4, mesh.dx, mesh.dy)
+    q, _ = problem.nodal(x)
+    coeffs = q[mesh.elements].reshape(mesh.n_elements, 12, 3)  # value rows of the 12 functions
+    return np.einsum("q,qk,ekc->c", rule.wq, rule.tab[:, 0], coeffs) / (mesh.length * mesh.width)
 
 
 # ----------------------------------------------------------------------------- 7. pin
 def test_joint_by_multiplier_equals_joint_by_elimination() -> None:
     """The pendulum with [[joint]] (Lagrange multipliers) and with a pinned corner
-    ([[bc]] fix = "pin", elimination) are the same physics: positions agree to 1e-8 of
-    the displacement, potentials likewise; the multipliers equal the pin's reactions in
-    size (the total weight minus m times the centre's acceleration, checked loosely)."""
+    ([[bc]] fix = "pin", elimination) are the same physics: positions agree to 1.5e-8 of
+    the displacement, potentials to 1.5e-8 of |φ| (both are solved to the Newton
+    tolerance; measured 5.1e-9 and 5.7e-9).
+
+    The multipliers are the joint's force on the plate's corner with a minus sign (the
+    residual carries + λ at the joint's coordinates): summed over all position coordinates
+    the internal forces cancel (translation invariance), so the momentum balance of the
+    whole plate is m a_cm = m g − λ. Oracle: the centre of mass of the plate, integrated
+    here from the position field by quadrature, differenced in time. With ρ∞ = 1
+    (trapezoidal: x_{n+1} − 2 x_n + x_{n−1} = h² (v̇_{n+1} + 2 v̇_n + v̇_{n−1})/4, and at
+    the consistent start from rest x_1 − x_0 = h² (v̇_0 + v̇_1)/4) this holds exactly for
+    the stored λ, to round-off; the plain central difference gives λ_n within O(h²)."""
     t_end = 0.03
-    a = solve_dynamic(pendulum(t_end=t_end), progress=False)
+    joint = pendulum(t_end=t_end)
+    a = solve_dynamic(joint, progress=False)
     pinned = pendulum(t_end=t_end, pin=True)
     b = solve_dynamic(pinned, progress=False)
     assert pinned.n_mult == 0
-    x_a, x_b = a.x[-1], b.x[-1]
-    disp = np.max(np.abs(x_b - pinned.reference_state()))
-    assert disp > 1e-3
-    assert np.max(np.abs(x_a - x_b)) < 1e-8 * disp
-    assert np.allclose(a.energy["total"], b.energy["total"], atol=1e-9)
+    (q_a, phi_a), (q_b, phi_b) = joint.nodal(a.x[-1]), pinned.nodal(b.x[-1])
+    q_ref, _ = pinned.nodal(pinned.reference_state())
+    disp = np.max(np.abs(q_b - q_ref))
+    assert disp > 1e-2  # 0.035 m of fall at t = 0.03 s
+    assert np.max(np.abs(q_a - q_b)) < 1.5e-8 * disp  # measured 5.1e-9
+    assert np.max(np.abs(phi_a - phi_b)) < 1.5e-8 * np.max(np.abs(phi_b))  # measured 5.7e-9
+    plate = joint.scene.plate
+    mass = joint.material.density * plate.thickness * plate.length * plate.width
+    mgl = mass * 9.81 * plate.length
+    # measured 2.2e-12 J = 4.7e-12 m g L
+    assert np.allclose(a.energy["total"], b.energy["total"], rtol=0, atol=1.5e-11 * mgl)
+
+    # the multipliers against the momentum balance of the centre of mass
+    assert a.rho_inf == 1.0
+    h, weight = a.dt, mass * np.array([0.0, 0.0, -9.81])  # gravity force m g
+    lam = np.array(a.lam)
+    xc = np.array([centre_of_mass(joint, x) for x in a.x])
+    acc = (xc[2:] - 2.0 * xc[1:-1] + xc[:-2]) / h**2
+    smoothed = (lam[2:] + 2.0 * lam[1:-1] + lam[:-2]) / 4.0
+    start = 0.5 * (lam[0] + lam[1])
+    start_expected = weight - 2.0 * mass * (xc[1] - xc[0]) / h**2
+    g_force = mass * 9.81
+    msg = f"λ {lam[:4]}, expected {(weight - mass * acc)[:3]}"
+    # round-off of x_cm (0.15 m) over h² = 1e-6: ~2e-11 N; measured 1.7e-11 N = 1.1e-11 m g
+    assert np.max(np.abs(smoothed - (weight - mass * acc))) <= 2e-10 * g_force, msg
+    assert np.max(np.abs(start - start_expected)) <= 2e-10 * g_force, msg
+    # λ_n itself: the O(h²) of the central difference, measured 3.8e-3 of max |λ|
+    assert np.max(np.abs(lam[1:-1] - (weight - mass * acc))) <= 1e-2 * np.max(np.abs(lam)), msg
+    # the joint holds up a real share of the weight (λ_z < 0: its force on the plate is up)
+    # and the share grows as the plate bends (measured −0.005 N at release, −0.15 N at 0.03 s)
+    assert np.all(lam[1:, 2] < 0.0) and lam[-1, 2] < 10 * lam[0, 2] < 0.0, msg
 
 
 # ----------------------------------------------------------------------------- failures
@@ -406,8 +471,13 @@ def test_step_cutting_recovers_to_the_grid(monkeypatch) -> None:
     cut = solve_dynamic(problem, progress=False)
     assert cut.cuts == 2 and cut.converged
     assert np.allclose(cut.t, plain.t, rtol=0, atol=1e-15)
-    disp = np.max(np.abs(plain.x[-1] - problem.reference_state()))
-    assert np.max(np.abs(cut.x[-1] - plain.x[-1])) < 1e-2 * disp
+    # each field against its own scale: positions to 8e-3 of the displacement (measured
+    # 2.8e-3; the uncut run's own error against dt/4 is 1.6e-2), potentials to 2.5e-3 of
+    # |φ| (measured 7.3e-4)
+    (q_cut, phi_cut), (q_plain, phi_plain) = problem.nodal(cut.x[-1]), problem.nodal(plain.x[-1])
+    disp = np.max(np.abs(q_plain - problem.nodal(problem.reference_state())[0]))
+    assert np.max(np.abs(q_cut - q_plain)) < 8e-3 * disp
+    assert np.max(np.abs(phi_cut - phi_plain)) < 2.5e-3 * np.max(np.abs(phi_plain))
 
 
 def test_failure_raises_solve_error_after_passing_finished_steps(monkeypatch) -> None:

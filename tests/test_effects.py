@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from piezoancf.checks import OutOfPlaneStability
 from piezoancf.dynamic import solve_dynamic
 from piezoancf.effects import EFFECTS, UNKNOWN_GROUPS, plan_effects
 from piezoancf.errors import SceneError
@@ -25,17 +26,19 @@ ALL_FOUR = 'effects=["membrane","bending","piezo","dielectric"]'
 NODES_6X6 = 7 * 7  # 49
 
 EXPECTED = {
-    # corner clamp: one node loses its 6 in-plane coordinates; charge: 3 electric per node
+    # corner clamp: one node holds ux, uy and rx_y (its orientation in the plane; the
+    # strain stays free); charge: 3 electric per node
     "paper-4.1": (("membrane", "piezo", "dielectric"), True,
-                  {"mechanical": NODES_6X6 * 6 - 1 * 6,  # 288
+                  {"mechanical": NODES_6X6 * 6 - 1 * 3,  # 291
                    "electrical": NODES_6X6 * 3, "multipliers": 0}),  # 147
-    # clamp on x = 0 (7 nodes); open circuit: every potential is free
+    # clamp on x = 0 (7 nodes: ux, uy and the slope along the line, ry_x, ry_y, each);
+    # open circuit: every potential is free
     "paper-4.2": (("membrane", "piezo", "dielectric"), True,
-                  {"mechanical": NODES_6X6 * 6 - 7 * 6,  # 252
+                  {"mechanical": NODES_6X6 * 6 - 7 * 4,  # 266
                    "electrical": NODES_6X6 * 3, "multipliers": 0}),  # 147
     # full electrodes on both faces: every node's φ, φ_x, φ_y is prescribed (0 free)
     "paper-4.3": (("membrane", "piezo", "dielectric", "inertia"), True,
-                  {"mechanical": NODES_6X6 * 6 - 7 * 6,  # 252
+                  {"mechanical": NODES_6X6 * 6 - 7 * 4,  # 266
                    "electrical": NODES_6X6 * 3 - NODES_6X6 * 3, "multipliers": 0}),  # 0
     # gravity along -z: the full plate; a spherical joint adds 3 multipliers, fixes nothing
     "paper-4.4": (("membrane", "bending", "piezo", "dielectric", "inertia", "gravity"), False,
@@ -110,7 +113,8 @@ def test_in_plane_model_equals_full_plate(name):
     v_in, v_full = p_in.probe_values(x_in), p_full.probe_values(x_full)
     for probe, values in v_in.items():
         for q, value in values.items():
-            assert v_full[probe][q] == pytest.approx(value, rel=1e-8, abs=1e-15), (probe, q)
+            # measured ≤ 6.5e-15 (auto, banded) and 1.5e-12 (superlu); zeros stay exactly 0
+            assert v_full[probe][q] == pytest.approx(value, rel=2e-11, abs=1e-18), (probe, q)
 
 
 def test_in_plane_model_equals_full_plate_dynamic_43():
@@ -123,7 +127,8 @@ def test_in_plane_model_equals_full_plate_dynamic_43():
     r_full = solve_dynamic(p_full, progress=False)
     ux_in = np.array([p["A"]["ux"] for p in r_in.probes])
     ux_full = np.array([p["A"]["ux"] for p in r_full.probes])
-    np.testing.assert_allclose(ux_full, ux_in, rtol=1e-7, atol=1e-9 * np.abs(ux_in).max())
+    # measured ≤ 1.0e-12 of max |u_x| (auto, superlu, banded)
+    np.testing.assert_allclose(ux_full, ux_in, rtol=0, atol=1e-11 * np.abs(ux_in).max())
 
 
 def _traction_patch(material) -> dict:
@@ -142,20 +147,39 @@ def test_elastic_material_needs_no_electric_field():
     p_el, x_el = _solve(load_scene_dict(_traction_patch(elastic)))
     p_un, x_un = _solve(load_scene_dict(_traction_patch(uncoupled)))
     assert not p_el.plan.electric and p_un.plan.electric
-    # 16 nodes: 16×6 − 4 clamped×6 = 72 in-plane; the uncoupled one adds 16×3 = 48 electric
-    assert p_el.unknown_counts() == {"mechanical": 72, "electrical": 0, "multipliers": 0}
-    assert p_un.unknown_counts() == {"mechanical": 72, "electrical": 48, "multipliers": 0}
+    # 16 nodes: 16×6 − 4 clamped×4 (ux, uy, ry_x, ry_y) = 80 in-plane; the uncoupled one
+    # adds 16×3 = 48 electric
+    assert p_el.unknown_counts() == {"mechanical": 80, "electrical": 0, "multipliers": 0}
+    assert p_un.unknown_counts() == {"mechanical": 80, "electrical": 48, "multipliers": 0}
     a_el, a_un = p_el.probe_values(x_el)["A"], p_un.probe_values(x_un)["A"]
     for q in ("ux", "uy"):
-        assert a_un[q] == pytest.approx(a_el[q], rel=1e-10)
+        assert a_un[q] == pytest.approx(a_el[q], rel=1e-12)  # measured: equal (0.0)
 
 
 # ------------------------------------------------------------------- kernel calls
 def _calls_during(problem, run) -> dict[str, int]:
+    """The kernel calls of ``run``, less those of the in-plane model's out-of-plane stability
+    check (issue 13): by design it evaluates the full energy, bending included, once per load
+    step or output step (tests/test_inplane_stability.py); the solve itself pays only for
+    the effects called for."""
     kernels = problem.backend.kernels
     for kernel in kernels.values():
         kernel.calls = 0
-    run()
+    matrix = OutOfPlaneStability.matrix
+
+    def uncounted(self, x):
+        before = {name: k.calls for name, k in kernels.items()}
+        try:
+            return matrix(self, x)
+        finally:
+            for name, k in kernels.items():
+                k.calls = before[name]
+
+    OutOfPlaneStability.matrix = uncounted
+    try:
+        run()
+    finally:
+        OutOfPlaneStability.matrix = matrix
     return {name: k.calls for name, k in kernels.items() if k.calls}
 
 
@@ -165,8 +189,9 @@ def _components(name: str) -> tuple[str, ...]:
 
 @pytest.mark.parametrize("scene, never", [
     (("paper-4.1", ["plate.mesh=[3,3]"]), {"bending"}),
-    (("paper-4.2", ["plate.mesh=[3,3]", 'effects=["membrane"]']), {"bending", "piezo",
-                                                                    "dielectric"}),
+    (("paper-4.2", ["plate.mesh=[3,3]", 'effects=["membrane"]',  # no phi probe without piezo
+                    *(f'probe.{i}.quantities=["ux","uy"]' for i in range(3))]),
+     {"bending", "piezo", "dielectric"}),
     (_traction_patch({"young": 2.0e9, "poisson": 0.3}), {"bending", "piezo", "dielectric"}),
 ])
 def test_kernels_not_called_for_are_never_called(scene, never):

@@ -72,12 +72,14 @@ def rollup_errors(mesh: tuple[int, int], states: dict[float, np.ndarray] | None 
     return errors, result, seconds
 
 
-@pytest.mark.parametrize("mesh", [(16, 2), (32, 2)])
-def test_rollup_twice_around_within_one_percent(mesh):
+# measured largest tip error / L (at two turns): 16×2 2.36e-3, 32×2 3.86e-3 (refining
+# along x makes the non-conforming element's kinks worse, see the 16×1 test)
+@pytest.mark.parametrize("mesh, bound", [((16, 2), 7e-3), ((32, 2), 1e-2)])
+def test_rollup_twice_around_within_one_percent(mesh, bound):
     """§10.4: M up to 4π EI/L rolls the strip twice around; tip within 1 % of L of the exact
     circle at every full and half turn (80 load steps)."""
     errors, _, _ = rollup_errors(mesh)
-    assert max(errors.values()) <= 1e-2, errors
+    assert max(errors.values()) <= bound, errors
 
 
 def rollup_circle_state(problem: Problem, moment: float) -> np.ndarray:
@@ -131,8 +133,8 @@ def test_rollup_single_element_wide_strip():
     states: dict[float, np.ndarray] = {}
     problems: list[Problem] = []
     errors, _, _ = rollup_errors((16, 1), states, problems)
-    assert max(errors[t] for t in (0.5, 1.0, 1.5)) <= 1e-2, errors
-    assert errors[2.0] <= 1.3e-2, errors  # pinned so it cannot silently grow
+    assert max(errors[t] for t in (0.5, 1.0, 1.5)) <= 1e-2, errors  # measured 6.3e-3
+    assert errors[2.0] <= 1.3e-2, errors  # pinned so it cannot silently grow (1.24e-2)
     problem = problems[0]
     computed = rollup_potential(problem, states[2.0], M_TWO_TURNS, 2.0)
     circle = rollup_potential(problem, rollup_circle_state(problem, M_TWO_TURNS),
@@ -174,23 +176,31 @@ def test_very_high_charge_free_plate_matches_green_lagrange_closed_form(q):
     x = result.steps[-1].x
     ez = -q / PVDF.chi_T
     a = problem.probe_values(x)["A"]
-    assert a["ux"] == pytest.approx(0.1 * (math.sqrt(1 + 2 * PVDF.d31 * ez) - 1), rel=1e-8)
-    assert a["uy"] == pytest.approx(0.1 * (math.sqrt(1 + 2 * PVDF.d32 * ez) - 1), rel=1e-8)
+    # the state is affine, so exact on any mesh: measured ≤ 8.5e-12 (Newton's last step)
+    assert a["ux"] == pytest.approx(0.1 * (math.sqrt(1 + 2 * PVDF.d31 * ez) - 1), rel=1e-10)
+    assert a["uy"] == pytest.approx(0.1 * (math.sqrt(1 + 2 * PVDF.d32 * ez) - 1), rel=1e-10)
     report(f"free patch q = {q}: stretch {math.sqrt(1 + 2 * PVDF.d31 * ez):.3f}, "
            f"{result.newton_iterations} Newton iterations, {result.cuts} cuts")
 
 
 @pytest.mark.parametrize("q", [1.0, 2.0])
 def test_paper_41_at_very_high_charge_converges_unfolded(q, tmp_path):
-    """4.1 (corner clamp) at q = 1 and 2 C/m² (hard-high-charge is q = 2): converges, every
-    Gauss point keeps a positive area stretch, no node folded, no NaN."""
+    """4.1 (corner clamp) at q = 1 and 2 C/m² (hard-high-charge is q = 2): converges, no
+    NaN, and, as the corner clamp holds position and orientation only (§12), the plate is
+    the free plate of §10.1: every Gauss point's and node's area stretch is the closed form
+    sqrt((1 + 2 d31 Ẽ_z)(1 + 2 d32 Ẽ_z)) (0.73 at q = 1, 0.34 at q = 2), unfolded."""
     scene = load_scene_file("hard-high-charge", [f"load.0.value={q}"])
     summary = run_scene(scene, tmp_path / "run")
     assert summary["solver"]["converged"]
     x = np.load(tmp_path / "run" / "fields.npz")["state"]
     problem = Problem(scene)
     assert np.all(np.isfinite(x))
-    assert min_area_stretch(problem, x) > 1e-3 and nodal_min_stretch(problem, x) > 0.0
+    ez = -q / PVDF.chi_T
+    exact = math.sqrt((1 + 2 * PVDF.d31 * ez) * (1 + 2 * PVDF.d32 * ez))
+    stretch = np.linalg.norm(gauss_normals(problem, x), axis=2)
+    # measured ≤ 8e-15 off at every Gauss point and node (Newton converged to round-off)
+    np.testing.assert_allclose(stretch, exact, rtol=1e-11)
+    assert nodal_min_stretch(problem, x) == pytest.approx(exact, rel=1e-11)
     report(f"4.1 q = {q}: {summary['solver']['newton_iterations']} Newton iterations, "
            f"min area stretch {min_area_stretch(problem, x):.3f}")
 
@@ -242,6 +252,9 @@ def elastica_tip(alpha: float = 1.0) -> tuple[float, float]:
 #: load-step halvings allowed; 1e-4 needs 17-18 with static.RESIDUAL_GROWTH_LIMIT = 1e3 (the
 #: first Newton step of a thin plate raises the residual ~2.7e4×; none with a limit of 1e8)
 THIN_MAX_CUTS = {1e-2: 0, 1e-3: 0, 1e-4: 0}
+#: tip error / L against the elastica, measured 3.7e-5, 8.0e-4, 1.07e-3: at a fixed mesh the
+#: error grows with L/h (likely membrane locking; not a solver tolerance, Newton converges)
+THIN_TIP_ERROR = {1e-2: 1.1e-4, 1e-3: 2.4e-3, 1e-4: 3.2e-3}
 
 
 def test_very_thin_plates_converge_at_every_load_step():
@@ -263,7 +276,7 @@ def test_very_thin_plates_converge_at_every_load_step():
         x = result.steps[-1].x
         tip = problem.probe_values(x)["tip"]
         err = math.hypot(L_STRIP + tip["ux"] - tip_x * L_STRIP, tip["uz"] - tip_z * L_STRIP)
-        assert err <= 1e-2 * L_STRIP, (h, err)
+        assert err <= THIN_TIP_ERROR[h] * L_STRIP, (h, err)
         _, jac = problem.residual_and_jacobian(x, result.steps[-1].lam, problem.load_scales(1.0))
         k = jac.toarray()
         d = 1.0 / np.sqrt(np.abs(np.diag(k)))
@@ -274,7 +287,7 @@ def test_very_thin_plates_converge_at_every_load_step():
                      f"cond {conds[h][0]:.1e} (scaled {conds[h][1]:.1e})")
     report("thin plates:\n  " + "\n  ".join(lines))
     ratio = conds[1e-4][1] / conds[1e-2][1]
-    assert 1e3 <= ratio <= 1e5, ratio  # ~(1e-2/1e-4)^2 = 1e4
+    assert 9.5e3 <= ratio <= 1.05e4, ratio  # (1e-2/1e-4)^2 = 1e4; measured 1.0104e4
 
 
 # ------------------------------------------------------------------ 4-5. pendulums
@@ -294,27 +307,31 @@ def pendulum_run(name: str, overrides: list[str]):
     return problem, result, seconds, growth, drift, finite, mgl
 
 
-@pytest.mark.parametrize("name, overrides, why", [
-    ("hard-cloth-pendulum", ["plate.mesh=[4,4]"],
+# largest energy rise / m g L, measured 1.15e-5 (cloth) and 1.30e-4 (PVDF), the same to
+# 1e-12 with the superlu and banded solvers (ρ∞ = 0.9 dissipates; the rise is the
+# nonlinear iteration's, at the fastest swing)
+@pytest.mark.parametrize("name, overrides, growth_max, why", [
+    ("hard-cloth-pendulum", ["plate.mesh=[4,4]"], 3.5e-5,
      "full 0.3 s at dt = 1e-3 on a 4x4 mesh (6x6 is the packaged scene; 4x4 keeps the "
      "cloth-like drape, 0.4 s)"),
     ("hard-pvdf-pendulum", ["plate.mesh=[3,3]", "dynamic.t_end=1.0", "dynamic.dt=2e-3",
-                            "dynamic.output_every=1"],
+                            "dynamic.output_every=1"], 4e-4,
      "the first second (the fall and the first swing back, where kinetic energy peaks) "
      "on a 3x3 mesh at dt = 2e-3; the packaged 10 s, 6x6, dt = 1e-3 run takes ~10 min"),
 ])
-def test_pendulum_no_blow_up_energy_drift(name, overrides, why):
-    """§8, §11: no blow-up, total energy never rises by more than 1 % of m g L at any time
-    (ρ∞ = 0.9 only removes energy), joint position error below 1e-9 m."""
+def test_pendulum_no_blow_up_energy_drift(name, overrides, growth_max, why):
+    """§8, §11: no blow-up, total energy never rises by more than ``growth_max`` m g L at
+    any time (ρ∞ = 0.9 only removes energy), joint position error at round-off."""
     _, result, seconds, growth, drift, finite, mgl = pendulum_run(name, overrides)
     report(f"{name} ({why}): {result.steps} steps, {result.newton_iterations} Newton "
            f"iterations (max {result.max_iterations}/step), {result.cuts} cuts, {seconds:.2f} s;"
            f" largest energy rise {growth:.1e} m g L, joint drift {drift:.1e} m, "
            f"peak kinetic {max(result.energy['kinetic']):.3g} J")
     assert result.converged and finite
-    assert growth <= 1e-2
-    assert drift <= 1e-9
-    assert max(result.energy["kinetic"]) > 0.3 * mgl  # it did swing (0.6-0.7 m g L)
+    assert growth <= growth_max
+    # Φ is linear in q: Newton holds it to round-off (measured ≤ 3e-28 m, the joint is at 0)
+    assert drift <= 1e-14
+    assert max(result.energy["kinetic"]) > 0.5 * mgl  # it did swing (measured 0.63, 0.71)
 
 
 def test_pendulum_tiny_and_large_steps():
@@ -328,13 +345,17 @@ def test_pendulum_tiny_and_large_steps():
             "hard-pvdf-pendulum", ["plate.mesh=[3,3]", f"dynamic.dt={dt!r}",
                                    f"dynamic.t_end={n * dt!r}", "dynamic.output_every=1"])
         assert result.converged and result.steps == n and finite, dt
-        assert drift <= 1e-9 and growth <= 1e-2, (dt, drift, growth)
+        # measured: no rise at all (0.0) and drift ≤ 5e-30 m at every dt
+        assert drift <= 1e-14 and growth <= 1e-12, (dt, drift, growth)
         uz[dt] = result.probes[-1]["C"]["uz"]
         lines.append(f"dt = {dt:g}: {result.newton_iterations} Newton iterations, "
                      f"{result.cuts} cuts, {seconds:.2f} s, u_z(C) = {uz[dt]:.3e} m")
     report("pendulum time steps:\n  " + "\n  ".join(lines))
+    # the departure from ∝ dt² is the O(t²) of the fall: measured 1.9e-8, 1.9e-6, 1.7e-4,
+    # bounded by 5e-4 (big/1e-4)²
     for small, big in ((1e-7, 1e-6), (1e-6, 1e-5), (1e-5, 1e-4)):
-        assert uz[big] / uz[small] == pytest.approx(100.0, rel=1e-3), (small, big)
+        assert uz[big] / uz[small] == pytest.approx(100.0, rel=5e-4 * (big / 1e-4) ** 2), \
+            (small, big)
     assert uz[1e-7] < 0.0
 
 

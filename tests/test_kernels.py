@@ -78,10 +78,12 @@ def test_force_is_gradient_of_energy_and_jacobian_gradient_of_force(effect, stat
     ep, ee = states()[state]
     e = joined(effect, ep, ee)
     w, f, k = evaluate(effect, e)
+    # complex step is exact to round-off: measured ≤ 9e-16 (f) and ≤ 2.1e-15 (K) of the
+    # largest entry, over all effects and states; bounds ~50× that
     f_cs = complex_step_gradient(lambda z: numpy_element(effect, z)[0], e)
-    np.testing.assert_allclose(f, f_cs, rtol=1e-9, atol=1e-9 * np.abs(f).max())
+    np.testing.assert_allclose(f, f_cs, rtol=1e-12, atol=5e-14 * np.abs(f).max())
     k_cs = complex_step_gradient(lambda z: numpy_element(effect, z)[1], e)
-    np.testing.assert_allclose(k, k_cs, rtol=1e-9, atol=1e-9 * np.abs(k).max())
+    np.testing.assert_allclose(k, k_cs, rtol=1e-12, atol=1e-13 * np.abs(k).max())
     np.testing.assert_allclose(k, k.transpose(0, 2, 1), rtol=0, atol=1e-13 * np.abs(k).max())
 
 
@@ -97,7 +99,8 @@ def test_force_matches_central_finite_differences_of_energy(effect):
         d = np.zeros_like(e)
         d[:, j] = scale[j]
         fd[:, j] = (evaluate(effect, e + d)[0] - evaluate(effect, e - d)[0]) / (2 * scale[j])
-    np.testing.assert_allclose(f, fd, rtol=1e-5, atol=1e-6 * np.abs(f).max())
+    # relative step 1e-6: round-off ~1e-16/1e-6 dominates; measured ≤ 3.3e-10 of max |f|
+    np.testing.assert_allclose(f, fd, rtol=0, atol=3e-9 * np.abs(f).max())
 
 
 @pytest.mark.skipif(not have_c(), reason="C kernels not built")

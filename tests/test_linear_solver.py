@@ -11,6 +11,7 @@ import scipy.sparse.linalg as spla
 import piezoancf as pz
 from piezoancf import linear
 from piezoancf.dynamic import alpha_parameters, iteration_matrix
+from piezoancf.errors import SceneError
 from piezoancf.linear import RETRY_AFTER, LinearSolver, SingularMatrix, pardiso_available
 from piezoancf.problem import Problem
 from piezoancf.scene import load_scene_file
@@ -145,14 +146,14 @@ def test_env_var_forces_the_solver(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_bad_env_value_names_the_variable(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("PIEZOANCF_SOLVER", "cholmod")
-    with pytest.raises(ValueError, match="PIEZOANCF_SOLVER.*auto, superlu, banded, pardiso"):
+    with pytest.raises(SceneError, match="PIEZOANCF_SOLVER.*auto, superlu, banded, pardiso"):
         LinearSolver()
 
 
 def test_pardiso_needs_pypardiso(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(linear, "pardiso_available", lambda: False)
     monkeypatch.setenv("PIEZOANCF_SOLVER", "pardiso")
-    with pytest.raises(ValueError, match="pypardiso"):
+    with pytest.raises(SceneError, match="pypardiso"):
         LinearSolver()
 
 

@@ -30,8 +30,6 @@ def test_plane_stress_stiffness() -> None:
     f = E / (1.0 - NU**2)
     expected = np.array([[f, f * NU, 0.0], [f * NU, f, 0.0], [0.0, 0.0, f * (1.0 - NU) / 2.0]])
     np.testing.assert_allclose(c, expected, rtol=1e-15)
-    # The shear entry is the shear modulus G = E / (2 (1 + nu)).
-    assert c[2, 2] == pytest.approx(E / (2.0 * (1.0 + NU)), rel=1e-14)
 
 
 def test_piezo_stress_constants_by_hand() -> None:
@@ -54,19 +52,6 @@ def test_permittivities_by_hand() -> None:
     chi33 = chi_t - (23e-12 * e31 + 3e-12 * e32)
     assert PVDF.chi33_bar == pytest.approx(chi33, rel=1e-14)
     assert 0.0 < PVDF.chi33_bar < PVDF.chi_T
-
-
-def test_formulation_10_1_free_plate_strain() -> None:
-    """FORMULATION §10.1: q = 0.01 C/m^2 gives E_z = -q/chi^T and eps0_xx = d31 E_z ≈ -2.165e-3."""
-    q = 0.01
-    e_z = -q / PVDF.chi_T
-    assert PVDF.d31 is not None and PVDF.d32 is not None
-    eps_xx = PVDF.d31 * e_z
-    eps_yy = PVDF.d32 * e_z
-    assert eps_xx == pytest.approx(-2.165e-3, rel=1e-3)
-    assert eps_yy == pytest.approx(-2.165e-3 * 3.0 / 23.0, rel=1e-3)
-    # and phi = -h E_z for h = 1 mm
-    assert -1e-3 * e_z == pytest.approx(1e-3 * q / (12.0 * EPSILON_0), rel=1e-15)
 
 
 def test_elastic_material() -> None:

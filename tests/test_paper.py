@@ -41,14 +41,19 @@ def test_every_file_is_written(paper):
                                                    rel=1e-11)
 
 
-def test_table2_meshes_and_errors_decrease(paper):
+def test_table2_shows_the_closed_form_and_the_clamp_potential_converging(paper):
+    """Table 2: 4.1 against the free-plate closed form (round-off on every mesh, see
+    test_static_physics), 4.2's potential in the middle of the clamped edge with changes
+    that shrink under refinement."""
     _, tables = paper
     rows = tables["table2_convergence"]
-    assert [r["n"] for r in rows] == [2, 3, 4, 5, 6, 8, 12]  # quick: no 16x16
+    assert [r["n"] for r in rows] == [1, 2, 3, 4, 6, 8, 12]  # quick: no 16x16, 24x24
     for p in ("A", "B"):
-        errors = [r[f"err_{p}"] for r in rows[:-1]]
-        assert all(e1 > e2 for e1, e2 in zip(errors, errors[1:], strict=False)), (p, errors)
-        assert rows[-1][f"err_{p}"] == 0.0
+        assert all(r[f"err_{p}"] <= 1e-10 * 0.1 for r in rows), (p, [r[f"err_{p}"] for r in rows])
+    # from 4×4 on (coarser meshes alternate between a node and an element's middle at
+    # (0, W/2)); measured 0.0165, 0.0023, 0.0014 V for 4→6, 6→8, 8→12
+    changes = [abs(r["dphi_clamp_42"]) for r in rows[4:]]
+    assert all(c1 > c2 for c1, c2 in zip(changes, changes[1:], strict=False)), changes
     for r in rows:
         assert r["iterations"] >= 1 and r["wall_time_s"] > 0
 
@@ -107,8 +112,11 @@ def test_fig8_phi_linear_in_sigma_and_max_near_clamp(paper):
         assert np.all(phi > 0), p  # tension, d31 > 0: positive open-circuit potential
         # strains ~5e-6 per 10 kPa: linear to well below 1e-3
         np.testing.assert_allclose(phi / sigma, phi[0] / sigma[0], rtol=1e-3)
+    # the largest potential sits on the clamped edge's corners, where the clamp's stress
+    # concentrates (the plane-stress corner of a clamped and a free edge, ν > 0)
     last = rows[-1]
-    assert last["phi_C"] > last["phi_A"] and last["phi_C"] > last["phi_B"]  # near the clamp
+    assert last["x_phi_max"] == 0.0 and last["y_phi_max"] in (0.0, 0.1)
+    assert last["phi_max"] > max(last["phi_A"], last["phi_B"], last["phi_C"])
 
 
 def test_main_quick(tmp_path, capsys):

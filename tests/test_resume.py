@@ -205,8 +205,9 @@ def test_nan_residual_is_cut_and_recovers(scene_file: Path, monkeypatch):
     (q, phi), (q0, phi0) = problem.nodal(result.x[-1]), problem.nodal(clean.x[-1])
     print("max |q - q_clean|", np.max(np.abs(q - q0)), "|phi - phi_clean|",
           np.max(np.abs(phi - phi0)), "of", np.max(np.abs(phi0)))
-    # one halved step changes the time-discretization error: 5e-6 m of a 2e-3 m sag
-    assert np.max(np.abs(q - q0)) <= 2e-5
+    # one halved step changes the time-discretization error: measured 4.8e-6 m of a
+    # 2e-3 m sag, and 3.7e-4 of |φ|
+    assert np.max(np.abs(q - q0)) <= 1.5e-5
     assert np.max(np.abs(phi - phi0)) <= 1e-3 * np.max(np.abs(phi0))
 
 

@@ -107,7 +107,7 @@ def test_paper_4_2_contents() -> None:
     assert load.kind == "edge_traction" and load.at == Selection(x=0.1)
     assert load.traction == (1e4, 0.0, 0.0)
     assert [p.name for p in s.probes] == ["A", "B", "C"]
-    assert s.probes[2].at == (0.0083333, 0.05)
+    assert s.probes[2].at == (0.0, 0.05)  # the middle of the clamped edge
 
 
 def test_paper_4_3_contents() -> None:

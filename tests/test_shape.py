@@ -66,9 +66,10 @@ def test_partition_of_unity_and_affine_reproduction():
         coeffs[3 * j: 3 * j + 3] = [a + b * x_n * L + c * y_n * W, b, c]
     values = tab @ coeffs
     np.testing.assert_allclose(values[:, 0], a + b * xi * L + c * eta * W, atol=1e-13)
-    np.testing.assert_allclose(values[:, 1], b, atol=1e-12)
-    np.testing.assert_allclose(values[:, 2], c, atol=1e-12)
-    np.testing.assert_allclose(values[:, 3:], 0.0, atol=1e-10)
+    # round-off: measured 1.6e-15 (slopes) and 2.1e-14 (second derivatives, ~1/L² terms)
+    np.testing.assert_allclose(values[:, 1], b, atol=1e-13)
+    np.testing.assert_allclose(values[:, 2], c, atol=1e-13)
+    np.testing.assert_allclose(values[:, 3:], 0.0, atol=1e-12)
 
 
 def test_derivative_rows_match_finite_differences():
@@ -78,11 +79,13 @@ def test_derivative_rows_match_finite_differences():
     tab = shape.table(xi, eta, L, W)
     dx = (shape.table(xi + d, eta, L, W) - shape.table(xi - d, eta, L, W)) / (2 * d * L)
     dy = (shape.table(xi, eta + d, L, W) - shape.table(xi, eta - d, L, W)) / (2 * d * W)
-    np.testing.assert_allclose(tab[:, 1], dx[:, 0], atol=1e-7)
-    np.testing.assert_allclose(tab[:, 2], dy[:, 0], atol=1e-7)
-    np.testing.assert_allclose(tab[:, 3], dx[:, 1], atol=1e-5)
-    np.testing.assert_allclose(tab[:, 4], dy[:, 2], atol=1e-5)
-    np.testing.assert_allclose(tab[:, 5], dy[:, 1], atol=1e-5)
+    # the differences are at round-off (truncation ∝ d² is ~1e-12): measured 6.8e-10, 3.3e-10
+    # for the slopes and ≤ 5.1e-9 for the second derivatives; bounds ~10× that
+    np.testing.assert_allclose(tab[:, 1], dx[:, 0], atol=7e-9)
+    np.testing.assert_allclose(tab[:, 2], dy[:, 0], atol=7e-9)
+    np.testing.assert_allclose(tab[:, 3], dx[:, 1], atol=5e-8)
+    np.testing.assert_allclose(tab[:, 4], dy[:, 2], atol=5e-8)
+    np.testing.assert_allclose(tab[:, 5], dy[:, 1], atol=5e-8)
 
 
 @pytest.mark.parametrize("n", range(2, 8))

@@ -194,21 +194,53 @@ def test_cantilever_end_moment_rolls_into_circle(turns, steps):
 
 
 # ----------------------------------------------------------------------------- §11 4.1
-def test_paper_41_mesh_convergence_is_monotone():
-    """4.1 (FORMULATION §11): |u(n) − u(finest)| at A decreases with refinement."""
-    meshes = [2, 4, 6, 8, 12]
-    values = []
-    for n in meshes:
-        problem, _, x = solve(load_scene_file("paper-4.1", [f"plate.mesh=[{n},{n}]"]))
-        a = problem.probe_values(x)["A"]
-        values.append(np.array([a["ux"], a["uy"]]))
-    finest = values[-1]
-    errors = [np.linalg.norm(v - finest) for v in values[:-1]]
-    assert all(e1 > e2 for e1, e2 in zip(errors, errors[1:], strict=False)), errors
-    # per component too
-    for c in range(2):
-        err_c = [abs(v[c] - finest[c]) for v in values[:-1]]
-        assert all(e1 > e2 for e1, e2 in zip(err_c, err_c[1:], strict=False)), (c, err_c)
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 6, 8, 12, 16, 24])
+def test_paper_41_equals_the_free_plate_on_every_mesh(n):
+    """4.1 (FORMULATION §10.1, §12): the corner clamp holds position and orientation only,
+    a statically determinate support, so the patch deforms as a free one: stress free,
+    ε0_xx = d31 Ẽ_z, ε0_yy = d32 Ẽ_z with Ẽ_z = −q/χ^T, an affine displacement that every
+    mesh represents exactly. u_x, u_y at A and B equal the closed form to the Newton
+    tolerance (increments ≤ 1e-10 × the plate size), φ = −h Ẽ_z to the same accuracy."""
+    problem, _, x = solve(load_scene_file("paper-4.1", [f"plate.mesh=[{n},{n}]"]))
+    q = 0.01
+    field = -q / PVDF.chi_T
+    stretch = np.sqrt(1.0 + 2.0 * np.array([PVDF.d31, PVDF.d32]) * field) - 1.0
+    values = problem.probe_values(x)
+    for name, at in (("A", (0.1, 0.1)), ("B", (0.1, 0.05))):
+        expected = np.array(at) * stretch
+        got = np.array([values[name]["ux"], values[name]["uy"]])
+        assert np.max(np.abs(got - expected)) <= 1e-10 * L_PATCH, (name, got, expected)
+        assert values[name]["phi"] == pytest.approx(-H_PATCH * field, rel=1e-8)
+
+
+def test_paper_42_clamp_potential_converges_to_plane_stress():
+    """4.2 (FORMULATION §12): the line clamp holds u = v = 0 and leaves the strain at the
+    wall free, so the open-circuit potential in the middle of the clamped edge converges
+    under refinement (the old all-coordinate clamp drove it to 0). Its limit is that of an
+    independent 2D plane-stress model (tests/plane_stress.py: 9-node elements, open-circuit
+    stiffness, local Gauss's law φ = h ē·ε/χ̄33), to the model difference: the plate keeps
+    the in-plane dielectric terms, of relative size (h/L)²."""
+    from plane_stress import clamped_patch_under_traction
+
+    phi = []
+    for n in (3, 6, 12, 24):
+        problem, _, x = solve(load_scene_file("paper-4.2", [f"plate.mesh=[{n},{n}]"]))
+        phi.append(problem.probe_values(x)["C"]["phi"])
+    changes = np.abs(np.diff(phi))
+    assert np.all(changes[1:] < 0.5 * changes[:-1]), phi  # measured: 0.081, 0.0037, 0.0008
+    # the reduced constants of FORMULATION §4 from the datasheet values
+    m = PVDF
+    E, nu = m.young, m.poisson
+    stiffness = E / (1 - nu**2) * np.array([[1, nu, 0], [nu, 1, 0], [0, 0, (1 - nu) / 2]])
+    e = E / (1 - nu**2) * np.array([m.d31 + nu * m.d32, m.d32 + nu * m.d31, 0.0])
+    chi33 = m.rel_permittivity * 8.8541878128e-12 - (m.d31 * e[0] + m.d32 * e[1])
+    open_circuit = stiffness + np.outer(e, e) / chi33
+    strain = clamped_patch_under_traction(open_circuit, L_PATCH, L_PATCH, 1e4, 32)
+    reference = H_PATCH * e @ strain(0.0, 0.05) / chi33  # 2.1007 V
+    # the finest mesh and the 2D model agree to 0.25 % (measured), far below the 3.8 %
+    # of the coarse mesh's error
+    assert phi[-1] == pytest.approx(reference, rel=5e-3)
+    assert abs(phi[0] - reference) > 5 * abs(phi[-1] - reference)
 
 
 # ----------------------------------------------------------------------------- pruning

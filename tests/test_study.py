@@ -35,9 +35,9 @@ def test_pareto_front_of_a_hand_made_table():
     assert pareto_front([], []) == []
 
 
-def test_study_41_over_meshes_reproduces_the_convergence_trend(tmp_path):
+def test_study_42_over_meshes_reproduces_the_convergence_trend(tmp_path):
     meshes = ["[2,2]", "[4,4]", "[6,6]", "[8,8]", "[12,12]"]
-    result = run_study("paper-4.1", {"plate.mesh": meshes}, repeats=1, workers=0,
+    result = run_study("paper-4.2", {"plate.mesh": meshes}, repeats=1, workers=0,
                        out_dir=tmp_path, quantities=["A.ux", "A.uy"])
     assert "finest run of the grid (plate.mesh=[12,12])" in result.reference
     assert [r["reference"] for r in result.rows] == [False] * 4 + [True]
@@ -47,8 +47,10 @@ def test_study_41_over_meshes_reproduces_the_convergence_trend(tmp_path):
         per_q = [r[f"err {q}"] for r in result.rows[:-1]]
         assert all(e1 > e2 for e1, e2 in zip(per_q, per_q[1:], strict=False)), (q, per_q)
     assert all(r["newton_iterations"] >= 1 for r in result.rows)
-    # unknowns: (n+1)² nodes × (6 in-plane + 3 electric) − 6 clamped at the corner
-    assert [r["unknowns"] for r in result.rows] == [(n + 1) ** 2 * 9 - 6 for n in (2, 4, 6, 8, 12)]
+    # unknowns: (n+1)² nodes × (6 in-plane + 3 electric) − the line clamp's ux, uy, ry_x,
+    # ry_y on the n+1 nodes of x = 0
+    assert [r["unknowns"] for r in result.rows] == [(n + 1) ** 2 * 9 - 4 * (n + 1)
+                                                     for n in (2, 4, 6, 8, 12)]
     with (tmp_path / "study.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == 5 and rows[0]["workers"] == "1" and "err A.ux" in rows[0]
@@ -56,24 +58,64 @@ def test_study_41_over_meshes_reproduces_the_convergence_trend(tmp_path):
     assert (tmp_path / "study.png").stat().st_size > 10_000
 
 
-def test_explicit_reference_closed_form_and_parameter_sweep():
-    vary = {"plate.mesh": ["[2,2]", "[4,4]"], "load.0.value": ["0.01", "0.02"]}
-    # an explicit reference run per load value (load.0.value is a parameter, not a knob)
-    res = run_study("paper-4.1", vary, reference=["plate.mesh=[8,8]"], repeats=1, workers=0)
+#: a cantilever strip under its own weight (ν = 0, small deflection): Euler–Bernoulli
+#: gives w(x) = q x² (6 L² − 4 L x + x²)/(24 E I), q = ρ g h b. The cubic element is
+#: exact at its nodes under a uniform load, so the probe sits inside an element (x = 0.3),
+#: where the quartic deflection is approached under refinement
+GRAVITY_STRIP = """
+name = "gravity-strip"
+material = { young = 1.0e9, poisson = 0.0, density = 1000.0 }
+[plate]
+length = 1.0
+width = 0.1
+thickness = 0.01
+mesh = [2, 2]
+[[bc]]
+at = { x = 0.0 }
+fix = "clamp"
+[[load]]
+kind = "gravity"
+g = [0.0, 0.0, -1e-3]
+[[probe]]
+name = "P"
+at = { x = 0.3, y = 0.05 }
+quantities = ["uz"]
+"""
+
+
+def gravity_strip_deflection(scene) -> dict:
+    plate, material, x = scene.plate, scene.material, 0.3
+    q = material.density * 1e-3 * plate.thickness * plate.width
+    inertia = plate.width * plate.thickness ** 3 / 12.0
+    length = plate.length
+    w = q * x ** 2 * (6 * length ** 2 - 4 * length * x + x ** 2) / (24 * material.young * inertia)
+    return {"P": {"uz": -w}}
+
+
+def test_explicit_reference_closed_form_and_parameter_sweep(tmp_path):
+    vary = {"plate.mesh": ["[2,2]", "[4,4]"],
+            "load.0.traction": ["[1e4, 0.0, 0.0]", "[2e4, 0.0, 0.0]"]}
+    # an explicit reference run per load value (the traction is a parameter, not a knob)
+    res = run_study("paper-4.2", vary, reference=["plate.mesh=[8,8]"], repeats=1, workers=0,
+                    quantities=["A.ux", "A.uy"])
     assert "reference run (plate.mesh=[8,8])" in res.reference
     assert not any(r["reference"] for r in res.rows)
-    by = {(r["plate.mesh"], r["load.0.value"]): r["error"] for r in res.rows}
-    for q in ("0.01", "0.02"):
+    by = {(r["plate.mesh"], r["load.0.traction"]): r["error"] for r in res.rows}
+    for q in ("[1e4, 0.0, 0.0]", "[2e4, 0.0, 0.0]"):
         assert by[("[2,2]", q)] > by[("[4,4]", q)] > 0
     # the same relative error at both load values (a nearly linear response)
-    assert by[("[4,4]", "0.02")] == pytest.approx(by[("[4,4]", "0.01")], rel=0.05)
-    # a closed form: the potential only (φ ≈ 94117.4 V at A for q = 0.01 C/m², the finest mesh)
-    res = run_study("paper-4.1", {"plate.mesh": ["[2,2]", "[6,6]"]}, repeats=1, workers=0,
-                    reference=lambda scene: {"A": {"phi": 94117.422}})
+    assert by[("[4,4]", "[2e4, 0.0, 0.0]")] == pytest.approx(by[("[4,4]", "[1e4, 0.0, 0.0]")],
+                                                             rel=0.05)
+    # a closed form: Euler–Bernoulli's deflection under the strip's own weight
+    scene = tmp_path / "gravity-strip.toml"
+    scene.write_text(GRAVITY_STRIP)
+    res = run_study(scene, {"plate.mesh": ["[2,2]", "[8,2]"]}, repeats=1, workers=0,
+                    reference=gravity_strip_deflection)
     assert res.reference.startswith("closed form")
     errs = [r["error"] for r in res.rows]
-    assert errs[0] > errs[1] and errs[1] < 1e-6
-    assert res.pareto == [0, 1]  # 2×2 is faster, 6×6 more accurate: neither dominates
+    # measured 8.2e-3 and 2.5e-5: at least third order in the element length (cubic element)
+    assert errs[1] < 1e-4 and errs[0] / errs[1] > 4 ** 3
+    assert res.pareto == [0, 1]  # 2×2 is faster, 8×2 more accurate: neither dominates
 
 
 def test_study_runs_on_a_local_dask_cluster_with_two_workers(tmp_path):

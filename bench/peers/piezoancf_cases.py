@@ -28,7 +28,7 @@ def cantilever_model(length: float, width: float, thickness: float, nx: int, ny:
     plate = model.add_plate(size=(length, width), thickness=thickness, mesh=(nx, ny),
                             quadrature=quadrature,
                             material=pz.Material(young=young, poisson=poisson, density=1.0))
-    model.clamp(plate.edge(x=0.0))
+    model.fix_all(plate.edge(x=0.0))  # all 9 coordinates per node, as the Exudyn case holds
     model.add_load(pz.loads.EdgeForce(plate.edge(x=length), (0.0, 0.0, force)))
     model.add_probe("tip", length, width / 2.0, quantities=("ux", "uy", "uz"))
     model.add_probe("corner", length, width, quantities=("ux", "uy", "uz"))

@@ -249,9 +249,11 @@ def markdown(result: dict[str, Any]) -> str:
             "and the tips differ by 6e-5 (ux) and 6e-6 (uz).",
             "- **Supports.** Exudyn holds clamped coordinates and the spherical joint with "
             "Lagrange multipliers (`CoordinateConstraint`, 9 per clamped node); piezoancf "
-            "eliminates clamped coordinates and uses multipliers for the joint only.",
-            "- **Stopping tests.** piezoancf: increments ≤ 1e-10 × plate size (and multipliers "
-            "likewise); Exudyn: residual ≤ 1e-8 × initial residual (its default; 1e-10 stalls), "
+            "holds the same 9 (`fix = \"all\"`) by elimination and uses multipliers for the "
+            "joint only.",
+            "- **Stopping tests.** piezoancf: increments per field ≤ 1e-10 in its scale "
+            "(positions × the plate size, slopes × 1, multipliers × a force scale); "
+            "Exudyn: residual ≤ 1e-8 × initial residual (its default; 1e-10 stalls), "
             "so it stops after fewer iterations.",
             "- **Time integration.** Both generalized-α with ρ∞ = 0.9, index 3, fixed dt; "
             "piezoancf uses the Arnold–Brüls parameters and a consistent start; Exudyn computes "
