@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 import pytest
+from momentum import impulse_balance_error
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
@@ -272,7 +273,8 @@ def test_very_thin_plates_converge_at_every_load_step():
         seconds = time.perf_counter() - start
         assert result.converged and result.cuts <= THIN_MAX_CUTS[h], (h, result.cuts)
         its = [s.iterations for s in result.steps]
-        assert max(its) <= problem.scene.static.max_iterations
+        # (≤ static.max_iterations = 30 holds for any converged step; the real bound:)
+        assert max(its) <= 12, (h, its)  # measured at most 6, 8, 9 for h/L = 1e-2, 1e-3, 1e-4
         x = result.steps[-1].x
         tip = problem.probe_values(x)["tip"]
         err = math.hypot(L_STRIP + tip["ux"] - tip_x * L_STRIP, tip["uz"] - tip_z * L_STRIP)
@@ -309,20 +311,26 @@ def pendulum_run(name: str, overrides: list[str]):
 
 # largest energy rise / m g L, measured 1.15e-5 (cloth) and 1.30e-4 (PVDF), the same to
 # 1e-12 with the superlu and banded solvers (ρ∞ = 0.9 dissipates; the rise is the
-# nonlinear iteration's, at the fastest swing)
-@pytest.mark.parametrize("name, overrides, growth_max, why", [
-    ("hard-cloth-pendulum", ["plate.mesh=[4,4]"], 3.5e-5,
+# nonlinear iteration's, at the fastest swing); the joint's impulse against the plate's
+# momentum, measured 2.7e-7 (cloth) and 9.8e-5 (PVDF) of max |P|
+@pytest.mark.parametrize("name, overrides, growth_max, impulse_max, why", [
+    ("hard-cloth-pendulum", ["plate.mesh=[4,4]"], 3.5e-5, 8e-7,
      "full 0.3 s at dt = 1e-3 on a 4x4 mesh (6x6 is the packaged scene; 4x4 keeps the "
      "cloth-like drape, 0.4 s)"),
     ("hard-pvdf-pendulum", ["plate.mesh=[3,3]", "dynamic.t_end=1.0", "dynamic.dt=2e-3",
-                            "dynamic.output_every=1"], 4e-4,
+                            "dynamic.output_every=1"], 4e-4, 3e-4,
      "the first second (the fall and the first swing back, where kinetic energy peaks) "
      "on a 3x3 mesh at dt = 2e-3; the packaged 10 s, 6x6, dt = 1e-3 run takes ~10 min"),
 ])
-def test_pendulum_no_blow_up_energy_drift(name, overrides, growth_max, why):
+def test_pendulum_no_blow_up_energy_drift(name, overrides, growth_max, impulse_max, why):
     """§8, §11: no blow-up, total energy never rises by more than ``growth_max`` m g L at
-    any time (ρ∞ = 0.9 only removes energy), joint position error at round-off."""
-    _, result, seconds, growth, drift, finite, mgl = pendulum_run(name, overrides)
+    any time (ρ∞ = 0.9 only removes energy), joint position error at round-off, and the
+    multipliers are the joint's force: the momentum balance of the whole plate,
+    P(t) − P(0) = m g t − ∫ λ dt (P = m v_cm from the velocity field, ∫ by the trapezoidal
+    rule: O(h²) off the α-method's own quadrature), within ``impulse_max`` of max |P|. (λ_n
+    itself against m a_cm from differences: test_dynamic, ρ∞ = 1; here the PVDF plate's
+    unresolved membrane modes make λ_n ring, 26 % of max |λ| at dt = 2e-3, measured.)"""
+    problem, result, seconds, growth, drift, finite, mgl = pendulum_run(name, overrides)
     report(f"{name} ({why}): {result.steps} steps, {result.newton_iterations} Newton "
            f"iterations (max {result.max_iterations}/step), {result.cuts} cuts, {seconds:.2f} s;"
            f" largest energy rise {growth:.1e} m g L, joint drift {drift:.1e} m, "
@@ -332,6 +340,9 @@ def test_pendulum_no_blow_up_energy_drift(name, overrides, growth_max, why):
     # Φ is linear in q: Newton holds it to round-off (measured ≤ 3e-28 m, the joint is at 0)
     assert drift <= 1e-14
     assert max(result.energy["kinetic"]) > 0.5 * mgl  # it did swing (measured 0.63, 0.71)
+    error, p_max = impulse_balance_error(problem, result.t, result.v, result.lam,
+                                         [0.0, 0.0, -9.81])
+    assert error <= impulse_max * p_max, f"impulse balance off by {error / p_max:.2e} of |P|"
 
 
 def test_pendulum_tiny_and_large_steps():
