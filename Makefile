@@ -36,14 +36,16 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
 # Regenerate generated/ (byte-identical when codegen/ did not change), then rebuild the C.
+# codegen runs as the top-level package "codegen" (PYTHONPATH=.): it never imports the
+# runtime, whose import may need what this very run generates (a new catalog entry).
 codegen: $(STAMP)
-	PYTHONHASHSEED=0 $(BIN)/python -m piezoancf.codegen
+	PYTHONHASHSEED=0 PYTHONPATH=. $(BIN)/python -m codegen
 	$(BIN)/python -m pip install -q --no-build-isolation --no-deps -e .
 	@touch $(STAMP)
 
 codegen-check: $(STAMP)
 	rm -rf $(VENV)/codegen-check && mkdir -p $(VENV)/codegen-check
-	PYTHONHASHSEED=0 $(BIN)/python -m piezoancf.codegen --out $(VENV)/codegen-check
+	PYTHONHASHSEED=0 PYTHONPATH=. $(BIN)/python -m codegen --out $(VENV)/codegen-check
 	diff -r -x __pycache__ generated $(VENV)/codegen-check && echo "generated/ is up to date"
 
 bench: $(STAMP)

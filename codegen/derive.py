@@ -14,6 +14,7 @@ from types import ModuleType, SimpleNamespace
 import sympy as sp
 
 from .effects import ELEC_QUANTITIES, MECH_QUANTITIES, TABLE_ROW
+from .fields import FIELDS, SHAPE_FUNCTIONS
 
 SYMPY_OPS = SimpleNamespace(atan2=sp.atan2, sqrt=sp.sqrt)
 
@@ -50,7 +51,8 @@ class Derived:
 
     @property
     def ndof(self) -> int:
-        return (36 if self.mech else 0) + (12 if self.elec else 0)
+        mech = SHAPE_FUNCTIONS * len(FIELDS["mechanical"]["vector"])
+        return (mech if self.mech else 0) + (SHAPE_FUNCTIONS if self.elec else 0)
 
 
 def effect_symbols(effect: ModuleType | SimpleNamespace):

@@ -14,10 +14,11 @@ from pathlib import Path
 import jinja2
 import sympy as sp
 
-from . import shape
+from . import fields, shape
 from .derive import Derived, derive
-from .effects import EFFECTS
+from .effects import EFFECTS, PHYSICS
 from .effects.bundles import FUSED
+from .effects.common import DATASHEET, EPSILON_0, layer_constants
 from .printers import c_code, numpy_code
 
 ABI_VERSION = 2
@@ -144,12 +145,35 @@ def _shape_context() -> dict:
     }
 
 
+def _catalog_context() -> dict:
+    """The element's fields, the effect list and the derived layer constants, for the
+    catalog: the runtime's one source for each."""
+    datasheet = {name: sp.Symbol(name) for name in DATASHEET}
+    return {
+        "nodes_per_element": fields.NODES_PER_ELEMENT,
+        "shape_functions": fields.SHAPE_FUNCTIONS,
+        "nodal_slots": fields.NODAL_SLOTS,
+        "fields": {name: fields.components(name) for name in fields.FIELDS},
+        "out_of_plane": {name: fields.out_of_plane(name) for name in fields.FIELDS},
+        "along": {d: {k: v for name in fields.FIELDS for k, v in fields.along(name, d).items()}
+                  for d in ("x", "y")},
+        "physics": PHYSICS,
+        "epsilon_0": repr(EPSILON_0),
+        "datasheet": DATASHEET,
+        "constants": [(name, numpy_code(expr))
+                      for name, expr in layer_constants(datasheet).items()],
+    }
+
+
 def render_all() -> dict[str, str]:
     """Every generated file's text, by file name (the manifest included)."""
     env = _environment()
     derived = [derive(effect) for effect in (*EFFECTS, *FUSED)]
     signature = codegen_signature()
-    common = {"banner": BANNER, "abi": ABI_VERSION, "signature": signature}
+    # the element's sizes for the templates: shape functions, mechanical unknowns (e_P)
+    common = {"banner": BANNER, "abi": ABI_VERSION, "signature": signature,
+              "ns": fields.SHAPE_FUNCTIONS,
+              "nep": fields.SHAPE_FUNCTIONS * len(fields.FIELDS["mechanical"]["vector"])}
     files: dict[str, str] = {}
     for d in derived:
         c = {k: _assignments(d, k, c_code, True) for k in ("w", "wg", "wgh")}
@@ -160,7 +184,8 @@ def render_all() -> dict[str, str]:
     files["kernels.h"] = env.get_template("kernels.h.j2").render(effects=derived, **common)
     files["signature.c"] = env.get_template("signature.c.j2").render(**common)
     files["scatter.c"] = env.get_template("scatter.c.j2").render(**common)
-    files["catalog.py"] = env.get_template("catalog.py.j2").render(effects=derived, **common)
+    files["catalog.py"] = env.get_template("catalog.py.j2").render(
+        effects=derived, **_catalog_context(), **common)
     files["shape.py"] = env.get_template("shape.py.j2").render(**_shape_context(), **common)
     files["README.md"] = env.get_template("README.md.j2").render(effects=derived, **common)
     files["__init__.py"] = f'"""{BANNER}\n\nThe generated kernels of piezoancf (see README.md)."""\n'

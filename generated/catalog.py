@@ -4,7 +4,55 @@ Catalogue of the generated effect kernels, read by the runtime (both backends).
 """
 
 ABI_VERSION = 2
-SIGNATURE = "e997a89127337377"
+SIGNATURE = "c1df68113377a8a0"
+
+#: nodes of an element, and shape functions (per node: the value and ∂/∂x, ∂/∂y)
+NODES_PER_ELEMENT = 4
+SHAPE_FUNCTIONS = 12
+#: a field's nodal slots: its value, ∂/∂x, ∂/∂y
+NODAL_SLOTS = ('', 'x', 'y')
+
+#: each field's coordinates per node, in storage order
+FIELDS = {
+    "mechanical": ('ux', 'uy', 'uz', 'rx_x', 'rx_y', 'rx_z', 'ry_x', 'ry_y', 'ry_z'),
+    "electric": ('phi', 'phi_x', 'phi_y'),
+}
+#: the components along the plate normal (dropped by the in-plane model)
+OUT_OF_PLANE = {
+    "mechanical": ('uz', 'rx_z', 'ry_z'),
+    "electric": (),
+}
+
+#: each value coordinate's derivative along x and along y (the nodal slopes)
+ALONG = {
+    "x": {"ux": "rx_x", "uy": "rx_y", "uz": "rx_z", "phi": "phi_x"},
+    "y": {"ux": "ry_x", "uy": "ry_y", "uz": "ry_z", "phi": "phi_y"},
+}
+
+#: the physical effects a scene may call for, in order: the kernel each calls (None: a
+#: constant generated matrix) and the fields it acts on
+PHYSICS = {
+    "membrane": {"kernel": "membrane", "fields": ('mechanical',)},
+    "bending": {"kernel": "bending", "fields": ('mechanical',)},
+    "piezo": {"kernel": "piezo", "fields": ('mechanical', 'electric')},
+    "dielectric": {"kernel": "dielectric", "fields": ('electric',)},
+    "inertia": {"kernel": None, "fields": ('mechanical',)},
+    "gravity": {"kernel": None, "fields": ('mechanical',)},
+}
+
+#: vacuum permittivity, F/m (CODATA 2018)
+EPSILON_0 = 8.8541878128e-12
+
+
+def layer_constants(young, poisson, d31, d32, rel_permittivity):
+    """The derived constants of a thin piezoelectric layer in plane stress, the same
+    expressions the kernels use: e31, e32 (C/m²), chi_T, chi33_bar (F/m)."""
+    return {
+        "e31": young*(d31 + d32*poisson)/(1 - (poisson*poisson)),
+        "e32": young*(d31*poisson + d32)/(1 - (poisson*poisson)),
+        "chi_T": 8.8541878128e-12*rel_permittivity,
+        "chi33_bar": -d31*young*(d31 + d32*poisson)/(1 - (poisson*poisson)) - d32*young*(d31*poisson + d32)/(1 - (poisson*poisson)) + 8.8541878128e-12*rel_permittivity,
+    }
 
 EFFECTS = {
     "membrane": {
@@ -15,6 +63,7 @@ EFFECTS = {
         "ndof": 36,
         "ops": {"w": 36, "wg": 81, "wgh": 212},
         "components": ('membrane',),
+        "fields": ('mechanical',),
     },
     "bending": {
         "mech": ('rx', 'ry', 'rxx', 'ryy', 'rxy'),
@@ -24,6 +73,7 @@ EFFECTS = {
         "ndof": 36,
         "ops": {"w": 50, "wg": 229, "wgh": 1273},
         "components": ('bending',),
+        "fields": ('mechanical',),
     },
     "piezo": {
         "mech": ('rx', 'ry'),
@@ -33,6 +83,7 @@ EFFECTS = {
         "ndof": 48,
         "ops": {"w": 26, "wg": 42, "wgh": 57},
         "components": ('piezo',),
+        "fields": ('mechanical', 'electric'),
     },
     "dielectric": {
         "mech": (),
@@ -42,6 +93,7 @@ EFFECTS = {
         "ndof": 12,
         "ops": {"w": 25, "wg": 39, "wgh": 41},
         "components": ('dielectric',),
+        "fields": ('electric',),
     },
     "edge_moment": {
         "mech": ('rx', 'ry'),
@@ -51,6 +103,7 @@ EFFECTS = {
         "ndof": 36,
         "ops": {"w": 22, "wg": 49, "wgh": 141},
         "components": ('edge_moment',),
+        "fields": ('mechanical',),
     },
     "coupled": {
         "mech": ('rx', 'ry', 'rxx', 'ryy', 'rxy'),
@@ -60,6 +113,7 @@ EFFECTS = {
         "ndof": 48,
         "ops": {"w": 113, "wg": 384, "wgh": 1648},
         "components": ('membrane', 'bending', 'piezo', 'dielectric'),
+        "fields": ('mechanical', 'electric'),
     },
     "coupled_inplane": {
         "mech": ('rx', 'ry'),
@@ -69,6 +123,7 @@ EFFECTS = {
         "ndof": 48,
         "ops": {"w": 67, "wg": 145, "wgh": 310},
         "components": ('membrane', 'piezo', 'dielectric'),
+        "fields": ('mechanical', 'electric'),
     },
     "shell": {
         "mech": ('rx', 'ry', 'rxx', 'ryy', 'rxy'),
@@ -78,5 +133,6 @@ EFFECTS = {
         "ndof": 36,
         "ops": {"w": 82, "wg": 328, "wgh": 1561},
         "components": ('membrane', 'bending'),
+        "fields": ('mechanical',),
     },
 }

@@ -10,6 +10,7 @@ import dataclasses
 import numpy as np
 import scipy.sparse as sps
 
+from .generated import catalog
 from .kernels import EFFECT_INFO
 from .linear import LinearSolver, SingularMatrix
 from .problem import ASSEMBLY_CHUNK, OUT_OF_PLANE, Problem
@@ -21,7 +22,7 @@ MIN_AREA_STRETCH = 1e-3
 
 def gauss_normals(problem: Problem, x: np.ndarray) -> np.ndarray:
     """``n = r_x × r_y`` at every element's Gauss points: shape (elements, points, 3)."""
-    e = x[problem.mech_dofs].reshape(-1, 12, 3)
+    e = x[problem.mech_dofs].reshape(problem.mesh.n_elements, catalog.SHAPE_FUNCTIONS, -1)
     tab = problem.rule.tab
     rx = tab[:, 1, :] @ e  # (points, 12) @ (elements, 12, 3): batched BLAS, not einsum
     ry = tab[:, 2, :] @ e
@@ -67,9 +68,9 @@ def rigid_body_modes(problem: Problem, tol: float = 1e-8) -> list[str]:
     combination (a rotation about a pinned point) is found too.
     """
     p = problem
-    free_mech = np.zeros((p.mesh.n_nodes, p.ndpn), dtype=bool)
-    free_mech.reshape(-1)[p.free] = True
-    if (~free_mech[:, :9]).all(axis=1).any():
+    free = np.zeros(p.n_full, dtype=bool)
+    free[p.free] = True
+    if (~free[p.dofs.node_dofs("mechanical")]).all(axis=1).any():
         # a node whose position and both slopes are all prescribed holds every rigid motion
         # (ω × r_x = ω × r_y = 0 gives ω = 0): no need for the assembly below
         return []
@@ -80,15 +81,16 @@ def rigid_body_modes(problem: Problem, tol: float = 1e-8) -> list[str]:
     k = jac[:n_free, :n_free].tocsr()
     d = np.abs(k.diagonal())
     s = 1.0 / np.sqrt(np.where(d > 0, d, 1.0))
-    q = x.reshape(p.mesh.n_nodes, p.ndpn)[:, :9].reshape(-1, 3, 3)  # r, r_x, r_y per node
+    q = p.dofs.nodal(x, "mechanical")
+    q = q.reshape(p.mesh.n_nodes, len(catalog.NODAL_SLOTS), -1)  # r, r_x, r_y per node
     size = max(p.mesh.length, p.mesh.width)
     columns, basis, norms = [], [], []
     for j in range(6):
         e = np.eye(3)[j % 3]
-        mode = np.zeros((p.mesh.n_nodes, p.ndpn))
-        mode[:, :9] = (np.concatenate([e, 0 * e, 0 * e]) if j < 3
-                       else np.cross(e, q).reshape(-1, 9) / size)
-        v = mode.ravel()
+        v = np.zeros(p.n_full)
+        v[p.dofs.node_dofs("mechanical")] = (
+            np.concatenate([e, 0 * e, 0 * e]) if j < 3
+            else np.cross(e, q).reshape(p.mesh.n_nodes, -1) / size)
         vf = v[p.free]
         if np.abs(vf).max() <= 1e-12 * np.abs(v).max():
             continue  # every coordinate it moves is fixed (or dropped by the model)
@@ -175,18 +177,20 @@ class OutOfPlaneStability:
     def __init__(self, problem: Problem) -> None:
         p = self.problem = problem
         self.kernels = _full_energy_kernels(problem)
-        n_nodes = p.mesh.n_nodes
         held = _held_out_of_plane(problem)
         self.free_z = np.flatnonzero(~held.ravel())  # index node * 3 + (0: uz, 1: rx_z, 2: ry_z)
-        z_to_free = np.full(3 * n_nodes, -1)
+        z_to_free = np.full(held.size, -1)
         z_to_free[self.free_z] = np.arange(self.free_z.size)
         n = self.n = self.free_z.size
-        # an element's out-of-plane coordinates among its 36 mechanical ones (9 per node)
-        self.local = (9 * np.arange(4)[:, None] + np.array(OUT_OF_PLANE)).ravel()
-        loc = z_to_free[(3 * p.mesh.elements[:, :, None] + np.arange(3)).reshape(-1, 12)]
+        # an element's out-of-plane coordinates among its mechanical ones (node by node)
+        nz, width = len(OUT_OF_PLANE), len(catalog.FIELDS["mechanical"])
+        nodes = catalog.NODES_PER_ELEMENT
+        self.m = m = nodes * nz
+        self.local = (width * np.arange(nodes)[:, None] + np.array(OUT_OF_PLANE)).ravel()
+        loc = z_to_free[(nz * p.mesh.elements[:, :, None] + np.arange(nz)).reshape(-1, m)]
         gi, gj = loc[:, :, None], loc[:, None, :]
-        keep = ((gi >= 0) & (gj >= 0)).reshape(-1, 144)
-        keys = (gi * n + gj).reshape(-1, 144)[keep]
+        keep = ((gi >= 0) & (gj >= 0)).reshape(-1, m * m)
+        keys = (gi * n + gj).reshape(-1, m * m)[keep]
         unique, self.position = np.unique(keys, return_inverse=True)
         self.keep = keep
         self.indices = (unique % n).astype(np.int32)
@@ -197,7 +201,7 @@ class OutOfPlaneStability:
         """The out-of-plane block of the full energy's Hessian at ``x`` (free coordinates)."""
         p = self.problem
         ne = p.mesh.n_elements
-        blocks = np.empty((ne, 12, 12))
+        blocks = np.empty((ne, self.m, self.m))
         tab, wq = p.rule.tab, p.rule.wq
         for first in range(0, ne, ASSEMBLY_CHUNK):
             chunk = slice(first, min(first + ASSEMBLY_CHUNK, ne))
@@ -209,7 +213,7 @@ class OutOfPlaneStability:
                                                   out=self._out(name, ep.shape[0]))
                 blocks[chunk] += k[:, self.local][:, :, self.local]
         blocks = 0.5 * (blocks + blocks.transpose(0, 2, 1))  # exactly symmetric for Cholesky
-        data = np.bincount(self.position, weights=blocks.reshape(ne, 144)[self.keep],
+        data = np.bincount(self.position, weights=blocks.reshape(ne, -1)[self.keep],
                            minlength=self.indices.size)
         return sps.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
 

@@ -66,10 +66,10 @@ def mass_matrix(problem: Problem) -> sps.csr_matrix:
         raise SolveError("dynamic set-up", "the scene has no inertia (a dynamic analysis "
                          "needs the material density and the inertia effect)")
     dofs = problem.mech_dofs
-    ne = dofs.shape[0]
-    rows = np.broadcast_to(dofs[:, :, None], (ne, 36, 36)).ravel()
-    cols = np.broadcast_to(dofs[:, None, :], (ne, 36, 36)).ravel()
-    data = np.broadcast_to(problem.mass_full, (ne, 36, 36)).ravel()
+    ne, nm = dofs.shape
+    rows = np.broadcast_to(dofs[:, :, None], (ne, nm, nm)).ravel()
+    cols = np.broadcast_to(dofs[:, None, :], (ne, nm, nm)).ravel()
+    data = np.broadcast_to(problem.mass_full, (ne, nm, nm)).ravel()
     n = problem.n_full
     return sps.csr_matrix((data, (rows, cols)), shape=(n, n))
 

@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from .errors import SceneError
+from .generated import catalog
 from .scene import Scene
 
 #: Unknown groups per node: the in-plane mechanical coordinates (x, y of r, r_x, r_y: 6),
@@ -72,29 +73,39 @@ class Effect:
 
 _NOT_PIEZO = "off: the material is not piezoelectric (no electric unknowns)"
 
+
+def _kernels(effect: str) -> tuple[str, ...]:
+    """The generated kernel an effect calls (the catalog's), none for a constant matrix."""
+    kernel = catalog.PHYSICS[effect]["kernel"]
+    return () if kernel is None else (kernel,)
+
+
 EFFECTS: dict[str, Effect] = {e.name: e for e in (
-    Effect("membrane", ("in-plane",), ("membrane",), "always (the plate's in-plane stiffness)",
+    Effect("membrane", ("in-plane",), _kernels("membrane"), "always (the plate's in-plane stiffness)",
            lambda s: ["the plate's in-plane stiffness (always)"], lambda s: "off"),
-    Effect("bending", ("in-plane", "out-of-plane"), ("bending",),
+    Effect("bending", ("in-plane", "out-of-plane"), _kernels("bending"),
            "out-of-plane loads, bending moments, a non-flat reference",
            _out_of_plane_reasons,
            lambda s: ("off (exact): flat plate with in-plane loads only, so the deformation "
                       "stays in its plane, the curvature is zero and the out-of-plane unknowns "
                       "are dropped (in-plane model)")),
-    Effect("piezo", ("in-plane", "electric"), ("piezo",),
+    Effect("piezo", ("in-plane", "electric"), _kernels("piezo"),
            "a piezoelectric material with an electric load, an electrode, a grounded "
            "potential, a potential probe, or open circuit (stiffening)",
            _electric_reasons, lambda s: _NOT_PIEZO),
-    Effect("dielectric", ("electric",), ("dielectric",),
+    Effect("dielectric", ("electric",), _kernels("dielectric"),
            "the same as piezo (Gauss's law for the potential)",
            _electric_reasons, lambda s: _NOT_PIEZO),
-    Effect("inertia", ("in-plane",), (), "a dynamic analysis (constant mass matrix)",
+    Effect("inertia", ("in-plane",), _kernels("inertia"), "a dynamic analysis (constant mass matrix)",
            lambda s: ["dynamic analysis"] if s.analysis == "dynamic" else [],
            lambda s: "off: static analysis (no mass matrix)"),
-    Effect("gravity", ("in-plane",), (), "a gravity load (constant force vector)",
+    Effect("gravity", ("in-plane",), _kernels("gravity"), "a gravity load (constant force vector)",
            lambda s: ["a gravity load"] if any(ld.kind == "gravity" for ld in s.loads) else [],
            lambda s: "off: no gravity load"),
 )}
+if tuple(EFFECTS) != tuple(catalog.PHYSICS):  # the scene logic above covers the catalog's list
+    raise ImportError(f"effect registry {tuple(EFFECTS)} differs from the generated catalog's "
+                      f"{tuple(catalog.PHYSICS)}: run make codegen, or add the effect here")
 ORDER = tuple(EFFECTS)
 
 

@@ -53,6 +53,7 @@ class EffectInfo:
     ndof: int
     ops: dict[str, int]
     components: tuple[str, ...]  # a fused kernel's effects; (name,) for a single effect
+    fields: tuple[str, ...]  # the fields it acts on ("mechanical", "electric")
 
     @property
     def fused(self) -> bool:
@@ -60,8 +61,11 @@ class EffectInfo:
 
     @property
     def slot(self) -> slice:
-        """Where the kernel's unknowns sit in an element's [e_P (36); e_E (12)]."""
-        return slice(0 if self.mech else 36, 36 + (12 if self.elec else 0))
+        """Where the kernel's unknowns sit in an element's [e_P; e_E] (sizes: the catalog's
+        fields on the element's nodes)."""
+        n_mech = catalog.NODES_PER_ELEMENT * len(catalog.FIELDS["mechanical"])
+        n_elec = catalog.NODES_PER_ELEMENT * len(catalog.FIELDS["electric"])
+        return slice(0 if self.mech else n_mech, n_mech + (n_elec if self.elec else 0))
 
 
 EFFECT_INFO: dict[str, EffectInfo] = {

@@ -26,11 +26,12 @@ from typing import Any
 import numpy as np
 
 from .errors import SceneError
+from .generated import catalog
 
 __all__ = ["EPSILON_0", "MATERIALS", "PVDF", "Material", "get_material"]
 
-#: Vacuum permittivity, F/m (CODATA 2018).
-EPSILON_0 = 8.8541878128e-12
+#: Vacuum permittivity, F/m (CODATA 2018): the catalog's, which the kernels use.
+EPSILON_0 = catalog.EPSILON_0
 
 _NUMBER_FIELDS = ("young", "poisson", "density", "d31", "d32", "d33", "rel_permittivity")
 _PIEZO_REQUIRED = ("d31", "d32", "rel_permittivity")
@@ -141,33 +142,32 @@ class Material:
             [[1.0, nu, 0.0], [nu, 1.0, 0.0], [0.0, 0.0, 0.5 * (1.0 - nu)]], dtype=float
         )
 
+    def _layer_constant(self, name: str) -> float:
+        """One of the derived layer constants, from the generated catalog (the kernels'
+        own expressions)."""
+        self._require_piezo(name)
+        return float(catalog.layer_constants(self.young, self.poisson, self.d31, self.d32,
+                                             self.rel_permittivity)[name])
+
     @property
     def e31(self) -> float:
         """``ē31 = E(d31 + ν d32)/(1−ν²)``, C/m² (piezoelectric materials only)."""
-        self._require_piezo("e31")
-        assert self.d31 is not None and self.d32 is not None
-        return self.young * (self.d31 + self.poisson * self.d32) / (1.0 - self.poisson**2)
+        return self._layer_constant("e31")
 
     @property
     def e32(self) -> float:
         """``ē32 = E(d32 + ν d31)/(1−ν²)``, C/m² (piezoelectric materials only)."""
-        self._require_piezo("e32")
-        assert self.d31 is not None and self.d32 is not None
-        return self.young * (self.d32 + self.poisson * self.d31) / (1.0 - self.poisson**2)
+        return self._layer_constant("e32")
 
     @property
     def chi_T(self) -> float:
         """``χ^T = ε_r ε_0``, permittivity at constant stress, F/m."""
-        self._require_piezo("chi_T")
-        assert self.rel_permittivity is not None
-        return self.rel_permittivity * EPSILON_0
+        return self._layer_constant("chi_T")
 
     @property
     def chi33_bar(self) -> float:
         """``χ̄33 = χ^T − (d31 ē31 + d32 ē32)``, permittivity at constant in-plane strain, F/m."""
-        self._require_piezo("chi33_bar")
-        assert self.d31 is not None and self.d32 is not None
-        return self.chi_T - (self.d31 * self.e31 + self.d32 * self.e32)
+        return self._layer_constant("chi33_bar")
 
     def to_dict(self) -> dict[str, float]:
         """The constants as a TOML-ready table: None fields and the name omitted."""

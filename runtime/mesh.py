@@ -8,7 +8,7 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 from .errors import SceneError
-from .generated import shape
+from .generated import catalog, shape
 from .scene import Plate, Selection
 
 # Local element edges: name -> (local node pair, running local coordinate)
@@ -110,13 +110,14 @@ class PlateMesh:
         return self.node_id(grid[:, 0], grid[:, 1])
 
     def reference_coordinates(self) -> np.ndarray:
-        """(n_nodes, 9) mechanical coordinates of the flat reference: r, r_x = e_x, r_y = e_y."""
-        q = np.zeros((self.n_nodes, 9))
-        q[:, 0] = self.origin[0] + self.nodes[:, 0]
-        q[:, 1] = self.origin[1] + self.nodes[:, 1]
-        q[:, 2] = self.origin[2]
-        q[:, 3] = 1.0
-        q[:, 7] = 1.0
+        """(n_nodes, mechanical coordinates) of the flat reference: r, r_x = e_x, r_y = e_y."""
+        names = catalog.FIELDS["mechanical"]
+        q = np.zeros((self.n_nodes, len(names)))
+        q[:, names.index("ux")] = self.origin[0] + self.nodes[:, 0]
+        q[:, names.index("uy")] = self.origin[1] + self.nodes[:, 1]
+        q[:, names.index("uz")] = self.origin[2]
+        q[:, names.index(catalog.ALONG["x"]["ux"])] = 1.0
+        q[:, names.index(catalog.ALONG["y"]["uy"])] = 1.0
         return q
 
     @property
@@ -201,9 +202,8 @@ class PlateMesh:
                  row: int = 0) -> np.ndarray:
         """Interpolate nodal coordinates (n_nodes, 3k) at a point: value (row 0) or derivative."""
         tab = self._point_table(xi, eta)[row]
-        nodal = field[self.elements[element]]  # (4, 3k)
-        width = nodal.shape[1] // 3
-        coeffs = nodal.reshape(4, 3, width).reshape(12, width)
+        nodal = field[self.elements[element]]  # (nodes, slots × k): node by node
+        coeffs = nodal.reshape(catalog.SHAPE_FUNCTIONS, -1)  # (shape functions, k)
         return tab @ coeffs
 
 

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 
+from .dofs import nodal_slots
 from .problem import Problem
 
 if TYPE_CHECKING:
@@ -52,17 +53,18 @@ def json_default(obj: Any) -> Any:
 def nodal_fields(problem: Problem, x: np.ndarray) -> dict[str, np.ndarray]:
     """Per-node arrays: reference coordinates, positions, displacements, slopes, potential."""
     q, e = problem.nodal(x)
-    ref = problem.mesh.reference_coordinates()
+    r, r_x, r_y = nodal_slots(q)
+    r0 = nodal_slots(problem.mesh.reference_coordinates())[0]
     fields = {
-        "reference": ref[:, :3],
-        "position": q[:, :3],
-        "displacement": q[:, :3] - ref[:, :3],
-        "slope_x": q[:, 3:6],
-        "slope_y": q[:, 6:9],
+        "reference": r0,
+        "position": r,
+        "displacement": r - r0,
+        "slope_x": r_x,
+        "slope_y": r_y,
         "potential": e[:, 0] if e is not None else np.zeros(problem.mesh.n_nodes),
     }
     if e is not None:
-        fields["potential_gradient"] = e[:, 1:3]
+        fields["potential_gradient"] = np.hstack(nodal_slots(e)[1:])
     return fields
 
 

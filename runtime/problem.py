@@ -1,7 +1,8 @@
 """A scene turned into numbers: mesh, unknowns, loads, and assembly of residual and Jacobian.
 
-Unknowns per node: 9 mechanical (r, r_x, r_y) and, where the electric field is simulated,
-3 electrical (φ, φ_x, φ_y), interleaved node by node so the matrix stays banded. Fixed
+Unknowns per node: the coordinates of the fields the scene has (``dofs.DofMap``, from the
+generated catalog: the position field's r, r_x, r_y and, where the electric field is
+simulated, φ, φ_x, φ_y), interleaved node by node so the matrix stays banded. Fixed
 coordinates (clamps, pins, the in-plane model's out-of-plane coordinates, electrode
 potentials) are eliminated; joints held by Lagrange multipliers add rows.
 
@@ -18,19 +19,23 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sps
 
+from .dofs import DofMap
 from .effects import EffectPlan, plan_effects
 from .errors import SceneError
-from .generated import shape
+from .generated import catalog, shape
 from .kernels import EFFECT_INFO, Backend, ScatterPlan, load_backend
 from .mesh import LOCAL_EDGES, PlateMesh
 from .quadrature import area_rule, edge_rule
 from .scene import Load, Scene
-from .supports import held_coordinates
+from .supports import COORDINATES, held_coordinates
 
-OUT_OF_PLANE = (2, 5, 8)  # uz, rx_z, ry_z of a node's 9 mechanical coordinates
+#: a node's mechanical coordinates along the normal (uz, rx_z, ry_z): the in-plane model's
+#: eliminated unknowns
+OUT_OF_PLANE_COMPONENTS = catalog.OUT_OF_PLANE["mechanical"]
+OUT_OF_PLANE = tuple(catalog.FIELDS["mechanical"].index(c) for c in OUT_OF_PLANE_COMPONENTS)
 
 
-# elements per kernel call when K is assembled, so that a chunk's K (64 × 48² doubles,
+# elements per kernel call when K is assembled, so that a chunk's K (64 × 48² doubles for 4.1,
 # 1.2 MB) is still in the cache when it is scattered. Residual + Jacobian of 4.1 at 40×40,
 # ms (kernels + the rest): all 1600 elements at once 21.7 (16.2 + 5.5); chunks of 16: 19.4;
 # 32: 17.8; 64: 18.0 (13.8 + 4.3); 128: 18.4; 256: 18.3
@@ -56,7 +61,7 @@ def _edge_slope_table(edge: str, xi: np.ndarray, eta: np.ndarray) -> np.ndarray:
     ±0.064 in r_y,z at one turn on 16×1, 1.26 % tip error at two turns). The nodal slopes
     carry the rotation exactly, and a rigid rotation stays exact.
     """
-    tab = np.zeros((xi.size, 6, 12))
+    tab = np.zeros((xi.size, 6, catalog.SHAPE_FUNCTIONS))
     (a, b), slot = LOCAL_EDGES[edge], (1 if edge in ("xi0", "xi1") else 2)
     along = eta if edge in ("xi0", "xi1") else xi
     row = slot  # row 1 (s_x) feeds r_x, row 2 (s_y) feeds r_y in the kernel
@@ -80,16 +85,16 @@ class Problem:
         self.material = scene.material
         mesh = self.mesh
         self.electric = self.plan.electric
-        self.ndpn = 12 if self.electric else 9
-        self.n_full = mesh.n_nodes * self.ndpn
+        self.dofs = DofMap(mesh.n_nodes, mesh.elements,
+                           ("mechanical", "electric") if self.electric else ("mechanical",))
+        self.ndpn = self.dofs.per_node
+        self.n_full = self.dofs.size
         self.kernel_seconds: dict[str, float] = defaultdict(float)
         self._kernel_buffers: dict[tuple[str, bool, int], tuple[np.ndarray, ...]] = {}
 
-        node_base = np.arange(mesh.n_nodes) * self.ndpn
-        conn = mesh.elements
-        self.mech_dofs = (node_base[conn][:, :, None] + np.arange(9)).reshape(-1, 36)
-        self.elec_dofs = (node_base[conn][:, :, None] + 9 + np.arange(3)).reshape(-1, 12) \
-            if self.electric else None
+        self.mech_dofs = self.dofs.element_dofs("mechanical")
+        self.elec_dofs = self.dofs.element_dofs("electric") if self.electric else None
+        self.n_mech = self.mech_dofs.shape[1]  # e_P, per element
         self.elem_dofs = self.mech_dofs if not self.electric else \
             np.concatenate([self.mech_dofs, self.elec_dofs], axis=1)
         self.nd = self.elem_dofs.shape[1]
@@ -125,20 +130,22 @@ class Problem:
         return active
 
     def reference_state(self) -> np.ndarray:
-        x = np.zeros((self.mesh.n_nodes, self.ndpn))
-        x[:, :9] = self.mesh.reference_coordinates()
-        return x.ravel()
+        x = np.zeros(self.n_full)
+        x[self.dofs.node_dofs("mechanical")] = self.mesh.reference_coordinates()
+        return x
 
     def _setup_fixed(self) -> None:
         """Fixed coordinates and their values (reference, or electrode potentials by load)."""
         fixed = np.zeros(self.n_full, dtype=bool)
         for i, bc in enumerate(self.scene.bcs):
             nodes = self.mesh.select_nodes(bc.at, f"bc.{i}.at")
-            held = held_coordinates(self.mesh, nodes, bc.fix)[:, :self.ndpn]
-            fixed[(nodes[:, None] * self.ndpn + np.arange(self.ndpn))[held]] = True
+            held = held_coordinates(self.mesh, nodes, bc.fix)
+            for k, component in enumerate(COORDINATES):
+                if component in self.dofs.components:
+                    fixed[self.dofs.dofs(nodes[held[:, k]], component)] = True
         if self.plan.in_plane:
-            for c in OUT_OF_PLANE:
-                fixed[np.arange(self.mesh.n_nodes) * self.ndpn + c] = True
+            for component in OUT_OF_PLANE_COMPONENTS:
+                fixed[self.dofs.dofs(np.arange(self.mesh.n_nodes), component)] = True
         # electrodes: a voltage load prescribes φ = V and φ_x = φ_y = 0 on its nodes
         self.voltage_dofs: list[tuple[int, np.ndarray]] = []
         for i, load in enumerate(self.scene.loads):
@@ -146,21 +153,25 @@ class Problem:
                 continue
             elems = self.mesh.select_elements(load.region, f"load.{i}.region")
             nodes = np.unique(self.mesh.elements[elems])
-            dofs = nodes * self.ndpn + 9
-            fixed[dofs] = fixed[dofs + 1] = fixed[dofs + 2] = True
-            self.voltage_dofs.append((i, dofs))
+            values = self.dofs.dofs(nodes, "phi")
+            slopes = np.concatenate([self.dofs.dofs(nodes, c) for c in catalog.FIELDS["electric"]
+                                     if c != "phi"])
+            fixed[values] = fixed[slopes] = True
+            self.voltage_dofs.append((i, values, slopes))
         self.fixed = fixed
         self.free = np.flatnonzero(~fixed)
         self.full_to_free = np.full(self.n_full, -1)
         self.full_to_free[self.free] = np.arange(self.free.size)
-        is_elec = np.zeros(self.n_full, dtype=bool)
-        if self.electric:
-            is_elec[(np.arange(self.mesh.n_nodes)[:, None] * self.ndpn + 9 +
-                     np.arange(3)).ravel()] = True
+        is_elec = self.dofs.mask("electric") if self.electric else np.zeros(self.n_full, bool)
         self.is_electric_dof = is_elec
         self.free_is_electric = is_elec[self.free]
-        slot = self.free % self.ndpn
-        self.free_is_slope = (slot >= 3) & (slot < 9)
+        # the position's slope vectors r_x, r_y: dimensionless, judged against 1 by Newton
+        slopes = np.zeros(self.n_full, dtype=bool)
+        for direction in ("x", "y"):
+            for value in ("ux", "uy", "uz"):
+                slopes[self.dofs.dofs(np.arange(self.mesh.n_nodes),
+                                      catalog.ALONG[direction][value])] = True
+        self.free_is_slope = slopes[self.free]
 
     def _setup_joints(self) -> None:
         """Spherical joints: Φ = r_node − p = 0, a multiplier per position coordinate that
@@ -232,11 +243,11 @@ class Problem:
             if load.kind == "surface_charge":
                 elems = mesh.select_elements(load.region, f"{key}.region")
                 # Π contains +W_q = +∫ q φ dA: its gradient enters the residual with + sign
-                np.add.at(vec, self.elec_dofs[elems], np.broadcast_to(area, (elems.size, 12)))
+                np.add.at(vec, self.elec_dofs[elems], np.broadcast_to(area, (elems.size, area.size)))
             elif load.kind == "gravity":
                 g = np.asarray(load.g, dtype=float)
                 per_elem = -rho * h * np.kron(area, g)  # V_g = −e_Pᵀ Q_g
-                np.add.at(vec, self.mech_dofs, np.broadcast_to(per_elem, (mesh.n_elements, 36)))
+                np.add.at(vec, self.mech_dofs, np.broadcast_to(per_elem, self.mech_dofs.shape))
             elif load.kind in ("edge_traction", "edge_force"):
                 elems, edge = mesh.edge_elements(load.at, f"{key}.at")
                 edge_len = mesh.length if edge in ("eta0", "eta1") else mesh.width
@@ -246,11 +257,11 @@ class Problem:
                     line = np.asarray(load.force, dtype=float) / edge_len
                 ev = shape.edge_vector(edge, mesh.dx, mesh.dy)
                 np.add.at(vec, self.mech_dofs[elems],
-                          np.broadcast_to(-np.kron(ev, line), (elems.size, 36)))
+                          np.broadcast_to(-np.kron(ev, line), (elems.size, self.n_mech)))
             elif load.kind == "point_force":
                 nodes = mesh.select_nodes(load.at, f"{key}.at")
-                for c in range(3):
-                    vec[nodes * self.ndpn + c] -= load.force[c]
+                for c, value in enumerate(("ux", "uy", "uz")):
+                    vec[self.dofs.dofs(nodes, value)] -= load.force[c]
             elif load.kind == "edge_moment":
                 self.edge_moments.append(self._edge_moment(i, load))
                 continue
@@ -321,9 +332,10 @@ class Problem:
         lower, mirrored = mirror_of[off], upper_pos[off]
         by_row = np.argsort(lower)
         self._mirror = (lower[by_row].astype(np.int32), mirrored[by_row].astype(np.int32))
-        # an edge moment's K (36×36: e_P only) on its elements
-        mech = used & (b < 36)
-        self._edge_plans = [ScatterPlan(local=(a[mech] * 36 + b[mech]).astype(np.int32),
+        # an edge moment's K (e_P only) on its elements
+        nm = self.n_mech
+        mech = used & (b < nm)
+        self._edge_plans = [ScatterPlan(local=(a[mech] * nm + b[mech]).astype(np.int32),
                                         map=np.ascontiguousarray(k_map[em.elements][:, mech]))
                             for em in self.edge_moments]
         joints = inverse[n_kept:]
@@ -336,13 +348,13 @@ class Problem:
         # fill-reducing order of the unknowns: nodes by nested dissection, multipliers last
         # (also on small meshes: on 4.4 at 6×6 it beat SuperLU's minimum degree by 20 %)
         nodes = self.mesh.nested_dissection()
-        full = (nodes[:, None] * self.ndpn + np.arange(self.ndpn)).ravel()
+        full = (nodes[:, None] * self.ndpn + np.arange(self.ndpn)).ravel()  # node by node
         order = self.full_to_free[full]
         self.ordering: np.ndarray | None = np.concatenate(
             [order[order >= 0], self.free.size + np.arange(self.n_mult)])
 
     def _mass_matrix(self) -> np.ndarray:
-        """Element mass matrix ρ h ∫ S_Pᵀ S_P dA (36×36), exact, constant."""
+        """Element mass matrix ρ h ∫ S_Pᵀ S_P dA (on e_P), exact, constant."""
         if self.material.density is None:
             raise SceneError("material.density", "inertia needs a density", "a value > 0")
         m12 = self.material.density * self.scene.plate.thickness * \
@@ -352,9 +364,9 @@ class Problem:
     # ------------------------------------------------------------------ evaluation
     def prescribed(self, x: np.ndarray, scales: dict[int, float]) -> np.ndarray:
         """Set electrode potentials for the loads' current values (in place, and return)."""
-        for i, dofs in self.voltage_dofs:
-            x[dofs] = scales.get(i, 0.0)
-            x[dofs + 1] = x[dofs + 2] = 0.0
+        for i, values, slopes in self.voltage_dofs:
+            x[values] = scales.get(i, 0.0)
+            x[slopes] = 0.0
         return x
 
     def load_scales(self, factor: float, t: float | None = None) -> dict[int, float]:
@@ -428,7 +440,7 @@ class Problem:
                               extra_f: np.ndarray | None = None):
         """R over the free unknowns and multiplier rows; K as CSR (None if not wanted).
 
-        ``extra_k`` (36×36 on every element's e_P, e.g. β' M) and ``extra_f`` (full vector,
+        ``extra_k`` (on every element's e_P, e.g. β' M) and ``extra_f`` (full vector,
         e.g. M a) let the dynamic solver add inertia through the same scatter.
         """
         data = None
@@ -442,7 +454,7 @@ class Problem:
                 chunk = slice(first, min(first + ASSEMBLY_CHUNK, ne))
                 f_c, k_c = self.element_arrays(x, True, elements=chunk)
                 if extra_k is not None:
-                    k_c[:, :36, :36] += extra_k
+                    k_c[:, :self.n_mech, :self.n_mech] += extra_k
                 f_el[chunk] = f_c
                 self.backend.scatter_upper(self._scatter, k_c, data, elements=chunk)
         else:
@@ -454,7 +466,7 @@ class Problem:
             _, fe, ke = kernel.element(em.rule_tab, em.rule_wq, em.params * np.r_[scale, np.ones(8)],
                                        x[self.mech_dofs[em.elements]], None, True, want_k)
             self.kernel_seconds["edge_moment"] += time.perf_counter() - start
-            f_el[em.elements, :36] += fe
+            f_el[em.elements, :self.n_mech] += fe
             if want_k:
                 self.backend.scatter_upper(plan, ke, data)
         full = np.bincount(self.elem_dofs.ravel(), weights=f_el.ravel(), minlength=self.n_full)
@@ -480,8 +492,8 @@ class Problem:
 
     # ------------------------------------------------------------------ results
     def nodal(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        nodal = x.reshape(self.mesh.n_nodes, self.ndpn)
-        return nodal[:, :9], (nodal[:, 9:] if self.electric else None)
+        return (self.dofs.nodal(x, "mechanical"),
+                self.dofs.nodal(x, "electric") if self.electric else None)
 
     def probe_values(self, x: np.ndarray) -> dict[str, dict[str, float]]:
         q, phi = self.nodal(x)

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .dofs import nodal_slots
 from .errors import SceneError
 from .mesh import PlateMesh
 from .output import json_default as _json_default
@@ -94,15 +95,15 @@ class Result:
     @staticmethod
     def _arrays(problem: Problem, x: np.ndarray) -> dict[str, Any]:
         q, e = problem.nodal(x)
-        ref = problem.mesh.reference_coordinates()
+        r, r_x, r_y = nodal_slots(q)
         return {
             "state": np.array(x, dtype=float),
-            "reference": np.array(ref[:, :3]),
-            "positions": np.array(q[:, :3]),
-            "slopes_x": np.array(q[:, 3:6]),
-            "slopes_y": np.array(q[:, 6:9]),
+            "reference": np.array(nodal_slots(problem.mesh.reference_coordinates())[0]),
+            "positions": np.array(r),
+            "slopes_x": np.array(r_x),
+            "slopes_y": np.array(r_y),
             "potentials": None if e is None else np.array(e[:, 0]),
-            "potential_gradients": None if e is None else np.array(e[:, 1:3]),
+            "potential_gradients": None if e is None else np.hstack(nodal_slots(e)[1:]),
         }
 
     @classmethod

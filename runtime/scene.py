@@ -34,6 +34,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 from .errors import SceneError
+from .generated import catalog
 from .materials import MATERIALS, Material, get_material
 
 __all__ = [
@@ -69,7 +70,8 @@ __all__ = [
 SCENES_DIR = Path(__file__).resolve().parent / "scenes"
 
 ANALYSES = ("static", "dynamic")
-EFFECTS = ("membrane", "bending", "piezo", "dielectric", "inertia", "gravity")
+#: the physical effects a scene may call for, in order (the generated catalog's list)
+EFFECTS = tuple(catalog.PHYSICS)
 #: The 9 mechanical coordinates of a node: position r, slopes r_x and r_y.
 MECHANICAL_COMPONENTS = ("ux", "uy", "uz", "rx_x", "rx_y", "rx_z", "ry_x", "ry_y", "ry_z")
 #: Every name allowed in a ``fix`` list.

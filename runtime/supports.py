@@ -31,15 +31,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from .dofs import ALL_COMPONENTS
+from .generated import catalog
 from .mesh import PlateMesh
 
-#: a node's coordinates: 9 mechanical (r, r_x, r_y) then 3 electric (φ, φ_x, φ_y)
-COORDINATES = ("ux", "uy", "uz", "rx_x", "rx_y", "rx_z", "ry_x", "ry_y", "ry_z",
-               "phi", "phi_x", "phi_y")
+#: a node's coordinates, every field (the catalog's): r, r_x, r_y, then φ, φ_x, φ_y
+COORDINATES = ALL_COMPONENTS
 _SLOT = {name: i for i, name in enumerate(COORDINATES)}
-#: the derivative along x / along y of each value coordinate that has one
-_ALONG_X = {0: 3, 1: 4, 2: 5, 9: 10}
-_ALONG_Y = {0: 6, 1: 7, 2: 8, 9: 11}
+#: the derivative along x / along y of each value coordinate (a slot -> a slot)
+_ALONG_X = {_SLOT[v]: _SLOT[d] for v, d in catalog.ALONG["x"].items()}
+_ALONG_Y = {_SLOT[v]: _SLOT[d] for v, d in catalog.ALONG["y"].items()}
+_MECHANICAL = [_SLOT[c] for c in catalog.FIELDS["mechanical"]]
 
 
 def selected_neighbours(mesh: PlateMesh, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -53,11 +55,12 @@ def selected_neighbours(mesh: PlateMesh, nodes: np.ndarray) -> tuple[np.ndarray,
 
 
 def held_coordinates(mesh: PlateMesh, nodes: np.ndarray, fix: str | tuple[str, ...]) -> np.ndarray:
-    """(len(nodes), 12) mask of the coordinates a support ``fix`` holds at ``nodes``."""
+    """(len(nodes), len(COORDINATES)) mask of the coordinates a support ``fix`` holds at
+    ``nodes``."""
     along_x, along_y = selected_neighbours(mesh, nodes)
     held = np.zeros((nodes.size, len(COORDINATES)), dtype=bool)
     if fix == "all":
-        held[:, :9] = True
+        held[:, _MECHANICAL] = True
         return held
     if fix == "clamp":
         values: tuple[str, ...] = ("ux", "uy", "uz")

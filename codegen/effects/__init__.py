@@ -23,6 +23,18 @@ from . import bending, dielectric, edge_moment, membrane, piezo
 
 EFFECTS: tuple[ModuleType, ...] = (membrane, bending, piezo, dielectric, edge_moment)
 
+#: The physical effects a scene may call for, in order, with the generated kernel each one
+#: calls (None: a constant generated matrix or vector, shape.mass_pattern / area_vector)
+#: and the fields it acts on. The edge moment is a load's kernel, not an effect.
+PHYSICS: dict[str, dict[str, object]] = {
+    "membrane": {"kernel": "membrane", "fields": ("mechanical",)},
+    "bending": {"kernel": "bending", "fields": ("mechanical",)},
+    "piezo": {"kernel": "piezo", "fields": ("mechanical", "electric")},
+    "dielectric": {"kernel": "dielectric", "fields": ("electric",)},
+    "inertia": {"kernel": None, "fields": ("mechanical",)},
+    "gravity": {"kernel": None, "fields": ("mechanical",)},
+}
+
 MECH_QUANTITIES = ("rx", "ry", "rxx", "ryy", "rxy")
 ELEC_QUANTITIES = ("phi", "phix", "phiy")
 # Row of the shape-function table (s, s_x, s_y, s_xx, s_yy, s_xy) each quantity is built from.

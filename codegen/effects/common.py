@@ -32,3 +32,19 @@ def piezo_stress_constants(young: Any, poisson: Any, d31: Any, d32: Any) -> tupl
     """ē31, ē32 of the layer from ē = d̄ c̄ (FORMULATION §4)."""
     c = young / (1 - poisson**2)
     return c * (d31 + poisson * d32), c * (d32 + poisson * d31)
+
+
+#: the datasheet constants the layer constants are derived from
+DATASHEET = ("young", "poisson", "d31", "d32", "rel_permittivity")
+
+
+def layer_constants(p: dict[str, Any]) -> dict[str, Any]:
+    """The derived constants of a thin piezoelectric layer in plane stress (FORMULATION §4),
+    from the datasheet ``p`` (keys :data:`DATASHEET`): the piezoelectric stress constants
+    ``e31``, ``e32`` (C/m²), the permittivity at constant stress ``chi_T`` and at constant
+    in-plane strain ``chi33_bar`` (F/m). The densities and the runtime's materials both use
+    these (the catalog carries them as a generated function)."""
+    e31, e32 = piezo_stress_constants(p["young"], p["poisson"], p["d31"], p["d32"])
+    chi_t = p["rel_permittivity"] * EPSILON_0
+    return {"e31": e31, "e32": e32, "chi_T": chi_t,
+            "chi33_bar": chi_t - (p["d31"] * e31 + p["d32"] * e32)}

@@ -4,7 +4,7 @@
 permittivity at constant in-plane strain.
 """
 
-from .common import EPSILON_0, piezo_stress_constants
+from .common import layer_constants
 
 NAME = "dielectric"
 MECH = ()
@@ -16,8 +16,7 @@ PARAM_DOC = {"h": "thickness, m", "rel_permittivity": "ε_r at constant stress",
 
 
 def density(g, p, ops):
-    e31, e32 = piezo_stress_constants(p["young"], p["poisson"], p["d31"], p["d32"])
-    chi_t = p["rel_permittivity"] * EPSILON_0
-    chi_33 = chi_t - (p["d31"] * e31 + p["d32"] * e32)
+    constants = layer_constants(p)
+    chi_t, chi_33 = constants["chi_T"], constants["chi33_bar"]
     h = p["h"]
     return -(h * chi_t * (g["phix"] ** 2 + g["phiy"] ** 2) + chi_33 * g["phi"] ** 2 / h) / 2

@@ -1,0 +1,80 @@
+"""The global numbering of the unknowns: the fields a scene has, node by node.
+
+The generated catalog declares the element's fields and each one's coordinates per node
+(``catalog.FIELDS``: the position field's r, r_x, r_y, the potential's φ, φ_x, φ_y); a
+scene has the fields its effects act on. The unknowns are interleaved node by node (all
+of a node's fields together), so the matrix stays banded. Nothing here knows how many
+coordinates a field has: it reads the catalog.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .generated import catalog
+
+#: the coordinates of a node, every field, in storage order (for names in scenes and output)
+ALL_COMPONENTS: tuple[str, ...] = tuple(c for f in catalog.FIELDS.values() for c in f)
+
+
+class DofMap:
+    """Numbering of the nodal coordinates of ``fields`` on a mesh's nodes."""
+
+    def __init__(self, n_nodes: int, elements: np.ndarray, fields: Sequence[str]) -> None:
+        unknown = [f for f in fields if f not in catalog.FIELDS]
+        if unknown:
+            raise ValueError(f"unknown field {unknown[0]!r}; the catalog has "
+                             f"{', '.join(catalog.FIELDS)}")
+        self.fields = tuple(f for f in catalog.FIELDS if f in fields)  # catalog order
+        self.n_nodes = n_nodes
+        self.elements = elements
+        self.components = tuple(c for f in self.fields for c in catalog.FIELDS[f])
+        self.per_node = len(self.components)
+        self.size = n_nodes * self.per_node
+        self._slot = {c: i for i, c in enumerate(self.components)}
+        self._field_slots = {f: np.array([self._slot[c] for c in catalog.FIELDS[f]])
+                             for f in self.fields}
+
+    def has(self, field: str) -> bool:
+        return field in self._field_slots
+
+    def width(self, field: str) -> int:
+        """Coordinates of ``field`` per node."""
+        return len(catalog.FIELDS[field])
+
+    def slot(self, component: str) -> int:
+        """Position of ``component`` among a node's unknowns."""
+        return self._slot[component]
+
+    def dofs(self, nodes: np.ndarray | int, component: str) -> np.ndarray:
+        """Global index of ``component`` at ``nodes``."""
+        return np.asarray(nodes) * self.per_node + self._slot[component]
+
+    def node_dofs(self, field: str) -> np.ndarray:
+        """(n_nodes, width) global indices of ``field`` at every node."""
+        base = np.arange(self.n_nodes)[:, None] * self.per_node
+        return base + self._field_slots[field]
+
+    def element_dofs(self, field: str) -> np.ndarray:
+        """(n_elements, nodes × width) global indices of ``field``, node by node in the
+        element's local order (the kernels' e_P or e_E)."""
+        return self.node_dofs(field)[self.elements].reshape(len(self.elements), -1)
+
+    def mask(self, field: str) -> np.ndarray:
+        """Boolean mask over all unknowns: those of ``field``."""
+        out = np.zeros(self.size, dtype=bool)
+        out[self.node_dofs(field).ravel()] = True
+        return out
+
+    def nodal(self, x: np.ndarray, field: str) -> np.ndarray:
+        """``field``'s coordinates of the state ``x`` per node: (n_nodes, width)."""
+        return x.reshape(self.n_nodes, self.per_node)[:, self._field_slots[field]]
+
+
+def nodal_slots(nodal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A field's per-node coordinates (n_nodes, width) split into its value, its derivative
+    along x and along y, each (n_nodes, width / 3): for the position r, r_x, r_y."""
+    value, along_x, along_y = np.split(nodal, len(catalog.NODAL_SLOTS), axis=1)
+    return value, along_x, along_y
