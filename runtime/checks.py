@@ -21,7 +21,8 @@ def gauss_normals(problem: Problem, x: np.ndarray) -> np.ndarray:
     return np.cross(rx, ry)
 
 
-def inverted_element(problem: Problem, x: np.ndarray, x_prev: np.ndarray) -> str | None:
+def inverted_element(problem: Problem, x: np.ndarray, x_prev: np.ndarray,
+                     step: str = "load step", remedy: str = "use more steps") -> str | None:
     """What is wrong, naming the element, when the state ``x`` is collapsed or folded.
 
     Collapsed: |n| = sqrt(det a_ab) ≤ MIN_AREA_STRETCH at a Gauss point (stretch → 0; a
@@ -42,8 +43,8 @@ def inverted_element(problem: Problem, x: np.ndarray, x_prev: np.ndarray) -> str
     collapsed = bool((area[elem] <= MIN_AREA_STRETCH).any()) or not np.isfinite(area[elem]).all()
     why = (f"collapsed: area stretch sqrt(det a) = {np.nanmin(area[elem]):.3g} at a Gauss point "
            "(stretch → 0: the Green–Lagrange material does not resist it)" if collapsed else
-           "folded: its normal turned against the previous load step's (if the plate really "
-           "turns that far in one load step, use more steps)")
+           f"folded: its normal turned against the previous {step}'s (if the plate really "
+           f"turns that far in one {step}, {remedy})")
     return (f"element {elem} (centre x = {cx:.4g} m, y = {cy:.4g} m; {count} element(s) in "
             f"all) inverted, {why}; not a result")
 
@@ -120,3 +121,149 @@ def load_value(problem: Problem, i: int, factor: float) -> str:
             shown = f"{float(v):.6g}" if v.ndim == 0 else "[" + ", ".join(f"{c:.6g}" for c in v) + "]"
             return f"{load.kind} {name} = {shown}{unit}"
     return f"{load.kind} × {factor:.6g}"
+
+
+# ---------------------------------------------------------------------- dynamics
+#: Energy audit of a dynamic run: the largest allowed rise of the audited energy, as a
+#: share of the run's energy scale (see EnergyAudit).
+#:
+#: Why 1 %: generalized-α with ρ∞ = 1 conserves the energy of a linear system exactly and
+#: with ρ∞ < 1 only removes energy (Arnold & Brüls); on a nonlinear system the energy error
+#: of a resolved run is the O(dt²) truncation error plus the Newton tolerance (1e-10 of the
+#: plate size on increments). Measured on the packaged pendulums: 8e-6 (cloth, 0.3 s) and
+#: 7e-5 (PVDF, 10 s) of m g L. 1 % therefore tolerates runs a hundred times less resolved
+#: than those, and still flags the unresolved ones, whose energy grows by orders of
+#: magnitude (paper-4.4 at dt = 0.5 s: from 0 to 1e9 J, a billion times m g L).
+ENERGY_GROWTH_TOLERANCE = 1e-2
+
+
+def energy_floor(problem: Problem) -> float:
+    """An absolute floor of the energy scale: the strain energy E h A ε²/2 of a uniform
+    strain ε = 1e-8 over the plate (a run at rest has no other scale; Newton converges the
+    positions to 1e-10 of the plate size, so energies below this are at its level)."""
+    mesh, m = problem.mesh, problem.material
+    return 0.5 * m.young * problem.scene.plate.thickness * mesh.length * mesh.width * 1e-16
+
+
+class EnergyAudit:
+    """The energy balance of a dynamic run, checked after every step (FORMULATION §8).
+
+    The audited energy is ``E = T + Π``: kinetic energy plus the potential the residual is
+    the gradient of (every active kernel's energy: membrane, bending, piezoelectric and
+    dielectric enthalpy, edge moments; and every dead load's ``s(t) f·(x − x0)``, gravity
+    included). Along the exact motion ``dE/dt = ∂Π/∂φ·φ̇`` at the prescribed (electrode)
+    potentials ``+ ∂Π/∂t`` (loads that vary in time): that is the external work ``W``,
+    booked by the trapezoidal rule. ``D = E − E0 − W`` is then the energy the integrator
+    made or lost:
+
+    - ρ∞ = 1 (no numerical dissipation): ``D`` must stay below ``tol · scale``;
+    - ρ∞ < 1 (dissipative): energy lost is never regained, so ``D`` must stay below its own
+      running minimum plus ``tol · scale``.
+
+    ``scale`` is the largest energy the run has had so far: the peak kinetic energy, the
+    largest value or change of any one part of Π (the kernels' energies are zero in the
+    reference state, the loads' are measured from the initial one), the external work
+    booked in absolute value, and ``energy_floor``. ``tol`` is ENERGY_GROWTH_TOLERANCE.
+    """
+
+    def __init__(self, problem: Problem, mass, x0: np.ndarray, rho_inf: float,
+                 tol: float = ENERGY_GROWTH_TOLERANCE) -> None:
+        self.p, self.M, self.x0 = problem, mass, x0
+        self.dissipative = rho_inf < 1.0
+        self.tol = tol
+        self.floor = energy_floor(problem)
+        self.e0: dict[str, float] | None = None
+        self.work = 0.0
+        self.work_abs = 0.0
+        self.scale = self.floor
+        self.d_min = 0.0
+        self.reaction: np.ndarray | None = None  # ∂Π/∂φ at the electrodes, last state
+        self.voltage_dofs = (np.concatenate([d for _, d in problem.voltage_dofs])
+                             if problem.voltage_dofs else np.zeros(0, dtype=int))
+        self.varying = [i for i, load in enumerate(problem.scene.loads)
+                        if load.is_time_varying and i in problem.load_vectors]
+
+    # -- state for checkpoints
+    def to_dict(self) -> dict:
+        return {"e0": self.e0, "work": self.work, "work_abs": self.work_abs,
+                "scale": self.scale, "d_min": self.d_min,
+                "reaction": None if self.reaction is None else self.reaction.tolist()}
+
+    def restore(self, data: dict) -> None:
+        self.e0 = data.get("e0")
+        self.work, self.work_abs = float(data["work"]), float(data["work_abs"])
+        self.scale, self.d_min = float(data["scale"]), float(data["d_min"])
+        r = data.get("reaction")
+        self.reaction = None if r is None else np.asarray(r, dtype=float)
+
+    def parts(self, x: np.ndarray, v: np.ndarray, t: float) -> dict[str, float]:
+        """T and each part of Π at (x, v, t)."""
+        p = self.p
+        parts: dict[str, float] = {"kinetic": 0.5 * float(v @ (self.M @ v))}
+        p.element_arrays(x, want_k=False, energies=parts)
+        scales = p.load_scales(1.0, t)
+        for em in p.edge_moments:
+            kernel = p.backend["edge_moment"]
+            w, _, _ = kernel.element(em.rule_tab, em.rule_wq,
+                                     em.params * np.r_[scales[em.load_index], np.ones(8)],
+                                     x[p.mech_dofs[em.elements]], None, False, False)
+            parts[f"load.{em.load_index}"] = float(np.sum(w))
+        for i, vec in p.load_vectors.items():
+            parts[f"load.{i}"] = scales[i] * float(vec @ (x - self.x0))
+        return parts
+
+    def _reaction(self, x: np.ndarray, lam: np.ndarray, t: float) -> np.ndarray:
+        p = self.p
+        p.residual_and_jacobian(x, lam, p.load_scales(1.0, t), want_k=False)
+        return p._last_full_force[self.voltage_dofs].copy()
+
+    def start(self, x: np.ndarray, v: np.ndarray, lam: np.ndarray, t: float) -> None:
+        self.e0 = self.parts(x, v, t)
+        if self.voltage_dofs.size:
+            self.reaction = self._reaction(x, lam, t)
+
+    def check(self, t_prev: float, x_prev: np.ndarray, t: float, x: np.ndarray,
+              v: np.ndarray, lam: np.ndarray) -> str | None:
+        """Book the step from (t_prev, x_prev) to (t, x); what is wrong, or None."""
+        assert self.e0 is not None, "start() first"
+        p = self.p
+        dw = 0.0
+        if self.voltage_dofs.size:
+            reaction = self._reaction(x, lam, t)
+            assert self.reaction is not None
+            dphi = x[self.voltage_dofs] - x_prev[self.voltage_dofs]
+            dw += 0.5 * float((self.reaction + reaction) @ dphi)
+            self.reaction = reaction
+        if self.varying:
+            s0, s1 = p.load_scales(1.0, t_prev), p.load_scales(1.0, t)
+            mid = 0.5 * (x + x_prev) - self.x0
+            for i in self.varying:
+                dw += (s1[i] - s0[i]) * float(p.load_vectors[i] @ mid)
+        self.work += dw
+        self.work_abs += abs(dw)
+        parts = self.parts(x, v, t)
+        energy = sum(parts.values())
+        if not np.isfinite(energy):
+            return "energy audit: the energy is not finite"
+        change = max(max(abs(val), abs(val - self.e0.get(k, 0.0))) for k, val in parts.items())
+        self.scale = max(self.scale, parts["kinetic"], change, self.work_abs + self.floor)
+        d = energy - sum(self.e0.values()) - self.work
+        base = self.d_min if self.dissipative else 0.0
+        self.d_min = min(self.d_min, d)
+        if d - base > self.tol * self.scale:
+            kind = ("rho_inf < 1: energy once lost may not come back" if self.dissipative
+                    else "rho_inf = 1: energy is conserved")
+            return (f"energy audit: the energy grew by {d - base:.3g} J beyond the external "
+                    f"work booked ({self.work:.3g} J), more than {self.tol:g} of the run's "
+                    f"energy scale {self.scale:.3g} J ({kind}); the time step does not resolve "
+                    "the motion (try a smaller dt)")
+        return None
+
+
+def dynamic_state_problem(problem: Problem, x: np.ndarray, x_prev: np.ndarray,
+                          v: np.ndarray, lam: np.ndarray) -> str | None:
+    """A non-finite state or an inverted (collapsed or folded) element after a time step."""
+    for name, arr in (("positions/potentials", x), ("velocities", v), ("multipliers", lam)):
+        if not np.all(np.isfinite(arr)):
+            return f"non-finite state: the {name} contain NaN or Inf"
+    return inverted_element(problem, x, x_prev, "time step", "use a smaller dt")

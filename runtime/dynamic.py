@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sps
 
 from .checkpoint import Checkpoint
+from .checks import EnergyAudit, dynamic_state_problem
 from .errors import SolveError
 from .kernels import KernelError
 from .problem import Problem
@@ -392,7 +393,8 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
                   tolerance: float = TOLERANCE, max_iterations: int = MAX_ITERATIONS,
                   scaled: bool = True, resume: Checkpoint | None = None,
                   on_checkpoint: Callable[[Checkpoint], None] | None = None,
-                  checkpoint_every: int = 0, newton: str | None = None) -> DynamicResult:
+                  checkpoint_every: int = 0, newton: str | None = None,
+                  checks: bool = True) -> DynamicResult:
     """Integrate from t = 0 to ``settings.t_end`` with fixed step ``settings.dt``.
 
     ``newton`` (default: the scene's ``dynamic.newton``): "modified" (keeps a factorization,
@@ -403,6 +405,11 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     ``resume`` continues from a :class:`~piezoancf.checkpoint.Checkpoint` (its state and
     history; the result is the uninterrupted run's, bit for bit). ``on_checkpoint`` receives
     one after every ``checkpoint_every``-th nominal step (0: every output step).
+
+    ``checks``: after every step, before it is kept, the state must be finite, no element
+    inverted (collapsed or folded, ``checks.inverted_element``) and the energy balance
+    within its bound (``checks.EnergyAudit``); a violation raises SolveError naming the
+    time and the check. Only a study of the integrator itself turns them off.
 
     ``x0``/``v0`` are full-length initial states (default: the reference configuration at
     rest). Every finished step of the nominal grid is passed to ``on_step``; every
@@ -423,7 +430,8 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     v_init = np.zeros(problem.n_full) if v0 is None else np.asarray(v0, dtype=float).copy()
     want_energy = problem.scene.output.energy
     dt = settings.dt
-    n_steps = max(1, int(round(settings.t_end / dt)))
+    n_steps = settings.n_steps
+    audit = EnergyAudit(problem, integ.M, x_init, settings.rho_inf)
 
     def fail(where: str, why: str, exc: Exception | None = None):
         result.message = f"{where}: {why}"
@@ -459,11 +467,15 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
         result.max_iterations = int(hist.get("max_iterations", 0))
         result.step_iterations = [int(i) for i in hist.get("step_iterations", [])]
         result.cuts = int(hist.get("cuts", 0))
+        if "audit" not in hist:
+            raise SolveError("dynamic resume", "the checkpoint has no energy audit state")
+        audit.restore(hist["audit"])
     else:
         try:
             state = integ.start(x_init, v_init, 0.0)
         except _NewtonFailed as exc:
             fail("dynamic start (t = 0 s)", f"consistent initial state failed: {exc}", exc)
+        audit.start(state[0], state[1], state[4], 0.0)
         record(0.0, state)
 
     def checkpoint(k: int, t: float) -> None:
@@ -471,7 +483,8 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
         history = {"t": result.t, "probes": result.probes, "energy": result.energy,
                    "steps": result.steps, "newton_iterations": result.newton_iterations,
                    "max_iterations": result.max_iterations,
-                   "step_iterations": result.step_iterations, "cuts": result.cuts}
+                   "step_iterations": result.step_iterations, "cuts": result.cuts,
+                   "audit": audit.to_dict()}
         on_checkpoint(Checkpoint(step=k, t=t, x=x, v=v, vdot=vdot, a=a, lam=lam,
                                  x_init=x_init, history=history))
 
@@ -481,9 +494,10 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
         bar = tqdm(total=n_steps, desc=f"dynamic {problem.scene.name}", unit="step",
                    file=sys.stderr, disable=not sys.stderr.isatty(), leave=False)
     try:
-        t = k_start * dt
+        t = settings.step_time(k_start)
         for k in range(k_start + 1, n_steps + 1):
-            t_target = k * dt
+            t_target = settings.step_time(k)
+            t_prev, x_prev = t, state[0]
             h, fails, sub, its_step = dt, 0, 0, 0
             while t < t_target - 1e-9 * dt:
                 h_try = min(h, t_target - t)
@@ -493,7 +507,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
                     result.cuts += 1
                     fails += 1
                     if fails > MAX_CUTS:
-                        fail(f"dynamic step {k}/{n_steps} (t = {(k - 1) * dt:.6g} s to "
+                        fail(f"dynamic step {k}/{n_steps} (t = {t_prev:.6g} s to "
                              f"{t_target:.6g} s; stuck at t = {t:.6g} s with h = {h_try:.3g} s)",
                              f"{exc}; gave up after {MAX_CUTS} halvings of dt = {dt:g} s", exc)
                     h = h_try / 2.0
@@ -505,6 +519,14 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
                 fails = 0
                 h = min(2.0 * h_try, dt)  # recover towards the nominal step
             t = t_target
+            # every step is checked before it is kept: a state that is not a result stops
+            # the run here, the steps before it stay on disk
+            bad = checks and (
+                dynamic_state_problem(problem, state[0], x_prev, state[1], state[4])
+                or audit.check(t_prev, x_prev, t, state[0], state[1], state[4]))
+            if bad:
+                fail(f"dynamic step {k}/{n_steps} (t = {t_prev:.6g} s to {t:.6g} s)",
+                     f"check failed, {bad}")
             result.steps = k
             result.step_iterations.append(its_step)
             step = DynamicStep(k, t, state[0], state[1], state[4], its_step, sub,

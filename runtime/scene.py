@@ -253,6 +253,16 @@ class DynamicSettings:
     output_every: int = 1
     newton: str = "modified"  # "modified": keep the factorization while Newton contracts
 
+    @property
+    def n_steps(self) -> int:
+        """Steps of the grid: ``dt`` each, the last one shorter when ``t_end`` is not a
+        multiple of ``dt`` (so the run ends exactly at ``t_end``)."""
+        return max(1, math.ceil(self.t_end / self.dt * (1.0 - 1e-9)))
+
+    def step_time(self, k: int) -> float:
+        """The time at the end of step ``k`` (``k dt``; ``t_end`` for the last step)."""
+        return self.t_end if k >= self.n_steps else k * self.dt
+
 
 @dataclass(frozen=True)
 class OutputSettings:
@@ -484,6 +494,12 @@ def _plate(value: Any) -> Plate:
         if not lo <= v <= hi:
             raise SceneError(f"plate.{name}", f"{name} = {_show(table[name])} m is out of range",
                              f"{lo:g} m <= {name} <= {hi:g} m")
+    if thickness >= min(length, width):
+        raise SceneError("plate.thickness", f"thickness = {_show(table['thickness'])} m is not "
+                         f"smaller than the plate's length ({_show(table['length'])} m) and "
+                         f"width ({_show(table['width'])} m): not a thin plate",
+                         "thickness < min(length, width) (the Kirchhoff-Love plate needs "
+                         "thickness << length)")
     mesh_allowed = "two positive integers [nx, ny] (elements along x, y)"
     mesh_raw = _require(table, "mesh", key, mesh_allowed)
     if (

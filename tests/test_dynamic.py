@@ -186,8 +186,11 @@ def test_rho_inf_damps_unresolved_mode_and_rho_one_conserves() -> None:
     e_high0 = high_energy([x0], [np.zeros_like(x0)])[0]
     out = {}
     for rho in (0.0, 1.0):
+        # checks off: with ρ∞ < 1 the first step overshoots on this unresolved mode (1300×
+        # the initial energy at ρ∞ = 0, gone by the second step), which is what a run's
+        # energy audit flags (test_energy_audit_*); this test studies the integrator itself
         res = solve_dynamic(dyn, DynamicSettings(t_end=20 * h, dt=h, rho_inf=rho),
-                            progress=False, x0=x0)
+                            progress=False, x0=x0, checks=False)
         total = np.array(res.energy["total"])
         out[rho] = (total, high_energy(res.x, res.v))
     total1, high1 = out[1.0]
