@@ -16,6 +16,7 @@ the backend, and resuming with a different scene or backend is refused.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,10 +28,10 @@ from .errors import PiezoError
 from .output import atomic_write, json_default
 
 __all__ = ["CHECKPOINT_NAME", "Checkpoint", "CheckpointError", "checkpoint_interval",
-           "read_checkpoint", "scene_fingerprint", "write_checkpoint"]
+           "read_checkpoint", "scene_fingerprint", "verify_steps", "write_checkpoint"]
 
 CHECKPOINT_NAME = "checkpoint.npz"
-FORMAT = 1
+FORMAT = 2  # 2: a checksum of its own and of the step files it keeps
 #: at most about this many checkpoints per run (the history inside grows with the run)
 MAX_CHECKPOINTS = 200
 
@@ -58,6 +59,8 @@ class Checkpoint:
     history: dict[str, Any] = field(default_factory=dict)
     scene: str = ""  # the scene fingerprint (canonical JSON)
     backend: str = ""
+    #: sha256 of each step file written before this checkpoint (steps/step_XXXXX.npz)
+    step_sha256: list[str] = field(default_factory=list)
 
     @property
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -78,36 +81,57 @@ def checkpoint_interval(n_steps: int, output_every: int) -> int:
     return max(1, output_every) * max(1, -(-n_out // MAX_CHECKPOINTS))
 
 
+def _digest(meta_text: str, arrays: dict[str, np.ndarray]) -> str:
+    """sha256 over the metadata and the arrays' bytes (the checkpoint's own checksum)."""
+    digest = hashlib.sha256(meta_text.encode())
+    for name in _ARRAYS:
+        a = np.ascontiguousarray(arrays[name], dtype=float)
+        digest.update(name.encode() + str(a.shape).encode() + a.tobytes())
+    return digest.hexdigest()
+
+
 def write_checkpoint(out_dir: Path | str, ck: Checkpoint) -> Path:
-    """Write ``out_dir/checkpoint.npz`` atomically and return its path."""
+    """Write ``out_dir/checkpoint.npz`` atomically, with its checksum, and return its path."""
     path = Path(out_dir) / CHECKPOINT_NAME
     arrays = {name: np.asarray(getattr(ck, name), dtype=float) for name in _ARRAYS}
     meta = {"format": FORMAT, "step": int(ck.step), "t": float(ck.t), "scene": ck.scene,
-            "backend": ck.backend, "history": ck.history}
+            "backend": ck.backend, "history": ck.history,
+            "step_sha256": list(ck.step_sha256)}
+    meta_text = json.dumps(meta, default=json_default)
     atomic_write(path, lambda fh: np.savez(
-        fh, meta=np.array(json.dumps(meta, default=json_default)), **arrays))
+        fh, meta=np.array(meta_text), sha256=np.array(_digest(meta_text, arrays)), **arrays))
     return path
 
 
 def read_checkpoint(out_dir: Path | str, scene: Any | None = None,
                     backend: str | None = None) -> Checkpoint:
-    """Read ``out_dir/checkpoint.npz``; with ``scene``/``backend`` check that they match."""
+    """Read ``out_dir/checkpoint.npz`` and check its checksum; with ``scene``/``backend``
+    check that they match. Any damage (truncated, empty, foreign or altered file) is one
+    CheckpointError naming the file."""
     path = Path(out_dir) / CHECKPOINT_NAME
-    if not path.is_file():
+    if not path.exists():
         raise CheckpointError(f"--resume {out_dir}: no {CHECKPOINT_NAME} there (only dynamic "
                               "runs write checkpoints)")
+    damaged = (f"--resume {out_dir}: {path} is damaged or not a piezoancf checkpoint; "
+               "start again with --overwrite")
     try:
         with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"]))
-            arrays = {name: np.array(data[name]) for name in _ARRAYS}
-    except (OSError, ValueError, KeyError) as exc:
-        raise CheckpointError(f"--resume {out_dir}: {CHECKPOINT_NAME} is unreadable "
-                              f"({exc})") from exc
-    if meta.get("format") != FORMAT:
-        raise CheckpointError(f"--resume {out_dir}: checkpoint format {meta.get('format')} "
+            meta_text = str(data["meta"])
+            stored = str(data["sha256"])
+            arrays = {name: np.array(data[name], dtype=float) for name in _ARRAYS}
+        meta = json.loads(meta_text)
+        ok = stored == _digest(meta_text, arrays)
+    except Exception as exc:  # noqa: BLE001 - whatever a damaged file raises (zip, EOF, pickle)
+        raise CheckpointError(f"{damaged} ({type(exc).__name__})") from exc
+    if not ok:
+        raise CheckpointError(f"{damaged} (its checksum does not match its contents)")
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise CheckpointError(f"--resume {out_dir}: checkpoint format "
+                              f"{meta.get('format') if isinstance(meta, dict) else '?'} "
                               f"is not {FORMAT}")
     ck = Checkpoint(step=int(meta["step"]), t=float(meta["t"]), history=meta["history"],
-                    scene=meta["scene"], backend=meta["backend"], **arrays)
+                    scene=meta["scene"], backend=meta["backend"],
+                    step_sha256=list(meta.get("step_sha256", [])), **arrays)
     if scene is not None and scene_fingerprint(scene) != ck.scene:
         raise CheckpointError(f"--resume {out_dir}: the checkpoint was written for a different "
                               "scene (same file and --set options needed)")
@@ -116,3 +140,24 @@ def read_checkpoint(out_dir: Path | str, scene: Any | None = None,
                               f"{ck.backend} backend, not {backend} (bit-for-bit continuation "
                               "needs the same one)")
     return ck
+
+
+def verify_steps(out_dir: Path | str, ck: Checkpoint) -> None:
+    """The step files a resumed run keeps must be the ones the checkpoint recorded."""
+    from .output import file_sha256
+
+    steps = Path(out_dir) / "steps"
+    if len(ck.step_sha256) != ck.step:
+        raise CheckpointError(f"--resume {out_dir}: the checkpoint records "
+                              f"{len(ck.step_sha256)} step files, not {ck.step}")
+    for i, expected in enumerate(ck.step_sha256):
+        path = steps / f"step_{i:05d}.npz"
+        try:
+            actual = file_sha256(path)
+        except OSError as exc:
+            raise CheckpointError(f"--resume {out_dir}: {path} is missing or unreadable "
+                                  f"({exc.strerror}); start again with --overwrite") from exc
+        if actual != expected:
+            raise CheckpointError(f"--resume {out_dir}: {path} is damaged (its checksum "
+                                  "differs from the checkpoint's record); start again with "
+                                  "--overwrite")

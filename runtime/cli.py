@@ -7,10 +7,11 @@ import json
 import sys
 from pathlib import Path
 
-from .errors import PiezoError, SceneError, SolveError
+from .errors import OutputError, PiezoError, SceneError, SolveError
 
 EXIT_BAD_INPUT = 2
-EXIT_SOLVE_FAILED = 3
+EXIT_SOLVE_FAILED = 3  # a solve failed, or a check of a dynamic step (see README)
+EXIT_OUTPUT = 4  # the output folder or a file in it cannot be used (locked, full, read-only)
 EXIT_INTERRUPTED = 130
 
 
@@ -21,13 +22,18 @@ def _scene(args: argparse.Namespace):
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    import os
+
     from .run import run_scene
 
     scene = _scene(args)
-    if args.resume and args.out and Path(args.out) != Path(args.resume):
+    if args.resume and args.out and os.path.abspath(args.out) != os.path.abspath(args.resume):
         raise PiezoError("--resume DIR continues in DIR; drop --out or give the same folder")
+    if args.resume and args.overwrite:
+        raise PiezoError("--resume continues the run in DIR, --overwrite replaces it: not both")
     out = Path(args.resume or args.out or Path("results") / scene.name)
-    summary = run_scene(scene, out, args.backend, resume=bool(args.resume))
+    summary = run_scene(scene, out, args.backend, resume=bool(args.resume),
+                        overwrite=args.overwrite)
     print(json.dumps({k: summary[k] for k in ("scene", "effects", "unknowns", "backend",
                                               "solver", "wall_time_s")}, indent=2))
     if scene.analysis == "static":
@@ -157,6 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="output folder (default results/<scene-name>/)")
     run.add_argument("--resume", metavar="DIR", help="continue the interrupted dynamic run "
                      "in DIR from its checkpoint (same scene, --set options and backend)")
+    run.add_argument("--overwrite", action="store_true", help="replace a run in the output "
+                     "folder that did not finish (without it such a folder is refused)")
     run.set_defaults(func=cmd_run)
     sub.add_parser("list", help="the scenes that ship with the package").set_defaults(func=cmd_list)
     explain = sub.add_parser("explain", help="effects, unknowns, kernels, cost; runs nothing")
@@ -194,6 +202,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _ignore_interrupts() -> None:
+    import contextlib
+    import signal
+
+    with contextlib.suppress(ValueError):  # not the main thread: no handlers to set
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _sigterm(signum, frame) -> None:
     raise KeyboardInterrupt("SIGTERM")  # the run writes where it stopped, then exits 130
 
@@ -204,10 +220,15 @@ def main(argv: list[str] | None = None) -> int:
 
     try:  # only the main thread may install handlers (main() may run inside a worker)
         previous = signal.signal(signal.SIGTERM, _sigterm)
+        previous_int = signal.getsignal(signal.SIGINT)
     except ValueError:
-        previous = False
+        previous = previous_int = False
     try:
-        return int(args.func(args))
+        try:
+            return int(args.func(args))
+        except BaseException:
+            _ignore_interrupts()  # the one line below is printed whole, even on a 2nd Ctrl-C
+            raise
     except SceneError as exc:
         print(f"piezoancf: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -219,6 +240,9 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_INTERRUPTED
         print(f"piezoancf: solve failed: {exc}", file=sys.stderr)
         return EXIT_SOLVE_FAILED
+    except OutputError as exc:
+        print(f"piezoancf: output: {exc}", file=sys.stderr)
+        return EXIT_OUTPUT
     except PiezoError as exc:
         print(f"piezoancf: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -228,6 +252,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if previous is not False:
             signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+            signal.signal(signal.SIGINT, previous_int if previous_int is not None
+                          else signal.SIG_DFL)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ command line can print it as is.
 
 from __future__ import annotations
 
-__all__ = ["PiezoError", "SceneError", "SolveError"]
+__all__ = ["OutputError", "PiezoError", "SceneError", "SolveError"]
 
 
 def _one_line(text: str) -> str:
@@ -57,3 +57,9 @@ class SolveError(PiezoError):
 
     def __str__(self) -> str:
         return f"{self.step}: {self.message}"
+
+
+class OutputError(PiezoError):
+    """The output folder or a file in it cannot be used: locked by another run, holding a
+    run that did not finish, a full disk, a read-only folder, a file where a folder must be
+    (or the reverse). ``str(error)`` names the path and the reason, on one line."""

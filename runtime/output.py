@@ -7,30 +7,200 @@ summary says where it stopped and why.
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import hashlib
 import json
 import os
-from collections.abc import Callable
+import shutil
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
 
+from .errors import OutputError
 from .problem import Problem
+
+#: files and folders a run writes into its output folder (a new run moves them out first)
+RUN_FILES = ("summary.json", "fields.npz", "fields.vtu", "fields_last_converged.npz",
+             "fields_last_converged.vtu", "contours.png", "probes.png", "energy.png",
+             "series.pvd", "series", "steps", "checkpoint.npz")
+LOCK_NAME = ".piezoancf.lock"
+
+
+def os_error(path: Path, exc: OSError) -> OutputError:
+    """One line for an OSError on ``path``: what and why (disk full, read-only, ...)."""
+    why = {errno.ENOSPC: "the disk is full", errno.EROFS: "the file system is read-only",
+           errno.EACCES: "permission denied", errno.EPERM: "permission denied",
+           errno.EISDIR: "it is a directory", errno.ENOTDIR: "a part of the path is a file",
+           errno.EEXIST: "a file of that name is in the way",
+           errno.EDQUOT: "the disk quota is exceeded"}.get(exc.errno or 0,
+                                                           exc.strerror or str(exc))
+    return OutputError(f"cannot write {path}: {why}")
 
 
 def atomic_write(path: Path, write: Callable[[BinaryIO], None]) -> None:
-    """``write(file)`` into ``path.tmp``, flushed, then renamed onto ``path`` (atomic: a
-    reader or a kill mid-write never sees half a file). An exception on the way (also the
-    KeyboardInterrupt of Ctrl-C or SIGTERM) removes the partial ``.tmp``."""
-    tmp = path.with_name(path.name + ".tmp")
+    """``write(file)`` into a temporary file next to ``path`` (its name carries the process
+    id), flushed, then renamed onto ``path`` (atomic: a reader or a kill mid-write never
+    sees half a file). An exception on the way (also the KeyboardInterrupt of Ctrl-C or
+    SIGTERM) removes the partial file; an OSError (disk full, read-only, ``path`` a
+    directory) becomes one OutputError naming the path."""
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     try:
         with open(tmp, "wb") as fh:
             write(fh)
             fh.flush()  # readable after a kill; no fsync (costly, only for power loss)
         os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise os_error(path, exc) from exc
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
         raise
+
+
+def file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+class RunFolder:
+    """The output folder of one run, held with an exclusive lock while the run writes.
+
+    ``open()`` resolves the path (``x/../x`` is ``x``), creates it, takes the lock (a
+    second writer is refused, naming the first one's process) and looks at what is there:
+    an interrupted run (its summary "interrupted", or still "running" with no process
+    holding the lock: killed) is refused unless ``resume`` (continue it) or ``overwrite``;
+    otherwise the previous run's files (RUN_FILES) are moved out of the folder and deleted
+    before anything is written.
+    """
+
+    def __init__(self, path: Path | str, resume: bool = False, overwrite: bool = False) -> None:
+        self.given = Path(path)
+        self.path = Path(os.path.abspath(self.given))  # x/../x is x; symlinks kept
+        self.resume, self.overwrite = resume, overwrite
+        self._lock: Any = None
+
+    def open(self) -> RunFolder:
+        path = self.path
+        if path.exists() and not path.is_dir():
+            raise OutputError(f"--out {self.given}: it is a file, not a folder")
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise os_error(path, exc) from exc
+        self._take_lock()
+        try:
+            if not self.resume:
+                self._clear_previous()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _take_lock(self) -> None:
+        import fcntl
+
+        lock_path = self.path / LOCK_NAME
+        try:
+            fh = open(lock_path, "a+")  # noqa: SIM115 (held open: the lock lives with it)
+        except OSError as exc:
+            raise os_error(lock_path, exc) from exc
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            owner = fh.read().strip() or "?"
+            fh.close()
+            raise OutputError(f"--out {self.given}: another piezoancf run (process {owner}) "
+                              "is writing there; wait for it or choose another folder") from None
+        try:
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"{os.getpid()}\n")
+            fh.flush()
+        except OSError as exc:
+            fh.close()
+            raise os_error(lock_path, exc) from exc
+        self._lock = fh
+
+    def previous_status(self) -> str | None:
+        """The status of the run the folder holds (None: no run there)."""
+        summary = self.path / "summary.json"
+        if not summary.exists() and not (self.path / "checkpoint.npz").exists() \
+                and not (self.path / "steps").exists():
+            return None
+        try:
+            status = json.loads(summary.read_text()).get("status")
+        except (OSError, ValueError, AttributeError):
+            status = None
+        return status if status in ("finished", "failed", "interrupted") else "interrupted"
+
+    def _clear_previous(self) -> None:
+        status = self.previous_status()
+        if status is None:
+            return
+        if status == "interrupted" and not self.overwrite:
+            # interrupted, or killed while running (its summary still says "running")
+            resume = (f"continue it with --resume {self.given}, or "
+                      if (self.path / "checkpoint.npz").exists() else "")
+            raise OutputError(f"--out {self.given} holds an interrupted run (its finished "
+                              f"steps are there): {resume}replace it with --overwrite")
+        old = self.path / f".previous-run.{os.getpid()}"
+        try:
+            old.mkdir(exist_ok=True)
+            for name in RUN_FILES:
+                if os.path.lexists(self.path / name):
+                    os.replace(self.path / name, old / name)
+            for stray in self.path.glob("*.tmp"):  # partial files of a killed run
+                os.replace(stray, old / stray.name)
+            shutil.rmtree(old)
+        except OSError as exc:
+            raise os_error(self.path, exc) from exc
+
+    def close(self) -> None:
+        if self._lock is not None:
+            with contextlib.suppress(OSError):
+                self._lock.close()  # releases the lock
+            self._lock = None
+
+    def __enter__(self) -> RunFolder:
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@contextlib.contextmanager
+def deferred_interrupts() -> Iterator[None]:
+    """Ctrl-C and SIGTERM are held back while the body runs (the final summary is written
+    whole); a held interrupt is raised as KeyboardInterrupt afterwards. Outside the main
+    thread, where handlers cannot be set, the body just runs."""
+    import signal
+
+    held: list[int] = []
+
+    def hold(signum: int, frame: object) -> None:
+        held.append(signum)
+
+    try:
+        previous = {sig: signal.signal(sig, hold) for sig in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:
+        yield
+        return
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if held:
+        raise KeyboardInterrupt("SIGTERM" if held[0] == signal.SIGTERM else "")
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
@@ -80,13 +250,18 @@ class ResultWriter:
         self.out_dir = Path(out_dir)
         self.problem = problem
         self.fields = fields
-        self.out_dir.mkdir(parents=True, exist_ok=True)
         self.steps_dir = self.out_dir / "steps"
-        self.steps_dir.mkdir(exist_ok=True)
         keep = keep_steps or 0
-        for old in self.steps_dir.glob("step_*.npz*"):
-            if keep_steps is None or _index(old) >= keep:
-                old.unlink()  # a rerun into the same folder must not mix runs
+        try:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            self.steps_dir.mkdir(exist_ok=True)
+            for old in self.steps_dir.glob("step_*.npz*"):
+                if keep_steps is None or _index(old) >= keep:
+                    old.unlink()  # a rerun into the same folder must not mix runs
+        except OSError as exc:
+            raise os_error(self.steps_dir, exc) from exc
+        #: sha256 of every step file written (the checkpoint records them)
+        self.step_sha256: list[str] = []
         self.count = keep
         self.vtu_files: list[tuple[float, str]] = []
         if keep and self.fields and step_times is not None:
@@ -101,6 +276,7 @@ class ResultWriter:
         for key, value in (extra or {}).items():
             arrays[key] = np.asarray(value)
         atomic_write(path, lambda fh: np.savez(fh, **arrays))
+        self.step_sha256.append(file_sha256(path))
         self.count += 1
 
     def write_fields(self, x: np.ndarray, name: str = "fields") -> None:
@@ -108,8 +284,8 @@ class ResultWriter:
             return
         mesh = self.problem.mesh
         data = nodal_fields(self.problem, x)
-        np.savez(self.out_dir / f"{name}.npz", nodes=mesh.nodes, elements=mesh.elements,
-                 state=x, **data)
+        atomic_write(self.out_dir / f"{name}.npz", lambda fh: np.savez(
+            fh, nodes=mesh.nodes, elements=mesh.elements, state=x, **data))
         self.write_vtu(x, self.out_dir / f"{name}.vtu")
 
     def write_vtu(self, x: np.ndarray, path: Path) -> None:
@@ -122,21 +298,36 @@ class ResultWriter:
             cells=[("quad", self.problem.mesh.elements)],
             point_data={"displacement": data["displacement"], "potential": data["potential"]},
         )
-        mesh.write(str(path))
+        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.vtu")
+        try:
+            mesh.write(str(tmp))
+            os.replace(tmp, path)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                tmp.unlink(missing_ok=True)
+            raise os_error(path, exc) from exc
+        except BaseException:
+            with contextlib.suppress(OSError):
+                tmp.unlink(missing_ok=True)
+            raise
 
     def write_series_frame(self, t: float, x: np.ndarray) -> None:
         """One frame of a ParaView time series (series/frame_XXXXX.vtu + series.pvd)."""
         if not self.fields:
             return
         series = self.out_dir / "series"
-        series.mkdir(exist_ok=True)
+        try:
+            series.mkdir(exist_ok=True)
+        except OSError as exc:
+            raise os_error(series, exc) from exc
         name = f"frame_{len(self.vtu_files):05d}.vtu"
         self.write_vtu(x, series / name)
         self.vtu_files.append((t, f"series/{name}"))
         entries = "\n".join(f'    <DataSet timestep="{t:.9g}" file="{f}"/>' for t, f in self.vtu_files)
-        (self.out_dir / "series.pvd").write_text(
-            '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
-            f"  <Collection>\n{entries}\n  </Collection>\n</VTKFile>\n")
+        text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+                f"  <Collection>\n{entries}\n  </Collection>\n</VTKFile>\n").encode()
+        atomic_write(self.out_dir / "series.pvd", lambda fh: fh.write(text))
 
     def write_summary(self, summary: dict[str, Any]) -> None:
         _write_json(self.out_dir / "summary.json", summary)
+

@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SolveError
-from .output import ResultWriter
+from .errors import OutputError, PiezoError, SolveError
+from .output import ResultWriter, RunFolder, deferred_interrupts
 from .problem import Problem
 from .scene import Scene
 from .static import StaticStep, solve_static
@@ -30,43 +30,101 @@ def base_summary(problem: Problem) -> dict[str, Any]:
 
 
 def run_scene(scene: Scene, out_dir: Path, backend: str | None = None,
-              resume: bool = False) -> dict[str, Any]:
+              resume: bool = False, overwrite: bool = False) -> dict[str, Any]:
     """Solve ``scene``; write summary.json, fields, ParaView files and plots to ``out_dir``.
 
-    On a failed solve, the summary (``converged: false``, where and why) and every finished
-    step are written before the SolveError propagates; an interrupt (Ctrl-C, SIGTERM as
-    KeyboardInterrupt) writes the summary with ``"message": "interrupted at ..."`` and
-    re-raises. A dynamic run writes ``checkpoint.npz`` as it goes; ``resume`` continues
-    from the one in ``out_dir`` (same scene and backend), bit for bit.
+    The folder is held with a lock while the run writes (a second writer is refused). A
+    folder that holds a run that did not finish is refused unless ``resume`` (continue its
+    checkpoint) or ``overwrite``; a finished run's files are moved out first, so results
+    never mix (output.RunFolder).
+
+    The summary's ``status`` is "running" while the run goes and always ends "finished",
+    "failed" or "interrupted". On a failed solve or a failed check, the summary (where and
+    why) and every finished step are written before the SolveError propagates; an interrupt
+    (Ctrl-C, SIGTERM as KeyboardInterrupt) raises RunInterrupted. A dynamic run writes
+    ``checkpoint.npz`` as it goes; ``resume`` continues from it (same scene and backend),
+    bit for bit, after checking it and the kept step files against their checksums.
     """
     start = time.perf_counter()
     problem = Problem(scene, backend)
-    ck = None
-    if resume:
-        from .checkpoint import CheckpointError, read_checkpoint
-
-        if scene.analysis != "dynamic" or scene.dynamic is None:
-            raise CheckpointError("--resume: only a dynamic run can be resumed")
-        ck = read_checkpoint(out_dir, scene, problem.backend.name)
-        dt = scene.dynamic.dt
-        writer = ResultWriter(Path(out_dir), problem, fields=scene.output.fields,
-                              keep_steps=ck.step, step_times=[i * dt for i in
-                                                              range(1, ck.step + 1)])
-    else:
-        writer = ResultWriter(Path(out_dir), problem, fields=scene.output.fields)
-        (writer.out_dir / "checkpoint.npz").unlink(missing_ok=True)
     summary = base_summary(problem)
-    if scene.analysis == "static":
-        return _run_static(problem, writer, summary, start)
-    return _run_dynamic(problem, writer, summary, start, ck)
+    with RunFolder(out_dir, resume=resume, overwrite=overwrite) as folder:
+        out = folder.path
+        ck = None
+        if resume:
+            from .checkpoint import CheckpointError, read_checkpoint, verify_steps
+
+            if scene.analysis != "dynamic" or scene.dynamic is None:
+                raise CheckpointError("--resume: only a dynamic run can be resumed")
+            ck = read_checkpoint(out, scene, problem.backend.name)
+            verify_steps(out, ck)
+            writer = ResultWriter(out, problem, fields=scene.output.fields,
+                                  keep_steps=ck.step,
+                                  step_times=[scene.dynamic.step_time(i)
+                                              for i in range(1, ck.step + 1)])
+            writer.step_sha256 = list(ck.step_sha256)
+        else:
+            writer = ResultWriter(out, problem, fields=scene.output.fields)
+        summary["status"] = "running"
+        try:
+            if scene.analysis == "static":
+                _run_static(problem, writer, summary, start)
+            else:
+                _run_dynamic(problem, writer, summary, start, ck)
+        except BaseException as exc:
+            _final_summary(writer, summary, start, exc)
+            raise
+        _final_summary(writer, summary, start, None)
+    return summary
+
+
+def _final_summary(writer: ResultWriter, summary: dict[str, Any], start: float,
+                   exc: BaseException | None) -> None:
+    """Write the summary with its final status; interrupts wait until it is on disk. When
+    the run already failed, a summary that cannot be written does not hide why it failed."""
+    if exc is None:
+        status = "finished"
+    elif isinstance(exc, (RunInterrupted, KeyboardInterrupt)):
+        status = "interrupted"
+    else:
+        status = "failed"
+    summary["status"] = status
+    solver = summary.setdefault("solver", {})
+    if exc is not None:
+        solver["converged"] = False
+        if isinstance(exc, KeyboardInterrupt) and not isinstance(exc, RunInterrupted):
+            solver["message"] = f"interrupted while writing the results ({_why(exc)})"
+        elif "message" not in solver or not isinstance(exc, SolveError):
+            solver["message"] = str(exc) if isinstance(exc, PiezoError) else \
+                f"{type(exc).__name__}: {exc}"
+    summary["wall_time_s"] = time.perf_counter() - start
+    try:
+        with deferred_interrupts():
+            writer.write_summary(summary)
+    except OutputError:
+        if exc is None:
+            raise
+    except KeyboardInterrupt:
+        if exc is None:
+            raise
 
 
 def _kernel_time(problem: Problem) -> dict[str, float]:
     return {k: round(v, 6) for k, v in sorted(problem.kernel_seconds.items())}
 
 
+def plot_files(plot: Any, *args: Any) -> None:
+    """Run a plotting function; an OSError (disk full, read-only) as one OutputError."""
+    try:
+        plot(*args)
+    except OSError as exc:
+        from .output import os_error
+
+        raise os_error(Path(getattr(exc, "filename", None) or args[-2]), exc) from exc
+
+
 def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
-                start: float) -> dict[str, Any]:
+                start: float) -> None:
     finished: list[StaticStep] = []
 
     def on_step(step: StaticStep) -> None:
@@ -74,7 +132,7 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
         writer.write_step(step.factor, step.x, {"lam": step.lam})
         summary["probes"] = problem.probe_values(step.x)
         summary["solver"] = {"load_factor": step.factor, "load_steps": len(finished),
-                             "converged": False, "status": "running"}
+                             "converged": False}
         writer.write_summary(summary)
 
     try:
@@ -88,9 +146,7 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
         summary["solver"] = {"converged": False, "load_steps": len(finished),
                              "load_factor": finished[-1].factor if finished else 0.0,
                              "message": str(exc)}
-        summary["wall_time_s"] = time.perf_counter() - start
         summary["kernel_seconds"] = _kernel_time(problem)
-        writer.write_summary(summary)
         if finished:
             writer.write_fields(finished[-1].x, "fields_last_converged")
         raise
@@ -108,10 +164,7 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
     if problem.scene.output.plots:
         from .plots import contour_plots
 
-        contour_plots(problem, x, writer.out_dir, problem.scene.name)
-    summary["wall_time_s"] = time.perf_counter() - start
-    writer.write_summary(summary)
-    return summary
+        plot_files(contour_plots, problem, x, writer.out_dir, problem.scene.name)
 
 
 class RunInterrupted(SolveError):
@@ -123,7 +176,7 @@ def _why(exc: BaseException) -> str:
 
 
 def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
-                 start: float, resume: Any = None) -> dict[str, Any]:
+                 start: float, resume: Any = None) -> None:
     from .checkpoint import checkpoint_interval, scene_fingerprint, write_checkpoint
     from .dynamic import solve_dynamic
 
@@ -140,10 +193,11 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
 
     def on_checkpoint(ck: Any) -> None:
         ck.scene, ck.backend = fingerprint, problem.backend.name
+        ck.step_sha256 = list(writer.step_sha256)
         write_checkpoint(writer.out_dir, ck)
 
     settings = problem.scene.dynamic
-    n_steps = max(1, int(round(settings.t_end / settings.dt))) if settings else 1
+    n_steps = settings.n_steps if settings else 1
     every = checkpoint_interval(n_steps, settings.output_every if settings else 1)
     if resume is not None:
         summary["resumed_from"] = {"step": resume.step, "t": resume.t}
@@ -159,8 +213,6 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
         summary["solver"] = {"converged": False, "message": str(exc),
                              "output_steps": writer.count, "steps": last["step"],
                              "t": last["t"]}
-        summary["wall_time_s"] = time.perf_counter() - start
-        writer.write_summary(summary)
         raise
     probes: dict[str, Any] = {"t": list(result.t)}
     for name in (result.probes[0] if result.probes else {}):
@@ -181,9 +233,6 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
     if problem.scene.output.plots:
         from .plots import history_plots
 
-        history_plots(result.t, result.probes,
-                      result.energy if problem.scene.output.energy else None,
-                      writer.out_dir, problem.scene.name)
-    summary["wall_time_s"] = time.perf_counter() - start
-    writer.write_summary(summary)
-    return summary
+        plot_files(history_plots, result.t, result.probes,
+                   result.energy if problem.scene.output.energy else None,
+                   writer.out_dir, problem.scene.name)

@@ -1,0 +1,333 @@
+"""Runs that never report garbage as converged and never lose a finished result (issue 20).
+
+1. Every dynamic step is checked before it is kept: finite state, no inverted element, and
+   the energy audit (checks.EnergyAudit). A violation exits 3 naming the time and the check,
+   keeps the finished steps and ends the summary "failed".
+2. The output folder: one writer at a time, an interrupted run is never replaced silently,
+   a rerun never mixes with the old run's files, every write fails with one line (exit 4),
+   the summary's status is always final.
+3. Resume trusts only what checks out: checkpoints and kept steps against checksums;
+   Result.load on damaged or foreign files gives one clear error.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import piezoancf as pz
+from piezoancf import cli
+from piezoancf.checks import ENERGY_GROWTH_TOLERANCE, EnergyAudit
+from piezoancf.dynamic import mass_matrix, solve_dynamic
+from piezoancf.errors import SolveError
+from piezoancf.output import RunFolder
+from piezoancf.problem import Problem
+from piezoancf.scene import load_scene_file
+
+PENDULUM = ["plate.mesh=[3,3]", "output.plots=false"]
+
+
+def run(capsys, *args: str) -> tuple[int, str]:
+    """The command line in this process: (exit status, stderr)."""
+    code = cli.main(["run", *args])
+    return code, capsys.readouterr().err
+
+
+def summary(out: Path) -> dict:
+    return json.loads((out / "summary.json").read_text())
+
+
+def one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+# ------------------------------------------------------------------ 1. dynamic checks
+def test_unresolved_pendulum_fails_the_energy_audit(tmp_path, capsys):
+    """paper-4.4 at dt = 0.05 s (20 steps a second; ρ∞ = 1): Newton converges at every step,
+    but the energy grows ~7 % of its scale by t = 0.4 s: exit 3 naming the time and the
+    audit, the steps before kept (finite), summary "failed"."""
+    out = tmp_path / "dt"
+    code, err = run(capsys, "paper-4.4", "--set", "plate.mesh=[4,4]", "--set",
+                    "dynamic.dt=0.05", "--set", "dynamic.t_end=0.6", "--out", str(out))
+    line = one_line(err)
+    assert code == cli.EXIT_SOLVE_FAILED
+    assert "energy audit" in line and "rho_inf = 1" in line and "t = 0.35 s to 0.4 s" in line
+    s = summary(out)
+    assert s["status"] == "failed" and s["solver"]["converged"] is False
+    kept = sorted((out / "steps").glob("step_*.npz"))
+    assert len(kept) == s["solver"]["steps"] == 7
+    for path in kept:
+        with np.load(path) as data:
+            assert np.all(np.isfinite(data["x"]))
+
+
+@pytest.mark.parametrize("overrides, check", [
+    # 1e9 V on a 1 mm PVDF film: every element folds within the first step
+    (["load.0.amplitude=1e9", "plate.mesh=[3,3]"], "inverted, folded"),
+    # g = 1e6 m/s²: the plate is thrown through itself within two steps
+    (["load.0.g=[0,0,-1e6]", "plate.mesh=[4,4]"], "inverted"),
+])
+def test_violent_runs_stop_with_the_check_named(overrides, check, tmp_path, capsys):
+    scene = "paper-4.3" if "amplitude" in overrides[0] else "paper-4.4"
+    out = tmp_path / "violent"
+    args = [a for o in overrides for a in ("--set", o)]
+    code, err = run(capsys, scene, *args, "--set", "output.plots=false", "--out", str(out))
+    line = one_line(err)
+    assert code == cli.EXIT_SOLVE_FAILED and check in line and "check failed" in line
+    assert "t = " in line
+    assert summary(out)["status"] == "failed"
+
+
+def test_energy_audit_holds_on_a_long_conservative_run():
+    """paper-4.4 (ρ∞ = 1, no dissipation) over its whole 1 s on 2×2 at dt = 4e-3 (the fall
+    and the swing back, kinetic energy up to 0.7 m g L): the audit passes at every step;
+    independently of the audit, the recorded total energy (T + V_g + U + U_e, zero at the
+    start) stays within the bound's share of m g L (the §8 scale)."""
+    problem = Problem(load_scene_file("paper-4.4", ["plate.mesh=[2,2]", "dynamic.dt=4e-3"]))
+    result = solve_dynamic(problem, progress=False)  # raises if the audit fails
+    plate, mat = problem.scene.plate, problem.material
+    mgl = mat.density * plate.thickness * plate.length * plate.width * 9.81 * plate.length
+    drift = np.max(np.abs(np.array(result.energy["total"]))) / mgl
+    assert result.converged and result.steps == 250
+    assert max(result.energy["kinetic"]) > 0.5 * mgl
+    assert drift < ENERGY_GROWTH_TOLERANCE, drift
+
+
+def test_energy_audit_books_the_work_of_a_voltage_source():
+    """paper-4.3 up to the voltage's first peak (t = 25 ms): the electrodes' source does
+    work ∫ V dQ (about C V²/2 into the film's enthalpy). Replayed step by step through an
+    EnergyAudit (the run itself had its checks off), the booked work is most of the energy
+    scale and the balance E − E0 − W closes, both ways, far inside the bound; without the
+    booking the same run would violate it."""
+    problem = Problem(load_scene_file("paper-4.3", ["plate.mesh=[3,3]", "dynamic.t_end=0.025"]))
+    res = solve_dynamic(problem, progress=False, checks=False)
+    audit = EnergyAudit(problem, mass_matrix(problem), problem.reference_state(), 1.0)
+    audit.start(res.x[0], res.v[0], res.lam[0], res.t[0])
+    worst = 0.0
+    for k in range(1, len(res.t)):
+        assert audit.check(res.t[k - 1], res.x[k - 1], res.t[k], res.x[k], res.v[k],
+                           res.lam[k]) is None
+        parts = audit.parts(res.x[k], res.v[k], res.t[k])
+        assert audit.e0 is not None
+        worst = max(worst, abs(sum(parts.values()) - sum(audit.e0.values()) - audit.work)
+                    / audit.scale)
+    assert abs(audit.work) > 0.5 * audit.scale, (audit.work, audit.scale)
+    assert worst < 1e-3 * ENERGY_GROWTH_TOLERANCE
+    unbooked = abs(audit.work) / audit.scale
+    assert unbooked > ENERGY_GROWTH_TOLERANCE  # without the booking: a violation
+
+
+def test_dynamic_ends_exactly_at_t_end():
+    """t_end not a multiple of dt: the last step is shorter and the run ends at t_end."""
+    for t_end, n in ((0.0014, 2), (0.0015, 2), (0.002, 2)):
+        problem = Problem(load_scene_file("paper-4.4", PENDULUM + [f"dynamic.t_end={t_end}"]))
+        result = solve_dynamic(problem, progress=False)
+        assert result.steps == n and result.t[-1] == pytest.approx(t_end, abs=1e-15)
+
+
+# ------------------------------------------------------------------ 2. the output folder
+def test_second_writer_is_refused(tmp_path, capsys):
+    out = tmp_path / "locked"
+    with RunFolder(out):  # another run holds the folder
+        code, err = run(capsys, "paper-4.1", "--set", "plate.mesh=[2,2]", "--out", str(out))
+    assert code == cli.EXIT_OUTPUT and "another piezoancf run" in one_line(err)
+    assert not (out / "summary.json").exists()
+
+
+def test_interrupted_run_is_kept_unless_resume_or_overwrite(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "int"
+    args = ["paper-4.4", *[a for o in PENDULUM + ["dynamic.t_end=0.004"] for a in ("--set", o)]]
+    calls = {"n": 0}
+    original = Problem.residual_and_jacobian
+
+    def interrupt_later(self, *a, **kw):
+        calls["n"] += 1
+        if calls["n"] == 12:
+            raise KeyboardInterrupt
+        return original(self, *a, **kw)
+
+    monkeypatch.setattr(Problem, "residual_and_jacobian", interrupt_later)
+    code, _ = run(capsys, *args, "--out", str(out))
+    monkeypatch.undo()
+    assert code == cli.EXIT_INTERRUPTED and summary(out)["status"] == "interrupted"
+    steps = sorted(p.name for p in (out / "steps").glob("*.npz"))
+    assert steps and (out / "checkpoint.npz").exists()
+    code, err = run(capsys, *args, "--out", str(out))  # the same command again
+    line = one_line(err)
+    assert code == cli.EXIT_OUTPUT and "--resume" in line and "--overwrite" in line
+    assert sorted(p.name for p in (out / "steps").glob("*.npz")) == steps
+    assert summary(out)["status"] == "interrupted"
+    code, _ = run(capsys, *args, "--out", str(out), "--overwrite")
+    assert code == 0 and summary(out)["status"] == "finished"
+    assert len(list((out / "steps").glob("*.npz"))) == 4
+    # --out and --resume through two spellings of the same folder: the same folder (the
+    # run is finished, so resuming has nothing left to do)
+    code, err = run(capsys, *args, "--out", str(out / ".." / "int"), "--resume", str(out))
+    assert code == 0 and "same folder" not in err and summary(out)["status"] == "finished"
+
+
+def test_rerun_replaces_the_old_files(tmp_path, capsys):
+    """A dynamic run (5 series frames, 4 steps, energy and probe plots), then a static run
+    into the same folder: nothing of the first is left."""
+    out = tmp_path / "re"
+    code, _ = run(capsys, "paper-4.4", "--set", "plate.mesh=[2,2]", "--set",
+                  "dynamic.t_end=0.004", "--out", str(out))
+    assert code == 0 and (out / "series").is_dir() and (out / "energy.png").exists()
+    code, _ = run(capsys, "paper-4.1", "--set", "plate.mesh=[2,2]", "--set", "static.steps=2",
+                  "--out", str(out))
+    assert code == 0
+    names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    assert names == ["contours.png", "fields.npz", "fields.vtu", "steps", "summary.json"]
+    assert len(list((out / "steps").iterdir())) == 2
+    assert summary(out)["scene"] == "paper-4.1"
+
+
+def test_unwritable_places_fail_with_one_line(tmp_path, capsys, monkeypatch):
+    base = ["paper-4.1", "--set", "plate.mesh=[2,2]"]
+    afile = tmp_path / "a-file"
+    afile.write_text("x")
+    code, err = run(capsys, *base, "--out", str(afile))
+    assert code == cli.EXIT_OUTPUT and "is a file" in one_line(err)
+    code, err = run(capsys, *base, "--out", str(afile / "sub"))
+    assert code == cli.EXIT_OUTPUT and "a-file" in one_line(err)
+    blocked = tmp_path / "blocked"
+    (blocked / ".piezoancf.lock").mkdir(parents=True)  # a file it needs is a directory
+    code, err = run(capsys, *base, "--out", str(blocked))
+    assert code == cli.EXIT_OUTPUT and "is a directory" in one_line(err)
+    # the disk fills up at the fields: one line, exit 4, the summary still says "failed"
+    full = tmp_path / "full"
+
+    def no_space(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(np, "savez", no_space)  # every .npz write; the summary is JSON
+    code, err = run(capsys, *base, "--out", str(full))
+    assert code == cli.EXIT_OUTPUT and "the disk is full" in one_line(err)
+    assert summary(full)["status"] == "failed"
+
+
+def test_summary_status_is_always_final(tmp_path, capsys, monkeypatch):
+    """An exception after the converged solve (plotting), and a Ctrl-C during the final
+    writes followed by a second Ctrl-C during the summary: the summary is complete and says
+    "failed" / "interrupted"; the second Ctrl-C gives no traceback."""
+    base = ["paper-4.1", "--set", "plate.mesh=[2,2]"]
+
+    def broken_plot(*args, **kwargs):
+        raise RuntimeError("the plotting library broke")
+
+    monkeypatch.setattr("piezoancf.plots.contour_plots", broken_plot)
+    with pytest.raises(RuntimeError):
+        run(capsys, *base, "--out", str(tmp_path / "plot"))
+    s = summary(tmp_path / "plot")
+    assert s["status"] == "failed" and "plotting library broke" in s["solver"]["message"]
+    monkeypatch.undo()
+
+    from piezoancf.output import ResultWriter
+
+    def ctrl_c(self, *args, **kwargs):
+        raise KeyboardInterrupt
+
+    original = ResultWriter.write_summary
+
+    def second_ctrl_c(self, data):
+        if data.get("status") != "running":
+            os.kill(os.getpid(), signal.SIGINT)  # arrives while the summary is written
+        original(self, data)
+
+    monkeypatch.setattr(ResultWriter, "write_fields", ctrl_c)
+    monkeypatch.setattr(ResultWriter, "write_summary", second_ctrl_c)
+    code, err = run(capsys, *base, "--out", str(tmp_path / "int"))
+    assert code == cli.EXIT_INTERRUPTED and "Traceback" not in err
+    s = summary(tmp_path / "int")
+    assert s["status"] == "interrupted" and "writing the results" in s["solver"]["message"]
+
+
+# ------------------------------------------------------------------ 3. resume and files
+@pytest.fixture(scope="module")
+def interrupted(tmp_path_factory) -> tuple[Path, list[str]]:
+    """An interrupted paper-4.4 run (3×3) with a checkpoint and 2 kept steps."""
+    out = tmp_path_factory.mktemp("ck") / "run"
+    args = ["paper-4.4", *[a for o in PENDULUM + ["dynamic.t_end=0.004",
+                                                  "dynamic.output_every=2"]
+                           for a in ("--set", o)]]
+    scene = load_scene_file("paper-4.4", PENDULUM + ["dynamic.t_end=0.004",
+                                                     "dynamic.output_every=2"])
+    from piezoancf.run import run_scene
+
+    calls = {"n": 0}
+    original = Problem.residual_and_jacobian
+
+    def interrupt_later(self, *a, **kw):
+        calls["n"] += 1
+        if calls["n"] == 16:
+            raise KeyboardInterrupt
+        return original(self, *a, **kw)
+
+    Problem.residual_and_jacobian = interrupt_later  # type: ignore[method-assign]
+    try:
+        with pytest.raises(SolveError):
+            run_scene(scene, out)
+    finally:
+        Problem.residual_and_jacobian = original  # type: ignore[method-assign]
+    assert (out / "checkpoint.npz").exists()
+    return out, args
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+@pytest.mark.parametrize("damage", ["empty", "truncated", "random", "altered"])
+def test_damaged_checkpoint_is_named(interrupted, damage, tmp_path, capsys):
+    src, args = interrupted
+    out = _copy(src, tmp_path / damage)
+    ck = out / "checkpoint.npz"
+    data = ck.read_bytes()
+    rng = np.random.default_rng(0)
+    ck.write_bytes({"empty": b"", "truncated": data[: len(data) // 2],
+                    "random": rng.bytes(4096),
+                    "altered": data[:200] + bytes([data[200] ^ 1]) + data[201:]}[damage])
+    code, err = run(capsys, *args, "--resume", str(out))
+    line = one_line(err)
+    assert code == cli.EXIT_BAD_INPUT and "checkpoint.npz" in line and "damaged" in line
+    assert "pickled" not in line
+
+
+def test_damaged_kept_step_is_named_and_good_resume_works(interrupted, tmp_path, capsys):
+    src, args = interrupted
+    out = _copy(src, tmp_path / "step")
+    step = out / "steps" / "step_00001.npz"
+    step.write_bytes(step.read_bytes()[:-10])
+    code, err = run(capsys, *args, "--resume", str(out))
+    assert code == cli.EXIT_BAD_INPUT and "step_00001.npz is damaged" in one_line(err)
+    good = _copy(src, tmp_path / "good")
+    code, _ = run(capsys, *args, "--resume", str(good / ".." / "good"))
+    assert code == 0 and summary(good)["status"] == "finished"
+
+
+def test_result_load_on_damaged_or_foreign_files(tmp_path):
+    model = pz.load_scene("paper-4.1", ["plate.mesh=[2,2]"])
+    saved = model.solve_static().save(tmp_path / "r.npz")
+    data = saved.read_bytes()
+    np.savez(tmp_path / "foreign.npz", a=np.arange(3))
+    np.save(tmp_path / "plain.npy", np.arange(3))
+    cases = {"empty.npz": b"", "truncated.npz": data[: len(data) // 3],
+             "random.npz": np.random.default_rng(1).bytes(2000)}
+    for name, content in cases.items():
+        (tmp_path / name).write_bytes(content)
+    for name in [*cases, "foreign.npz", "plain.npy", "missing.npz"]:
+        with pytest.raises(pz.SceneError) as info:
+            pz.Result.load(tmp_path / name)
+        assert info.value.key == str(tmp_path / name) and "\n" not in str(info.value)
+    assert pz.Result.load(saved).probes == model.solve_static().probes
