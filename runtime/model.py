@@ -99,6 +99,19 @@ def _vec(value: Any) -> Any:
     return value
 
 
+def _plain(value: Any) -> Any:
+    """numpy scalars and arrays as Python numbers and lists (what the scene loader takes)."""
+    import numpy as np
+
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
 def _as_selection(sel: SelectionLike | None) -> Selection | None:
     if sel is None or isinstance(sel, Selection):
         return sel
@@ -331,7 +344,7 @@ class Model:
             probe = {k: v for k, v in trial.items() if k in ("name", "description",
                                                                 "analysis", "effects")}
             probe.update(material="pvdf", plate={"length": 1.0, "width": 1.0,
-                                                 "thickness": 1.0, "mesh": [1, 1]})
+                                                 "thickness": 0.01, "mesh": [1, 1]})
             trial = probe
         if trial.get("analysis") == "dynamic" and "dynamic" not in trial:
             trial["dynamic"] = {"t_end": 1.0, "dt": 1.0}  # placeholder until set_dynamic
@@ -390,6 +403,10 @@ class Model:
 
     @effects.setter
     def effects(self, value: Sequence[str] | None) -> None:
+        if value is not None and (isinstance(value, str) or not isinstance(value, Sequence)):
+            raise SceneError("effects", f"expected a list of effect names, got "
+                             f"{type(value).__name__} {value!r}",
+                             "a list such as ['membrane', 'bending'], or None (inferred)")
         self._commit({"effects": None if value is None else list(value)}, need_plate=False)
 
     @property
@@ -411,14 +428,13 @@ class Model:
         if self._plate is not None:
             raise SceneError("plate", "the model already has a plate (one plate per model)",
                              "a new Model for another plate")
-        if not isinstance(size, (list, tuple)) or len(size) != 2:
+        size, mesh, origin = _plain(size), _plain(mesh), _plain(origin)
+        if not isinstance(size, list) or len(size) != 2:
             raise SceneError("plate.length", f"size = {size!r} is not (length, width)",
                              "size=(length, width) in m")
         plate = {
-            "length": size[0], "width": size[1], "thickness": thickness,
-            "mesh": list(mesh) if isinstance(mesh, (list, tuple)) else mesh,
-            "quadrature": quadrature,
-            "origin": list(origin) if isinstance(origin, (list, tuple)) else origin,
+            "length": size[0], "width": size[1], "thickness": _plain(thickness),
+            "mesh": mesh, "quadrature": _plain(quadrature), "origin": origin,
         }
         self._commit({"plate": plate, "material": _material_entry(material)}, need_plate=False)
         self._plate = PlateHandle(self._validate(self._data).plate)
@@ -551,11 +567,16 @@ class Model:
         static_result = solve_static(problem)
         return Result.from_static(problem, static_result, wall_time=time.perf_counter() - start)
 
-    def solve_dynamic(self, t_end: float, dt: float, rho_inf: float = 0.8,
-                      output_every: int = 1, backend: str | None = None,
-                      progress: bool = False) -> Result:
+    def solve_dynamic(self, t_end: float | None = None, dt: float | None = None,
+                      rho_inf: float | None = None, output_every: int | None = None,
+                      backend: str | None = None, progress: bool = False) -> Result:
         """Integrate in time (generalized-α) from rest; the result holds the last state
         and the histories (``result.times``, ``result.history``, ``result.energy_history``).
+
+        Each argument left out is the model's ``[dynamic]`` value (:meth:`set_dynamic`, or
+        the scene file's), else the scene default (ρ∞ = 0.8, every step output). Every step
+        is checked as in ``piezoancf run`` (finite, no inverted element, the energy audit);
+        a violation raises SolveError naming the time and the check.
         """
         from .dynamic import solve_dynamic
         from .problem import Problem
@@ -564,8 +585,16 @@ class Model:
         start = time.perf_counter()
         data = copy.deepcopy(self._data)
         data["analysis"] = "dynamic"
-        data["dynamic"] = {"t_end": t_end, "dt": dt, "rho_inf": rho_inf,
-                           "output_every": output_every}
+        dynamic = dict(data.get("dynamic", {}))
+        for key, value in (("t_end", t_end), ("dt", dt), ("rho_inf", rho_inf),
+                           ("output_every", output_every)):
+            if value is not None:
+                dynamic[key] = _plain(value)
+        for key in ("t_end", "dt"):
+            if key not in dynamic:
+                raise SceneError(f"dynamic.{key}", "missing: neither given nor set on the model",
+                                 f"solve_dynamic({key}=...) or model.set_dynamic(...)")
+        data["dynamic"] = dynamic
         scene = load_scene_dict(data, source="<model>")
         problem = Problem(scene, backend)
         dyn = solve_dynamic(problem, scene.dynamic, progress=progress)
@@ -580,4 +609,12 @@ class Model:
 
 def load_scene(path_or_name: str | Path, overrides: Sequence[str] = ()) -> Model:
     """The model of a scene file or a packaged scene (``"paper-4.1"``), with ``--set`` overrides."""
+    if not isinstance(path_or_name, (str, Path)):
+        raise SceneError("scene", f"expected a scene file path or a packaged scene name, got "
+                         f"{type(path_or_name).__name__} {path_or_name!r}",
+                         "a path to a .toml file or a name from piezoancf list")
+    if isinstance(overrides, str) or not isinstance(overrides, Sequence) or \
+            not all(isinstance(o, str) for o in overrides):
+        raise SceneError("overrides", f"expected a list of 'KEY=VALUE' strings, got "
+                         f"{overrides!r}", "e.g. ['plate.mesh=[8,8]']")
     return Model.from_scene(load_scene_file(path_or_name, overrides))

@@ -11,6 +11,7 @@ integral (mass matrix, load vectors); this module only gathers, scales and scatt
 
 from __future__ import annotations
 
+import os
 import time
 from collections import defaultdict
 from dataclasses import dataclass
@@ -68,6 +69,44 @@ def sine(load: Load, t: float) -> float:
     return load.amplitude * np.sin(2 * np.pi * load.frequency * t + (load.phase or 0.0))
 
 
+#: bytes of set-up memory per upper-triangle pair of an element matrix: the scatter plan
+#: builds about eight int64 arrays of that length (the pairs, their keys, the sort) before it
+#: keeps one; the CSR matrix and the kernels' output arrays come on top
+SETUP_BYTES_PER_PAIR = 80
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to this process (Linux MemAvailable), or None."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def setup_memory(n_elements: int, nd: int) -> int:
+    """Estimated bytes the set-up of a mesh of ``n_elements`` with ``nd`` element unknowns
+    needs at its peak (the scatter plan; see SETUP_BYTES_PER_PAIR)."""
+    return n_elements * (nd * (nd + 1) // 2) * SETUP_BYTES_PER_PAIR
+
+
+def check_memory(n_elements: int, nd: int) -> None:
+    """Refuse, with the estimate, a mesh whose set-up would not fit in memory."""
+    need, have = setup_memory(n_elements, nd), available_memory()
+    if have is not None and need > have:
+        fit = max(1, int(n_elements * have / need))
+        raise SceneError("plate.mesh", f"{n_elements} elements with {nd} unknowns each need "
+                         f"about {need / 1e9:.3g} GB of memory to set up; "
+                         f"{have / 1e9:.3g} GB are available",
+                         f"a coarser mesh (about {fit} elements fit)")
+
+
 class Problem:
     """Everything a solver needs about one scene, computed once."""
 
@@ -80,6 +119,7 @@ class Problem:
         mesh = self.mesh
         self.electric = self.plan.electric
         self.ndpn = 12 if self.electric else 9
+        check_memory(mesh.n_elements, 48 if self.electric else 36)  # before any big array
         self.n_full = mesh.n_nodes * self.ndpn
         self.kernel_seconds: dict[str, float] = defaultdict(float)
         self._kernel_buffers: dict[tuple[str, bool, int], tuple[np.ndarray, ...]] = {}
@@ -97,6 +137,7 @@ class Problem:
         self.params = self._kernel_params()
         self.element_kernels = self._element_kernels(fused)
         self._setup_fixed()
+        self._check_electrodes()
         self._setup_joints()
         self._setup_loads()
         self._setup_pattern()
@@ -172,6 +213,27 @@ class Problem:
                      np.arange(3)).ravel()] = True
         self.is_electric_dof = is_elec
         self.free_is_electric = is_elec[self.free]
+
+    def _check_electrodes(self) -> None:
+        """A node's potential is prescribed once: a ground (``fix`` with phi) and a voltage
+        load, or two voltage loads, on the same node contradict each other."""
+        owner: dict[int, str] = {}
+        for i, bc in enumerate(self.scene.bcs):
+            if "phi" in bc.components:
+                for node in self.mesh.select_nodes(bc.at, f"bc.{i}.at"):
+                    owner.setdefault(int(node), f"bc.{i} (fix = {bc.fix!r})")
+        for i, dofs in self.voltage_dofs:
+            nodes = (dofs - 9) // self.ndpn
+            for node in nodes:
+                other = owner.get(int(node))
+                if other is not None:
+                    x, y = self.mesh.nodes[int(node)]
+                    raise SceneError(f"load.{i}.region", f"the voltage load prescribes the "
+                                     f"potential of node (x = {x:.4g}, y = {y:.4g}), which "
+                                     f"{other} prescribes too", "electrodes and grounds on "
+                                     "disjoint nodes (one prescribed potential per node)")
+            for node in nodes:
+                owner.setdefault(int(node), f"load.{i} (voltage)")
 
     def _setup_joints(self) -> None:
         """Spherical joints: Φ = r_node − p = 0, three multipliers each (Φ_q constant)."""

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -143,6 +145,8 @@ class Result:
             "steps": int(result.steps),
             "cuts": int(result.cuts),
             "converged": bool(result.converged),
+            "rho_inf": float(result.rho_inf),
+            "dt": float(result.dt),
             "wall_time_s": float(wall_time) if wall_time is not None else None,
         }
         if hasattr(result, "statistics"):
@@ -173,28 +177,49 @@ class Result:
     def _nodal_q(self) -> np.ndarray:
         return np.concatenate([self.positions, self.slopes_x, self.slopes_y], axis=1)
 
-    def displacement(self, x: float, y: float) -> np.ndarray:
-        """(ux, uy, uz) at the reference point (x, y), through the element shape functions."""
+    def _at_points(self, x: Any, y: Any, value: Callable[[float, float], np.ndarray],
+                   width: int) -> np.ndarray:
+        """``value(x, y)`` at one point, or at every point of arrays ``x``, ``y`` (broadcast
+        together): shape ``x.shape + (width,)``."""
+        xs, ys = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        out = np.array([value(float(a), float(b)) for a, b in zip(xs.ravel(), ys.ravel(),
+                                                                  strict=True)])
+        return out.reshape(xs.shape + ((width,) if width else ()))
+
+    def _displacement(self, x: float, y: float) -> np.ndarray:
         mesh = self.mesh
-        elem, xi, eta = mesh.locate(float(x), float(y), key="point")
+        elem, xi, eta = mesh.locate(x, y, key="point")
         r = mesh.evaluate(self._nodal_q(), elem, xi, eta)
         r0 = mesh.evaluate(mesh.reference_coordinates(), elem, xi, eta)
         return np.asarray(r - r0)
 
-    def position(self, x: float, y: float) -> np.ndarray:
-        """The deformed position r of the reference point (x, y)."""
+    def _position(self, x: float, y: float) -> np.ndarray:
         mesh = self.mesh
-        elem, xi, eta = mesh.locate(float(x), float(y), key="point")
+        elem, xi, eta = mesh.locate(x, y, key="point")
         return np.asarray(mesh.evaluate(self._nodal_q(), elem, xi, eta))
 
-    def potential(self, x: float, y: float) -> float:
-        """The potential difference φ (V) at the reference point (x, y); 0 without electrics."""
+    def _potential(self, x: float, y: float) -> float:
         if self.potentials is None or self.potential_gradients is None:
             return 0.0
         mesh = self.mesh
-        elem, xi, eta = mesh.locate(float(x), float(y), key="point")
+        elem, xi, eta = mesh.locate(x, y, key="point")
         phi = np.concatenate([self.potentials[:, None], self.potential_gradients], axis=1)
         return float(mesh.evaluate(phi, elem, xi, eta)[0])
+
+    def displacement(self, x: Any, y: Any) -> np.ndarray:
+        """(ux, uy, uz) at the reference point (x, y), through the element shape functions;
+        with arrays ``x``, ``y``: an array of shape ``x.shape + (3,)``."""
+        return self._at_points(x, y, self._displacement, 3)
+
+    def position(self, x: Any, y: Any) -> np.ndarray:
+        """The deformed position r of the reference point (x, y) (arrays as displacement)."""
+        return self._at_points(x, y, self._position, 3)
+
+    def potential(self, x: Any, y: Any) -> Any:
+        """The potential difference φ (V) at the reference point (x, y); 0 without electrics.
+        A float for one point, an array of ``x.shape`` for arrays."""
+        values = self._at_points(x, y, lambda a, b: np.asarray(self._potential(a, b)), 0)
+        return float(values) if values.ndim == 0 else values
 
     # ------------------------------------------------------------------ output
     def _problem_for_output(self) -> Problem:
@@ -216,8 +241,11 @@ class Result:
         """The plate (reference mesh) with displacement and potential as a VTU file."""
         import meshio
 
+        text = str(path)
         path = Path(path)
-        if path.suffix == "":
+        if text.endswith(("/", os.sep)) or path.is_dir():  # a folder: <folder>/<scene>.vtu
+            path = path / f"{self.scene.name}.vtu"
+        elif path.suffix == "":
             path = path.with_suffix(".vtu")
         path.parent.mkdir(parents=True, exist_ok=True)
         potential = self.potentials if self.potentials is not None else np.zeros(self.n_nodes)
@@ -263,14 +291,31 @@ class Result:
         """A result written by :meth:`save`."""
         path = Path(path)
         try:
-            npz = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise SceneError(str(path), f"cannot read a result file: {exc}") from exc
-        with npz:
-            if _META_KEY not in npz.files:
-                raise SceneError(str(path), "not a piezoancf result file (no metadata)")
+            return cls._load(path)
+        except SceneError as exc:
+            if exc.key == str(path):
+                raise
+            raise SceneError(str(path), f"not a readable piezoancf result file (its scene: "
+                             f"{exc})") from exc
+        except OSError as exc:
+            raise SceneError(str(path), f"cannot read the file: {exc.strerror or exc}") from exc
+        except Exception as exc:  # noqa: BLE001 - truncated, foreign, altered: one clear error
+            raise SceneError(str(path), f"not a readable piezoancf result file (damaged or "
+                             f"written by something else: {type(exc).__name__})",
+                             "a file written by Result.save") from exc
+
+    @classmethod
+    def _load(cls, path: Path) -> Result:
+        with np.load(path, allow_pickle=False) as npz:
+            if not hasattr(npz, "files") or _META_KEY not in npz.files:
+                raise SceneError(str(path), "not a piezoancf result file (no metadata)",
+                                 "a file written by Result.save")
             meta = json.loads(str(npz[_META_KEY]))
             data = {name: np.array(npz[name]) for name in npz.files if name != _META_KEY}
+        if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
+            raise SceneError(str(path), "not a piezoancf result file of this version "
+                             f"(format {meta.get('format') if isinstance(meta, dict) else '?'})",
+                             f"format {_FORMAT}, written by Result.save")
         scene = load_scene_dict(meta["scene"], source=str(path))
         history: dict[str, dict[str, np.ndarray]] = {}
         energy_history: dict[str, np.ndarray] = {}

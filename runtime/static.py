@@ -151,6 +151,17 @@ class _NewtonFailed(Exception):
     pass
 
 
+def _missing_bending(problem: Problem) -> str:
+    """Why a failed solve may have failed: out-of-plane loads on a plate without bending."""
+    from .effects import _out_of_plane_reasons
+
+    reasons = _out_of_plane_reasons(problem.scene)
+    if "bending" in problem.plan.effects or not reasons:
+        return ""
+    return (f"; the effect 'bending' is left out of effects = [...] but {reasons[0]}: a flat "
+            "plate without bending has no stiffness against it (add 'bending' to effects)")
+
+
 def solve_static(problem: Problem, settings: StaticSettings | None = None,
                  on_step: Callable[[StaticStep], None] | None = None) -> StaticResult:
     """Load-stepped Newton; every converged step is passed to ``on_step`` as it finishes."""
@@ -189,7 +200,7 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
                 result.message = f"{where}: {exc}; gave up after {MAX_CUTS} halvings"
                 result.solve_seconds, result.linear_backends = linear.seconds, linear.backend_counts
                 raise SolveError(where, f"{exc}; gave up after {MAX_CUTS} halvings of the "
-                                 "load increment") from exc
+                                 f"load increment{_missing_bending(problem)}") from exc
             increment /= 2.0
             continue
         step_no += 1

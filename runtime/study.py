@@ -303,6 +303,20 @@ def _errors(run: dict, ref_probes: dict, ref_t: list[float] | None) -> dict[str,
     return out
 
 
+def _check_study_arguments(scene: Any, repeats: Any, workers: Any,
+                           quantities: Sequence[str] | None) -> None:
+    """Reject arguments the study cannot use, before any run starts."""
+    for name, value, lo in (("--repeats", repeats, 1), ("--workers", workers, 0)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
+            raise SceneError(name, f"{value!r} is not an integer >= {lo}",
+                             f"an integer >= {lo}" + (" (0: serial, no Dask)" if lo == 0 else ""))
+    known = [f"{p.name}.{q}" for p in scene.probes for q in p.quantities]
+    for q in quantities or ():
+        if q not in known:
+            raise SceneError("--error-of", f"{q!r} is not a probe quantity of scene "
+                             f"{scene.name!r}", ", ".join(known) or "(the scene has no probes)")
+
+
 def run_study(scene: str | Path, vary: Mapping[str, Sequence[Any]],
               reference: None | str | Sequence[str] | Callable = None, repeats: int = 3,
               scheduler: str | None = None, workers: int = 2, out_dir: Path | str | None = None,
@@ -320,7 +334,9 @@ def run_study(scene: str | Path, vary: Mapping[str, Sequence[Any]],
     base, source = _load_data(scene)
     if overrides:
         base = apply_overrides(base, list(overrides))
-    scene_name = load_scene_dict(base, source=source).name
+    base_scene = load_scene_dict(base, source=source)
+    scene_name = base_scene.name
+    _check_study_arguments(base_scene, repeats, workers, quantities)
     grid = {k: [v if isinstance(v, str) else _toml(v) for v in values]
             for k, values in vary.items()}
     if not grid or any(not v for v in grid.values()):

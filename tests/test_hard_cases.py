@@ -252,8 +252,11 @@ def test_very_thin_plates_converge_at_every_load_step():
     conds, lines = {}, []
     for h in (1e-2, 1e-3, 1e-4):
         force = E_STRIP * B_STRIP * h**3 / 12.0 / L_STRIP**2
-        problem = Problem(load_scene_file("hard-thin-plate", [f"plate.thickness={h}",
-                                                             f"load.0.force=[0,0,{force!r}]"]))
+        # h = 1e-4 is the packaged scene as it ships: its own force must be P L²/EI = 1
+        overrides = [] if h == 1e-4 else [f"plate.thickness={h}", f"load.0.force=[0,0,{force!r}]"]
+        problem = Problem(load_scene_file("hard-thin-plate", overrides))
+        assert problem.scene.plate.thickness == h
+        assert problem.scene.loads[0].force[2] == pytest.approx(force, rel=1e-12)
         start = time.perf_counter()
         result = solve_static(problem)
         seconds = time.perf_counter() - start
