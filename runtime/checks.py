@@ -223,13 +223,18 @@ class EnergyAudit:
             self.reaction = self._reaction(x, lam, t)
 
     def check(self, t_prev: float, x_prev: np.ndarray, t: float, x: np.ndarray,
-              v: np.ndarray, lam: np.ndarray) -> str | None:
-        """Book the step from (t_prev, x_prev) to (t, x); what is wrong, or None."""
+              v: np.ndarray, lam: np.ndarray, forces: np.ndarray | None = None) -> str | None:
+        """Book the step from (t_prev, x_prev) to (t, x); what is wrong, or None.
+
+        ``forces``: the full force vector ∂Π/∂x of the step's last Newton iteration (within
+        the Newton tolerance of the converged state), which saves a residual evaluation for
+        the electrodes' reactions; else it is evaluated here."""
         assert self.e0 is not None, "start() first"
         p = self.p
         dw = 0.0
         if self.voltage_dofs.size:
-            reaction = self._reaction(x, lam, t)
+            reaction = (forces[self.voltage_dofs].copy() if forces is not None
+                        else self._reaction(x, lam, t))
             assert self.reaction is not None
             dphi = x[self.voltage_dofs] - x_prev[self.voltage_dofs]
             dw += 0.5 * float((self.reaction + reaction) @ dphi)

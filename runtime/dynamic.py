@@ -523,7 +523,8 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
             # the run here, the steps before it stay on disk
             bad = checks and (
                 dynamic_state_problem(problem, state[0], x_prev, state[1], state[4])
-                or audit.check(t_prev, x_prev, t, state[0], state[1], state[4]))
+                or audit.check(t_prev, x_prev, t, state[0], state[1], state[4],
+                               problem._last_full_force))
             if bad:
                 fail(f"dynamic step {k}/{n_steps} (t = {t_prev:.6g} s to {t:.6g} s)",
                      f"check failed, {bad}")
