@@ -161,6 +161,12 @@ def _check_explicit(scene: Scene, explicit: set[str]) -> None:
         raise SceneError("effects", f"load.{electric[0]} is electric but dielectric is not "
                          "in effects: the potential would have no equation",
                          "add 'piezo' and 'dielectric'")
+    grounds = [i for i, bc in enumerate(scene.bcs) if "phi" in bc.components]
+    if grounds and "dielectric" not in explicit:
+        raise SceneError("effects", f"bc.{grounds[0]} holds the potential (fix = "
+                         f"{scene.bcs[grounds[0]].fix!r}) but dielectric is not in effects: "
+                         "there is no potential to hold", "add 'piezo' and 'dielectric', or "
+                         "drop the ground")
     if scene.analysis == "dynamic" and "inertia" not in explicit:
         raise SceneError("effects", "a dynamic analysis needs inertia", "add 'inertia'")
     if any(load.kind == "gravity" for load in scene.loads) and "gravity" not in explicit:

@@ -11,6 +11,7 @@ import pytest
 
 import piezoancf as pz
 from piezoancf import cli
+from piezoancf.dynamic import solve_dynamic
 from piezoancf.problem import Problem, setup_memory
 from piezoancf.scene import load_scene_dict, load_scene_file
 from piezoancf.study import run_study
@@ -76,9 +77,14 @@ def test_explain_on_the_largest_mesh_refuses_with_the_estimate(capsys, monkeypat
 
 # ------------------------------------------------------------------ 5. Python API
 def test_solve_dynamic_uses_the_scenes_settings():
-    model = pz.load_scene("paper-4.4", ["plate.mesh=[2,2]"])
-    result = model.solve_dynamic(t_end=0.002, dt=1e-3)
-    assert result.stats["rho_inf"] == 1.0  # the scene's, not the 0.8 default
+    """The API's solve is the scene file's run: the same final state, bit for bit, as the
+    solver on the scene itself (ρ∞ = 1 from paper-4.4, not the 0.8 default)."""
+    overrides = ["plate.mesh=[2,2]", "dynamic.t_end=0.003"]
+    model = pz.load_scene("paper-4.4", overrides)
+    result = model.solve_dynamic(t_end=0.003, dt=1e-3)
+    direct = solve_dynamic(Problem(load_scene_file("paper-4.4", overrides)), progress=False)
+    np.testing.assert_array_equal(result.state, direct.x[-1])
+    assert result.stats["rho_inf"] == 1.0
     assert model.solve_dynamic(0.002, 1e-3, rho_inf=0.5).stats["rho_inf"] == 0.5
     with pytest.raises(pz.SceneError, match="dynamic.t_end"):
         pz.load_scene("paper-4.1").solve_dynamic(dt=1e-3)
@@ -133,3 +139,14 @@ def test_every_packaged_scene_stays_a_thin_plate():
                                          "mesh": [2, 1]}}
     with pytest.raises(pz.SceneError, match="plate.thickness"):
         load_scene_dict(doc)
+
+
+def test_ground_without_the_electric_effects_is_a_scene_error():
+    """Found by the run fuzz: a ground on a plate whose effects leave out the potential
+    raised an IndexError in the set-up."""
+    doc = {"material": "pvdf", "effects": ["membrane"],
+           "plate": {"length": 0.1, "width": 0.1, "thickness": 1e-3, "mesh": [1, 1]},
+           "bc": [{"at": {"x": 0.0}, "fix": "clamp"}, {"at": {"x": 0.1}, "fix": "ground"}]}
+    with pytest.raises(pz.SceneError) as info:
+        Problem(load_scene_dict(doc))
+    assert info.value.key == "effects" and "bc.1" in str(info.value)

@@ -148,7 +148,18 @@ def _model_of(doc: dict[str, Any]) -> pz.Model:
 @given(generated_scenes())
 def test_generated_scenes_through_the_python_api(doc):
     try:
+        Problem(load_scene_dict(doc), "c")
+        accepted = True
+    except PiezoError:
+        accepted = False
+    try:
         model = _model_of(doc)
+    except PiezoError as exc:
+        _check_one_line(exc)
+        # what a scene file takes, the API takes (numpy numbers included)
+        assert not accepted, f"the scene file is accepted, the API refuses it: {exc}"
+        return
+    try:
         if doc["analysis"] == "dynamic":
             dyn = doc["dynamic"]
             result = model.solve_dynamic(np.float64(dyn["t_end"]), dyn["dt"],
