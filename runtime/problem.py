@@ -12,6 +12,7 @@ integral (mass matrix, load vectors); this module only gathers, scales and scatt
 
 from __future__ import annotations
 
+import os
 import time
 from collections import defaultdict
 from dataclasses import dataclass
@@ -74,6 +75,44 @@ def sine(load: Load, t: float) -> float:
     return load.amplitude * np.sin(2 * np.pi * load.frequency * t + (load.phase or 0.0))
 
 
+#: bytes of set-up memory per upper-triangle pair of an element matrix: the scatter plan
+#: builds about eight int64 arrays of that length (the pairs, their keys, the sort) before it
+#: keeps one; the CSR matrix and the kernels' output arrays come on top
+SETUP_BYTES_PER_PAIR = 80
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to this process (Linux MemAvailable), or None."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def setup_memory(n_elements: int, nd: int) -> int:
+    """Estimated bytes the set-up of a mesh of ``n_elements`` with ``nd`` element unknowns
+    needs at its peak (the scatter plan; see SETUP_BYTES_PER_PAIR)."""
+    return n_elements * (nd * (nd + 1) // 2) * SETUP_BYTES_PER_PAIR
+
+
+def check_memory(n_elements: int, nd: int) -> None:
+    """Refuse, with the estimate, a mesh whose set-up would not fit in memory."""
+    need, have = setup_memory(n_elements, nd), available_memory()
+    if have is not None and need > have:
+        fit = max(1, int(n_elements * have / need))
+        raise SceneError("plate.mesh", f"{n_elements} elements with {nd} unknowns each need "
+                         f"about {need / 1e9:.3g} GB of memory to set up; "
+                         f"{have / 1e9:.3g} GB are available",
+                         f"a coarser mesh (about {fit} elements fit)")
+
+
 class Problem:
     """Everything a solver needs about one scene, computed once."""
 
@@ -88,6 +127,8 @@ class Problem:
         self.dofs = DofMap(mesh.n_nodes, mesh.elements,
                            ("mechanical", "electric") if self.electric else ("mechanical",))
         self.ndpn = self.dofs.per_node
+        # before any big array: the element unknowns are the nodes' per-node coordinates
+        check_memory(mesh.n_elements, catalog.NODES_PER_ELEMENT * self.ndpn)
         self.n_full = self.dofs.size
         self.kernel_seconds: dict[str, float] = defaultdict(float)
         self._kernel_buffers: dict[tuple[str, bool, int], tuple[np.ndarray, ...]] = {}
@@ -103,6 +144,7 @@ class Problem:
         self.params = self._kernel_params()
         self.element_kernels = self._element_kernels(fused)
         self._setup_fixed()
+        self._check_electrodes()
         self._setup_joints()
         self._setup_loads()
         self._setup_pattern()
@@ -147,7 +189,8 @@ class Problem:
             for component in OUT_OF_PLANE_COMPONENTS:
                 fixed[self.dofs.dofs(np.arange(self.mesh.n_nodes), component)] = True
         # electrodes: a voltage load prescribes φ = V and φ_x = φ_y = 0 on its nodes
-        self.voltage_dofs: list[tuple[int, np.ndarray]] = []
+        #: per voltage load: its index, the φ unknowns it prescribes and their slopes (held 0)
+        self.voltage_dofs: list[tuple[int, np.ndarray, np.ndarray]] = []
         for i, load in enumerate(self.scene.loads):
             if load.kind != "voltage":
                 continue
@@ -173,6 +216,27 @@ class Problem:
                                       catalog.ALONG[direction][value])] = True
         self.free_is_slope = slopes[self.free]
 
+    def _check_electrodes(self) -> None:
+        """A node's potential is prescribed once: a ground (``fix`` with phi) and a voltage
+        load, or two voltage loads, on the same node contradict each other."""
+        owner: dict[int, str] = {}
+        for i, bc in enumerate(self.scene.bcs):
+            if "phi" in bc.components:
+                for node in self.mesh.select_nodes(bc.at, f"bc.{i}.at"):
+                    owner.setdefault(int(node), f"bc.{i} (fix = {bc.fix!r})")
+        for i, values, _ in self.voltage_dofs:
+            nodes = values // self.ndpn
+            for node in nodes:
+                other = owner.get(int(node))
+                if other is not None:
+                    x, y = self.mesh.nodes[int(node)]
+                    raise SceneError(f"load.{i}.region", f"the voltage load prescribes the "
+                                     f"potential of node (x = {x:.4g}, y = {y:.4g}), which "
+                                     f"{other} prescribes too", "electrodes and grounds on "
+                                     "disjoint nodes (one prescribed potential per node)")
+            for node in nodes:
+                owner.setdefault(int(node), f"load.{i} (voltage)")
+
     def _setup_joints(self) -> None:
         """Spherical joints: Φ = r_node − p = 0, a multiplier per position coordinate that
         is an unknown (Φ_q constant): three, or ux, uy in the in-plane model, which holds uz
@@ -184,9 +248,9 @@ class Problem:
             if nodes.size != 1:
                 raise SceneError(f"joint.{i}.at", f"a spherical joint needs one node, the "
                                  f"selection matches {nodes.size}", "{ x = ..., y = ... }")
-            for c in range(3):
-                dof = int(nodes[0]) * self.ndpn + c
-                if self.plan.in_plane and c in OUT_OF_PLANE:
+            for c, value in enumerate(("ux", "uy", "uz")):
+                dof = int(self.dofs.dofs(nodes[0], value))
+                if self.plan.in_plane and value in OUT_OF_PLANE_COMPONENTS:
                     continue  # uz: no unknown of the in-plane model
                 if self.fixed[dof]:
                     raise SceneError(f"joint.{i}.at", f"the joint's node has u{'xyz'[c]} "
