@@ -16,6 +16,7 @@ import os
 import time
 from collections import defaultdict
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sps
@@ -215,6 +216,7 @@ class Problem:
                 slopes[self.dofs.dofs(np.arange(self.mesh.n_nodes),
                                       catalog.ALONG[direction][value])] = True
         self.free_is_slope = slopes[self.free]
+        self._increment_scale: np.ndarray | None = None  # increment_converged's, made once
 
     def _check_electrodes(self) -> None:
         """A node's potential is prescribed once: a ground (``fix`` with phi) and a voltage
@@ -262,7 +264,7 @@ class Problem:
         self.joint_targets = np.array(targets, dtype=float)
         self.n_mult = len(rows)
 
-    @property
+    @cached_property
     def potential_per_strain(self) -> float:
         """h |ē31| / χ̄33: the potential (V) a unit membrane strain induces (open circuit)."""
         m = self.material
@@ -275,17 +277,18 @@ class Problem:
         its own scale: positions (m) against the plate size, slopes (dimensionless) against
         1, potentials (V) against the larger of |φ| and the potential a unit membrane strain
         induces (h ē31/χ̄33). A strain error of about tol is then allowed in every field."""
-        elec, slope = self.free_is_electric, self.free_is_slope
-        size = max(self.mesh.length, self.mesh.width)
-        if np.max(np.abs(d[~elec & ~slope]), initial=0.0) > tol * size:
-            return False
-        if np.max(np.abs(d[slope]), initial=0.0) > tol:
-            return False
-        if not elec.any():
-            return True
-        phi = x[self.free[elec]]
-        phi_scale = max(np.max(np.abs(phi), initial=0.0), self.potential_per_strain)
-        return bool(np.max(np.abs(d[elec])) <= tol * phi_scale)
+        if self._increment_scale is None:  # once: the size on positions, 1 on slopes
+            size = max(self.mesh.length, self.mesh.width)
+            self._increment_scale = np.where(self.free_is_slope, 1.0, size)
+            self._free_electric = np.flatnonzero(self.free_is_electric)
+        scale = self._increment_scale
+        if self._free_electric.size:
+            phi = x[self.free[self._free_electric]]
+            scale = scale.copy()
+            scale[self._free_electric] = max(np.max(np.abs(phi), initial=0.0),
+                                             self.potential_per_strain)
+        # NaN compares False: a non-finite increment is never converged
+        return bool(np.all(np.abs(d) <= tol * scale))
 
     @property
     def n_unknowns(self) -> int:
