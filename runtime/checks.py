@@ -4,12 +4,10 @@ that buckles out of its plane."""
 
 from __future__ import annotations
 
-import copy
-import dataclasses
-
 import numpy as np
 import scipy.sparse as sps
 
+from .constraints import Constraints
 from .generated import catalog
 from .kernels import EFFECT_INFO
 from .linear import LinearSolver, SingularMatrix
@@ -253,8 +251,8 @@ def _full_energy_kernels(problem: Problem) -> tuple[str, ...]:
 def _held_out_of_plane(problem: Problem) -> np.ndarray:
     """(n_nodes, 3) mask of the out-of-plane coordinates (uz, rx_z, ry_z) held for the check.
 
-    What the supports hold as the plate model (bending on) holds it: the Problem's own
-    support set-up on a copy that keeps the out-of-plane coordinates, so the check follows
+    What the supports hold as the plate model (bending on) holds it: the scene's own
+    constraints built with the out-of-plane coordinates kept, so the check follows
     whatever a preset holds. Joints hold uz. Out-of-plane rigid motions the supports leave
     free (an in-plane support: e.g. only ux, uy held) are neutral, not buckling: they are
     removed by holding uz at as few corners as make them held (statically determinate,
@@ -262,9 +260,7 @@ def _held_out_of_plane(problem: Problem) -> np.ndarray:
     is then not reported.
     """
     p = problem
-    plate = copy.copy(p)
-    plate.plan = dataclasses.replace(p.plan, in_plane=False)
-    Problem._setup_fixed(plate)
+    plate = Constraints(p.scene, p.mesh, p.dofs, in_plane=False, reference=p.reference_state())
     held = plate.fixed.reshape(p.mesh.n_nodes, p.ndpn)[:, list(OUT_OF_PLANE)].copy()
     for i, joint in enumerate(p.scene.joints):
         held[p.mesh.select_nodes(joint.at, f"joint.{i}.at"), 0] = True

@@ -6,6 +6,7 @@ simulated, φ, φ_x, φ_y), interleaved node by node so the matrix stays banded.
 coordinates (clamps, pins, the in-plane model's out-of-plane coordinates, electrode
 potentials) are eliminated; joints held by Lagrange multipliers add rows.
 
+What holds the unknowns (supports, prescribed potentials, joints) is ``constraints.py``.
 Every force and Jacobian entry comes from a generated kernel or a constant generated
 integral (mass matrix, load vectors); this module only gathers, scales and scatters.
 """
@@ -21,6 +22,7 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sps
 
+from .constraints import Constraints
 from .dofs import DofMap
 from .effects import EffectPlan, plan_effects
 from .errors import SceneError
@@ -29,7 +31,6 @@ from .kernels import EFFECT_INFO, Backend, ScatterPlan, load_backend
 from .mesh import LOCAL_EDGES, PlateMesh
 from .quadrature import area_rule, edge_rule
 from .scene import Load, Scene
-from .supports import COORDINATES, held_coordinates
 
 #: a node's mechanical coordinates along the normal (uz, rx_z, ry_z): the in-plane model's
 #: eliminated unknowns
@@ -144,9 +145,7 @@ class Problem:
         self.rule = area_rule(scene.plate.quadrature, mesh.dx, mesh.dy)
         self.params = self._kernel_params()
         self.element_kernels = self._element_kernels(fused)
-        self._setup_fixed()
-        self._check_electrodes()
-        self._setup_joints()
+        self._setup_constraints()
         self._setup_loads()
         self._setup_pattern()
         self.mass_full = self._mass_matrix() if "inertia" in self.plan.effects else None
@@ -177,35 +176,14 @@ class Problem:
         x[self.dofs.node_dofs("mechanical")] = self.mesh.reference_coordinates()
         return x
 
-    def _setup_fixed(self) -> None:
-        """Fixed coordinates and their values (reference, or electrode potentials by load)."""
-        fixed = np.zeros(self.n_full, dtype=bool)
-        for i, bc in enumerate(self.scene.bcs):
-            nodes = self.mesh.select_nodes(bc.at, f"bc.{i}.at")
-            held = held_coordinates(self.mesh, nodes, bc.fix)
-            for k, component in enumerate(COORDINATES):
-                if component in self.dofs.components:
-                    fixed[self.dofs.dofs(nodes[held[:, k]], component)] = True
-        if self.plan.in_plane:
-            for component in OUT_OF_PLANE_COMPONENTS:
-                fixed[self.dofs.dofs(np.arange(self.mesh.n_nodes), component)] = True
-        # electrodes: a voltage load prescribes φ = V and φ_x = φ_y = 0 on its nodes
-        #: per voltage load: its index, the φ unknowns it prescribes and their slopes (held 0)
-        self.voltage_dofs: list[tuple[int, np.ndarray, np.ndarray]] = []
-        for i, load in enumerate(self.scene.loads):
-            if load.kind != "voltage":
-                continue
-            elems = self.mesh.select_elements(load.region, f"load.{i}.region")
-            nodes = np.unique(self.mesh.elements[elems])
-            values = self.dofs.dofs(nodes, "phi")
-            slopes = np.concatenate([self.dofs.dofs(nodes, c) for c in catalog.FIELDS["electric"]
-                                     if c != "phi"])
-            fixed[values] = fixed[slopes] = True
-            self.voltage_dofs.append((i, values, slopes))
-        self.fixed = fixed
-        self.free = np.flatnonzero(~fixed)
-        self.full_to_free = np.full(self.n_full, -1)
-        self.full_to_free[self.free] = np.arange(self.free.size)
+    def _setup_constraints(self) -> None:
+        """Supports, prescribed potentials and joints (``constraints.Constraints``), and which
+        free unknowns are potentials and which slopes (for Newton's per-field test)."""
+        c = self.constraints = Constraints(self.scene, self.mesh, self.dofs, self.plan.in_plane,
+                                           self.reference_state())
+        self.fixed, self.free, self.full_to_free = c.fixed, c.free, c.full_to_free
+        self.voltage_dofs = c.voltage_dofs
+        self.joint_dofs, self.joint_targets, self.n_mult = c.joint_dofs, c.joint_targets, c.n_mult
         is_elec = self.dofs.mask("electric") if self.electric else np.zeros(self.n_full, bool)
         self.is_electric_dof = is_elec
         self.free_is_electric = is_elec[self.free]
@@ -217,52 +195,6 @@ class Problem:
                                       catalog.ALONG[direction][value])] = True
         self.free_is_slope = slopes[self.free]
         self._increment_scale: np.ndarray | None = None  # increment_converged's, made once
-
-    def _check_electrodes(self) -> None:
-        """A node's potential is prescribed once: a ground (``fix`` with phi) and a voltage
-        load, or two voltage loads, on the same node contradict each other."""
-        owner: dict[int, str] = {}
-        for i, bc in enumerate(self.scene.bcs):
-            if "phi" in bc.components:
-                for node in self.mesh.select_nodes(bc.at, f"bc.{i}.at"):
-                    owner.setdefault(int(node), f"bc.{i} (fix = {bc.fix!r})")
-        for i, values, _ in self.voltage_dofs:
-            nodes = values // self.ndpn
-            for node in nodes:
-                other = owner.get(int(node))
-                if other is not None:
-                    x, y = self.mesh.nodes[int(node)]
-                    raise SceneError(f"load.{i}.region", f"the voltage load prescribes the "
-                                     f"potential of node (x = {x:.4g}, y = {y:.4g}), which "
-                                     f"{other} prescribes too", "electrodes and grounds on "
-                                     "disjoint nodes (one prescribed potential per node)")
-            for node in nodes:
-                owner.setdefault(int(node), f"load.{i} (voltage)")
-
-    def _setup_joints(self) -> None:
-        """Spherical joints: Φ = r_node − p = 0, a multiplier per position coordinate that
-        is an unknown (Φ_q constant): three, or ux, uy in the in-plane model, which holds uz
-        at its reference already (a joint off the plane makes the scene a plate)."""
-        rows, cols, targets = [], [], []
-        ref = self.reference_state()
-        for i, joint in enumerate(self.scene.joints):
-            nodes = self.mesh.select_nodes(joint.at, f"joint.{i}.at")
-            if nodes.size != 1:
-                raise SceneError(f"joint.{i}.at", f"a spherical joint needs one node, the "
-                                 f"selection matches {nodes.size}", "{ x = ..., y = ... }")
-            for c, value in enumerate(("ux", "uy", "uz")):
-                dof = int(self.dofs.dofs(nodes[0], value))
-                if self.plan.in_plane and value in OUT_OF_PLANE_COMPONENTS:
-                    continue  # uz: no unknown of the in-plane model
-                if self.fixed[dof]:
-                    raise SceneError(f"joint.{i}.at", f"the joint's node has u{'xyz'[c]} "
-                                     "already fixed by a bc", "a joint or a pin, not both")
-                rows.append(len(rows))
-                cols.append(dof)
-                targets.append(ref[dof] if joint.position is None else joint.position[c])
-        self.joint_dofs = np.array(cols, dtype=int)
-        self.joint_targets = np.array(targets, dtype=float)
-        self.n_mult = len(rows)
 
     @cached_property
     def potential_per_strain(self) -> float:
@@ -333,7 +265,7 @@ class Problem:
                 self.edge_moments.append(self._edge_moment(i, load))
                 continue
             elif load.kind == "voltage":
-                continue  # prescribed potentials, see _setup_fixed
+                continue  # prescribed potentials, see constraints.py
             else:  # pragma: no cover - the scene loader rejects unknown kinds
                 raise SceneError(f"{key}.kind", f"unknown load kind {load.kind!r}")
             self.load_vectors[i] = vec
@@ -431,10 +363,7 @@ class Problem:
     # ------------------------------------------------------------------ evaluation
     def prescribed(self, x: np.ndarray, scales: dict[int, float]) -> np.ndarray:
         """Set electrode potentials for the loads' current values (in place, and return)."""
-        for i, values, slopes in self.voltage_dofs:
-            x[values] = scales.get(i, 0.0)
-            x[slopes] = 0.0
-        return x
+        return self.constraints.apply(x, scales)
 
     def load_scales(self, factor: float, t: float | None = None) -> dict[int, float]:
         """Each load's current value: factor × value (statics), or its sine at time t."""
