@@ -50,11 +50,18 @@ def atomic_write(path: Path, write: Callable[[BinaryIO], None]) -> None:
     sees half a file). An exception on the way (also the KeyboardInterrupt of Ctrl-C or
     SIGTERM) removes the partial file; an OSError (disk full, read-only, ``path`` a
     directory) becomes one OutputError naming the path."""
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    with replaced_atomically(path, path.with_name(f"{path.name}.{os.getpid()}.tmp")) as tmp, \
+            open(tmp, "wb") as fh:
+        write(fh)
+        fh.flush()  # readable after a kill; no fsync (costly, only for power loss)
+
+
+@contextlib.contextmanager
+def replaced_atomically(path: Path, tmp: Path) -> Iterator[Path]:
+    """Write to ``tmp`` (yielded), then rename it onto ``path``; on any exception the
+    partial ``tmp`` is removed, and an OSError becomes one OutputError naming ``path``."""
     try:
-        with open(tmp, "wb") as fh:
-            write(fh)
-            fh.flush()  # readable after a kill; no fsync (costly, only for power loss)
+        yield tmp
         os.replace(tmp, path)
     except OSError as exc:
         with contextlib.suppress(OSError):
@@ -307,18 +314,9 @@ class ResultWriter:
             cells=[("quad", self.problem.mesh.elements)],
             point_data={"displacement": data["displacement"], "potential": data["potential"]},
         )
-        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.vtu")
-        try:
+        # meshio picks the format by the suffix: the temporary name keeps .vtu
+        with replaced_atomically(path, path.with_name(f"{path.stem}.{os.getpid()}.tmp.vtu")) as tmp:
             mesh.write(str(tmp))
-            os.replace(tmp, path)
-        except OSError as exc:
-            with contextlib.suppress(OSError):
-                tmp.unlink(missing_ok=True)
-            raise os_error(path, exc) from exc
-        except BaseException:
-            with contextlib.suppress(OSError):
-                tmp.unlink(missing_ok=True)
-            raise
 
     def write_series_frame(self, t: float, x: np.ndarray) -> None:
         """One frame of a ParaView time series (series/frame_XXXXX.vtu + series.pvd)."""
