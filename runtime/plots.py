@@ -46,15 +46,24 @@ def contour_plots(problem: Problem, x: np.ndarray, out_dir: Path, title: str) ->
         pos = np.zeros((2,) + grid.shape)
         for c in range(2):
             pos[c] = _grid(problem, data["position"][:, c] - problem.mesh.origin[c])[2]
-        levels = 20 if np.ptp(values) > 1e-14 * max(np.abs(values).max(), 1e-300) else 2
-        cs = ax.contourf(pos[0], pos[1], grid, levels=levels, cmap=cmap)
-        fig.colorbar(cs, ax=ax, label=label)
+        # a field uniform to the Newton tolerance (1e-10 of its size) is drawn uniform: its
+        # round-off ripple would otherwise fill the colour scale (paper-4.1's potential)
+        uniform = np.ptp(values) <= 1e-10 * max(np.abs(values).max(), 1e-300)
+        if uniform:  # one colour, the value in the title, no colour bar
+            mean = float(np.mean(values))
+            half = 1e-3 * max(abs(mean), 1e-300)
+            ax.contourf(pos[0], pos[1], np.full_like(grid, mean), levels=[mean - half, mean + half],
+                        cmap=cmap)
+        else:
+            cs = ax.contourf(pos[0], pos[1], grid, levels=20, cmap=cmap)
+            fig.colorbar(cs, ax=ax, label=label)
         ax.plot(pos[0], pos[1], color="k", lw=0.3)
         ax.plot(pos[0].T, pos[1].T, color="k", lw=0.3)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        ax.set_title(label.split(" (")[0])
+        name, unit = label.split(" (")
+        ax.set_title(f"{name} = {np.mean(values):.6g} {unit[:-1]} (uniform)" if uniform else name)
     fig.suptitle(title)
     fig.tight_layout()
     path = Path(out_dir) / "contours.png"
