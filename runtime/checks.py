@@ -348,6 +348,7 @@ class EnergyAudit:
                              if problem.voltage_dofs else np.zeros(0, dtype=int))
         self.varying = [i for i, load in enumerate(problem.scene.loads)
                         if load.is_time_varying and i in problem.load_vectors]
+        self._last: tuple[float, dict[str, float]] | None = None  # (t, parts) last evaluated
 
     # -- state for checkpoints
     def to_dict(self) -> dict:
@@ -361,6 +362,13 @@ class EnergyAudit:
         self.scale, self.d_min = float(data["scale"]), float(data["d_min"])
         r = data.get("reaction")
         self.reaction = None if r is None else np.asarray(r, dtype=float)
+
+    def parts_at(self, x: np.ndarray, v: np.ndarray, t: float) -> dict[str, float]:
+        """``parts`` of the state at ``t``, reused when the audit has just evaluated them
+        (a dynamic run's energy output at a step the audit checked)."""
+        if self._last is not None and self._last[0] == t:
+            return self._last[1]
+        return self.parts(x, v, t)
 
     def parts(self, x: np.ndarray, v: np.ndarray, t: float) -> dict[str, float]:
         """T and each part of Π at (x, v, t)."""
@@ -385,6 +393,7 @@ class EnergyAudit:
 
     def start(self, x: np.ndarray, v: np.ndarray, lam: np.ndarray, t: float) -> None:
         self.e0 = self.parts(x, v, t)
+        self._last = (t, self.e0)
         if self.voltage_dofs.size:
             self.reaction = self._reaction(x, lam, t)
 
@@ -413,6 +422,7 @@ class EnergyAudit:
         self.work += dw
         self.work_abs += abs(dw)
         parts = self.parts(x, v, t)
+        self._last = (t, parts)
         energy = sum(parts.values())
         if not np.isfinite(energy):
             return "energy audit: the energy is not finite"

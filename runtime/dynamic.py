@@ -370,16 +370,20 @@ class _Integrator:
         return (x, v, vdot, a_new, lam), it
 
 
-def _energies(problem: Problem, M, x, v, x0, scales) -> dict[str, float]:
-    kinetic = 0.5 * float(v @ (M @ v))
+def _energies(problem: Problem, parts: dict[str, float]) -> dict[str, float]:
+    """The reported energies (FORMULATION §8) from the energy audit's parts of the state:
+    kinetic, gravity (measured from the initial position), elastic (membrane + bending),
+    electric stored energy (U_e = −H_d), and their total."""
+    kinetic = parts["kinetic"]
     grav = 0.0
-    for i, vec in problem.load_vectors.items():
+    for i in problem.load_vectors:
         if problem.scene.loads[i].kind == "gravity":
-            grav += scales[i] * float(vec @ (x - x0))
-    e = problem.energies(x)
-    total = kinetic + grav + e["elastic"] + e["electric"]
-    return {"kinetic": kinetic, "gravity": grav, "elastic": e["elastic"],
-            "electric": e["electric"], "total": total}
+            grav += parts[f"load.{i}"]
+    elastic = parts.get("membrane", 0.0) + parts.get("bending", 0.0)
+    electric = -parts.get("dielectric", 0.0)
+    total = kinetic + grav + elastic + electric
+    return {"kinetic": kinetic, "gravity": grav, "elastic": elastic, "electric": electric,
+            "total": total}
 
 
 def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
@@ -452,7 +456,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
         result.lam.append(lam.copy())
         result.probes.append(problem.probe_values(x))
         if want_energy:
-            e = _energies(problem, integ.M, x, v, x_init, problem.load_scales(1.0, t))
+            e = _energies(problem, audit.parts_at(x, v, t))
             for k, val in e.items():
                 result.energy.setdefault(k, []).append(val)
 

@@ -34,8 +34,8 @@ from .scene import Load, Scene
 
 #: a node's mechanical coordinates along the normal (uz, rx_z, ry_z): the in-plane model's
 #: eliminated unknowns
-OUT_OF_PLANE_COMPONENTS = catalog.OUT_OF_PLANE["mechanical"]
-OUT_OF_PLANE = tuple(catalog.FIELDS["mechanical"].index(c) for c in OUT_OF_PLANE_COMPONENTS)
+OUT_OF_PLANE = tuple(catalog.FIELDS["mechanical"].index(c)
+                     for c in catalog.OUT_OF_PLANE["mechanical"])
 
 
 # elements per kernel call when K is assembled, so that a chunk's K (64 × 48² doubles for 4.1,
