@@ -19,7 +19,7 @@ $(BIN)/python:
 # Editable install with the codegen and dev extras (EXTRAS); compiles generated/*.c (cffi).
 $(STAMP): $(BIN)/python pyproject.toml setup.py runtime/_build.py $(GENERATED)
 	$(BIN)/python -m pip install -q --no-build-isolation -e ".[$(EXTRAS)]"
-	@$(BIN)/python -c "from piezoancf.kernels import load_backend as b; print('piezoancf kernels:', b().reason)"
+	@$(BIN)/python -c "from piezoancf.fem.kernels import load_backend as b; print('piezoancf kernels:', b().reason)"
 	@touch $(STAMP)
 
 build: $(STAMP)
@@ -28,10 +28,10 @@ demo: $(STAMP)
 	$(BIN)/piezoancf run paper-4.1 --out results/paper-4.1
 
 # mypy checks the public API modules (the rest of the runtime is typed but not yet mypy-clean)
-PUBLIC_API := runtime/__init__.py runtime/model.py runtime/results.py
+PUBLIC_API := runtime/__init__.py runtime/scene/model.py runtime/io/results.py
 
 test: $(STAMP)
-	$(BIN)/ruff check codegen runtime tests
+	$(BIN)/ruff check codegen runtime tools tests bench
 	$(BIN)/mypy --follow-imports=silent --ignore-missing-imports $(PUBLIC_API)
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
@@ -62,7 +62,7 @@ paper: $(STAMP)
 	$(BIN)/piezoancf paper --out results/paper
 
 lint: $(STAMP)
-	$(BIN)/ruff check codegen runtime tests
+	$(BIN)/ruff check codegen runtime tools tests bench
 
 clean:
 	rm -rf $(VENV) build *.egg-info results runtime/_kernels*.so runtime/_kernels.c

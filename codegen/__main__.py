@@ -17,9 +17,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true",
                         help="regenerate in memory and compare with the output folder")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder")
+    parser.add_argument("--only", metavar="KERNELS",
+                        help="comma-separated kernels to derive: a partial folder for tests "
+                             "and experiments (never for generated/)")
     args = parser.parse_args(argv)
+    only = None if args.only is None else [k for k in args.only.split(",") if k]
+    if only is not None and args.out.resolve() == DEFAULT_OUT.resolve():
+        parser.error("--only writes a partial catalog: give --out another folder")
     start = time.perf_counter()
-    files = render_all()
+    files = render_all(only)
     if args.check:
         stale = stale_files(files, args.out)
         if stale:

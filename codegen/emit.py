@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Collection
 from pathlib import Path
 
 import jinja2
@@ -142,6 +143,8 @@ def _shape_context() -> dict:
         "mass": mass_entries,
         "area": [numpy_code(e) for e in shape.area_vector()],
         "edges": edges,
+        "edge_slopes": [(name, [(r, k, numpy_code(e)) for r, k, e in entries])
+                        for name, entries in shape.edge_slope_tables().items()],
     }
 
 
@@ -155,6 +158,7 @@ def _catalog_context() -> dict:
         "nodal_slots": fields.NODAL_SLOTS,
         "fields": {name: fields.components(name) for name in fields.FIELDS},
         "out_of_plane": {name: fields.out_of_plane(name) for name in fields.FIELDS},
+        "time_order": fields.TIME_ORDER,
         "along": {d: {k: v for name in fields.FIELDS for k, v in fields.along(name, d).items()}
                   for d in ("x", "y")},
         "physics": PHYSICS,
@@ -165,10 +169,21 @@ def _catalog_context() -> dict:
     }
 
 
-def render_all() -> dict[str, str]:
-    """Every generated file's text, by file name (the manifest included)."""
+def render_all(only: Collection[str] | None = None) -> dict[str, str]:
+    """Every generated file's text, by file name (the manifest included).
+
+    ``only``: the kernels to derive (by name), for a partial generated folder in tests and
+    experiments; the catalog then lists only those kernels (never committed).
+    """
     env = _environment()
-    derived = [derive(effect) for effect in (*EFFECTS, *FUSED)]
+    kernels = (*EFFECTS, *FUSED)
+    if only is not None:
+        unknown = set(only) - {k.NAME for k in kernels}
+        if unknown:
+            raise ValueError(f"unknown kernel(s) {sorted(unknown)}; codegen has "
+                             f"{', '.join(k.NAME for k in kernels)}")
+        kernels = tuple(k for k in kernels if k.NAME in only)
+    derived = [derive(effect) for effect in kernels]
     signature = codegen_signature()
     # the element's sizes for the templates: shape functions, mechanical unknowns (e_P)
     common = {"banner": BANNER, "abi": ABI_VERSION, "signature": signature,

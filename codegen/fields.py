@@ -20,6 +20,11 @@ FIELDS: dict[str, dict[str, tuple[str, ...]]] = {
     "electric": {"vector": (), "slots": ("phi", "phi_x", "phi_y")},
 }
 
+#: the highest time derivative of each field in its equations: the position carries inertia
+#: (2: a differential unknown, with Newmark relations in dynamics); the potential obeys
+#: Gauss's law without one (0: algebraic, solved at every instant like a multiplier)
+TIME_ORDER: dict[str, int] = {"mechanical": 2, "electric": 0}
+
 
 def components(field: str) -> tuple[str, ...]:
     """A node's coordinates of ``field``, in storage order: for the position ``ux, uy, uz``

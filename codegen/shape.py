@@ -100,6 +100,28 @@ def edge_vectors() -> dict[str, list[sp.Expr]]:
     return out
 
 
+def edge_slope_tables() -> dict[str, list[tuple[int, int, sp.Expr]]]:
+    """The edge moment's kinematics on each element edge, as shape-table entries
+    (row, shape function, expression in ξ, η): the slope perpendicular to the edge (r_x on
+    the ξ = const edges, row s_x; r_y on the η = const edges, row s_y) interpolated
+    linearly along the edge from the two edge nodes' own slope coordinates.
+
+    The element's own s_x on the edge ξ = 1 also weighs the opposite nodes' r_y (the ANCF
+    plate has no r_xy, so its slopes are not conforming along an edge); integrated against
+    the moment's rotation, that coupling warps a one-element-wide loaded edge (measured:
+    ±0.064 in r_y,z at one turn on 16×1, 1.26 % tip error at two turns). The nodal slopes
+    carry the rotation exactly, and a rigid rotation stays exact.
+    """
+    out = {}
+    for name, (fixed, value, running, _) in EDGES.items():
+        axis = 0 if fixed is xi else 1  # the fixed coordinate's index in a node's (ξ, η)
+        slot = 1 + axis  # per node: value, d/dx, d/dy; the slope across the edge
+        ends = sorted((k for k, node in enumerate(NODES) if node[axis] == value),
+                      key=lambda k: NODES[k][1 - axis])
+        out[name] = [(slot, 3 * ends[0] + slot, 1 - running), (slot, 3 * ends[1] + slot, running)]
+    return out
+
+
 def gauss_legendre(n: int) -> tuple[list[float], list[float]]:
     """Points and weights of the n-point Gauss–Legendre rule on [0, 1]."""
     x = sp.Symbol("x")

@@ -4,7 +4,7 @@ Catalogue of the generated effect kernels, read by the runtime (both backends).
 """
 
 ABI_VERSION = 2
-SIGNATURE = "c1df68113377a8a0"
+SIGNATURE = "d356a969fc7883cd"
 
 #: nodes of an element, and shape functions (per node: the value and ∂/∂x, ∂/∂y)
 NODES_PER_ELEMENT = 4
@@ -21,6 +21,12 @@ FIELDS = {
 OUT_OF_PLANE = {
     "mechanical": ('uz', 'rx_z', 'ry_z'),
     "electric": (),
+}
+
+#: each field's highest time derivative: 2 differential (inertia), 1 first order, 0 algebraic
+TIME_ORDER = {
+    "mechanical": 2,
+    "electric": 0,
 }
 
 #: each value coordinate's derivative along x and along y (the nodal slopes)

@@ -194,3 +194,29 @@ def edge_vector(edge, l, w):
     if edge == "xi0":
         return numpy.array([(0.5)*w, 0, (0.08333333333333333)*(w*w), 0, 0, 0, 0, 0, 0, (0.5)*w, 0, -0.08333333333333333*(w*w)])
     raise ValueError(f"unknown edge {edge!r}")
+
+
+def edge_slope_table(edge, xi, eta):
+    """The edge moment's table along an element edge, shape (n, 6, 12): the slope across
+    the edge (row s_x on "xi0"/"xi1", s_y on "eta0"/"eta1") interpolated linearly from the
+    edge nodes' own slope coordinates (codegen/shape.py says why)."""
+    xi = numpy.asarray(xi, dtype=float)
+    eta = numpy.asarray(eta, dtype=float)
+    out = numpy.zeros(xi.shape + (6, 12))
+    if edge == "eta0":
+        out[..., 2, 2] = 1 - xi
+        out[..., 2, 5] = xi
+        return out
+    if edge == "xi1":
+        out[..., 1, 4] = 1 - eta
+        out[..., 1, 7] = eta
+        return out
+    if edge == "eta1":
+        out[..., 2, 11] = 1 - xi
+        out[..., 2, 8] = xi
+        return out
+    if edge == "xi0":
+        out[..., 1, 1] = 1 - eta
+        out[..., 1, 10] = eta
+        return out
+    raise ValueError(f"unknown edge {edge!r}")

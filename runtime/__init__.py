@@ -17,11 +17,11 @@ or load one: ``pz.load_scene("paper-4.1").solve_static()``.
 
 from __future__ import annotations
 
-from . import materials
 from .errors import PiezoError, SceneError, SolveError
-from .materials import PVDF, Material
-from .model import Model, load_scene, loads
-from .results import Result
+from .io.results import Result
+from .scene import materials
+from .scene.materials import PVDF, Material
+from .scene.model import Model, load_scene, loads
 
 __version__ = "0.1.0"
 

@@ -16,7 +16,7 @@ EXIT_INTERRUPTED = 130
 
 
 def _scene(args: argparse.Namespace):
-    from .scene import load_scene_file
+    from .scene.schema import load_scene_file
 
     return load_scene_file(args.scene, args.set or ())
 
@@ -24,7 +24,7 @@ def _scene(args: argparse.Namespace):
 def cmd_run(args: argparse.Namespace) -> int:
     import os
 
-    from .run import run_scene
+    from .io.run import run_scene
 
     scene = _scene(args)
     if args.resume and args.out and os.path.abspath(args.out) != os.path.abspath(args.resume):
@@ -43,7 +43,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    from .scene import load_scene_file, packaged_scenes
+    from .scene.schema import load_scene_file, packaged_scenes
 
     for name, path in packaged_scenes().items():
         scene = load_scene_file(path)
@@ -52,8 +52,8 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def cmd_explain(args: argparse.Namespace) -> int:
-    from .kernels import EFFECT_INFO
-    from .problem import Problem
+    from .fem.assembly import Problem
+    from .fem.kernels import EFFECT_INFO
 
     scene = _scene(args)
     problem = Problem(scene, args.backend)
@@ -78,7 +78,7 @@ def cmd_explain(args: argparse.Namespace) -> int:
               "16×1, 0.23 % on 16×2); use at least two elements across any direction that "
               "carries large bending")
     print("effects:")
-    from .effects import ORDER
+    from .physics.effects import ORDER
 
     for effect in ORDER:
         mark = "+" if effect in plan.effects else "-"
@@ -110,9 +110,9 @@ def cmd_explain(args: argparse.Namespace) -> int:
 
 
 def _explain_supports(problem) -> None:
-    """What each [[bc]] holds, node by node (see piezoancf.supports)."""
-    from .mesh import describe
-    from .supports import COORDINATES, held_coordinates
+    """What each [[bc]] holds, node by node (see piezoancf.fem.supports)."""
+    from .fem.mesh import describe
+    from .fem.supports import COORDINATES, held_coordinates
 
     for i, bc in enumerate(problem.scene.bcs):
         nodes = problem.mesh.select_nodes(bc.at, f"bc.{i}.at")
@@ -146,7 +146,7 @@ def _predicted_cost(problem, kernels) -> float | None:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    from .study import parse_vary, run_study
+    from .tools.study import parse_vary, run_study
 
     reference = args.reference or None
     if reference and len(reference) == 1 and "=" not in reference[0]:
@@ -157,7 +157,7 @@ def cmd_study(args: argparse.Namespace) -> int:
                        quantities=args.error_of)
     out = Path(args.out) if args.out else Path("results") / f"study-{result.scene}"
     paths = result.write(out)
-    from .study import markdown
+    from .tools.study import markdown
 
     print(markdown(result))
     print("written: " + ", ".join(str(p) for p in paths))
@@ -165,7 +165,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import run_bench
+    from .tools.bench import run_bench
 
     run_bench(args.what, Path(args.json) if args.json else None, with_codegen=args.codegen,
               plot=Path(args.plot) if args.plot else None)
@@ -173,7 +173,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
-    from .paper import run_paper
+    from .tools.paper import run_paper
 
     run_paper(Path(args.out), quick=args.quick)
     return 0
@@ -266,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"piezoancf: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except SolveError as exc:
-        from .run import RunInterrupted
+        from .io.run import RunInterrupted
 
         if isinstance(exc, RunInterrupted):
             print(f"piezoancf: {exc}", file=sys.stderr)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from piezoancf.kernels import EFFECT_INFO
+from piezoancf.fem.kernels import EFFECT_INFO
 
 L, W_ = 0.1, 0.05  # element size (m): deliberately not square
 H = 1e-3

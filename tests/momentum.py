@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from piezoancf.problem import Problem
-from piezoancf.quadrature import area_rule
+from piezoancf.fem.assembly import Problem
+from piezoancf.fem.quadrature import area_rule
 
 
 def centre_of_mass(problem: Problem, x: np.ndarray) -> np.ndarray:

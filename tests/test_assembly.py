@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import piezoancf as pz
-from piezoancf import problem as problem_module
-from piezoancf.kernels import Backend
-from piezoancf.problem import Problem
-from piezoancf.scene import load_scene_file
+from piezoancf.fem import assembly as problem_module
+from piezoancf.fem.assembly import Problem
+from piezoancf.fem.kernels import Backend
+from piezoancf.scene.schema import load_scene_file
 
 
 def coupled_problem() -> Problem:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from piezoancf.cli import EXIT_BAD_INPUT, EXIT_SOLVE_FAILED, main
-from piezoancf.materials import PVDF
+from piezoancf.scene.materials import PVDF
 
 
 def test_run_writes_the_contracted_summary_and_files(tmp_path, capsys):

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from piezoancf.kernels import GENERATED_DIR, BackendError, check_generated_files, load_backend
+from piezoancf.fem.kernels import GENERATED_DIR, BackendError, check_generated_files, load_backend
 
 
 def test_manifest_hashes_match_the_files():
@@ -21,7 +21,7 @@ def test_manifest_detects_an_edit(tmp_path, monkeypatch):
     copy = tmp_path / "generated"
     shutil.copytree(GENERATED_DIR, copy)
     (copy / "membrane.c").write_text((copy / "membrane.c").read_text().replace("0.5", "0.4", 1))
-    import piezoancf.kernels as kernels
+    import piezoancf.fem.kernels as kernels
 
     monkeypatch.setattr(kernels, "GENERATED_DIR", copy)
     assert kernels.check_generated_files() == ["membrane.c"]
@@ -72,7 +72,7 @@ def test_generated_c_compiles_with_all_warnings_as_errors(tmp_path):
 
 
 def test_backend_c_missing_is_a_clear_error(monkeypatch):
-    import piezoancf.kernels as kernels
+    import piezoancf.fem.kernels as kernels
 
     def missing():
         raise BackendError("the C kernels are not built (test)")

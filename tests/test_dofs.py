@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from piezoancf.dofs import ALL_COMPONENTS, DofMap
-from piezoancf.effects import ORDER
+from piezoancf.fem.dofs import ALL_COMPONENTS, DofMap
+from piezoancf.fem.mesh import PlateMesh
 from piezoancf.generated import catalog
-from piezoancf.materials import EPSILON_0, PVDF
-from piezoancf.mesh import PlateMesh
-from piezoancf.scene import EFFECTS, Plate
+from piezoancf.physics.effects import ORDER
+from piezoancf.scene.materials import EPSILON_0, PVDF
+from piezoancf.scene.schema import EFFECTS, Plate
 
 MESH = PlateMesh.from_plate(Plate(length=0.2, width=0.1, thickness=1e-3, mesh=(3, 2)))
 

@@ -16,7 +16,10 @@ import scipy.linalg as sla
 import tomllib
 from momentum import centre_accelerations, plate_mass
 
-from piezoancf.dynamic import (
+from piezoancf.errors import SolveError
+from piezoancf.fem.assembly import Problem
+from piezoancf.scene.schema import DynamicSettings, load_scene_dict, load_scene_file, resolve_scene_path
+from piezoancf.solvers.genalpha import (
     _Integrator,
     _NewtonFailed,
     _scaling,
@@ -26,10 +29,8 @@ from piezoancf.dynamic import (
     mass_matrix,
     solve_dynamic,
 )
-from piezoancf.errors import SolveError
-from piezoancf.problem import Problem
-from piezoancf.scene import DynamicSettings, load_scene_dict, load_scene_file, resolve_scene_path
-from piezoancf.static import solve_static
+from piezoancf.solvers.newton import MAX_CUTS
+from piezoancf.solvers.static import solve_static
 
 # ----------------------------------------------------------------------------- helpers
 ELASTIC = {"young": 1e7, "poisson": 0.0, "density": 1000.0}
@@ -488,5 +489,5 @@ def test_failure_raises_solve_error_after_passing_finished_steps(monkeypatch) ->
         solve_dynamic(problem, on_step=seen.append, progress=False)
     assert [s.index for s in seen] == [1, 2, 3]
     assert "t = 0.003 s to 0.004 s" in str(info.value) and "injected failure" in str(info.value)
-    assert "10 halvings" in str(info.value)
+    assert f"{MAX_CUTS} halvings" in str(info.value)
     assert info.value.result.steps == 3

@@ -13,14 +13,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from piezoancf.checks import OutOfPlaneStability
-from piezoancf.dynamic import solve_dynamic
-from piezoancf.effects import EFFECTS, UNKNOWN_GROUPS, plan_effects
 from piezoancf.errors import SceneError
-from piezoancf.kernels import EFFECT_INFO
-from piezoancf.problem import Problem
-from piezoancf.scene import load_scene_dict, load_scene_file, packaged_scenes
-from piezoancf.static import solve_static
+from piezoancf.fem.assembly import Problem
+from piezoancf.fem.kernels import EFFECT_INFO
+from piezoancf.physics.effects import EFFECTS, UNKNOWN_GROUPS, plan_effects
+from piezoancf.scene.schema import load_scene_dict, load_scene_file, packaged_scenes
+from piezoancf.solvers.checks import OutOfPlaneStability
+from piezoancf.solvers.genalpha import solve_dynamic
+from piezoancf.solvers.static import solve_static
 
 ALL_FOUR = 'effects=["membrane","bending","piezo","dielectric"]'
 NODES_6X6 = 7 * 7  # 49

@@ -19,14 +19,14 @@ from momentum import impulse_balance_error
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from piezoancf.checks import gauss_normals, rigid_body_modes
-from piezoancf.dynamic import solve_dynamic
 from piezoancf.errors import SolveError
-from piezoancf.materials import PVDF
-from piezoancf.problem import Problem
-from piezoancf.run import run_scene
-from piezoancf.scene import load_scene_dict, load_scene_file
-from piezoancf.static import solve_static
+from piezoancf.fem.assembly import Problem
+from piezoancf.io.run import run_scene
+from piezoancf.scene.materials import PVDF
+from piezoancf.scene.schema import load_scene_dict, load_scene_file
+from piezoancf.solvers.checks import gauss_normals, rigid_body_modes
+from piezoancf.solvers.genalpha import solve_dynamic
+from piezoancf.solvers.static import solve_static
 
 # the roll-up strip (hard-rollup.toml): L = 1, b = 0.1, h = 0.01, E = 1e7, nu = 0
 L_STRIP, B_STRIP, E_STRIP = 1.0, 0.1, 1.0e7

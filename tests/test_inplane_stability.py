@@ -23,13 +23,13 @@ from scipy.optimize import brentq
 from scipy.special import ellipk
 
 import piezoancf as pz
-from piezoancf.checks import OutOfPlaneStability
 from piezoancf.cli import EXIT_SOLVE_FAILED, main
-from piezoancf.dynamic import solve_dynamic
-from piezoancf.materials import PVDF
-from piezoancf.problem import OUT_OF_PLANE, Problem
-from piezoancf.scene import load_scene_dict
-from piezoancf.static import solve_static
+from piezoancf.fem.assembly import OUT_OF_PLANE, Problem
+from piezoancf.scene.materials import PVDF
+from piezoancf.scene.schema import load_scene_dict
+from piezoancf.solvers.checks import OutOfPlaneStability
+from piezoancf.solvers.genalpha import solve_dynamic
+from piezoancf.solvers.static import solve_static
 
 YOUNG, DENSITY = 1.0e7, 1000.0
 LENGTH, WIDTH, THICK = 1.0, 0.1, 0.01

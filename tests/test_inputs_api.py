@@ -11,10 +11,10 @@ import pytest
 
 import piezoancf as pz
 from piezoancf import cli
-from piezoancf.dynamic import solve_dynamic
-from piezoancf.problem import Problem, setup_memory
-from piezoancf.scene import load_scene_dict, load_scene_file
-from piezoancf.study import run_study
+from piezoancf.fem.assembly import Problem, setup_memory
+from piezoancf.scene.schema import load_scene_dict, load_scene_file
+from piezoancf.solvers.genalpha import solve_dynamic
+from piezoancf.tools.study import run_study
 
 
 def bad(capsys, *argv: str) -> str:
@@ -70,7 +70,7 @@ def test_explain_on_the_largest_mesh_refuses_with_the_estimate(capsys, monkeypat
     # the estimate against what the machine has; a machine with 10 TB would build it
     need = setup_memory(1000 * 1000, 48)
     assert need > 50e9  # ~94 GB: more than this project's machines have
-    monkeypatch.setattr("piezoancf.problem.available_memory", lambda: int(need // 4))
+    monkeypatch.setattr("piezoancf.fem.assembly.available_memory", lambda: int(need // 4))
     line = bad(capsys, "explain", "paper-4.1", "--set", "plate.mesh=[1000,1000]")
     assert "plate.mesh" in line and f"{need / 1e9:.3g} GB" in line and "coarser mesh" in line
 

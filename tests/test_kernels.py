@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from kernel_states import PARAMS, PVDF, W_, H, L, affine_state, reference_state, rotation, states
-from piezoancf.kernels import EFFECT_INFO, load_backend
-from piezoancf.quadrature import area_rule, edge_rule
+from piezoancf.fem.kernels import EFFECT_INFO, load_backend
+from piezoancf.fem.quadrature import area_rule, edge_rule
 
 EFFECTS = list(EFFECT_INFO)
 AREA_EFFECTS = [e for e in EFFECTS if e != "edge_moment" and not EFFECT_INFO[e].fused]

@@ -9,12 +9,12 @@ import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
 import piezoancf as pz
-from piezoancf import linear
-from piezoancf.dynamic import alpha_parameters, iteration_matrix
 from piezoancf.errors import SceneError
-from piezoancf.linear import RETRY_AFTER, LinearSolver, SingularMatrix, pardiso_available
-from piezoancf.problem import Problem
-from piezoancf.scene import load_scene_file
+from piezoancf.fem.assembly import Problem
+from piezoancf.la import linear
+from piezoancf.la.linear import RETRY_AFTER, LinearSolver, SingularMatrix, pardiso_available
+from piezoancf.scene.schema import load_scene_file
+from piezoancf.solvers.genalpha import alpha_parameters, iteration_matrix
 
 
 def plate_problem(n: int, clamp: bool = True, joint: bool = False) -> Problem:
@@ -215,7 +215,7 @@ def test_pardiso_does_not_solve_the_singular_plate() -> None:
 def test_scaled_upper_triangle_in_c_and_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
     """The scaled upper triangle and the asymmetry the Cholesky/PARDISO paths read, from the
     C helper and from its numpy route, against scipy's triu of D A D."""
-    from piezoancf import kernels
+    from piezoancf.fem import kernels
 
     problem, jac, _ = pendulum_matrix(4)  # multiplier rows: diagonals the CSR lacks
     jac.sort_indices()

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from piezoancf.errors import PiezoError, SceneError
-from piezoancf.materials import EPSILON_0, MATERIALS, PVDF, Material, get_material
+from piezoancf.scene.materials import EPSILON_0, MATERIALS, PVDF, Material, get_material
 
 E, NU = 2.0e9, 0.29
 D31, D32, D33, EPS_R = 23e-12, 3e-12, -33e-12, 12.0

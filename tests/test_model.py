@@ -7,9 +7,9 @@ import pytest
 
 import piezoancf as pz
 from piezoancf import loads
-from piezoancf.problem import Problem
-from piezoancf.scene import Selection, load_scene_file
-from piezoancf.static import solve_static
+from piezoancf.fem.assembly import Problem
+from piezoancf.scene.schema import Selection, load_scene_file
+from piezoancf.solvers.static import solve_static
 
 DESCRIPTION = "charge-driven in-plane deformation of a corner-clamped PVDF patch"
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from piezoancf.problem import Problem
-from piezoancf.scene import load_scene_file
+from piezoancf.fem.assembly import Problem
+from piezoancf.scene.schema import load_scene_file
 
 TOL = 1e-10
 

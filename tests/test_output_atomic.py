@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from piezoancf.output import atomic_write
+from piezoancf.io.output import atomic_write
 
 
 def test_interrupted_write_leaves_neither_file_nor_tmp(tmp_path: Path) -> None:

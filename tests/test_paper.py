@@ -7,11 +7,11 @@ import csv
 import numpy as np
 import pytest
 
-from piezoancf.materials import PVDF
-from piezoancf.paper import main, run_paper
-from piezoancf.problem import Problem
-from piezoancf.scene import load_scene_file
-from piezoancf.static import solve_static
+from piezoancf.fem.assembly import Problem
+from piezoancf.scene.materials import PVDF
+from piezoancf.scene.schema import load_scene_file
+from piezoancf.solvers.static import solve_static
+from piezoancf.tools.paper import main, run_paper
 
 FILES = ("table2_convergence.csv", "table2_convergence.png", "table3_charge_sweep.csv",
          "fig5_charge_sweep.png", "fig6_large_charge.csv", "fig6_large_charge.png",

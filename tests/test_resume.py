@@ -20,12 +20,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from piezoancf.checkpoint import read_checkpoint
-from piezoancf.dynamic import solve_dynamic
 from piezoancf.errors import SolveError
-from piezoancf.problem import Problem
-from piezoancf.run import run_scene
-from piezoancf.scene import load_scene_file
+from piezoancf.fem.assembly import Problem
+from piezoancf.io.run import run_scene
+from piezoancf.scene.schema import load_scene_file
+from piezoancf.solvers.checkpoint import read_checkpoint
+from piezoancf.solvers.genalpha import solve_dynamic
 
 # a small PVDF pendulum (paper-4.4 on a 3×3 mesh): electric unknowns, a multiplier joint
 SCENE = """
@@ -198,7 +198,8 @@ def test_nan_residual_is_cut_and_recovers(scene_file: Path, monkeypatch):
     clean = solve_dynamic(Problem(scene), progress=False)
     _poison(monkeypatch, lambda n: n in (30, 31))  # two poisoned evaluations mid-run
     result = solve_dynamic(Problem(scene), progress=False)
-    assert result.converged and result.cuts >= 1
+    # a non-finite trial point is halved by the line search, or its step cut
+    assert result.converged and result.cuts + result.backtracks >= 1
     assert all(np.all(np.isfinite(x)) for x in result.x)
     # the cut steps land on the same nominal grid and agree with the clean run closely
     problem = Problem(scene)

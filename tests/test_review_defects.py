@@ -13,11 +13,11 @@ import pytest
 
 import piezoancf as pz
 from piezoancf.cli import EXIT_BAD_INPUT, main
-from piezoancf.effects import plan_effects
 from piezoancf.errors import SceneError
-from piezoancf.problem import Problem
-from piezoancf.scene import load_scene_dict, load_scene_file
-from piezoancf.static import solve_static
+from piezoancf.fem.assembly import Problem
+from piezoancf.physics.effects import plan_effects
+from piezoancf.scene.schema import load_scene_dict, load_scene_file
+from piezoancf.solvers.static import solve_static
 
 L = 0.1  # plate size (m), square
 TRACTION = 1.0e6  # Pa on the edge x = L, in-plane

@@ -26,11 +26,11 @@ from hypothesis import HealthCheck, given, settings
 
 import piezoancf as pz
 from piezoancf import cli, loads
-from piezoancf.dynamic import solve_dynamic
 from piezoancf.errors import PiezoError, SolveError
-from piezoancf.problem import Problem
-from piezoancf.scene import EFFECTS, load_scene_dict
-from piezoancf.static import solve_static
+from piezoancf.fem.assembly import Problem
+from piezoancf.scene.schema import EFFECTS, load_scene_dict
+from piezoancf.solvers.genalpha import solve_dynamic
+from piezoancf.solvers.static import solve_static
 
 L = 0.1  # m, the generated plates' length and width
 EDGES = [{"x": 0.0}, {"x": L}, {"y": 0.0}, {"x": [0.0, 0.05]}]

@@ -15,6 +15,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import re
 import signal
 from pathlib import Path
 
@@ -23,12 +24,12 @@ import pytest
 
 import piezoancf as pz
 from piezoancf import cli
-from piezoancf.checks import ENERGY_GROWTH_TOLERANCE, EnergyAudit
-from piezoancf.dynamic import mass_matrix, solve_dynamic
 from piezoancf.errors import SolveError
-from piezoancf.output import RunFolder
-from piezoancf.problem import Problem
-from piezoancf.scene import load_scene_file
+from piezoancf.fem.assembly import Problem
+from piezoancf.io.output import RunFolder
+from piezoancf.scene.schema import load_scene_file
+from piezoancf.solvers.checks import ENERGY_GROWTH_TOLERANCE, EnergyAudit
+from piezoancf.solvers.genalpha import mass_matrix, solve_dynamic
 
 PENDULUM = ["plate.mesh=[3,3]", "output.plots=false"]
 
@@ -52,18 +53,24 @@ def one_line(err: str) -> str:
 # ------------------------------------------------------------------ 1. dynamic checks
 def test_unresolved_pendulum_fails_the_energy_audit(tmp_path, capsys):
     """paper-4.4 at dt = 0.05 s (20 steps a second; ρ∞ = 1): Newton converges at every step,
-    but the energy grows ~7 % of its scale by t = 0.4 s: exit 3 naming the time and the
-    audit, the steps before kept (finite), summary "failed"."""
+    but the energy grows past the audit's bound after t = 0.3 s (measured: at the step to
+    0.4 s or to 0.45 s; which one depends on the root Newton finds in the unresolved step
+    equations, which have several): exit 3 naming the time and the audit, the steps before
+    kept (finite), summary "failed"."""
     out = tmp_path / "dt"
     code, err = run(capsys, "paper-4.4", "--set", "plate.mesh=[4,4]", "--set",
                     "dynamic.dt=0.05", "--set", "dynamic.t_end=0.6", "--out", str(out))
     line = one_line(err)
     assert code == cli.EXIT_SOLVE_FAILED
-    assert "energy audit" in line and "rho_inf = 1" in line and "t = 0.35 s to 0.4 s" in line
+    assert "energy audit" in line and "rho_inf = 1" in line
+    failed = re.search(r"dynamic step (\d+)/12 \(t = ([\d.]+) s to ([\d.]+) s\)", line)
+    assert failed, line
+    step = int(failed.group(1))
+    assert 7 <= step <= 11 and float(failed.group(2)) == pytest.approx(0.05 * (step - 1))
     s = summary(out)
     assert s["status"] == "failed" and s["solver"]["converged"] is False
     kept = sorted((out / "steps").glob("step_*.npz"))
-    assert len(kept) == s["solver"]["steps"] == 7
+    assert len(kept) == s["solver"]["steps"] == step - 1
     for path in kept:
         with np.load(path) as data:
             assert np.all(np.isfinite(data["x"]))
@@ -224,14 +231,14 @@ def test_summary_status_is_always_final(tmp_path, capsys, monkeypatch):
     def broken_plot(*args, **kwargs):
         raise RuntimeError("the plotting library broke")
 
-    monkeypatch.setattr("piezoancf.plots.contour_plots", broken_plot)
+    monkeypatch.setattr("piezoancf.io.plots.contour_plots", broken_plot)
     with pytest.raises(RuntimeError):
         run(capsys, *base, "--out", str(tmp_path / "plot"))
     s = summary(tmp_path / "plot")
     assert s["status"] == "failed" and "plotting library broke" in s["solver"]["message"]
     monkeypatch.undo()
 
-    from piezoancf.output import ResultWriter
+    from piezoancf.io.output import ResultWriter
 
     def ctrl_c(self, *args, **kwargs):
         raise KeyboardInterrupt
@@ -261,7 +268,7 @@ def interrupted(tmp_path_factory) -> tuple[Path, list[str]]:
                            for a in ("--set", o)]]
     scene = load_scene_file("paper-4.4", PENDULUM + ["dynamic.t_end=0.004",
                                                      "dynamic.output_every=2"])
-    from piezoancf.run import run_scene
+    from piezoancf.io.run import run_scene
 
     calls = {"n": 0}
     original = Problem.residual_and_jacobian

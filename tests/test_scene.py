@@ -13,8 +13,8 @@ import pytest
 import tomli_w
 
 from piezoancf.errors import PiezoError, SceneError, SolveError
-from piezoancf.materials import PVDF, Material
-from piezoancf.scene import (
+from piezoancf.scene.materials import PVDF, Material
+from piezoancf.scene.schema import (
     DEFAULT_GRAVITY,
     MECHANICAL_COMPONENTS,
     BoundaryCondition,
@@ -504,7 +504,7 @@ def test_material_table_in_scene_is_validated_by_material() -> None:
 
 def test_a_mesh_too_large_for_any_machine_is_a_scene_error():
     from piezoancf.errors import SceneError as Error
-    from piezoancf.scene import load_scene_file as load
+    from piezoancf.scene.schema import load_scene_file as load
 
     with pytest.raises(Error) as info:
         load("paper-4.1", ["plate.mesh=[100000,100000]"])

@@ -28,8 +28,8 @@ import tomllib
 from hypothesis import HealthCheck, given, settings
 
 from piezoancf.errors import SceneError
-from piezoancf.problem import Problem
-from piezoancf.scene import load_scene_dict, packaged_scenes
+from piezoancf.fem.assembly import Problem
+from piezoancf.scene.schema import load_scene_dict, packaged_scenes
 
 BASES = {name: tomllib.loads(path.read_text()) for name, path in packaged_scenes().items()}
 MAX_ELEMENTS_TO_BUILD = 64  # Problem() only for small meshes (huge meshes are legal input)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from piezoancf.fem.quadrature import area_rule
 from piezoancf.generated import shape
-from piezoancf.quadrature import area_rule
 
 L, W = 0.3, 0.2
 NODES = [(0, 0), (1, 0), (1, 1), (0, 1)]
@@ -113,9 +113,32 @@ def test_mass_pattern_recovers_total_mass_and_matches_quadrature():
 def test_area_and_edge_vectors_match_quadrature():
     rule = area_rule(4, L, W)
     np.testing.assert_allclose(shape.area_vector(L, W), rule.wq @ rule.tab[:, 0], rtol=1e-13)
-    from piezoancf.quadrature import edge_rule
+    from piezoancf.fem.quadrature import edge_rule
 
     for edge in ("eta0", "xi1", "eta1", "xi0"):
         er = edge_rule(edge, 4, L, W)
         np.testing.assert_allclose(shape.edge_vector(edge, L, W), er.wq @ er.tab[:, 0],
                                    rtol=1e-13, atol=1e-15)
+
+
+def test_edge_slope_table_is_the_plates_own_slope_at_the_edge_nodes():
+    """The edge moment's generated table: along each element edge, only the slope across
+    the edge, linear between the edge's two nodes; at those nodes it equals the full shape
+    table's row (independent: the ANCF functions interpolate the nodal slopes exactly)."""
+    from piezoancf.fem.mesh import LOCAL_EDGES
+    from piezoancf.generated import shape
+
+    corners = {0: (0.0, 0.0), 1: (1.0, 0.0), 2: (1.0, 1.0), 3: (0.0, 1.0)}
+    for edge, nodes in LOCAL_EDGES.items():
+        row = 1 if edge.startswith("xi") else 2
+        for node in nodes:
+            xi, eta = corners[node]
+            edge_tab = shape.edge_slope_table(edge, np.array([xi]), np.array([eta]))[0]
+            full = shape.table(np.array([xi]), np.array([eta]), 1.0, 1.0)[0]
+            assert np.array_equal(edge_tab[row], full[row]), (edge, node)
+            assert not np.any(np.delete(edge_tab, row, axis=0))
+        mid = shape.edge_slope_table(edge, np.array([0.5 if edge.startswith("eta") else
+                                                     float(edge == "xi1")]),
+                                     np.array([0.5 if edge.startswith("xi") else
+                                               float(edge == "eta1")]))[0]
+        assert sorted(mid[row][mid[row] != 0]) == [0.5, 0.5]

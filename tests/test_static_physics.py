@@ -11,10 +11,10 @@ import math
 import numpy as np
 import pytest
 
-from piezoancf.materials import PVDF
-from piezoancf.problem import Problem
-from piezoancf.scene import load_scene_dict, load_scene_file
-from piezoancf.static import solve_static
+from piezoancf.fem.assembly import Problem
+from piezoancf.scene.materials import PVDF
+from piezoancf.scene.schema import load_scene_dict, load_scene_file
+from piezoancf.solvers.static import solve_static
 
 L_PATCH = 0.1  # the paper's PVDF patch: 0.1 m x 0.1 m x 1 mm (FORMULATION §11)
 H_PATCH = 1e-3

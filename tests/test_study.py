@@ -9,7 +9,7 @@ import pytest
 
 from piezoancf.cli import main
 from piezoancf.errors import SceneError
-from piezoancf.study import pareto_front, parse_vary, run_study, split_values
+from piezoancf.tools.study import pareto_front, parse_vary, run_study, split_values
 
 
 def test_split_values_at_bracket_depth_zero():

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import piezoancf as pz
-from piezoancf.mesh import PlateMesh
-from piezoancf.problem import Problem
-from piezoancf.scene import Plate, Selection, load_scene_dict
-from piezoancf.static import solve_static
-from piezoancf.supports import COORDINATES, held_coordinates
+from piezoancf.fem.assembly import Problem
+from piezoancf.fem.mesh import PlateMesh
+from piezoancf.fem.supports import COORDINATES, held_coordinates
+from piezoancf.scene.schema import Plate, Selection, load_scene_dict
+from piezoancf.solvers.static import solve_static
 
 MESH = PlateMesh.from_plate(Plate(length=0.1, width=0.1, thickness=1e-3, mesh=(4, 4)))
 

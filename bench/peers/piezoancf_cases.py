@@ -4,7 +4,7 @@ Times: ``wall_s`` is the whole solve (set-up of the Problem excluded, reported a
 ``setup_s``); ``iteration_ms`` is one full Newton iteration at the converged state —
 residual + exact Jacobian assembly and one scaled factorization + solve
 (``LinearSolver``: banded Cholesky for these positive definite plates) — timed best-of-N the
-way ``piezoancf.bench.newton_records`` does.
+way ``piezoancf.tools.bench.newton_records`` does.
 """
 
 from __future__ import annotations
@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 
 import piezoancf as pz
-from piezoancf.bench import best_time
-from piezoancf.dynamic import solve_dynamic
-from piezoancf.problem import Problem
-from piezoancf.static import LinearSolver, solve_static
+from piezoancf.fem.assembly import Problem
+from piezoancf.solvers.genalpha import solve_dynamic
+from piezoancf.solvers.static import LinearSolver, solve_static
+from piezoancf.tools.bench import best_time
 
 
 def cantilever_model(length: float, width: float, thickness: float, nx: int, ny: int,

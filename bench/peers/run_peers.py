@@ -25,7 +25,7 @@ sys.path.insert(0, str(HERE))
 import exudyn_cases as ex  # noqa: E402  (imports exudyn, fast build)
 import piezoancf_cases as pz  # noqa: E402
 
-from piezoancf.linear import SOLVER_ENV, clear_pattern_cache  # noqa: E402
+from piezoancf.la.linear import SOLVER_ENV, clear_pattern_cache  # noqa: E402
 
 ROOT = HERE.parent.parent
 

@@ -22,15 +22,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .dofs import nodal_slots
-from .errors import SceneError
-from .mesh import PlateMesh
+from ..errors import SceneError
+from ..fem.dofs import nodal_slots
+from ..fem.mesh import PlateMesh
+from ..scene.schema import Scene, load_scene_dict, scene_to_dict
 from .output import json_default as _json_default
-from .scene import Scene, load_scene_dict, scene_to_dict
 
 if TYPE_CHECKING:
-    from .problem import Problem
-    from .static import StaticResult
+    from ..fem.assembly import Problem
+    from ..solvers.static import StaticResult
 
 __all__ = ["Result"]
 
@@ -111,7 +111,7 @@ class Result:
     @classmethod
     def from_static(cls, problem: Problem, result: StaticResult,
                     wall_time: float | None = None) -> Result:
-        """The result of :func:`piezoancf.static.solve_static` on ``problem``."""
+        """The result of :func:`piezoancf.solvers.static.solve_static` on ``problem``."""
         last = result.steps[-1]
         stats: dict[str, Any] = {
             "newton_iterations": int(result.newton_iterations),
@@ -133,7 +133,7 @@ class Result:
 
     @classmethod
     def from_dynamic(cls, problem: Problem, result: Any, wall_time: float | None = None) -> Result:
-        """The last output step of :func:`piezoancf.dynamic.solve_dynamic`, with histories."""
+        """The last output step of :func:`piezoancf.solvers.genalpha.solve_dynamic`, with histories."""
         if not result.x:
             raise SceneError("dynamic", "the dynamic solve recorded no output step")
         x = result.x[-1]
@@ -225,7 +225,7 @@ class Result:
     # ------------------------------------------------------------------ output
     def _problem_for_output(self) -> Problem:
         if self._problem is None:
-            from .problem import Problem
+            from ..fem.assembly import Problem
 
             self._problem = Problem(self.scene, self.backend or None)
         return self._problem

@@ -16,7 +16,7 @@
   potential distribution for 50 kPa (largest at the clamped edge's corners, where the
   stress concentrates).
 
-Run as ``python -m piezoancf.paper --out DIR [--quick]``.
+Run as ``python -m piezoancf.tools.paper --out DIR [--quick]``.
 """
 
 from __future__ import annotations
@@ -30,10 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .generated import shape
-from .problem import Problem
-from .scene import load_scene_file
-from .static import StaticResult, solve_static
+from ..fem.assembly import Problem
+from ..generated import shape
+from ..scene.schema import load_scene_file
+from ..solvers.static import StaticResult, solve_static
 
 __all__ = ["run_paper", "main"]
 
@@ -300,7 +300,7 @@ def run_paper(out_dir: Path, quick: bool = False) -> dict:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m piezoancf.paper",
+    parser = argparse.ArgumentParser(prog="python -m piezoancf.tools.paper",
                                      description="Reproduce the paper's tables of 4.1 and 4.2.")
     parser.add_argument("--out", type=Path, default=Path("results/paper"),
                         help="output folder (default results/paper)")

@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import PiezoError
-from .output import atomic_write, json_default
+from ..errors import PiezoError
+from ..io.output import atomic_write, json_default
 
 __all__ = ["CHECKPOINT_NAME", "Checkpoint", "CheckpointError", "checkpoint_interval",
            "read_checkpoint", "scene_fingerprint", "verify_steps", "write_checkpoint"]
@@ -70,7 +70,7 @@ class Checkpoint:
 
 def scene_fingerprint(scene: Any) -> str:
     """Canonical JSON of the scene (every key explicit), to match a checkpoint to a scene."""
-    from .scene import scene_to_dict
+    from ..scene.schema import scene_to_dict
 
     return json.dumps(scene_to_dict(scene), sort_keys=True, default=str)
 
@@ -144,7 +144,7 @@ def read_checkpoint(out_dir: Path | str, scene: Any | None = None,
 
 def verify_steps(out_dir: Path | str, ck: Checkpoint) -> None:
     """The step files a resumed run keeps must be the ones the checkpoint recorded."""
-    from .output import file_sha256
+    from ..io.output import file_sha256
 
     steps = Path(out_dir) / "steps"
     if len(ck.step_sha256) != ck.step:

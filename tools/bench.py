@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from .kernels import BACKENDS, EFFECT_INFO, GENERATED_DIR, BackendError, load_backend
-from .materials import PVDF
-from .quadrature import area_rule
+from ..fem.kernels import BACKENDS, EFFECT_INFO, GENERATED_DIR, BackendError, load_backend
+from ..fem.quadrature import area_rule
+from ..scene.materials import PVDF
 
 ELEMENT = (0.1 / 20, 0.1 / 20)  # a 20×20 mesh of the paper's plate
 COUPLED = ("membrane", "bending", "piezo", "dielectric")
@@ -191,9 +191,9 @@ def newton_records(meshes: tuple[int, ...] = (6, 20, 40), scene_name: str = "pap
                    verbose: bool = True) -> list[dict[str, Any]]:
     """Time per Newton iteration of a static scene: assembly (kernels, and the gather and
     scatter outside them) and the scaled sparse LU, at the converged state."""
-    from .problem import Problem
-    from .scene import load_scene_file
-    from .static import LinearSolver, solve_static
+    from ..fem.assembly import Problem
+    from ..scene.schema import load_scene_file
+    from ..solvers.static import LinearSolver, solve_static
 
     records = []
     for n in meshes:
@@ -240,7 +240,7 @@ def newton_records(meshes: tuple[int, ...] = (6, 20, 40), scene_name: str = "pap
 def _square_cantilever(n: int):
     """A clamped 1 m square plate (h = 0.01, E = 1e7, ν = 0.3) under a small edge force: the
     positive definite mechanical matrix of bench/peers' square-plate case."""
-    from .model import Material, Model, loads
+    from ..scene.model import Material, Model, loads
 
     model = Model(name="square-cantilever")
     plate = model.add_plate(size=(1.0, 1.0), thickness=0.01, mesh=(n, n), quadrature=5,
@@ -252,7 +252,7 @@ def _square_cantilever(n: int):
 
 def _pendulum(n: int):
     """The plate pendulum of bench/peers (0.3 m square, corner on a spherical joint)."""
-    from .model import Material, Model, loads
+    from ..scene.model import Material, Model, loads
 
     model = Model(name="pendulum", analysis="dynamic")
     plate = model.add_plate(size=(0.3, 0.3), thickness=0.01, mesh=(n, n), quadrature=5,
@@ -266,10 +266,10 @@ def _pendulum(n: int):
 def solver_records(min_time: float = 0.3, verbose: bool = True) -> list[dict[str, Any]]:
     """ms per scaled factorization + solve of one Newton matrix (at the reference state) by
     each linear-solver path that takes it, measured in the same run."""
-    from .dynamic import alpha_parameters, iteration_matrix
-    from .linear import LinearSolver, pardiso_available
-    from .problem import Problem
-    from .scene import load_scene_file
+    from ..fem.assembly import Problem
+    from ..la.linear import LinearSolver, pardiso_available
+    from ..scene.schema import load_scene_file
+    from ..solvers.genalpha import alpha_parameters, iteration_matrix
 
     cases = [("square plate, mechanical", n, _square_cantilever(n)) for n in (16, 32)]
     cases += [("pendulum, dynamic, joint", 32, _pendulum(32))]
@@ -307,9 +307,9 @@ def dynamic_records(cases: tuple[tuple[int, float], ...] = ((6, 1.0), (12, 0.1))
                     scene_name: str = "paper-4.4",
                     backend: str | None = None) -> list[dict[str, Any]]:
     """Seconds per time step and Newton iterations per step, full and modified Newton."""
-    from .dynamic import NEWTON_VARIANTS, solve_dynamic
-    from .problem import Problem
-    from .scene import load_scene_file
+    from ..fem.assembly import Problem
+    from ..scene.schema import load_scene_file
+    from ..solvers.genalpha import NEWTON_VARIANTS, solve_dynamic
 
     records = []
     for n, t_end in cases:
@@ -340,9 +340,9 @@ def static_newton_records(meshes: tuple[tuple[int, int], ...] = ((16, 1), (32, 2
                           ) -> list[dict[str, Any]]:
     """Full against modified Newton on the end-shear cantilever (L = 10, b = 1, h = 0.1,
     E = 1.2e6, ν = 0, tip force 4 in 10 load steps; the tip rises to about 0.67 L)."""
-    from .problem import Problem
-    from .scene import NEWTON_VARIANTS, load_scene_dict
-    from .static import solve_static
+    from ..fem.assembly import Problem
+    from ..scene.schema import NEWTON_VARIANTS, load_scene_dict
+    from ..solvers.static import solve_static
 
     records = []
     for mesh in meshes:

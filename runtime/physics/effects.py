@@ -11,13 +11,18 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from .errors import SceneError
-from .generated import catalog
-from .scene import Scene
+from ..errors import SceneError
+from ..generated import catalog
+from ..scene.schema import Scene
 
-#: Unknown groups per node: the in-plane mechanical coordinates (x, y of r, r_x, r_y: 6),
-#: the out-of-plane ones (z of r, r_x, r_y: 3) and the electric ones (φ, φ_x, φ_y: 3).
-UNKNOWN_GROUPS: dict[str, int] = {"in-plane": 6, "out-of-plane": 3, "electric": 3}
+#: Unknown groups per node, with their sizes from the catalog's fields: the in-plane
+#: mechanical coordinates (x, y of r, r_x, r_y), the out-of-plane ones (z of r, r_x, r_y)
+#: and the electric ones (φ, φ_x, φ_y).
+UNKNOWN_GROUPS: dict[str, int] = {
+    "in-plane": len(catalog.FIELDS["mechanical"]) - len(catalog.OUT_OF_PLANE["mechanical"]),
+    "out-of-plane": len(catalog.OUT_OF_PLANE["mechanical"]),
+    "electric": len(catalog.FIELDS["electric"]),
+}
 
 
 def _out_of_plane_reasons(scene: Scene) -> list[str]:

@@ -4,39 +4,62 @@
   the in-plane model's coordinates along the normal, and the potentials a voltage load
   prescribes (φ = V, φ_x = φ_y = 0 on the electrode's nodes). They leave the unknowns; the
   rest are numbered by ``full_to_free`` (-1 for an eliminated coordinate).
+- **Ties** (master–slave maps) make coordinates follow global unknowns with weights,
+  ``x[c] = Σ w_k x[m_k]``: e.g. a layer's potential difference on an electrode's nodes is
+  the difference of two conductors' potentials (weights +1, −1) and its slopes are held
+  at 0. A tied coordinate is no unknown; a master is one (or is prescribed: a grounded
+  conductor). The reduced system is ``Tᵀ R`` and ``Tᵀ K T`` (``reduction``), and the
+  reaction of a prescribed master (a conductor's charge) is its row of ``Tᵀ R``.
 - **Joints** hold a node's position by Lagrange multipliers (rows after the free unknowns).
 
-The scatter into the Newton matrix sums every element entry whose two coordinates map to
-free unknowns, so a map with several coordinates on one unknown (a master-slave tie with
-unit weight) would fit the same mechanism.
+Every coordinate of the state is one of: prescribed (fixed), tied (dependent) or free.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from dataclasses import dataclass, field
 
+import numpy as np
+import scipy.sparse as sps
+
+from ..errors import SceneError
+from ..generated import catalog
+from ..scene.schema import Scene
 from .dofs import DofMap
-from .errors import SceneError
-from .generated import catalog
 from .mesh import PlateMesh
-from .scene import Scene
 from .supports import COORDINATES, held_coordinates
 
 #: a node's position coordinates (what a joint holds)
 POSITION = ("ux", "uy", "uz")
 
 
+@dataclass(frozen=True)
+class Tie:
+    """``x[c] = Σ weight · x[master]`` for every coordinate c in ``coordinates`` (full
+    indices), over ``terms`` = ((master global name, weight), ...); ``zero``: coordinates
+    held at 0 with the tie (e.g. the tied potential's slopes)."""
+
+    coordinates: np.ndarray
+    terms: tuple[tuple[str, float], ...]
+    zero: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+
 class Constraints:
     """The eliminated coordinates and the joints of a scene on its unknowns ``dofs``."""
 
     def __init__(self, scene: Scene, mesh: PlateMesh, dofs: DofMap, in_plane: bool,
-                 reference: np.ndarray) -> None:
+                 reference: np.ndarray, ties: tuple[Tie, ...] = (),
+                 prescribed_globals: dict[str, float] | None = None) -> None:
         self.scene, self.mesh, self.dofs = scene, mesh, dofs
         self.fixed = self._supports(in_plane)
         #: per voltage load: its index, the φ it prescribes and their slopes (held at 0)
         self.voltage_dofs: list[tuple[int, np.ndarray, np.ndarray]] = self._electrodes()
         self._check_electrodes()
-        self.free = np.flatnonzero(~self.fixed)
+        #: prescribed global unknowns (full index -> value), e.g. a grounded conductor
+        self.global_values = {dofs.global_dof(n): v for n, v in (prescribed_globals or {}).items()}
+        self.fixed[list(self.global_values)] = True
+        self.dependent, self._tie_matrix = self._ties(ties)
+        self.free = np.flatnonzero(~self.fixed & ~self.is_dependent)
         self.full_to_free = np.full(dofs.size, -1)
         self.full_to_free[self.free] = np.arange(self.free.size)
         self.joint_dofs, self.joint_targets = self._joints(in_plane, reference)
@@ -45,11 +68,62 @@ class Constraints:
     def n_mult(self) -> int:
         return int(self.joint_dofs.size)
 
+    @property
+    def has_ties(self) -> bool:
+        return self.dependent.size > 0
+
     def apply(self, x: np.ndarray, scales: dict[int, float]) -> np.ndarray:
-        """Set the prescribed potentials for the loads' current values (in place)."""
+        """Set the prescribed values for the loads' current values and the tied
+        coordinates from their masters (in place)."""
         for i, values, slopes in self.voltage_dofs:
             x[values] = scales.get(i, 0.0)
             x[slopes] = 0.0
+        for dof, value in self.global_values.items():
+            x[dof] = value
+        if self.has_ties:
+            x[self.dependent] = self._tie_matrix @ x
+        return x
+
+    def reduction(self) -> sps.csr_matrix:
+        """T: the increments of the free unknowns -> those of [free, tied] coordinates (in
+        that order), so the reduced system is Tᵀ R and Tᵀ K T."""
+        n_free = self.free.size
+        tied = self._tie_matrix[:, self.free]  # the masters that are unknowns
+        return sps.vstack([sps.identity(n_free, format="csr"), tied], format="csr")
+
+    def master_forces(self, full_force: np.ndarray) -> np.ndarray:
+        """Generalized force on every global unknown, in the DofMap's order (its row of
+        Tᵀ R): its own entry plus the weighted entries of the coordinates tied to it."""
+        out = full_force[self.dofs.nodal_size:].copy()
+        if self.has_ties:
+            out += (self._tie_matrix.T @ full_force[self.dependent])[self.dofs.nodal_size:]
+        return out
+
+    # joints Φ(q, t) = q[joint_dofs] − targets: linear in q with constant targets, so
+    # Φ_q is constant (ones), Φ_qq = 0, Φ_t = Φ_qt = Φ_tt = 0
+    def joint_jacobian(self) -> sps.csr_matrix:
+        """Φ_q over the full coordinates (n_mult × n_full)."""
+        n = self.n_mult
+        return sps.csr_matrix((np.ones(n), (np.arange(n), self.joint_dofs)),
+                              shape=(n, self.dofs.size))
+
+    def joint_velocity(self, v: np.ndarray, t: float) -> np.ndarray:
+        """Φ_q v + Φ_t: zero for a velocity the joints allow."""
+        return v[self.joint_dofs]
+
+    def joint_acceleration(self, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """γ = −(Φ_q v)_q v − 2 Φ_qt v − Φ_tt, the right side of the acceleration-level
+        constraint Φ_q v̇ = γ (FORMULATION §7's consistent start): every term vanishes for
+        joints linear in q with fixed targets."""
+        return np.zeros(self.n_mult)
+
+    def expand(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """``x`` moved by the increment ``d`` of the unknowns (free unknowns first; the
+        multipliers' part of ``d`` is ignored), tied coordinates following: a new state."""
+        x = x.copy()
+        x[self.free] += d[:self.free.size]
+        if self.has_ties:
+            x[self.dependent] = self._tie_matrix @ x
         return x
 
     # ------------------------------------------------------------------ set-up
@@ -66,6 +140,39 @@ class Constraints:
             for component in catalog.OUT_OF_PLANE["mechanical"]:
                 fixed[dofs.dofs(np.arange(mesh.n_nodes), component)] = True
         return fixed
+
+    @property
+    def is_dependent(self) -> np.ndarray:
+        mask = np.zeros(self.dofs.size, dtype=bool)
+        mask[self.dependent] = True
+        return mask
+
+    def _ties(self, ties: tuple[Tie, ...]) -> tuple[np.ndarray, sps.csr_matrix]:
+        """The tied coordinates and the matrix W (n_tied × n_full) with x[tied] = W x."""
+        rows: list[np.ndarray] = []
+        entries: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        seen = np.zeros(self.dofs.size, dtype=bool)
+        n = 0
+        for k, tie in enumerate(ties):
+            coords = np.asarray(tie.coordinates, dtype=int)
+            if np.any(seen[coords]) or np.any(self.fixed[coords]):
+                raise SceneError(f"tie {k}", "a coordinate is tied twice or tied and held",
+                                 "each coordinate prescribed, tied or free, once")
+            seen[coords] = True
+            self.fixed[np.asarray(tie.zero, dtype=int)] = True
+            local = n + np.arange(coords.size)
+            for name, weight in tie.terms:
+                master = self.dofs.global_dof(name)
+                entries.append((local, np.full(coords.size, master), np.full(coords.size, weight)))
+            rows.append(coords)
+            n += coords.size
+        dependent = np.concatenate(rows) if rows else np.zeros(0, dtype=int)
+        if entries:
+            r, c, w = (np.concatenate(a) for a in zip(*entries, strict=True))
+        else:
+            r = c = np.zeros(0, dtype=int)
+            w = np.zeros(0)
+        return dependent, sps.csr_matrix((w, (r, c)), shape=(n, self.dofs.size))
 
     def _electrodes(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """A voltage load prescribes φ = V and φ_x = φ_y = 0 on its elements' nodes."""
@@ -123,3 +230,4 @@ class Constraints:
                 cols.append(dof)
                 targets.append(reference[dof] if joint.position is None else joint.position[c])
         return np.array(cols, dtype=int), np.array(targets, dtype=float)
+

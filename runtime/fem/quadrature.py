@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SceneError
-from .generated import shape
+from ..errors import SceneError
+from ..generated import shape
 
 QUADRATURE_ORDERS = tuple(sorted(shape.GAUSS))
 

@@ -22,15 +22,15 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sps
 
-from .constraints import Constraints
+from ..errors import SceneError
+from ..generated import catalog, shape
+from ..physics.effects import EffectPlan, plan_effects
+from ..scene.schema import Load, Scene
+from .constraints import Constraints, Tie
 from .dofs import DofMap
-from .effects import EffectPlan, plan_effects
-from .errors import SceneError
-from .generated import catalog, shape
 from .kernels import EFFECT_INFO, Backend, ScatterPlan, load_backend
-from .mesh import LOCAL_EDGES, PlateMesh
+from .mesh import PlateMesh
 from .quadrature import area_rule, edge_rule
-from .scene import Load, Scene
 
 #: a node's mechanical coordinates along the normal (uz, rx_z, ry_z): the in-plane model's
 #: eliminated unknowns
@@ -52,25 +52,6 @@ class EdgeMomentLoad:
     rule_tab: np.ndarray
     rule_wq: np.ndarray
     params: np.ndarray  # with m = 1 N (per unit length); scaled by the load's value
-
-
-def _edge_slope_table(edge: str, xi: np.ndarray, eta: np.ndarray) -> np.ndarray:
-    """Shape table for the edge moment: the edge-normal slope along an element edge,
-    interpolated linearly from the two edge nodes' own slope coordinates.
-
-    The element's own s_x on the edge ξ = 1 also weighs the opposite nodes' r_y (the ANCF
-    plate has no r_xy, so its slopes are not conforming along an edge); integrated against
-    the moment's rotation that coupling warps a one-element-wide loaded edge (measured:
-    ±0.064 in r_y,z at one turn on 16×1, 1.26 % tip error at two turns). The nodal slopes
-    carry the rotation exactly, and a rigid rotation stays exact.
-    """
-    tab = np.zeros((xi.size, 6, catalog.SHAPE_FUNCTIONS))
-    (a, b), slot = LOCAL_EDGES[edge], (1 if edge in ("xi0", "xi1") else 2)
-    along = eta if edge in ("xi0", "xi1") else xi
-    row = slot  # row 1 (s_x) feeds r_x, row 2 (s_y) feeds r_y in the kernel
-    tab[:, row, 3 * a + slot] = 1.0 - along
-    tab[:, row, 3 * b + slot] = along
-    return tab
 
 
 def sine(load: Load, t: float) -> float:
@@ -118,7 +99,11 @@ def check_memory(n_elements: int, nd: int) -> None:
 class Problem:
     """Everything a solver needs about one scene, computed once."""
 
-    def __init__(self, scene: Scene, backend: str | None = None, fused: bool = True) -> None:
+    def __init__(self, scene: Scene, backend: str | None = None, fused: bool = True,
+                 globals_: tuple[tuple[str, str], ...] = (), ties: tuple[Tie, ...] = (),
+                 prescribed_globals: dict[str, float] | None = None) -> None:
+        """``globals_`` (name, field), ``ties`` and ``prescribed_globals``: global unknowns
+        and the coordinates tied to them (``constraints.Tie``), e.g. conductors."""
         self.scene = scene
         self.plan: EffectPlan = plan_effects(scene)
         self.backend: Backend = load_backend(backend)
@@ -127,7 +112,8 @@ class Problem:
         mesh = self.mesh
         self.electric = self.plan.electric
         self.dofs = DofMap(mesh.n_nodes, mesh.elements,
-                           ("mechanical", "electric") if self.electric else ("mechanical",))
+                           ("mechanical", "electric") if self.electric else ("mechanical",),
+                           globals_)
         self.ndpn = self.dofs.per_node
         # before any big array: the element unknowns are the nodes' per-node coordinates
         check_memory(mesh.n_elements, catalog.NODES_PER_ELEMENT * self.ndpn)
@@ -145,7 +131,7 @@ class Problem:
         self.rule = area_rule(scene.plate.quadrature, mesh.dx, mesh.dy)
         self.params = self._kernel_params()
         self.element_kernels = self._element_kernels(fused)
-        self._setup_constraints()
+        self._setup_constraints(ties, prescribed_globals)
         self._setup_loads()
         self._setup_pattern()
         self.mass_full = self._mass_matrix() if "inertia" in self.plan.effects else None
@@ -176,17 +162,22 @@ class Problem:
         x[self.dofs.node_dofs("mechanical")] = self.mesh.reference_coordinates()
         return x
 
-    def _setup_constraints(self) -> None:
-        """Supports, prescribed potentials and joints (``constraints.Constraints``), and which
-        free unknowns are potentials and which slopes (for Newton's per-field test)."""
+    def _setup_constraints(self, ties: tuple[Tie, ...],
+                           prescribed_globals: dict[str, float] | None) -> None:
+        """Supports, prescribed potentials, ties and joints (``constraints.Constraints``),
+        and which free unknowns are potentials and which slopes (for Newton's per-field
+        test)."""
         c = self.constraints = Constraints(self.scene, self.mesh, self.dofs, self.plan.in_plane,
-                                           self.reference_state())
+                                           self.reference_state(), ties, prescribed_globals)
         self.fixed, self.free, self.full_to_free = c.fixed, c.free, c.full_to_free
         self.voltage_dofs = c.voltage_dofs
         self.joint_dofs, self.joint_targets, self.n_mult = c.joint_dofs, c.joint_targets, c.n_mult
         is_elec = self.dofs.mask("electric") if self.electric else np.zeros(self.n_full, bool)
         self.is_electric_dof = is_elec
         self.free_is_electric = is_elec[self.free]
+        # each free unknown's time order (its field's, from the catalog): 2 with inertia,
+        # 0 algebraic; the integrator splits the unknowns by it
+        self.free_time_order = self.dofs.time_order()[self.free]
         # the position's slope vectors r_x, r_y: dimensionless, judged against 1 by Newton
         slopes = np.zeros(self.n_full, dtype=bool)
         for direction in ("x", "y"):
@@ -204,23 +195,42 @@ class Problem:
             return 1.0
         return self.scene.plate.thickness * max(abs(m.e31), abs(m.e32)) / m.chi33_bar
 
-    def increment_converged(self, d: np.ndarray, x: np.ndarray, tol: float) -> bool:
-        """Newton increments ``d`` (over the free unknowns) below ``tol`` per field, each in
-        its own scale: positions (m) against the plate size, slopes (dimensionless) against
-        1, potentials (V) against the larger of |φ| and the potential a unit membrane strain
-        induces (h ē31/χ̄33). A strain error of about tol is then allowed in every field."""
+    def increment_scales(self, x: np.ndarray, lam: np.ndarray | None = None) -> np.ndarray:
+        """The size below which an increment of each unknown (the free ones, then the
+        multipliers) does not matter, per field: positions (m) the plate size, slopes
+        (dimensionless) 1, potentials (V) the larger of |φ| and the potential a unit membrane
+        strain induces (h ē31/χ̄33), multipliers (N) the larger of |λ| and ``force_scale``.
+        Newton's convergence test and its line search measure increments in these units."""
         if self._increment_scale is None:  # once: the size on positions, 1 on slopes
             size = max(self.mesh.length, self.mesh.width)
-            self._increment_scale = np.where(self.free_is_slope, 1.0, size)
+            self._increment_scale = np.concatenate(
+                [np.where(self.free_is_slope, 1.0, size), np.ones(self.n_mult)])
             self._free_electric = np.flatnonzero(self.free_is_electric)
-        scale = self._increment_scale
+        scale = self._increment_scale.copy()
         if self._free_electric.size:
             phi = x[self.free[self._free_electric]]
-            scale = scale.copy()
             scale[self._free_electric] = max(np.max(np.abs(phi), initial=0.0),
                                              self.potential_per_strain)
+        if self.n_mult:
+            scale[self.free.size:] = max(np.max(np.abs(lam), initial=0.0)
+                                         if lam is not None else 0.0, self.force_scale)
+        return scale
+
+    def increment_converged(self, d: np.ndarray, x: np.ndarray, tol: float,
+                            lam: np.ndarray | None = None) -> bool:
+        """Newton increments ``d`` (the free unknowns, then the multipliers; a shorter
+        ``d`` covers the free unknowns only) below ``tol`` per field
+        (``increment_scales``): a strain error of about tol in every field."""
+        scale = self.increment_scales(x, lam)[:d.size]
         # NaN compares False: a non-finite increment is never converged
         return bool(np.all(np.abs(d) <= tol * scale))
+
+    @cached_property
+    def force_scale(self) -> float:
+        """A force (N) below which a multiplier's change does not matter: E h L · 1e-6, the
+        membrane force of a micro-strain across the plate."""
+        size = max(self.mesh.length, self.mesh.width)
+        return self.material.young * self.scene.plate.thickness * size * 1e-6
 
     @property
     def n_unknowns(self) -> int:
@@ -285,7 +295,7 @@ class Problem:
         b0 = np.cross(axis, t0)
         rule = edge_rule(edge, max(self.scene.plate.quadrature, 2), mesh.dx, mesh.dy)
         params = np.array([1.0 / edge_len, cx, cy, *t0, *b0])
-        return EdgeMomentLoad(i, elems, _edge_slope_table(edge, rule.xi, rule.eta), rule.wq,
+        return EdgeMomentLoad(i, elems, shape.edge_slope_table(edge, rule.xi, rule.eta), rule.wq,
                               params)
 
     def _setup_pattern(self) -> None:
@@ -294,8 +304,14 @@ class Problem:
         The element matrices are symmetric: only their upper triangles are scattered, into
         the upper entry (i <= j) of each global pair, and the lower entries are mirrored.
         """
-        loc = self.full_to_free[self.elem_dofs]  # (n_elem, nd)
-        n, nd = self.n_unknowns, self.nd
+        # assembly numbering: the free unknowns, then the tied coordinates (reduced by
+        # T after the scatter); without ties that is the free unknowns alone
+        n_free, tied = self.free.size, self.constraints.dependent
+        self._assembly_index = self.full_to_free.copy()
+        self._assembly_index[tied] = n_free + np.arange(tied.size)
+        self._n_tied = tied.size
+        loc = self._assembly_index[self.elem_dofs]  # (n_elem, nd)
+        n, nd = n_free + tied.size + self.n_mult, self.nd
         a, b = np.triu_indices(nd)
         gi, gj = loc[:, a], loc[:, b]
         keep = (gi >= 0) & (gj >= 0)
@@ -303,8 +319,8 @@ class Problem:
         hi = np.maximum(gi, gj)[keep].astype(np.int64)
         # joint rows: Φ_q has a 1 at (multiplier, dof) and its transpose; multipliers come
         # after the free unknowns, so (dof, multiplier) is the upper entry
-        jr = self.free.size + np.arange(self.n_mult)
-        jc = self.full_to_free[self.joint_dofs]
+        jr = n_free + tied.size + np.arange(self.n_mult)
+        jc = self._assembly_index[self.joint_dofs]
         upper_keys, inverse = np.unique(np.concatenate([lo * n + hi, jc * n + jr]),
                                         return_inverse=True)
         ui, uj = upper_keys // n, upper_keys % n
@@ -348,9 +364,16 @@ class Problem:
         # (also on small meshes: on 4.4 at 6×6 it beat SuperLU's minimum degree by 20 %)
         nodes = self.mesh.nested_dissection()
         full = (nodes[:, None] * self.ndpn + np.arange(self.ndpn)).ravel()  # node by node
-        order = self.full_to_free[full]
+        full = np.concatenate([full, self.dofs.nodal_size + np.arange(len(self.dofs.globals))])
+        order = self.full_to_free[full]  # global unknowns (coupling many nodes) near the end
         self.ordering: np.ndarray | None = np.concatenate(
             [order[order >= 0], self.free.size + np.arange(self.n_mult)])
+        self._n_assembled = n
+        if tied.size:  # T with the multipliers: [free, tied, multipliers] <- [free, mult]
+            t = self.constraints.reduction()
+            self._reduction = sps.block_diag([t, sps.identity(self.n_mult)], format="csr") \
+                if self.n_mult else t
+            self._reduction_t = self._reduction.T.tocsr()
 
     def _mass_matrix(self) -> np.ndarray:
         """Element mass matrix ρ h ∫ S_Pᵀ S_P dA (on e_P), exact, constant."""
@@ -473,18 +496,31 @@ class Problem:
         if self.n_mult:
             full[self.joint_dofs] += lam
         r = np.concatenate([full[self.free], x[self.joint_dofs] - self.joint_targets])
+        if self._n_tied:  # Tᵀ R: the tied coordinates' forces onto their masters
+            r[:self.free.size] += self._reduction_t[:self.free.size, self.free.size:
+                                                    self.free.size + self._n_tied] \
+                @ full[self.constraints.dependent]
         jac = None
         if want_k:
             self.backend.copy_entries(*self._mirror, data)
             data[self._joint_positions] += self._joint_values
-            n = self.n_unknowns
+            n = self._n_assembled
             jac = sps.csr_matrix((data, self._indices, self._indptr), shape=(n, n))
+            if self._n_tied:  # Tᵀ K T (scenes with ties only)
+                jac = (self._reduction_t @ jac @ self._reduction).tocsr()
+                jac.sort_indices()
         self._last_full_force = full
         return r, jac
 
     def reactions(self) -> np.ndarray:
         """Generalized forces at the fixed coordinates from the last residual evaluation."""
         return self._last_full_force[self.fixed]
+
+    def global_forces(self) -> dict[str, float]:
+        """Generalized force on each global unknown from the last residual evaluation (for
+        a prescribed conductor potential, its reaction: Q = −∂Π/∂P is minus this)."""
+        forces = self.constraints.master_forces(self._last_full_force)
+        return {name: float(f) for (name, _), f in zip(self.dofs.globals, forces, strict=True)}
 
     # ------------------------------------------------------------------ results
     def nodal(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fem.assembly import Problem
 from .output import nodal_fields
-from .problem import Problem
 
 
 def _pyplot():

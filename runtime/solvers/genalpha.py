@@ -12,6 +12,7 @@ grid; after ``MAX_CUTS`` halvings a :class:`SolveError` names the time and the r
 
 from __future__ import annotations
 
+import logging
 import sys
 import time
 from collections.abc import Callable
@@ -20,26 +21,23 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sps
 
+from ..errors import SolveError
+from ..fem.assembly import Problem
+from ..fem.kernels import KernelError
+from ..scene.schema import NEWTON_VARIANTS, DynamicSettings
 from .checkpoint import Checkpoint
 from .checks import EnergyAudit, OutOfPlaneStability, buckling_message, dynamic_state_problem
-from .errors import SolveError
-from .kernels import KernelError
-from .problem import Problem
-from .scene import NEWTON_VARIANTS, DynamicSettings
+from .newton import MAX_CUTS, NewtonFailed, NewtonOptions, NewtonStats, newton
 from .static import LinearSolver, SingularMatrix
+
+log = logging.getLogger("piezoancf.newton")
 
 __all__ = ["DynamicResult", "DynamicStep", "alpha_parameters", "beta_prime", "iteration_matrix",
            "mass_matrix", "solve_dynamic"]
 
-MAX_CUTS = 10  # halvings of the time step before giving up
 MAX_ITERATIONS = 20
 TOLERANCE = 1e-10
-# modified Newton refactorizes when the scaled residual falls by less than this per iteration
-CONTRACTION_LIMIT = 0.5
-REFACTOR_BUDGET = 1.0  # refactorize when the rate predicts more than this share of the
-#                          iteration budget
 FRESH_STEPS_AFTER_STALL = 20  # steps that start with a fresh factorization after a stall
-ROUNDOFF_FLOOR = 1e-10  # ... unless the residual is already this far below the step's first
 PROGRESS_MIN_STEPS = 200
 
 
@@ -133,6 +131,7 @@ class DynamicResult:
     max_iterations: int = 0  # the most Newton iterations any (sub-)step took
     step_iterations: list[int] = field(default_factory=list)  # per nominal step
     cuts: int = 0
+    backtracks: int = 0  # line-search halvings of Newton steps
     full_newton_retries: int = 0  # modified-Newton steps that were redone with full Newton
     converged: bool = False
     message: str = ""
@@ -144,11 +143,58 @@ class DynamicResult:
     dt: float = 0.0
 
 
-class _NewtonFailed(Exception):
-    pass
+class _NewtonFailed(NewtonFailed):
+    """The dynamic solver's failures (kept as a name for its callers and tests)."""
 
 
 # ---------------------------------------------------------------------- integrator
+class _Step:
+    """One generalized-α step's equations at t_{n+1} as a Newton system, in the
+    Bottasso–Dopico–Trainelli scaled form (``_scaling``): the unknowns are the free
+    coordinates and the multipliers; the differential ones (inertia) move v and v̇ with
+    them by the Newmark relations, the algebraic ones (potentials, multipliers) alone."""
+
+    def __init__(self, integ: _Integrator, x: np.ndarray, v: np.ndarray, lam: np.ndarray,
+                 scales: dict[int, float], bp: float, gp: float) -> None:
+        p = integ.p
+        self.integ, self.p, self.scales, self.bp, self.gp = integ, p, scales, bp, gp
+        self.ordering = p.ordering
+        self.row, self.col = _scaling(p, bp) if integ.scaled else (
+            np.ones(p.n_unknowns), np.ones(p.n_unknowns))
+        self.extra_k = bp * p.mass_full
+        self.x, self.v, self.lam = x, v, lam
+        self.vdot = np.zeros(p.n_full)
+        self._accepted = (x, v, self.vdot, lam)
+
+    def evaluate(self, want_jacobian: bool):
+        r, jac = self.p.residual_and_jacobian(self.x, self.lam, self.scales,
+                                              want_k=want_jacobian, extra_k=self.extra_k,
+                                              extra_f=self.integ.M @ self.vdot)
+        if jac is not None and self.integ.scaled:  # in place: S J S on the CSR data
+            jac.data *= np.repeat(self.row, np.diff(jac.indptr)) * self.col[jac.indices]
+        return self.row * r, jac
+
+    def move(self, y: np.ndarray, alpha: float) -> None:
+        x0, v0, vdot0, lam0 = self._accepted
+        d = alpha * (self.col * y)
+        self.x = self.p.constraints.expand(x0, d)
+        dq = d[:self.p.free.size][self.integ.differential_local]
+        mf = self.integ.differential
+        self.v, self.vdot = v0.copy(), vdot0.copy()
+        self.v[mf] += self.gp * dq
+        self.vdot[mf] += self.bp * dq
+        self.lam = lam0 + d[self.p.free.size:]
+
+    def accept(self) -> None:
+        self._accepted = (self.x, self.v, self.vdot, self.lam)
+
+    def converged(self, y: np.ndarray) -> bool:
+        return self.p.increment_converged(self.col * y, self.x, self.integ.tol, self.lam)
+
+    def increment_scales(self) -> np.ndarray:
+        return self.p.increment_scales(self.x, self.lam) / self.col
+
+
 class _Integrator:
     def __init__(self, problem: Problem, rho_inf: float, tol: float, max_iterations: int,
                  result: DynamicResult, scaled: bool = True, newton: str = "modified") -> None:
@@ -166,121 +212,95 @@ class _Integrator:
         self.result = result
         self.scaled = scaled
         self.linear = LinearSolver()
+        self.stats = NewtonStats()
         self.M = mass_matrix(problem)
         p = problem
-        self.mech_free = p.free[~p.free_is_electric]  # full indices
-        self.elec_free = p.free[p.free_is_electric]
-        self.n_free = p.free.size
-        self.size = max(p.mesh.length, p.mesh.width)
-        m = p.material
-        self.force_scale = m.young * p.scene.plate.thickness * self.size * 1e-6
+        # the split of the unknowns, from the fields' time order (the generated catalog):
+        # differential (inertia, Newmark relations) and algebraic (Gauss's law, joints)
+        order = p.free_time_order
+        if np.any(order == 1):  # pragma: no cover - no field of order 1 in the catalog yet
+            raise SolveError("dynamic set-up", "first-order unknowns are not integrated yet")
+        self.differential_local = order == 2
+        self.differential = p.free[self.differential_local]  # full indices
+        self.algebraic = p.free[~self.differential_local]
 
-    # -- residual / Jacobian with time accounting
-    def assemble(self, x, lam, scales, vdot, bp=None, want_k=True):
-        start = time.perf_counter()
-        try:
-            r, jac = self.p.residual_and_jacobian(
-                x, lam, scales, want_k=want_k,
-                extra_k=None if bp is None else bp * self.p.mass_full,
-                extra_f=None if vdot is None else self.M @ vdot)
-        except KernelError as exc:
-            raise _NewtonFailed(f"kernel error: {exc}") from exc
-        finally:
-            self.result.assembly_seconds += time.perf_counter() - start
-        if not np.all(np.isfinite(r)):
-            raise _NewtonFailed("non-finite residual")
-        return r, jac
+    def options(self, full: bool) -> NewtonOptions:
+        return NewtonOptions(self.tol, self.max_iterations, "full" if full else "modified")
 
-    def solve(self, jac, rhs, ordering=None):
+    def book(self) -> None:
+        """The Newton counters into the result."""
+        self.result.newton_iterations = self.stats.iterations
+        self.result.assembly_seconds = self.stats.assembly_seconds
+        self.result.backtracks = self.stats.backtracks
+
+    def solve(self, jac, rhs):
         try:
-            return self.linear.solve(jac, rhs, ordering)
+            return self.linear.solve(jac, rhs)
         except SingularMatrix as exc:
             raise _NewtonFailed(f"singular Newton matrix: {exc}") from exc
-
-    def _refactorize(self, norm: float, previous: float, norm0: float, it: int) -> bool:
-        """Modified Newton: drop the factorization when the residual contracts too slowly
-        to converge within the iteration budget (or not at all). Near round-off the rate
-        says nothing, so the factorization is kept there."""
-        if norm <= ROUNDOFF_FLOOR * norm0 or not np.isfinite(previous):
-            return False
-        rate = norm / previous
-        if rate > CONTRACTION_LIMIT:
-            return True
-        target = self.tol * norm0
-        if norm <= target or rate <= 0.0:
-            return False
-        needed = np.log(target / norm) / np.log(rate)  # iterations left at this rate
-        return it + needed > REFACTOR_BUDGET * self.max_iterations
-
-    def factorize(self, jac, ordering=None):
-        try:
-            return self.linear.factorize(jac, ordering)
-        except SingularMatrix as exc:
-            raise _NewtonFailed(f"singular Newton matrix: {exc}") from exc
-
-    def solve_with(self, factorization, rhs):
-        start = time.perf_counter()
-        try:
-            return factorization.solve(rhs)
-        except SingularMatrix as exc:
-            raise _NewtonFailed(f"singular Newton matrix: {exc}") from exc
-        finally:
-            self.linear.seconds += time.perf_counter() - start
-
-    # -- convergence in physical units
-    def increments_ok(self, dfree, dlam, x, lam) -> bool:
-        """Per field in its own scale (``Problem.increment_converged``), multipliers against
-        the larger of |λ| and a force scale."""
-        if not self.p.increment_converged(dfree, x, self.tol):
-            return False
-        if dlam.size:
-            lam_scale = max(np.max(np.abs(lam), initial=0.0), self.force_scale)
-            if np.max(np.abs(dlam)) > self.tol * lam_scale:
-                return False
-        return True
 
     # -- consistent start (§7)
     def start(self, x, v, t0):
+        """φ_0 from Gauss's law with q_0 held, then v̇_0 and λ_0 from
+        ``[M Φ_qᵀ; Φ_q 0] [v̇_0; λ_0] = [−f; γ]`` with the constraints' acceleration term
+        γ = −(Φ_q v)_q v − 2 Φ_qt v − Φ_tt (``Constraints.joint_acceleration``), after
+        checking that v_0 satisfies the constraints' velocity equation."""
         p = self.p
         scales = p.load_scales(1.0, t0)
         x = p.prescribed(x.copy(), scales)
         lam = np.zeros(p.n_mult)
-        elec_local = np.flatnonzero(p.free_is_electric)
-        if elec_local.size:  # Gauss's law for φ_0 with q_0 held (linear in φ: 1-2 steps)
-            for _ in range(self.max_iterations):
-                r, jac = self.assemble(x, lam, scales, None)
-                g_phi = jac[elec_local][:, elec_local]
-                dphi = self.solve(g_phi.tocsr(), -r[elec_local])
-                x[self.elec_free] += dphi
-                self.result.newton_iterations += 1
-                phi_scale = max(np.max(np.abs(x[self.elec_free])), p.potential_per_strain)
-                if np.max(np.abs(dphi)) <= self.tol * phi_scale:
-                    break
-            else:
+        alg_local = np.flatnonzero(~self.differential_local)
+        for _ in range(self.max_iterations if alg_local.size else 0):
+            # Gauss's law for φ_0 (linear in φ: 1-2 iterations)
+            r, jac = self._assemble(x, lam, scales)
+            dphi = self.solve(jac[alg_local][:, alg_local].tocsr(), -r[alg_local])
+            d = np.zeros(p.n_unknowns)
+            d[alg_local] = dphi
+            x = p.constraints.expand(x, d)
+            self.stats.iterations += 1
+            if p.increment_converged(d, x, self.tol):
+                break
+        else:
+            if alg_local.size:
                 raise _NewtonFailed("Gauss's law at t0 did not converge")
-        # [M Φ_qᵀ; Φ_q 0][v̇_0; λ_0] = [−f; 0]
-        r, _ = self.assemble(x, lam, scales, None, want_k=False)
-        mech_local = np.flatnonzero(~p.free_is_electric)
-        nm = mech_local.size
-        m_ff = self.M[self.mech_free][:, self.mech_free]
-        f_m = r[mech_local]
+        v = v.copy()
+        v[~np.isin(np.arange(p.n_full), self.differential)] = 0.0
+        c = p.constraints
+        violation = c.joint_velocity(v, t0)
+        if violation.size and np.max(np.abs(violation)) > 1e-9 * max(np.max(np.abs(v)), 1.0):
+            k = int(np.argmax(np.abs(violation)))
+            raise _NewtonFailed(f"the initial velocity moves a joint's node (multiplier {k}: "
+                                f"Φ_q v + Φ_t = {violation[k]:.3g} m/s); give the joint's "
+                                "node zero velocity")
+        r, _ = self._assemble(x, lam, scales, want_k=False)
+        diff_local = np.flatnonzero(self.differential_local)
+        nm = diff_local.size
+        m_ff = self.M[self.differential][:, self.differential]
+        f_m = r[diff_local]
         if p.n_mult:
-            full_to_mech = np.full(p.n_full, -1)
-            full_to_mech[self.mech_free] = np.arange(nm)
-            jcols = full_to_mech[p.joint_dofs]
-            phi_q = sps.csr_matrix((np.ones(p.n_mult), (np.arange(p.n_mult), jcols)),
-                                   shape=(p.n_mult, nm))
+            phi_q = c.joint_jacobian()[:, self.differential]
             mat = sps.bmat([[m_ff, phi_q.T], [phi_q, None]], format="csr")
-            rhs = np.concatenate([-f_m, np.zeros(p.n_mult)])
+            rhs = np.concatenate([-f_m, c.joint_acceleration(x, v, t0)])
         else:
             mat, rhs = m_ff.tocsr(), -f_m
         sol = self.solve(mat, rhs)
         vdot = np.zeros(p.n_full)
-        vdot[self.mech_free] = sol[:nm]
+        vdot[self.differential] = sol[:nm]
         lam = sol[nm:].copy()
-        v = v.copy()
-        v[~np.isin(np.arange(p.n_full), self.mech_free)] = 0.0
+        self.book()
         return x, v, vdot, vdot.copy(), lam
+
+    def _assemble(self, x, lam, scales, want_k=True):
+        start = time.perf_counter()
+        try:
+            r, jac = self.p.residual_and_jacobian(x, lam, scales, want_k=want_k)
+        except KernelError as exc:
+            raise _NewtonFailed(f"kernel error: {exc}") from exc
+        finally:
+            self.stats.assembly_seconds += time.perf_counter() - start
+        if not np.all(np.isfinite(r)):
+            raise _NewtonFailed("non-finite residual")
+        return r, jac
 
     # -- one generalized-α step of size h from the state at t_n
     def step(self, state, t_new, h):
@@ -294,7 +314,7 @@ class _Integrator:
             self.kept = None
         try:
             return self._step(state, t_new, h, full=False)
-        except _NewtonFailed:
+        except NewtonFailed:
             # where a carried factorization stalled once it tends to stall again: start
             # the next steps with fresh ones (measured on 4.4: cheaper than full Newton)
             self.result.full_newton_retries += 1
@@ -305,69 +325,42 @@ class _Integrator:
         x_n, v_n, vdot_n, a_n, lam_n = state
         p = self.p
         am, af, gamma, beta = self.alpha_m, self.alpha_f, self.gamma, self.beta
-        mf = self.mech_free
+        mf = self.differential
         bp = (1.0 - am) / (h * h * beta * (1.0 - af))
         gp = gamma / (h * beta)
+        # predictor: v̇ = 0, algebraic unknowns and multipliers at their last values
         a = (af * vdot_n - am * a_n) / (1.0 - am)
-        vdot = np.zeros(p.n_full)
         v = v_n.copy()
         x = x_n.copy()
         v[mf] = v_n[mf] + h * (1.0 - gamma) * a_n[mf] + h * gamma * a[mf]
         x[mf] = x_n[mf] + h * v_n[mf] + h * h * (0.5 - beta) * a_n[mf] + h * h * beta * a[mf]
-        lam = lam_n.copy()
         scales = p.load_scales(1.0, t_new)
         x = p.prescribed(x, scales)
-        row, col = _scaling(p, bp)
-        if not self.scaled:
-            row = col = np.ones_like(row)
-        mech_local = ~p.free_is_electric
-        it, norm0, previous = 0, 0.0, np.inf
+        system = _Step(self, x, v, lam_n.copy(), scales, bp, gp)
+        # modified Newton: a factorization is kept, within the step and into the next ones
+        # of the same size; it is dropped at every checkpoint, so a resumed run repeats the
+        # original exactly
         same_h = self.kept_h is not None and abs(self.kept_h - h) <= 1e-9 * h
-        factorization = self.kept if same_h else None
+        kept = self.kept if same_h and not full else None
         self.kept = None  # dropped if this step fails
-        for it in range(1, self.max_iterations + 1):  # noqa: B007 (used after the loop)
-            # modified Newton: a factorization is kept, within the step and into the next
-            # ones of the same size, while the residual falls by CONTRACTION_LIMIT per
-            # iteration; full Newton refactorizes every iteration. The kept factorization is
-            # dropped at every checkpoint, so a resumed run repeats the original exactly.
-            r, jac = self.assemble(x, lam, scales, vdot, bp, want_k=factorization is None)
-            if factorization is None:
-                if self.scaled:  # in place: S J S on the CSR data
-                    jac.data *= np.repeat(row, np.diff(jac.indptr)) * col[jac.indices]
-                factorization = self.factorize(jac, p.ordering)
-            y = self.solve_with(factorization, -row * r)
-            # merit: the scaled residual (as in statics); a fallback test for increments
-            # that sit at round-off above the tolerance (weakly driven potentials)
-            norm = np.linalg.norm(factorization.scale * row * r)
-            norm0 = norm if it == 1 else norm0
-            if full or self._refactorize(norm, previous, norm0, it):
-                factorization = None
-            previous = norm
-            d = col * y
-            if not np.all(np.isfinite(d)):
-                raise _NewtonFailed("non-finite Newton increment")
-            dfree = d[:self.n_free]
-            dq = dfree[mech_local]
-            dlam = d[self.n_free:]
-            x[p.free] += dfree
-            v[mf] += gp * dq
-            vdot[mf] += bp * dq
-            lam += dlam
-            self.result.newton_iterations += 1
-            if self.increments_ok(dfree, dlam, x, lam):
-                break
-            if it >= 3 and norm <= self.tol * norm0:
-                break
-        else:
-            raise _NewtonFailed(f"no convergence in {self.max_iterations} Newton iterations "
-                                f"(last increments |Δq| {np.max(np.abs(dq), initial=0):.2e} m)")
+
+        def trace(it: int, norm: float, alpha: float) -> None:
+            log.debug("t = %.6g s iteration %d: scaled residual %.3e, step %.3g", t_new, it,
+                      norm, alpha)
+
+        try:
+            outcome = newton(system, self.options(full), self.linear, self.stats, kept,
+                             trace if log.isEnabledFor(logging.DEBUG) else None)
+        finally:
+            self.book()
+        x, v, vdot, lam = system.x, system.v, system.vdot, system.lam
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(lam))):
             raise _NewtonFailed("non-finite state")
         if not full:
-            self.kept, self.kept_h = factorization, h
+            self.kept, self.kept_h = outcome.factorization, h
         a_new = a + (1.0 - af) / (1.0 - am) * vdot
-        self.result.max_iterations = max(self.result.max_iterations, it)
-        return (x, v, vdot, a_new, lam), it
+        self.result.max_iterations = max(self.result.max_iterations, outcome.iterations)
+        return (x, v, vdot, a_new, lam), outcome.iterations
 
 
 def _energies(problem: Problem, parts: dict[str, float]) -> dict[str, float]:
@@ -401,7 +394,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     CONTRACTION_LIMIT per iteration) or "full" (refactorizes every iteration); both converge
     to the same tolerance.
 
-    ``resume`` continues from a :class:`~piezoancf.checkpoint.Checkpoint` (its state and
+    ``resume`` continues from a :class:`~piezoancf.solvers.checkpoint.Checkpoint` (its state and
     history; the result is the uninterrupted run's, bit for bit). ``on_checkpoint`` receives
     one after every ``checkpoint_every``-th nominal step (0: every output step).
 
@@ -440,6 +433,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     audit = EnergyAudit(problem, integ.M, x_init, settings.rho_inf)
 
     def fail(where: str, why: str, exc: Exception | None = None):
+        integ.book()
         result.message = f"{where}: {why}"
         result.wall_seconds = time.perf_counter() - wall0
         result.solve_seconds = integ.linear.seconds
@@ -470,6 +464,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
         result.energy = {k: list(v) for k, v in hist.get("energy", {}).items()}
         result.steps = int(hist.get("steps", k_start))
         result.newton_iterations = int(hist.get("newton_iterations", 0))
+        integ.stats.iterations = result.newton_iterations
         result.max_iterations = int(hist.get("max_iterations", 0))
         result.step_iterations = [int(i) for i in hist.get("step_iterations", [])]
         result.cuts = int(hist.get("cuts", 0))
@@ -479,7 +474,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     else:
         try:
             state = integ.start(x_init, v_init, 0.0)
-        except _NewtonFailed as exc:
+        except NewtonFailed as exc:
             fail("dynamic start (t = 0 s)", f"consistent initial state failed: {exc}", exc)
         audit.start(state[0], state[1], state[4], 0.0)
         record(0.0, state)
@@ -496,9 +491,10 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
 
     bar = None
     if progress and n_steps > PROGRESS_MIN_STEPS:
-        from tqdm import tqdm
+        from tqdm.auto import tqdm  # a widget in Jupyter, text in a terminal
         bar = tqdm(total=n_steps, desc=f"dynamic {problem.scene.name}", unit="step",
-                   file=sys.stderr, disable=not sys.stderr.isatty(), leave=False)
+                   file=sys.stderr, leave=False,
+                   disable=not (sys.stderr.isatty() or "ipykernel" in sys.modules))
     try:
         t = settings.step_time(k_start)
         for k in range(k_start + 1, n_steps + 1):
@@ -509,7 +505,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
                 h_try = min(h, t_target - t)
                 try:
                     new_state, its = integ.step(state, t + h_try, h_try)
-                except _NewtonFailed as exc:
+                except NewtonFailed as exc:
                     result.cuts += 1
                     fails += 1
                     if fails > MAX_CUTS:
@@ -558,6 +554,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     result.converged = True
     result.message = f"{n_steps} steps, {result.newton_iterations} Newton iterations, " \
                      f"{result.cuts} cuts"
+    integ.book()
     result.solve_seconds = integ.linear.seconds
     result.linear_backends = integ.linear.backend_counts
     result.wall_seconds = time.perf_counter() - wall0

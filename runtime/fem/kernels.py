@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import PiezoError
-from .generated import catalog
+from ..errors import PiezoError
+from ..generated import catalog
 
 if TYPE_CHECKING:
     import scipy.sparse as sps

@@ -19,9 +19,9 @@ from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 
-from .dofs import nodal_slots
-from .errors import OutputError
-from .problem import Problem
+from ..errors import OutputError
+from ..fem.assembly import Problem
+from ..fem.dofs import nodal_slots
 
 if TYPE_CHECKING:
     from .results import Result

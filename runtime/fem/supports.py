@@ -31,8 +31,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..generated import catalog
 from .dofs import ALL_COMPONENTS
-from .generated import catalog
 from .mesh import PlateMesh
 
 #: a node's coordinates, every field (the catalog's): r, r_x, r_y, then φ, φ_x, φ_y

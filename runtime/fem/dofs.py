@@ -5,6 +5,10 @@ The generated catalog declares the element's fields and each one's coordinates p
 scene has the fields its effects act on. The unknowns are interleaved node by node (all
 of a node's fields together), so the matrix stays banded. Nothing here knows how many
 coordinates a field has: it reads the catalog.
+
+After the nodal coordinates come the **global** unknowns, one number each for the whole
+plate, e.g. a conductor's potential that many nodal potentials are tied to
+(``constraints.Tie``). Each belongs to a field, for its time order and its scale.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .generated import catalog
+from ..generated import catalog
 
 #: the coordinates of a node, every field, in storage order (for names in scenes and output)
 ALL_COMPONENTS: tuple[str, ...] = tuple(c for f in catalog.FIELDS.values() for c in f)
@@ -22,7 +26,8 @@ ALL_COMPONENTS: tuple[str, ...] = tuple(c for f in catalog.FIELDS.values() for c
 class DofMap:
     """Numbering of the nodal coordinates of ``fields`` on a mesh's nodes."""
 
-    def __init__(self, n_nodes: int, elements: np.ndarray, fields: Sequence[str]) -> None:
+    def __init__(self, n_nodes: int, elements: np.ndarray, fields: Sequence[str],
+                 globals_: Sequence[tuple[str, str]] = ()) -> None:
         unknown = [f for f in fields if f not in catalog.FIELDS]
         if unknown:
             raise ValueError(f"unknown field {unknown[0]!r}; the catalog has "
@@ -32,7 +37,15 @@ class DofMap:
         self.elements = elements
         self.components = tuple(c for f in self.fields for c in catalog.FIELDS[f])
         self.per_node = len(self.components)
-        self.size = n_nodes * self.per_node
+        self.nodal_size = n_nodes * self.per_node
+        #: the global unknowns: (name, field), stored after the nodal coordinates
+        self.globals = tuple(globals_)
+        for name, field in self.globals:
+            if field not in self.fields:
+                raise ValueError(f"global unknown {name!r} of field {field!r}, which the "
+                                 f"scene does not have ({', '.join(self.fields)})")
+        self._global = {name: self.nodal_size + k for k, (name, _) in enumerate(self.globals)}
+        self.size = self.nodal_size + len(self.globals)
         self._slot = {c: i for i, c in enumerate(self.components)}
         self._field_slots = {f: np.array([self._slot[c] for c in catalog.FIELDS[f]])
                              for f in self.fields}
@@ -52,6 +65,10 @@ class DofMap:
         """Global index of ``component`` at ``nodes``."""
         return np.asarray(nodes) * self.per_node + self._slot[component]
 
+    def global_dof(self, name: str) -> int:
+        """Index of the global unknown ``name`` in the state vector."""
+        return self._global[name]
+
     def node_dofs(self, field: str) -> np.ndarray:
         """(n_nodes, width) global indices of ``field`` at every node."""
         base = np.arange(self.n_nodes)[:, None] * self.per_node
@@ -66,11 +83,19 @@ class DofMap:
         """Boolean mask over all unknowns: those of ``field``."""
         out = np.zeros(self.size, dtype=bool)
         out[self.node_dofs(field).ravel()] = True
+        out[[self._global[n] for n, f in self.globals if f == field]] = True
+        return out
+
+    def time_order(self) -> np.ndarray:
+        """Each unknown's highest time derivative (its field's ``catalog.TIME_ORDER``)."""
+        out = np.zeros(self.size, dtype=int)
+        for f in self.fields:
+            out[self.mask(f)] = catalog.TIME_ORDER[f]
         return out
 
     def nodal(self, x: np.ndarray, field: str) -> np.ndarray:
         """``field``'s coordinates of the state ``x`` per node: (n_nodes, width)."""
-        return x.reshape(self.n_nodes, self.per_node)[:, self._field_slots[field]]
+        return x[:self.nodal_size].reshape(self.n_nodes, self.per_node)[:, self._field_slots[field]]
 
 
 def nodal_slots(nodal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -8,12 +8,12 @@ from typing import Any
 
 import numpy as np
 
-from .errors import OutputError, PiezoError, SolveError
+from ..errors import OutputError, PiezoError, SolveError
+from ..fem.assembly import Problem
+from ..scene.schema import Scene
+from ..solvers.static import StaticStep, solve_static
 from .output import ResultWriter, RunFolder, deferred_interrupts
-from .problem import Problem
 from .results import Result
-from .scene import Scene
-from .static import StaticStep, solve_static
 
 
 def base_summary(problem: Problem) -> dict[str, Any]:
@@ -53,7 +53,7 @@ def run_scene(scene: Scene, out_dir: Path, backend: str | None = None,
         out = folder.path
         ck = None
         if resume:
-            from .checkpoint import CheckpointError, read_checkpoint, verify_steps
+            from ..solvers.checkpoint import CheckpointError, read_checkpoint, verify_steps
 
             if scene.analysis != "dynamic" or scene.dynamic is None:
                 raise CheckpointError("--resume: only a dynamic run can be resumed")
@@ -179,8 +179,8 @@ def _why(exc: BaseException) -> str:
 
 def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
                  start: float, resume: Any = None) -> None:
-    from .checkpoint import checkpoint_interval, scene_fingerprint, write_checkpoint
-    from .dynamic import solve_dynamic
+    from ..solvers.checkpoint import checkpoint_interval, scene_fingerprint, write_checkpoint
+    from ..solvers.genalpha import solve_dynamic
 
     last = {"t": resume.t if resume is not None else 0.0,
             "step": resume.step if resume is not None else 0}

@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SceneError
-from .generated import catalog
+from ..errors import SceneError
+from ..generated import catalog
 
 __all__ = ["EPSILON_0", "MATERIALS", "PVDF", "Material", "get_material"]
 

@@ -2,7 +2,7 @@
 
 A :class:`Model` *is* a scene under construction: every call adds one entry to a
 scene table (the dict a TOML scene file parses to) and validates the whole scene
-through :func:`~piezoancf.scene.load_scene_dict` at once, so a bad input raises
+through :func:`~piezoancf.scene.schema.load_scene_dict` at once, so a bad input raises
 :class:`~piezoancf.errors.SceneError` at the call, naming the scene key, with the
 scene loader's own message. ``model.to_scene()`` is the same :class:`Scene` a
 scene file with the same content gives, and ``model.to_toml(path)`` writes it::
@@ -27,10 +27,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .errors import SceneError
+from ..errors import SceneError
+from ..fem.mesh import PlateMesh
 from .materials import MATERIALS, Material
-from .mesh import PlateMesh
-from .scene import (
+from .schema import (
     EDGE_LOADS,
     LOAD_KEYS,
     Load,
@@ -44,7 +44,7 @@ from .scene import (
 )
 
 if TYPE_CHECKING:
-    from .results import Result
+    from ..io.results import Result
 
 __all__ = [
     "EdgeForce",
@@ -248,7 +248,7 @@ class PlateHandle:
         return self._plate.mesh
 
     def _check(self, table: dict[str, Any], key: str) -> Selection:
-        from .scene import _selection
+        from .schema import _selection
 
         sel = _selection(table, key, self._plate)
         # a selection that matches no node is an error, not a no-op
@@ -448,7 +448,7 @@ class Model:
     def clamp(self, selection: SelectionLike) -> None:
         """Clamp: at a point the position and orientation (6 coordinates, the strain stays
         free); along a line the position, the slope along the line and no rotation about
-        it (7 per node). See :mod:`piezoancf.supports`."""
+        it (7 per node). See :mod:`piezoancf.fem.supports`."""
         self.fix(selection, "clamp")
 
     def fix_all(self, selection: SelectionLike) -> None:
@@ -568,9 +568,9 @@ class Model:
         ``backend``: ``"c"``, ``"python"`` or ``None`` (the C kernels when available).
         Raises SolveError (naming the load step) when Newton fails.
         """
-        from .problem import Problem
-        from .results import Result
-        from .static import solve_static
+        from ..fem.assembly import Problem
+        from ..io.results import Result
+        from ..solvers.static import solve_static
 
         start = time.perf_counter()
         data = copy.deepcopy(self._data)
@@ -598,9 +598,9 @@ class Model:
         is checked as in ``piezoancf run`` (finite, no inverted element, the energy audit);
         a violation raises SolveError naming the time and the check.
         """
-        from .dynamic import solve_dynamic
-        from .problem import Problem
-        from .results import Result
+        from ..fem.assembly import Problem
+        from ..io.results import Result
+        from ..solvers.genalpha import solve_dynamic
 
         start = time.perf_counter()
         data = copy.deepcopy(self._data)

@@ -33,8 +33,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-from .errors import SceneError
-from .generated import catalog
+from ..errors import SceneError
+from ..generated import catalog
 from .materials import MATERIALS, Material, get_material
 
 __all__ = [
@@ -67,7 +67,7 @@ __all__ = [
     "set_key",
 ]
 
-SCENES_DIR = Path(__file__).resolve().parent / "scenes"
+SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
 
 ANALYSES = ("static", "dynamic")
 #: the physical effects a scene may call for, in order (the generated catalog's list)
@@ -178,7 +178,7 @@ class Plate:
 @dataclass(frozen=True)
 class BoundaryCondition:
     """``fix`` is ``"clamp"``, ``"pin"``, ``"all"``, ``"ground"`` or a tuple of component
-    names (what each holds: :mod:`piezoancf.supports`)."""
+    names (what each holds: :mod:`piezoancf.fem.supports`)."""
 
     at: Selection
     fix: str | tuple[str, ...]

@@ -7,11 +7,11 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sps
 
-from .constraints import Constraints
-from .generated import catalog
-from .kernels import EFFECT_INFO
-from .linear import LinearSolver, SingularMatrix
-from .problem import ASSEMBLY_CHUNK, OUT_OF_PLANE, Problem
+from ..fem.assembly import ASSEMBLY_CHUNK, OUT_OF_PLANE, Problem
+from ..fem.constraints import Constraints
+from ..fem.kernels import EFFECT_INFO
+from ..generated import catalog
+from ..la.linear import LinearSolver, SingularMatrix
 
 #: a converged state whose area stretch sqrt(det a_ab) (= |r_x × r_y|) falls below this at a
 #: Gauss point is a collapsed (inverted) element, not a result
@@ -261,7 +261,7 @@ def _held_out_of_plane(problem: Problem) -> np.ndarray:
     """
     p = problem
     plate = Constraints(p.scene, p.mesh, p.dofs, in_plane=False, reference=p.reference_state())
-    held = plate.fixed.reshape(p.mesh.n_nodes, p.ndpn)[:, list(OUT_OF_PLANE)].copy()
+    held = plate.fixed[:p.dofs.nodal_size].reshape(p.mesh.n_nodes, p.ndpn)[:, list(OUT_OF_PLANE)].copy()
     for i, joint in enumerate(p.scene.joints):
         held[p.mesh.select_nodes(joint.at, f"joint.{i}.at"), 0] = True
     rigid = _rigid_out_of_plane(p.mesh.nodes)

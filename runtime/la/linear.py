@@ -45,8 +45,8 @@ import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
 
-from .errors import SceneError
-from .kernels import scale_upper
+from ..errors import SceneError
+from ..fem.kernels import scale_upper
 
 SOLVER_ENV = "PIEZOANCF_SOLVER"
 SOLVER_CHOICES = ("auto", "superlu", "banded", "pardiso")

@@ -7,9 +7,9 @@ from functools import cached_property, lru_cache
 
 import numpy as np
 
-from .errors import SceneError
-from .generated import catalog, shape
-from .scene import Plate, Selection
+from ..errors import SceneError
+from ..generated import catalog, shape
+from ..scene.schema import Plate, Selection
 
 # Local element edges: name -> (local node pair, running local coordinate)
 LOCAL_EDGES = {"eta0": (0, 1), "xi1": (1, 2), "eta1": (3, 2), "xi0": (0, 3)}

@@ -32,8 +32,14 @@ from typing import Any
 
 import numpy as np
 
-from .errors import PiezoError, SceneError
-from .scene import _parse_override_value, _read_toml, apply_overrides, load_scene_dict, resolve_scene_path
+from ..errors import PiezoError, SceneError
+from ..scene.schema import (
+    _parse_override_value,
+    _read_toml,
+    apply_overrides,
+    load_scene_dict,
+    resolve_scene_path,
+)
 
 SPECIAL_KEYS = ("backend", "model")
 
@@ -110,9 +116,9 @@ def pareto_front(times: Sequence[float], errors: Sequence[float], rtol: float = 
 # ------------------------------------------------------------------ one run (on a worker)
 def run_point(data: dict, source: str, backend: str | None, repeats: int) -> dict[str, Any]:
     """Set up and solve one scene ``repeats`` times; the probes of the last run, all times."""
-    from .dynamic import solve_dynamic
-    from .problem import Problem
-    from .static import solve_static
+    from ..fem.assembly import Problem
+    from ..solvers.genalpha import solve_dynamic
+    from ..solvers.static import solve_static
 
     times: list[float] = []
     out: dict[str, Any] = {}
@@ -244,7 +250,7 @@ def _load_data(scene: str | Path) -> tuple[dict, str]:
 
 def _point_data(base: dict, source: str, point: Mapping[str, str]) -> dict:
     """The scene dict of one grid point (validated here, so bad keys fail before any run)."""
-    from .effects import ORDER, plan_effects
+    from ..physics.effects import ORDER, plan_effects
 
     overrides = [f"{k}={v}" for k, v in point.items() if k not in SPECIAL_KEYS]
     data = apply_overrides(base, overrides)

@@ -1,0 +1,1 @@
+"""Run folders, result files, plots, and the run driver behind ``piezoancf run``."""

@@ -1,0 +1,1 @@
+"""Sparse linear algebra: scaling, factorization (banded Cholesky, PARDISO, SuperLU), solves."""

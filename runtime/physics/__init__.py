@@ -1,0 +1,1 @@
+"""Which physical effects a scene calls for (the registry comes from the generated catalog)."""

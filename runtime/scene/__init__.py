@@ -1,0 +1,1 @@
+"""What to simulate: the scene schema and its parser, materials, and the Python model builder."""
