@@ -17,6 +17,8 @@ or load one: ``pz.load_scene("paper-4.1").solve_static()``.
 
 from __future__ import annotations
 
+import logging
+
 from . import materials
 from .errors import PiezoError, SceneError, SolveError
 from .materials import PVDF, Material
@@ -24,6 +26,9 @@ from .model import Model, load_scene, loads
 from .results import Result
 
 __version__ = "0.1.0"
+
+# a library logs, the application decides where it goes (the command line: stderr)
+logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
     "PVDF",

@@ -1,18 +1,30 @@
-"""The ``piezoancf`` command line: run, list, explain, study, bench, paper (SCENES.md)."""
+"""The ``piezoancf`` command line: run, list, explain, study, bench, paper (docs/scenes.md).
+
+Conventions: a command's result goes to stdout (prose, or JSON with ``--json`` where a
+command has it); diagnostics go to stderr through ``logging`` (loggers under
+``piezoancf``): warnings and the one-line error by default, progress with ``-v``, the
+solvers' traces with ``-vv``, errors only with ``-q``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
+import logging
 import sys
 from pathlib import Path
+from typing import Any
 
 from .errors import OutputError, PiezoError, SceneError, SolveError
+
+log = logging.getLogger("piezoancf.cli")
 
 EXIT_BAD_INPUT = 2
 EXIT_SOLVE_FAILED = 3  # a solve failed, or a check of a dynamic step (see README)
 EXIT_OUTPUT = 4  # the output folder or a file in it cannot be used (locked, full, read-only)
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141  # stdout closed early (128 + SIGPIPE, as for other Unix tools)
 
 
 def _scene(args: argparse.Namespace):
@@ -34,20 +46,50 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.resume or args.out or Path("results") / scene.name)
     summary = run_scene(scene, out, args.backend, resume=bool(args.resume),
                         overwrite=args.overwrite)
-    print(json.dumps({k: summary[k] for k in ("scene", "effects", "unknowns", "backend",
-                                              "solver", "wall_time_s")}, indent=2))
-    if scene.analysis == "static":
-        print("probes:", json.dumps(summary.get("probes", {}), indent=2))
-    print(f"results written to {out}/")
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(run_report(summary, out))
     return 0
+
+
+def run_report(summary: dict[str, Any], out: Path) -> str:
+    """A finished run in a few lines of prose: what ran, what it cost, the probe values
+    (the last output step's for a dynamic run), where the files are."""
+    solver = summary.get("solver", {})
+    if summary["analysis"] == "static":
+        steps = f"{solver.get('load_steps', 0)} load step(s)"
+    else:
+        steps = f"{solver.get('steps', 0)} time step(s) of {solver.get('dt', 0):g} s"
+    lines = [f"{summary['scene']}: {summary.get('status', 'finished')} ({summary['analysis']}, "
+             f"{steps}, {solver.get('newton_iterations', 0)} Newton iterations, "
+             f"{summary.get('wall_time_s', 0.0):.2f} s, {summary['backend']} kernels)",
+             f"effects: {', '.join(summary['effects'])} ({summary.get('model', 'plate')} model)",
+             "unknowns: " + ", ".join(f"{k} {v}" for k, v in summary["unknowns"].items())]
+    probes = dict(summary.get("probes", {}))
+    times = probes.pop("t", None)
+    if probes:
+        lines.append("probes" + (f" at t = {times[-1]:.6g} s:" if times else ":"))
+        for name, values in probes.items():
+            shown = {q: (v[-1] if isinstance(v, list) else v) for q, v in values.items()}
+            lines.append(f"  {name}: " + ", ".join(f"{q} = {v:.6g}" for q, v in shown.items()))
+    lines.append(f"results: {out}/ (summary.json; piezoancf run --json prints it)")
+    return "\n".join(lines)
 
 
 def cmd_list(args: argparse.Namespace) -> int:
     from .scene import load_scene_file, packaged_scenes
 
+    rows = []
     for name, path in packaged_scenes().items():
         scene = load_scene_file(path)
-        print(f"{name:<16} {scene.analysis:<8} {scene.description}")
+        rows.append({"name": name, "analysis": scene.analysis,
+                     "description": scene.description})
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    for row in rows:
+        print(f"{row['name']:<20} {row['analysis']:<8} {row['description']}")
     return 0
 
 
@@ -179,10 +221,27 @@ def cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _verbosity(parser: argparse.ArgumentParser, top: bool) -> None:
+    """-v/-q on the main parser and on every command (``piezoancf run X -v`` works too);
+    a command's own leaves the main parser's count alone when it is not given."""
+    default = 0 if top else argparse.SUPPRESS
+    parser.add_argument("-v", "--verbose", action="count", default=default,
+                        help="more on stderr: -v progress, -vv the solvers' traces")
+    parser.add_argument("-q", "--quiet", action="count", default=default,
+                        help="less on stderr: errors only")
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     parser = argparse.ArgumentParser(prog="piezoancf", description=(
         "Large-deformation piezoelectric ANCF thin plates from generated kernels."))
+    parser.add_argument("--version", action="version", version=f"piezoancf {__version__}")
+    _verbosity(parser, top=True)
+    common = argparse.ArgumentParser(add_help=False)
+    _verbosity(common, top=False)
     sub = parser.add_subparsers(dest="command", required=True)
+    add = functools.partial(sub.add_parser, parents=[common])
 
     def scene_args(p: argparse.ArgumentParser) -> None:
         p.add_argument("scene", help="a .toml file or a packaged scene name (piezoancf list)")
@@ -191,19 +250,23 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--backend", choices=("c", "python"), default=None,
                        help="kernel backend (default: C when built, else Python)")
 
-    run = sub.add_parser("run", help="run a scene and write its results")
+    run = add("run", help="run a scene and write its results")
     scene_args(run)
     run.add_argument("--out", help="output folder (default results/<scene-name>/)")
     run.add_argument("--resume", metavar="DIR", help="continue the interrupted dynamic run "
                      "in DIR from its checkpoint (same scene, --set options and backend)")
     run.add_argument("--overwrite", action="store_true", help="replace a run in the output "
                      "folder that did not finish (without it such a folder is refused)")
+    run.add_argument("--json", action="store_true",
+                     help="print the summary (as summary.json) instead of prose")
     run.set_defaults(func=cmd_run)
-    sub.add_parser("list", help="the scenes that ship with the package").set_defaults(func=cmd_list)
-    explain = sub.add_parser("explain", help="effects, unknowns, kernels, cost; runs nothing")
+    listing = add("list", help="the scenes that ship with the package")
+    listing.add_argument("--json", action="store_true", help="print a JSON list instead")
+    listing.set_defaults(func=cmd_list)
+    explain = add("explain", help="effects, unknowns, kernels, cost; runs nothing")
     scene_args(explain)
     explain.set_defaults(func=cmd_explain)
-    study = sub.add_parser("study", help="accuracy against time over a grid of knobs (or a "
+    study = add("study", help="accuracy against time over a grid of knobs (or a "
                            "parameter sweep), on Dask")
     scene_args(study)
     study.add_argument("--vary", action="append", required=True, metavar="KEY=V1,V2,...",
@@ -221,14 +284,14 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--error-of", action="append", metavar="PROBE.Q",
                        help="headline error of these probe quantities only (e.g. A.ux)")
     study.set_defaults(func=cmd_study)
-    bench = sub.add_parser("bench", help="benchmarks")
+    bench = add("bench", help="benchmarks")
     bench.add_argument("what", choices=("kernels", "newton", "solvers", "dynamic", "scaling",
                                         "all"))
     bench.add_argument("--json", help="write the records to this JSON file")
     bench.add_argument("--codegen", action="store_true", help="also time a full codegen")
     bench.add_argument("--plot", help="scaling: write the log-log figure here (PNG)")
     bench.set_defaults(func=cmd_bench)
-    paper = sub.add_parser("paper", help="reproduce the paper's tables and figures (4.1, 4.2)")
+    paper = add("paper", help="reproduce the paper's tables and figures (4.1, 4.2)")
     paper.add_argument("--out", default="results/paper")
     paper.add_argument("--quick", action="store_true", help="coarser sweeps")
     paper.set_defaults(func=cmd_paper)
@@ -247,8 +310,62 @@ def _sigterm(signum, frame) -> None:
     raise KeyboardInterrupt("SIGTERM")  # the run writes where it stopped, then exits 130
 
 
+class _StderrHandler(logging.StreamHandler):
+    """Writes to whatever ``sys.stderr`` is when a record is emitted (it may be replaced
+    after the handler is made, by tests or by a caller redirecting it)."""
+
+    def __init__(self) -> None:
+        super().__init__(sys.stderr)
+
+    @property  # type: ignore[override]
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
+class _Formatter(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        message = record.getMessage()
+        if record.levelno >= logging.ERROR:
+            return f"piezoancf: {message}"
+        if record.levelno >= logging.WARNING:
+            return f"piezoancf: warning: {message}"
+        if record.levelno >= logging.INFO:
+            return f"piezoancf: {message}"
+        return f"piezoancf [{record.name}]: {message}"
+
+
+def configure_logging(verbose: int = 0, quiet: int = 0) -> None:
+    """The command line's logging: one stderr handler on the ``piezoancf`` logger, at
+    WARNING by default, INFO with -v, DEBUG with -vv, ERROR with -q."""
+    logger = logging.getLogger("piezoancf")
+    if not any(isinstance(h, _StderrHandler) for h in logger.handlers):
+        handler = _StderrHandler()
+        handler.setFormatter(_Formatter())
+        logger.addHandler(handler)
+    logger.propagate = False  # the handler above prints it; a root handler would repeat it
+    level = logging.WARNING - 10 * verbose + 10 * quiet
+    logger.setLevel(min(max(level, logging.DEBUG), logging.ERROR))
+
+
+def _stdout_closed() -> int:
+    """The reader of stdout went away (``piezoancf list | head -1``): no traceback, and
+    stdout pointed at /dev/null so the interpreter's final flush does not fail again."""
+    import contextlib
+    import os
+
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    return EXIT_BROKEN_PIPE
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    configure_logging(args.verbose, args.quiet)
     import signal
 
     try:  # only the main thread may install handlers (main() may run inside a worker)
@@ -258,29 +375,33 @@ def main(argv: list[str] | None = None) -> int:
         previous = previous_int = False
     try:
         try:
-            return int(args.func(args))
+            code = int(args.func(args))
+            sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's last flush
+            return code
         except BaseException:
             _ignore_interrupts()  # the one line below is printed whole, even on a 2nd Ctrl-C
             raise
+    except BrokenPipeError:
+        return _stdout_closed()
     except SceneError as exc:
-        print(f"piezoancf: error: {exc}", file=sys.stderr)
+        log.error("error: %s", exc)
         return EXIT_BAD_INPUT
     except SolveError as exc:
         from .run import RunInterrupted
 
         if isinstance(exc, RunInterrupted):
-            print(f"piezoancf: {exc}", file=sys.stderr)
+            log.error("%s", exc)
             return EXIT_INTERRUPTED
-        print(f"piezoancf: solve failed: {exc}", file=sys.stderr)
+        log.error("solve failed: %s", exc)
         return EXIT_SOLVE_FAILED
     except OutputError as exc:
-        print(f"piezoancf: output: {exc}", file=sys.stderr)
+        log.error("output: %s", exc)
         return EXIT_OUTPUT
     except PiezoError as exc:
-        print(f"piezoancf: error: {exc}", file=sys.stderr)
+        log.error("error: %s", exc)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("piezoancf: interrupted; finished steps are on disk", file=sys.stderr)
+        log.error("interrupted; finished steps are on disk")
         return EXIT_INTERRUPTED
     finally:
         if previous is not False:

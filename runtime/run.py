@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 from typing import Any
@@ -14,6 +15,8 @@ from .problem import Problem
 from .results import Result
 from .scene import Scene
 from .static import StaticStep, solve_static
+
+log = logging.getLogger("piezoancf.run")
 
 
 def base_summary(problem: Problem) -> dict[str, Any]:
@@ -49,6 +52,10 @@ def run_scene(scene: Scene, out_dir: Path, backend: str | None = None,
     start = time.perf_counter()
     problem = Problem(scene, backend)
     summary = base_summary(problem)
+    log.info("%s: %s, %s model, effects %s; unknowns %s; %s", scene.name, scene.analysis,
+             summary["model"], ", ".join(summary["effects"]),
+             ", ".join(f"{k} {v}" for k, v in summary["unknowns"].items()),
+             problem.backend.reason)
     with RunFolder(out_dir, resume=resume, overwrite=overwrite) as folder:
         out = folder.path
         ck = None
@@ -76,6 +83,8 @@ def run_scene(scene: Scene, out_dir: Path, backend: str | None = None,
             _final_summary(writer, summary, start, exc)
             raise
         _final_summary(writer, summary, start, None)
+    log.info("%s: finished in %.2f s; results in %s/", scene.name, summary["wall_time_s"],
+             out_dir)
     return summary
 
 
@@ -130,6 +139,8 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
 
     def on_step(step: StaticStep) -> None:
         finished.append(step)
+        log.info("load step %d: load factor %.6g, %d Newton iterations", len(finished),
+                 step.factor, step.iterations)
         writer.write_step(step.factor, step.x, {"lam": step.lam})
         summary["probes"] = problem.probe_values(step.x)
         summary["solver"] = {"load_factor": step.factor, "load_steps": len(finished),
@@ -187,6 +198,8 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
 
     def on_step(record: Any) -> None:
         t, x = float(record.t), np.asarray(record.x)
+        log.debug("time step %d: t = %.6g s, %d Newton iterations", record.index, t,
+                  record.iterations)
         writer.write_step(t, x, {"v": record.v, "lam": record.lam})
         writer.write_series_frame(t, x)
         last["t"], last["step"] = t, record.index
@@ -205,7 +218,9 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
         summary["resumed_from"] = {"step": resume.step, "t": resume.t}
     try:
         try:
-            result = solve_dynamic(problem, on_step=on_step, progress=True, resume=resume,
+            # the progress bar (a terminal only) is progress on stderr: hidden by -q
+            progress = logging.getLogger("piezoancf").getEffectiveLevel() <= logging.WARNING
+            result = solve_dynamic(problem, on_step=on_step, progress=progress, resume=resume,
                                    on_checkpoint=on_checkpoint, checkpoint_every=every)
         except KeyboardInterrupt as exc:
             raise RunInterrupted(f"dynamic step {last['step'] + 1}/{n_steps}",

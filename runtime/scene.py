@@ -39,12 +39,14 @@ from .materials import MATERIALS, Material, get_material
 
 __all__ = [
     "ANALYSES",
+    "CHOICE_DOCS",
     "COMPONENTS",
     "DEFAULT_GRAVITY",
     "EFFECTS",
     "ELECTRIC_LOADS",
     "FIX_PRESETS",
     "JOINT_KINDS",
+    "KEY_DOCS",
     "LOAD_KEYS",
     "MECHANICAL_COMPONENTS",
     "PROBE_QUANTITIES",
@@ -125,6 +127,125 @@ BOUNDS_RTOL = 1e-9
 MAX_MAGNITUDE = 1e30
 #: plate dimensions (m): element areas, h^3 and the like stay in the float range
 PLATE_SIZE_RANGE = (1e-9, 1e6)
+
+# ============================================================== key descriptions
+#: The documentation of every scene key, in one place: ``docs/scenes.md`` is generated
+#: from it (``python -m piezoancf.scene_reference``) together with the key lists, choices
+#: and defaults above and in the dataclasses below, and a test fails when a key the parser
+#: accepts has no entry here. Keys of array items are written ``bc[].at``; load keys
+#: ``load[].<key>`` (which kinds take a key: :data:`LOAD_KEYS`). Each entry is
+#: ``(type, unit, description)``; the unit is "" for a dimensionless or non-numeric key.
+KEY_DOCS: dict[str, tuple[str, str, str]] = {
+    "name": ("string", "", "the scene's name: the default results folder results/<name>/ "
+             "(default: the file name without .toml)"),
+    "description": ("string", "", "one line, shown by piezoancf list"),
+    "analysis": ("string", "", "what to solve: an equilibrium (static) or a motion in time "
+                 "(dynamic)"),
+    "effects": ("array of strings", "", "the physical effects to simulate; inferred from "
+                "the scene when absent (piezoancf explain says which and why)"),
+    "material": ("table or string", "", "a packaged material by name, or a [material] "
+                 "table of datasheet constants"),
+    "material.name": ("string", "", "a label for the material (default \"custom\")"),
+    "material.young": ("number", "Pa", "Young's modulus E (> 0)"),
+    "material.poisson": ("number", "", "Poisson's ratio ν (-1 < ν < 0.5)"),
+    "material.density": ("number", "kg/m^3", "mass density ρ (needed by dynamics and "
+                         "gravity)"),
+    "material.d31": ("number", "C/N", "piezoelectric strain constant: in-plane strain along "
+                     "x per unit field along the normal"),
+    "material.d32": ("number", "C/N", "the same along y"),
+    "material.d33": ("number", "C/N", "thickness strain constant (accepted and written back; "
+                     "the thin-plate model does not use it)"),
+    "material.rel_permittivity": ("number", "", "relative permittivity ε_r at constant "
+                                  "stress; d31, d32 and rel_permittivity together make the "
+                                  "material piezoelectric"),
+    "plate.length": ("number", "m", "size along x"),
+    "plate.width": ("number", "m", "size along y"),
+    "plate.thickness": ("number", "m", "thickness h (smaller than length "
+                        "and width)"),
+    "plate.mesh": ("array of 2 integers", "", "elements along x and y, [nx, ny]"),
+    "plate.quadrature": ("integer", "", "Gauss points per direction in each element"),
+    "plate.origin": ("array of 3 numbers", "m", "where the corner (x, y) = (0, 0) sits; the "
+                     "reference plane is z = origin[2]"),
+    "bc[].at": ("selection", "", "the nodes held"),
+    "bc[].fix": ("string or array of strings", "", "what is held there: a preset or a list "
+                 "of nodal components"),
+    "joint[].kind": ("string", "", "the joint"),
+    "joint[].at": ("selection of one node", "", "the node held"),
+    "joint[].position": ("array of 3 numbers", "m", "where the node is held (default: its "
+                         "reference position)"),
+    "load[].kind": ("string", "", "the kind of load; each kind takes the keys "
+                    "listed under Load kinds"),
+    "load[].value": ("number", "C/m^2 or V", "a constant surface charge density or voltage "
+                     "(exactly one of value and amplitude)"),
+    "load[].amplitude": ("number", "C/m^2 or V", "amplitude of a sine in time (dynamic "
+                         "analyses only)"),
+    "load[].frequency": ("number", "Hz", "frequency of the sine (with amplitude)"),
+    "load[].phase": ("number", "rad", "phase of the sine"),
+    "load[].region": ("\"all\" or selection", "", "where the charge or the electrodes are "
+                      "(elements inside the selection)"),
+    "load[].steps": ("integer", "", "load increments of a static solve (the largest of "
+                     "this and static.steps is used)"),
+    "load[].at": ("selection", "", "an edge (edge loads) or one node (point_force)"),
+    "load[].traction": ("array of 3 numbers", "Pa", "dead traction on the edge face; line "
+                        "force = traction × thickness"),
+    "load[].force": ("array of 3 numbers", "N", "dead force: the total over the edge "
+                     "(edge_force) or at the node (point_force)"),
+    "load[].g": ("array of 3 numbers", "m/s^2", "gravitational acceleration"),
+    "load[].moment": ("number", "N m", "total bending moment over the edge"),
+    "load[].axis": ("array of 3 numbers", "", "the moment's axis (normalised; right-hand "
+                    "rule), along the edge or the normal"),
+    "probe[].name": ("string", "", "the probe's name in summary.json (unique, "
+                     "not \"t\")"),
+    "probe[].at": ("{ x = number, y = number }", "m", "any point of the plate, reference "
+                   "coordinates"),
+    "probe[].quantities": ("array of strings", "", "what to report there"),
+    "static.steps": ("integer", "", "load increments (each load grows linearly to its value)"),
+    "static.tolerance": ("number", "", "Newton tolerance on the increments, per field in "
+                         "its own scale"),
+    "static.max_iterations": ("integer", "", "Newton iterations per load increment before "
+                              "the increment is halved"),
+    "static.newton": ("string", "", "full Newton refactorizes every iteration; modified "
+                      "keeps a factorization while the residual contracts"),
+    "dynamic.t_end": ("number", "s", "end time"),
+    "dynamic.dt": ("number", "s", "time step (<= t_end; the last step is shorter "
+                   "when t_end is not a multiple of dt)"),
+    "dynamic.rho_inf": ("number", "", "generalized-α spectral radius at infinity, in [0, 1] "
+                        "(1: no numerical damping)"),
+    "dynamic.output_every": ("integer", "", "record probes, energies and fields every n-th "
+                             "step (and the last)"),
+    "dynamic.newton": ("string", "", "as static.newton"),
+    "output.energy": ("boolean", "", "report the energies (kinetic, gravity, elastic, "
+                      "electric, total) in summary.json and energy.png"),
+    "output.fields": ("boolean", "", "write fields.npz, fields.vtu and the step files"),
+    "output.plots": ("boolean", "", "write the PNG figures"),
+}
+#: One line per allowed value of the keys with a fixed set of choices.
+CHOICE_DOCS: dict[str, dict[str, str]] = {
+    "analysis": {"static": "equilibrium under the loads, in load increments",
+                 "dynamic": "motion from rest in the reference state, generalized-α"},
+    "fix": {"clamp": "position and orientation (the strain at the support stays free)",
+            "pin": "position only",
+            "all": "all 9 mechanical coordinates (position, both slopes: the strain too)",
+            "ground": "the potential difference, φ = 0"},
+    "joint.kind": {"spherical": "the node's position held by a Lagrange multiplier, its "
+                                "slopes free"},
+    "load.kind": {
+        "surface_charge": "free charge density on the top electrode surface (minus it on "
+                          "the bottom)",
+        "edge_traction": "dead traction on an edge face",
+        "edge_force": "a dead force spread uniformly along an edge",
+        "point_force": "a dead force at one node",
+        "gravity": "body force ρ g over the plate",
+        "voltage": "electrodes on top and bottom over the region, held at a potential "
+                   "difference",
+        "edge_moment": "a conservative bending moment on an edge (follows the edge's "
+                       "rotation, exact past half a turn)"},
+    "probe.quantities": {"ux": "displacement along x", "uy": "displacement along y",
+                         "uz": "displacement along z",
+                         "phi": "potential difference top − bottom, V"},
+    "newton": {"full": "a fresh factorization every iteration",
+               "modified": "keeps a factorization while the residual contracts"},
+}
 
 Vec3 = tuple[float, float, float]
 Coord = float | tuple[float, float]
