@@ -8,13 +8,13 @@ PYTEST_ARGS ?=
 # extras installed with the package; CI adds "fast" so the PARDISO path is tested too
 EXTRAS ?= codegen,dev
 
-.PHONY: all demo test codegen codegen-check build bench bench-peers paper lint clean
+.PHONY: all demo test codegen codegen-check build bench bench-peers paper lint docs gallery clean
 
 all: test
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip "setuptools>=64" wheel cffi
+	$(BIN)/python -m pip install -q --upgrade pip "setuptools>=77" wheel cffi
 
 # Editable install with the codegen and dev extras (EXTRAS); compiles generated/*.c (cffi).
 $(STAMP): $(BIN)/python pyproject.toml setup.py runtime/_build.py $(GENERATED)
@@ -63,6 +63,14 @@ paper: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check codegen runtime tests
+
+# docs/scenes.md from the scene schema and the command line (tests/test_docs.py checks it)
+docs: $(STAMP)
+	$(BIN)/python -m piezoancf.scene_reference
+
+# docs/gallery/*.png: every packaged scene's figure (docs/gallery.md)
+gallery: $(STAMP)
+	$(BIN)/python -m piezoancf.gallery --out docs/gallery
 
 clean:
 	rm -rf $(VENV) build *.egg-info results runtime/_kernels*.so runtime/_kernels.c

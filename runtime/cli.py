@@ -286,13 +286,13 @@ def build_parser() -> argparse.ArgumentParser:
     study.set_defaults(func=cmd_study)
     bench = add("bench", help="benchmarks")
     bench.add_argument("what", choices=("kernels", "newton", "solvers", "dynamic", "scaling",
-                                        "all"))
+                                        "all"), help="what to measure")
     bench.add_argument("--json", help="write the records to this JSON file")
     bench.add_argument("--codegen", action="store_true", help="also time a full codegen")
     bench.add_argument("--plot", help="scaling: write the log-log figure here (PNG)")
     bench.set_defaults(func=cmd_bench)
     paper = add("paper", help="reproduce the paper's tables and figures (4.1, 4.2)")
-    paper.add_argument("--out", default="results/paper")
+    paper.add_argument("--out", default="results/paper", help="output folder")
     paper.add_argument("--quick", action="store_true", help="coarser sweeps")
     paper.set_defaults(func=cmd_paper)
     return parser

@@ -136,8 +136,8 @@ PLATE_SIZE_RANGE = (1e-9, 1e6)
 #: ``load[].<key>`` (which kinds take a key: :data:`LOAD_KEYS`). Each entry is
 #: ``(type, unit, description)``; the unit is "" for a dimensionless or non-numeric key.
 KEY_DOCS: dict[str, tuple[str, str, str]] = {
-    "name": ("string", "", "the scene's name: the default results folder results/<name>/ "
-             "(default: the file name without .toml)"),
+    "name": ("string", "", "the scene's name: the default results folder is "
+             "results/<name>/"),
     "description": ("string", "", "one line, shown by piezoancf list"),
     "analysis": ("string", "", "what to solve: an equilibrium (static) or a motion in time "
                  "(dynamic)"),
@@ -145,7 +145,7 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
                 "the scene when absent (piezoancf explain says which and why)"),
     "material": ("table or string", "", "a packaged material by name, or a [material] "
                  "table of datasheet constants"),
-    "material.name": ("string", "", "a label for the material (default \"custom\")"),
+    "material.name": ("string", "", "a label for the material"),
     "material.young": ("number", "Pa", "Young's modulus E (> 0)"),
     "material.poisson": ("number", "", "Poisson's ratio ν (-1 < ν < 0.5)"),
     "material.density": ("number", "kg/m^3", "mass density ρ (needed by dynamics and "
@@ -171,10 +171,9 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
                  "of nodal components"),
     "joint[].kind": ("string", "", "the joint"),
     "joint[].at": ("selection of one node", "", "the node held"),
-    "joint[].position": ("array of 3 numbers", "m", "where the node is held (default: its "
-                         "reference position)"),
-    "load[].kind": ("string", "", "the kind of load; each kind takes the keys "
-                    "listed under Load kinds"),
+    "joint[].position": ("array of 3 numbers", "m", "where the node is held"),
+    "load[].kind": ("string", "", "the kind of load; the keys each kind takes are in "
+                    "the table above"),
     "load[].value": ("number", "C/m^2 or V", "a constant surface charge density or voltage "
                      "(exactly one of value and amplitude)"),
     "load[].amplitude": ("number", "C/m^2 or V", "amplitude of a sine in time (dynamic "

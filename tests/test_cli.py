@@ -113,3 +113,71 @@ def test_dynamic_run_writes_histories_energy_and_series(tmp_path):
     assert energy["gravity"][0] == 0.0 and energy["gravity"][-1] < 0  # it falls
     assert summary["unknowns"]["multipliers"] == 3
     assert (out / "series.pvd").exists() and (out / "energy.png").exists()
+
+
+# ------------------------------------------------------------------ conventions
+def _python_m(*args, **kw):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "piezoancf", *args], text=True, **kw)
+
+
+def test_python_m_and_version():
+    import piezoancf
+
+    proc = _python_m("--version", capture_output=True)
+    assert proc.returncode == 0 and proc.stdout.strip() == f"piezoancf {piezoancf.__version__}"
+
+
+def test_a_closed_stdout_ends_the_command_quietly():
+    """``piezoancf list | head -1``: the reader is gone before the listing is written."""
+    import os
+
+    read, write = os.pipe()
+    os.close(read)  # every write to the pipe fails with EPIPE
+    try:
+        proc = _python_m("list", stdout=write, stderr=-1)  # -1: subprocess.PIPE
+    finally:
+        os.close(write)
+    assert proc.returncode == 141
+    assert proc.stderr == ""  # no traceback, no "Exception ignored" from the final flush
+
+
+def test_run_prints_prose_and_the_summary_with_json(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "paper-4.1", "--out", str(out), "--set", "plate.mesh=[2,2]"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ""  # progress is only shown with -v
+    summary = json.loads((out / "summary.json").read_text())
+    text = captured.out
+    assert text.startswith("paper-4.1: finished (static, 1 load step(s)")
+    assert f"A: ux = {summary['probes']['A']['ux']:.6g}" in text and str(out) in text
+    with pytest.raises(json.JSONDecodeError):
+        json.loads(text)
+    assert main(["run", "paper-4.1", "--out", str(out), "--set", "plate.mesh=[2,2]",
+                 "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["probes"] == summary["probes"] and printed["status"] == "finished"
+
+
+def test_verbosity_goes_to_stderr_before_or_after_the_command(tmp_path, capsys):
+    out = tmp_path / "v"
+    for argv in (["-v", "run", "paper-4.1"], ["run", "paper-4.1", "-v"]):
+        assert main([*argv, "--out", str(out), "--set", "plate.mesh=[2,2]"]) == 0
+        err = capsys.readouterr().err
+        assert "piezoancf: load step 1: load factor 1" in err and "finished in" in err
+    # -q keeps the one error line, and only that
+    assert main(["run", "paper-4.1", "-q", "--out", str(out), "--set", "plate.mesh=0"]) == \
+        EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("piezoancf: error: plate.mesh")
+
+
+def test_list_json_is_the_packaged_scenes(capsys):
+    from piezoancf.scene import packaged_scenes
+
+    assert main(["list", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["name"] for r in rows] == list(packaged_scenes())
+    assert {r["analysis"] for r in rows} == {"static", "dynamic"}
