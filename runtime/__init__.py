@@ -1,6 +1,6 @@
 """piezoancf: large-deformation ANCF thin plates with two-way piezoelectric coupling.
 
-Build a model in Python (the same thing as a scene file, SCENES.md) and solve it::
+Build a model in Python (the same thing as a scene file, docs/scenes.md) and solve it::
 
     import piezoancf as pz
     from piezoancf import loads

@@ -13,6 +13,7 @@ import functools
 import json
 import logging
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +22,7 @@ from .errors import OutputError, PiezoError, SceneError, SolveError
 log = logging.getLogger("piezoancf.cli")
 
 EXIT_BAD_INPUT = 2
-EXIT_SOLVE_FAILED = 3  # a solve failed, or a check of a dynamic step (see README)
+EXIT_SOLVE_FAILED = 3  # a solve failed, or a check of a dynamic step (docs/scenes.md)
 EXIT_OUTPUT = 4  # the output folder or a file in it cannot be used (locked, full, read-only)
 EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141  # stdout closed early (128 + SIGPIPE, as for other Unix tools)
@@ -338,10 +339,12 @@ class _Formatter(logging.Formatter):
         return f"piezoancf [{record.name}]: {message}"
 
 
-def configure_logging(verbose: int = 0, quiet: int = 0) -> None:
+def configure_logging(verbose: int = 0, quiet: int = 0) -> Callable[[], None]:
     """The command line's logging: one stderr handler on the ``piezoancf`` logger, at
-    WARNING by default, INFO with -v, DEBUG with -vv, ERROR with -q."""
+    WARNING by default, INFO with -v, DEBUG with -vv, ERROR with -q. Returns the function
+    that puts the logger back as it was (``main`` may run inside another program)."""
     logger = logging.getLogger("piezoancf")
+    before = (logger.level, logger.propagate, list(logger.handlers))
     if not any(isinstance(h, _StderrHandler) for h in logger.handlers):
         handler = _StderrHandler()
         handler.setFormatter(_Formatter())
@@ -349,6 +352,13 @@ def configure_logging(verbose: int = 0, quiet: int = 0) -> None:
     logger.propagate = False  # the handler above prints it; a root handler would repeat it
     level = logging.WARNING - 10 * verbose + 10 * quiet
     logger.setLevel(min(max(level, logging.DEBUG), logging.ERROR))
+
+    def restore() -> None:
+        logger.setLevel(before[0])
+        logger.propagate = before[1]
+        logger.handlers[:] = before[2]
+
+    return restore
 
 
 def _stdout_closed() -> int:
@@ -365,7 +375,7 @@ def _stdout_closed() -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    configure_logging(args.verbose, args.quiet)
+    restore_logging = configure_logging(args.verbose, args.quiet)
     import signal
 
     try:  # only the main thread may install handlers (main() may run inside a worker)
@@ -404,6 +414,7 @@ def main(argv: list[str] | None = None) -> int:
         log.error("interrupted; finished steps are on disk")
         return EXIT_INTERRUPTED
     finally:
+        restore_logging()
         if previous is not False:
             signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
             signal.signal(signal.SIGINT, previous_int if previous_int is not None

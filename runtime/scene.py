@@ -1,4 +1,4 @@
-"""Scenes: read, override, validate and write back the TOML scene files of SCENES.md.
+"""Scenes: read, override, validate and write back the TOML scene files (docs/scenes.md).
 
 A scene file is the public interface between a user and the runtime. This module
 turns one into a validated, immutable :class:`Scene` (frozen dataclasses, tuples,

@@ -91,7 +91,7 @@ def test_list_and_explain(capsys):
 
 def test_explain_warns_of_one_element_across_with_bending(capsys):
     """The element is non-conforming: one element across a curling plate finds kinks
-    (README, 'One element across')."""
+    (docs/limits.md, 'One element across')."""
     assert main(["explain", "hard-rollup", "--set", "plate.mesh=[16,1]"]) == 0
     assert "warning: one element across the width (y) with bending on" in capsys.readouterr().out
     for mesh in ("[16,2]", "[1,1]"):  # two across; or bending off (a 1×1 in-plane patch)
@@ -172,6 +172,12 @@ def test_verbosity_goes_to_stderr_before_or_after_the_command(tmp_path, capsys):
         EXIT_BAD_INPUT
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("piezoancf: error: plate.mesh")
+    # main() leaves the library's logging as it found it (it may run inside a program)
+    import logging
+
+    logger = logging.getLogger("piezoancf")
+    assert logger.propagate and logger.level == logging.NOTSET
+    assert [type(h) for h in logger.handlers] == [logging.NullHandler]
 
 
 def test_list_json_is_the_packaged_scenes(capsys):
