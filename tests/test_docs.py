@@ -34,10 +34,14 @@ def not_run(command: tuple[str, str]) -> bool:
 
 
 # ------------------------------------------------------------------ scene reference
-def test_scene_reference_is_up_to_date():
+def test_scene_reference_is_up_to_date(tmp_path):
     assert ref.DEFAULT_PATH.read_text() == ref.reference(), \
         "docs/scenes.md is stale: run python -m piezoancf.scene_reference"
     assert ref.main(["--check"]) == 0
+    stale = tmp_path / "scenes.md"
+    stale.write_text(ref.reference().replace("Gauss points per direction", "Gauss points"))
+    assert ref.main(["--check", "--out", str(stale)]) == 1
+    assert ref.main(["--out", str(stale)]) == 0 and ref.main(["--check", "--out", str(stale)]) == 0
 
 
 def test_every_key_and_choice_the_parser_accepts_is_described():
