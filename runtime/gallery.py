@@ -1,6 +1,6 @@
 """Make the figures of docs/gallery.md: run every packaged scene, keep the figures it draws.
 
-    python -m piezoancf.gallery --out docs/gallery      # (make gallery) a few minutes
+    python -m piezoancf.gallery --out docs/gallery      # (make gallery) about ten minutes
 
 Each scene runs as ``piezoancf run`` runs it, with its figures switched on; a scene that
 is meant to fail (``hard-free-plate``) is reported with its one-line message. The PNGs are

@@ -239,7 +239,7 @@ def markdown(result: dict[str, Any]) -> str:
                            f"| {pb[0]:.6f}, {pb[1]:.6f}, {pb[2]:.6f} | {d:.1e} |")
             out.append("")
     out += ["## Where the formulations differ", "",
-            "- **Curvature.** piezoancf: `κ_αβ = r_αβ·n̂` with the unit normal (FORMULATION §2). "
+            "- **Curvature.** piezoancf: `κ_αβ = r_αβ·n̂` with the unit normal ([physics.md](physics.md#kinematics)). "
             "Exudyn 1.13.6 divides by the slope length: on one element held at "
             "`r = (1.1x, 1.2y, 0.15x²)` with the membrane stiffness set to zero, its bending "
             "energy equals `½D∫(r_xx·n̂/|r_x|)²dA` to 1e-15 (`bench/peers/README.md`); ours, "
