@@ -1,6 +1,6 @@
 """piezoancf: large-deformation ANCF thin plates with two-way piezoelectric coupling.
 
-Build a model in Python (the same thing as a scene file, SCENES.md) and solve it::
+Build a model in Python (the same thing as a scene file, docs/scenes.md) and solve it::
 
     import piezoancf as pz
     from piezoancf import loads
@@ -17,6 +17,8 @@ or load one: ``pz.load_scene("paper-4.1").solve_static()``.
 
 from __future__ import annotations
 
+import logging
+
 from .errors import PiezoError, SceneError, SolveError
 from .io.results import Result
 from .scene import materials
@@ -24,6 +26,9 @@ from .scene.materials import PVDF, Material
 from .scene.model import Model, load_scene, loads
 
 __version__ = "0.1.0"
+
+# a library logs, the application decides where it goes (the command line: stderr)
+logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
     "PVDF",

@@ -1,4 +1,4 @@
-"""Generalized-α dynamics (runtime/dynamic.py, FORMULATION §7–8, §11).
+"""Generalized-α dynamics (runtime/solvers/genalpha.py, FORMULATION §7–8, §11).
 
 Every expected value comes from a closed form or from an independent numerical route,
 named in each test: eigen-analysis of (K, M) with scipy, a static solve, a much finer
