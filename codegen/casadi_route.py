@@ -12,8 +12,10 @@ from types import ModuleType, SimpleNamespace
 
 import numpy as np
 
-from .effects import EFFECTS, ELEC_QUANTITIES, MECH_QUANTITIES
-from .effects.bundles import FUSED
+from .effects import EFFECTS, ELEC_QUANTITIES, LAMINATE_EFFECTS, MECH_QUANTITIES
+from .effects.bundles import FUSED, LAMINATE_FUSED
+
+ALL_EFFECTS = (*EFFECTS, *FUSED, *LAMINATE_EFFECTS, *LAMINATE_FUSED)
 
 
 @cache
@@ -21,7 +23,7 @@ def point_function(name: str):
     """casadi.Function (v, p) -> (W, dW, H) for effect ``name`` on its compact variables."""
     import casadi as ca
 
-    effect: ModuleType = {e.NAME: e for e in (*EFFECTS, *FUSED)}[name]
+    effect: ModuleType = {e.NAME: e for e in ALL_EFFECTS}[name]
     g: dict[str, object] = {}
     parts = []
     for q in effect.MECH:
@@ -41,7 +43,7 @@ def point_function(name: str):
 
 def g_index(name: str) -> list[int]:
     """Positions of the effect's compact variables in the full 18-vector g."""
-    effect = {e.NAME: e for e in (*EFFECTS, *FUSED)}[name]
+    effect = {e.NAME: e for e in ALL_EFFECTS}[name]
     index = [3 * MECH_QUANTITIES.index(q) + c for q in effect.MECH for c in range(3)]
     return index + [15 + ELEC_QUANTITIES.index(q) for q in effect.ELEC]
 

@@ -14,10 +14,10 @@ from pathlib import Path
 import jinja2
 import sympy as sp
 
-from . import fields, shape
+from . import fields, sections, shape
 from .derive import Derived, derive
-from .effects import EFFECTS, PHYSICS
-from .effects.bundles import FUSED
+from .effects import EFFECTS, LAMINATE_EFFECTS, LAMINATE_PHYSICS, PHYSICS
+from .effects.bundles import FUSED, LAMINATE_FUSED
 from .effects.common import DATASHEET, EPSILON_0, layer_constants
 from .printers import c_code, numpy_code
 
@@ -165,35 +165,68 @@ def _catalog_context() -> dict:
     }
 
 
+def _cse_function(outputs: dict[str, sp.Expr]) -> dict:
+    """A plain function's body: CSE temporaries and the returned entries, printed as numpy."""
+    temps, reduced = sp.cse(list(outputs.values()), symbols=sp.numbered_symbols("t"),
+                            optimizations="basic", order="canonical")
+    return {"temporaries": [(str(sym), numpy_code(e)) for sym, e in temps],
+            "outputs": [(name, numpy_code(e)) for name, e in zip(outputs, reduced, strict=True)]}
+
+
+def _sections_context() -> dict:
+    """generated/sections.py: the ply constants (plain functions of the inputs), the
+    isotropic ply and the thickness weights of §13's sums, all from codegen/sections.py."""
+    ply = {name: sp.Symbol(name, real=True) for name in sections.PLY_INPUTS}
+    mfc = {name: sp.Symbol(name, real=True) for name in sections.MFC_INPUTS}
+    young, poisson, lo, hi = sp.symbols("young poisson lo hi", real=True)
+    return {
+        "ply_inputs": sections.PLY_INPUTS,
+        "mfc_inputs": sections.MFC_INPUTS,
+        "pairs": sections.VOIGT_PAIRS,
+        "ply": _cse_function(sections.ply_constants(ply)),
+        "mfc": _cse_function(sections.mfc_p1_constants(mfc)),
+        "isotropic": [(k, numpy_code(v)) for k, v in sections.isotropic_ply(young, poisson).items()],
+        "weights": [(k, numpy_code(v)) for k, v in sections.thickness_weights(lo, hi).items()],
+        "epsilon_0": repr(EPSILON_0),
+    }
+
+
 def render_all() -> dict[str, str]:
     """Every generated file's text, by file name (the manifest included)."""
     env = _environment()
     derived = [derive(effect) for effect in (*EFFECTS, *FUSED)]
+    laminate = [derive(effect) for effect in (*LAMINATE_EFFECTS, *LAMINATE_FUSED)]
     signature = codegen_signature()
     # the element's sizes for the templates: shape functions, mechanical unknowns (e_P)
     common = {"banner": BANNER, "abi": ABI_VERSION, "signature": signature,
               "ns": fields.SHAPE_FUNCTIONS,
               "nep": fields.SHAPE_FUNCTIONS * len(fields.FIELDS["mechanical"]["vector"])}
     files: dict[str, str] = {}
-    for d in derived:
+    for d in (*derived, *laminate):
         c = {k: _assignments(d, k, c_code, True) for k in ("w", "wg", "wgh")}
         py = {k: _assignments(d, k, numpy_code, False) for k in ("w", "wg", "wgh")}
         files[f"{d.name}.c"] = env.get_template("effect.c.j2").render(
             d=d, c=c, x=_contraction_plan(d), **common)
         files[f"{d.name}.py"] = env.get_template("effect.py.j2").render(d=d, py=py, **common)
-    files["kernels.h"] = env.get_template("kernels.h.j2").render(effects=derived, **common)
+    files["kernels.h"] = env.get_template("kernels.h.j2").render(
+        effects=[*derived, *laminate], **common)
     files["signature.c"] = env.get_template("signature.c.j2").render(**common)
     files["scatter.c"] = env.get_template("scatter.c.j2").render(**common)
     files["catalog.py"] = env.get_template("catalog.py.j2").render(
-        effects=derived, **_catalog_context(), **common)
+        effects=derived, laminate_effects=laminate, laminate_physics=LAMINATE_PHYSICS,
+        **_catalog_context(), **common)
+    files["sections.py"] = env.get_template("sections.py.j2").render(
+        **_sections_context(), **common)
     files["shape.py"] = env.get_template("shape.py.j2").render(**_shape_context(), **common)
-    files["README.md"] = env.get_template("README.md.j2").render(effects=derived, **common)
+    files["README.md"] = env.get_template("README.md.j2").render(
+        effects=derived, laminate_effects=laminate, **common)
     files["__init__.py"] = f'"""{BANNER}\n\nThe generated kernels of piezoancf (see README.md)."""\n'
     manifest = {
         "abi_version": ABI_VERSION,
         "codegen_signature": signature,
         "tools": tool_versions(),
         "effects": [d.name for d in derived],
+        "laminate_effects": [d.name for d in laminate],
         "files": {name: hashlib.sha256(text.encode()).hexdigest() for name, text in sorted(files.items())},
     }
     files["manifest.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"

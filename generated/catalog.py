@@ -4,7 +4,7 @@ Catalogue of the generated effect kernels, read by the runtime (both backends).
 """
 
 ABI_VERSION = 2
-SIGNATURE = "c1df68113377a8a0"
+SIGNATURE = "760e75395e2cfc7b"
 
 #: nodes of an element, and shape functions (per node: the value and ∂/∂x, ∂/∂y)
 NODES_PER_ELEMENT = 4
@@ -134,5 +134,98 @@ EFFECTS = {
         "ops": {"w": 82, "wg": 328, "wgh": 1561},
         "components": ('membrane', 'bending'),
         "fields": ('mechanical',),
+    },
+}
+
+#: the effects of a layered section (FORMULATION §13), for the planner of a layer stack:
+#: the kernel, the fields, "per_layer" (called once per piezoelectric layer with that
+#: layer's 12 coordinates of φ_k in eE) and when it is called for. Kept apart from PHYSICS
+#: so that no scene without layers infers them.
+LAMINATE_PHYSICS = {
+    "laminate_membrane": {"kernel": "laminate_membrane", "fields": ('mechanical',),
+        "per_layer": False, "when": "a stack that is not one centred isotropic layer (else membrane)"},
+    "laminate_bending": {"kernel": "laminate_bending", "fields": ('mechanical',),
+        "per_layer": False, "when": "bending on, a stack that is not one centred isotropic layer (else bending)"},
+    "membrane_bending": {"kernel": "membrane_bending", "fields": ('mechanical',),
+        "per_layer": False, "when": "bending on and B != 0"},
+    "laminate_piezo": {"kernel": "laminate_piezo", "fields": ('mechanical', 'electric'),
+        "per_layer": True, "when": "each piezoelectric layer of a stack that is not one centred isotropic layer (else piezo)"},
+    "piezo_bending": {"kernel": "piezo_bending", "fields": ('mechanical', 'electric'),
+        "per_layer": True, "when": "bending on and zbar != 0 for the layer"},
+    "laminate_dielectric": {"kernel": "laminate_dielectric", "fields": ('electric',),
+        "per_layer": True, "when": "each piezoelectric layer of a stack that is not one centred isotropic layer (else dielectric)"},
+}
+
+#: the kernels of layered sections, in EFFECTS' format; parameters from sections.py
+LAMINATE_EFFECTS = {
+    "laminate_membrane": {
+        "mech": ('rx', 'ry'),
+        "elec": (),
+        "params": ('A11', 'A12', 'A16', 'A22', 'A26', 'A66'),
+        "nv": 6,
+        "ndof": 36,
+        "ops": {"w": 41, "wg": 118, "wgh": 274},
+        "components": ('laminate_membrane',),
+        "fields": ('mechanical',),
+    },
+    "laminate_bending": {
+        "mech": ('rx', 'ry', 'rxx', 'ryy', 'rxy'),
+        "elec": (),
+        "params": ('D11', 'D12', 'D16', 'D22', 'D26', 'D66'),
+        "nv": 15,
+        "ndof": 36,
+        "ops": {"w": 53, "wg": 291, "wgh": 1840},
+        "components": ('laminate_bending',),
+        "fields": ('mechanical',),
+    },
+    "membrane_bending": {
+        "mech": ('rx', 'ry', 'rxx', 'ryy', 'rxy'),
+        "elec": (),
+        "params": ('B11', 'B12', 'B16', 'B22', 'B26', 'B66'),
+        "nv": 15,
+        "ndof": 36,
+        "ops": {"w": 77, "wg": 469, "wgh": 2136},
+        "components": ('membrane_bending',),
+        "fields": ('mechanical',),
+    },
+    "laminate_piezo": {
+        "mech": ('rx', 'ry'),
+        "elec": ('phi',),
+        "params": ('pe31', 'pe32', 'pe36'),
+        "nv": 7,
+        "ndof": 48,
+        "ops": {"w": 25, "wg": 49, "wgh": 52},
+        "components": ('laminate_piezo',),
+        "fields": ('mechanical', 'electric'),
+    },
+    "piezo_bending": {
+        "mech": ('rx', 'ry', 'rxx', 'ryy', 'rxy'),
+        "elec": ('phi',),
+        "params": ('zbar', 'pe31', 'pe32', 'pe36'),
+        "nv": 16,
+        "ndof": 48,
+        "ops": {"w": 41, "wg": 186, "wgh": 600},
+        "components": ('piezo_bending',),
+        "fields": ('mechanical', 'electric'),
+    },
+    "laminate_dielectric": {
+        "mech": (),
+        "elec": ('phi', 'phix', 'phiy'),
+        "params": ('h', 'chi11', 'chi22', 'chi33'),
+        "nv": 3,
+        "ndof": 12,
+        "ops": {"w": 12, "wg": 21, "wgh": 24},
+        "components": ('laminate_dielectric',),
+        "fields": ('electric',),
+    },
+    "laminate_coupled": {
+        "mech": ('rx', 'ry', 'rxx', 'ryy', 'rxy'),
+        "elec": ('phi', 'phix', 'phiy'),
+        "params": ('A11', 'A12', 'A16', 'A22', 'A26', 'A66', 'D11', 'D12', 'D16', 'D22', 'D26', 'D66', 'B11', 'B12', 'B16', 'B22', 'B26', 'B66', 'pe31', 'pe32', 'pe36', 'zbar', 'h', 'chi11', 'chi22', 'chi33'),
+        "nv": 18,
+        "ndof": 48,
+        "ops": {"w": 154, "wg": 827, "wgh": 3958},
+        "components": ('laminate_membrane', 'laminate_bending', 'membrane_bending', 'laminate_piezo', 'piezo_bending', 'laminate_dielectric'),
+        "fields": ('mechanical', 'electric'),
     },
 }

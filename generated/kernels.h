@@ -6,6 +6,10 @@
  *   eE[n_elem][12] (NULL when unused); outputs overwritten, NULL to skip: W[n_elem],
  *   f[n_elem][NDOF], K[n_elem][NDOF][NDOF] (unknowns: e_P then e_E).
  *   Returns 0, or 1 + the index of the first element with a non-finite result.
+ * Layered sections (FORMULATION §13): the per-layer kernels (laminate_piezo, piezo_bending,
+ *   laminate_dielectric, laminate_coupled) read one piezoelectric layer's potential
+ *   difference φ_k: eE[n_elem][12] holds that layer's element coordinates (the same
+ *   3 nodal slots per node as φ), and a stack calls them once per layer.
  * The point functions (tests only) take g[n][18] = r_x, r_y, r_xx, r_yy, r_xy, phi, phi_x, phi_y
  * and return W[n], dW[n][18], H[n][18][18].
  */
@@ -13,7 +17,7 @@
 #define PIEZOANCF_KERNELS_H
 
 #define PZ_ABI_VERSION 2
-#define PZ_SIGNATURE "c1df68113377a8a0"
+#define PZ_SIGNATURE "760e75395e2cfc7b"
 
 /* membrane: 6 point variables, 3 parameters, 36 element unknowns */
 #define PZ_MEMBRANE_NV 6
@@ -55,6 +59,41 @@
 #define PZ_SHELL_NPARAM 3
 #define PZ_SHELL_NDOF 36
 
+/* laminate_membrane: 6 point variables, 6 parameters, 36 element unknowns */
+#define PZ_LAMINATE_MEMBRANE_NV 6
+#define PZ_LAMINATE_MEMBRANE_NPARAM 6
+#define PZ_LAMINATE_MEMBRANE_NDOF 36
+
+/* laminate_bending: 15 point variables, 6 parameters, 36 element unknowns */
+#define PZ_LAMINATE_BENDING_NV 15
+#define PZ_LAMINATE_BENDING_NPARAM 6
+#define PZ_LAMINATE_BENDING_NDOF 36
+
+/* membrane_bending: 15 point variables, 6 parameters, 36 element unknowns */
+#define PZ_MEMBRANE_BENDING_NV 15
+#define PZ_MEMBRANE_BENDING_NPARAM 6
+#define PZ_MEMBRANE_BENDING_NDOF 36
+
+/* laminate_piezo: 7 point variables, 3 parameters, 48 element unknowns */
+#define PZ_LAMINATE_PIEZO_NV 7
+#define PZ_LAMINATE_PIEZO_NPARAM 3
+#define PZ_LAMINATE_PIEZO_NDOF 48
+
+/* piezo_bending: 16 point variables, 4 parameters, 48 element unknowns */
+#define PZ_PIEZO_BENDING_NV 16
+#define PZ_PIEZO_BENDING_NPARAM 4
+#define PZ_PIEZO_BENDING_NDOF 48
+
+/* laminate_dielectric: 3 point variables, 4 parameters, 12 element unknowns */
+#define PZ_LAMINATE_DIELECTRIC_NV 3
+#define PZ_LAMINATE_DIELECTRIC_NPARAM 4
+#define PZ_LAMINATE_DIELECTRIC_NDOF 12
+
+/* laminate_coupled: 18 point variables, 26 parameters, 48 element unknowns */
+#define PZ_LAMINATE_COUPLED_NV 18
+#define PZ_LAMINATE_COUPLED_NPARAM 26
+#define PZ_LAMINATE_COUPLED_NDOF 48
+
 /* cdef-begin (read by runtime/_build.py: plain prototypes only) */
 int pz_abi_version(void);
 const char *pz_signature(void);
@@ -77,6 +116,20 @@ int pz_coupled_inplane_element(int n_elem, int n_qp, const double *tab, const do
 int pz_coupled_inplane_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
 int pz_shell_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
 int pz_shell_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
+int pz_laminate_membrane_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
+int pz_laminate_membrane_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
+int pz_laminate_bending_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
+int pz_laminate_bending_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
+int pz_membrane_bending_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
+int pz_membrane_bending_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
+int pz_laminate_piezo_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
+int pz_laminate_piezo_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
+int pz_piezo_bending_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
+int pz_piezo_bending_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
+int pz_laminate_dielectric_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
+int pz_laminate_dielectric_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
+int pz_laminate_coupled_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
+int pz_laminate_coupled_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
 /* cdef-end */
 
 #endif

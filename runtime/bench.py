@@ -15,12 +15,17 @@ from typing import Any
 
 import numpy as np
 
-from .kernels import BACKENDS, EFFECT_INFO, GENERATED_DIR, BackendError, load_backend
+from .generated import sections
+from .kernels import BACKENDS, EFFECT_INFO, GENERATED_DIR, LAMINATE_INFO, BackendError, load_backend
 from .materials import PVDF
 from .quadrature import area_rule
 
 ELEMENT = (0.1 / 20, 0.1 / 20)  # a 20×20 mesh of the paper's plate
 COUPLED = ("membrane", "bending", "piezo", "dielectric")
+# the fused laminate kernel's parts (FORMULATION §13), timed separately and summed like COUPLED
+LAMINATE = ("laminate_membrane", "laminate_bending", "membrane_bending", "laminate_piezo",
+            "piezo_bending", "laminate_dielectric")
+KERNEL_INFO = {**EFFECT_INFO, **LAMINATE_INFO}
 
 
 def effect_parameters(effect: str, thickness: float = 1e-3) -> np.ndarray:
@@ -28,7 +33,13 @@ def effect_parameters(effect: str, thickness: float = 1e-3) -> np.ndarray:
     m = PVDF
     values = {"h": thickness, "young": m.young, "poisson": m.poisson, "d31": m.d31,
               "d32": m.d32, "rel_permittivity": m.rel_permittivity}
-    return np.array([values[p] for p in EFFECT_INFO[effect].params], dtype=float)
+    if effect in LAMINATE_INFO:  # the unimorph-curl section: PVDF 28 µm on PET 100 µm
+        sec = sections.section([{"h": 100e-6, "young": 4e9, "poisson": 0.38},
+                                {"h": 28e-6, "young": m.young, "poisson": m.poisson,
+                                 "poling": 1, "d31": m.d31, "d32": m.d32,
+                                 "rel_permittivity": m.rel_permittivity}])
+        values = {**sec, **sec["layers"][0]}
+    return np.array([values[p] for p in KERNEL_INFO[effect].params], dtype=float)
 
 
 def _states(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -64,7 +75,7 @@ def contraction_flops(effect: str, jacobian: bool) -> int:
     """Flops per point outside the generated point code (the template C): the gather
     g = B e, f += Bᵀ dW and, with the Jacobian, the D ⊗ I3 contraction as the template
     does it (6 component pairs of 12×12 blocks, transposed accumulators)."""
-    info = EFFECT_INFO[effect]
+    info = KERNEL_INFO[effect]
     nm, ne = len(info.mech), len(info.elec)
     nv = 3 * nm + ne
     flops = 2 * 12 * nv * 2  # gather and force: one multiply-add per term
@@ -79,7 +90,8 @@ def contraction_flops(effect: str, jacobian: bool) -> int:
 
 def kernel_records(elements: int = 400, quadratures: tuple[int, ...] = (4, 5),
                    min_time: float = 0.2) -> list[dict[str, Any]]:
-    """µs per element for each effect, the fused coupled kernel and the four separately."""
+    """µs per element for each effect, the fused coupled kernel and the four separately, and
+    the fused laminate kernel and its six parts separately."""
     backends = []
     for name in BACKENDS:
         try:
@@ -92,25 +104,28 @@ def kernel_records(elements: int = 400, quadratures: tuple[int, ...] = (4, 5),
         for nq in quadratures:
             rule = area_rule(nq, *ELEMENT)
             for jacobian in (False, True):
-                separate = 0.0
-                for effect in (*COUPLED, "coupled", "coupled_inplane"):
-                    kernel = backend[effect]
-                    p = effect_parameters(effect)
-                    seconds = best_time(lambda k=kernel, p=p, r=rule, j=jacobian: k.element(
-                        r.tab, r.wq, p, ep, ee, True, j), min_time)
-                    info = EFFECT_INFO[effect]
-                    flops = (info.ops["wgh" if jacobian else "wg"]
-                             + contraction_flops(effect, jacobian)) * nq * nq
-                    if effect in COUPLED:
-                        separate += seconds
-                    records.append({"effects": "+".join(info.components), "backend": backend.name,
+                for parts, fused in ((COUPLED, ("coupled", "coupled_inplane")),
+                                     (LAMINATE, ("laminate_coupled",))):
+                    separate = 0.0
+                    for effect in (*parts, *fused):
+                        kernel = backend[effect]
+                        p = effect_parameters(effect)
+                        seconds = best_time(lambda k=kernel, p=p, r=rule, j=jacobian: k.element(
+                            r.tab, r.wq, p, ep, ee, True, j), min_time)
+                        info = KERNEL_INFO[effect]
+                        flops = (info.ops["wgh" if jacobian else "wg"]
+                                 + contraction_flops(effect, jacobian)) * nq * nq
+                        if effect in parts:
+                            separate += seconds
+                        records.append({"effects": "+".join(info.components),
+                                        "backend": backend.name, "quadrature": nq,
+                                        "jacobian": jacobian, "elements": elements,
+                                        "fused": info.fused,
+                                        "us_per_element": seconds / elements * 1e6,
+                                        "gflops": flops * elements / seconds / 1e9})
+                    records.append({"effects": "+".join(parts), "backend": backend.name,
                                     "quadrature": nq, "jacobian": jacobian, "elements": elements,
-                                    "fused": info.fused,
-                                    "us_per_element": seconds / elements * 1e6,
-                                    "gflops": flops * elements / seconds / 1e9})
-                records.append({"effects": "+".join(COUPLED), "backend": backend.name,
-                                "quadrature": nq, "jacobian": jacobian, "elements": elements,
-                                "fused": False, "us_per_element": separate / elements * 1e6})
+                                    "fused": False, "us_per_element": separate / elements * 1e6})
     return records
 
 

@@ -71,6 +71,13 @@ class EffectInfo:
 EFFECT_INFO: dict[str, EffectInfo] = {
     name: EffectInfo(name=name, **spec) for name, spec in catalog.EFFECTS.items()
 }
+#: the kernels of layered sections (FORMULATION §13): loaded on every backend like the
+#: others, but apart from EFFECT_INFO, whose entries the assembly and the fused-kernel
+#: matching walk (a scene without layers never sees these)
+LAMINATE_INFO: dict[str, EffectInfo] = {
+    name: EffectInfo(name=name, **spec)
+    for name, spec in catalog.LAMINATE_EFFECTS.items()
+}
 
 
 def _as_c_array(a: np.ndarray | None) -> np.ndarray | None:
@@ -330,13 +337,13 @@ def load_backend(name: str | None = None) -> Backend:
         else:
             backend = Backend("c", "C kernels (built)" if name is None else "C kernels (asked)",
                               build_flags=flags, _c=(ffi, lib))
-            for info in EFFECT_INFO.values():
+            for info in (*EFFECT_INFO.values(), *LAMINATE_INFO.values()):
                 backend.kernels[info.name] = CKernel(info, ffi, lib)
             return backend
     else:
         reason = "python kernels (asked)"
     backend = Backend("python", reason)
-    for info in EFFECT_INFO.values():
+    for info in (*EFFECT_INFO.values(), *LAMINATE_INFO.values()):
         module = importlib.import_module(f"piezoancf.generated.{info.name}")
         backend.kernels[info.name] = NumpyKernel(info, module)
     return backend

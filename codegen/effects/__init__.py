@@ -19,9 +19,29 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from . import bending, dielectric, edge_moment, membrane, piezo
+from . import (
+    bending,
+    dielectric,
+    edge_moment,
+    laminate_bending,
+    laminate_dielectric,
+    laminate_membrane,
+    laminate_piezo,
+    membrane,
+    membrane_bending,
+    piezo,
+    piezo_bending,
+)
 
 EFFECTS: tuple[ModuleType, ...] = (membrane, bending, piezo, dielectric, edge_moment)
+
+#: The kernels of layered sections (FORMULATION §13). Kept out of EFFECTS and PHYSICS: the
+#: catalog lists them apart (LAMINATE_EFFECTS, LAMINATE_PHYSICS), so the runtime's planner,
+#: which reads PHYSICS, never infers them for a scene of today; a centred single isotropic
+#: layer keeps running membrane, bending, piezo, dielectric.
+LAMINATE_EFFECTS: tuple[ModuleType, ...] = (
+    laminate_membrane, laminate_bending, membrane_bending, laminate_piezo, piezo_bending,
+    laminate_dielectric)
 
 #: The physical effects a scene may call for, in order, with the generated kernel each one
 #: calls (None: a constant generated matrix or vector, shape.mass_pattern / area_vector)
@@ -33,6 +53,31 @@ PHYSICS: dict[str, dict[str, object]] = {
     "dielectric": {"kernel": "dielectric", "fields": ("electric",)},
     "inertia": {"kernel": None, "fields": ("mechanical",)},
     "gravity": {"kernel": None, "fields": ("mechanical",)},
+}
+
+#: The effects of a layered section, for the planner of a [[layer]] stack: the kernel, the
+#: fields, whether it is called once per piezoelectric layer (with that layer's φ_k in e_E)
+#: and when it is called for. Inertia and gravity stay PHYSICS's (ρ h -> Σ ρ_k h_k).
+LAMINATE_PHYSICS: dict[str, dict[str, object]] = {
+    "laminate_membrane": {"kernel": "laminate_membrane", "fields": ("mechanical",),
+                          "per_layer": False,
+                          "when": "a stack that is not one centred isotropic layer (else membrane)"},
+    "laminate_bending": {"kernel": "laminate_bending", "fields": ("mechanical",),
+                         "per_layer": False,
+                         "when": "bending on, a stack that is not one centred isotropic layer "
+                                 "(else bending)"},
+    "membrane_bending": {"kernel": "membrane_bending", "fields": ("mechanical",),
+                         "per_layer": False, "when": "bending on and B != 0"},
+    "laminate_piezo": {"kernel": "laminate_piezo", "fields": ("mechanical", "electric"),
+                       "per_layer": True,
+                       "when": "each piezoelectric layer of a stack that is not one centred "
+                               "isotropic layer (else piezo)"},
+    "piezo_bending": {"kernel": "piezo_bending", "fields": ("mechanical", "electric"),
+                      "per_layer": True, "when": "bending on and zbar != 0 for the layer"},
+    "laminate_dielectric": {"kernel": "laminate_dielectric", "fields": ("electric",),
+                            "per_layer": True,
+                            "when": "each piezoelectric layer of a stack that is not one "
+                                    "centred isotropic layer (else dielectric)"},
 }
 
 MECH_QUANTITIES = ("rx", "ry", "rxx", "ryy", "rxy")

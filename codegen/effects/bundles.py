@@ -11,7 +11,20 @@ from __future__ import annotations
 
 from types import ModuleType, SimpleNamespace
 
-from . import bending, dielectric, membrane, piezo
+from .common import membrane_strain, scaled_curvature, section_form, section_params
+
+from . import (
+    bending,
+    dielectric,
+    laminate_bending,
+    laminate_dielectric,
+    laminate_membrane,
+    laminate_piezo,
+    membrane,
+    membrane_bending,
+    piezo,
+    piezo_bending,
+)
 
 MECH_ORDER = ("rx", "ry", "rxx", "ryy", "rxy")
 ELEC_ORDER = ("phi", "phix", "phiy")
@@ -21,11 +34,36 @@ BUNDLES: dict[str, tuple[ModuleType, ...]] = {
     "coupled_inplane": (membrane, piezo, dielectric),
     "shell": (membrane, bending),
 }
+#: Fused kernels of a layered section with one piezoelectric layer (its φ_k in e_E, the
+#: same 12 slots as every kernel): catalogued apart with the laminate kernels, so no scene
+#: of today is matched to them.
+LAMINATE_BUNDLES: dict[str, tuple[ModuleType, ...]] = {
+    "laminate_coupled": (laminate_membrane, laminate_bending, membrane_bending, laminate_piezo,
+                         piezo_bending, laminate_dielectric),
+}
+
+
+def _laminate_coupled_density(g, p, ops):
+    """The six laminate densities summed, with the two terms linear in κ over one square
+    root, −(ε0ᵀ B κ̃ + z̄ φ (pē)ᵀ κ̃)/‖n‖: the same function, but SymPy differentiates one
+    quotient by ‖n‖ instead of two (fewer operations in the Hessian)."""
+    eps = membrane_strain(g["rx"], g["ry"])
+    nn, kappa_n = scaled_curvature(g)
+    coupling = laminate_piezo.density(g, p, ops) + laminate_dielectric.density(g, p, ops)
+    quadratic = laminate_membrane.density(g, p, ops) + laminate_bending.density(g, p, ops)
+    pe = (p["pe31"], p["pe32"], p["pe36"])
+    linear = section_form(eps, kappa_n, {k[1:]: p[k] for k in section_params("B")}) \
+        + p["zbar"] * g["phi"] * sum(a * b for a, b in zip(pe, kappa_n, strict=True))
+    return quadratic + coupling - linear / ops.sqrt(nn)
+
+
+#: bundles whose density is written out rather than summed (tests compare with the sum)
+DENSITIES = {"laminate_coupled": _laminate_coupled_density}
 
 
 def bundle(name: str) -> SimpleNamespace:
     """A module-like effect whose density is the sum of the components' densities."""
-    parts = BUNDLES[name]
+    parts = {**BUNDLES, **LAMINATE_BUNDLES}[name]
     params: list[str] = []
     doc: dict[str, str] = {}
     for part in parts:
@@ -36,6 +74,8 @@ def bundle(name: str) -> SimpleNamespace:
 
     def density(g, p, ops):
         return sum(part.density(g, p, ops) for part in parts)
+
+    density = DENSITIES.get(name, density)
 
     return SimpleNamespace(
         NAME=name,
@@ -51,3 +91,4 @@ def bundle(name: str) -> SimpleNamespace:
 
 
 FUSED = tuple(bundle(name) for name in BUNDLES)
+LAMINATE_FUSED = tuple(bundle(name) for name in LAMINATE_BUNDLES)

@@ -48,3 +48,30 @@ def layer_constants(p: dict[str, Any]) -> dict[str, Any]:
     chi_t = p["rel_permittivity"] * EPSILON_0
     return {"e31": e31, "e32": e32, "chi_T": chi_t,
             "chi33_bar": chi_t - (p["d31"] * e31 + p["d32"] * e32)}
+
+
+#: the six independent entries of a symmetric 3×3 section matrix on [ε_xx, ε_yy, γ_xy]
+#: (Voigt indices 1, 2, 6), in kernel parameter order
+VOIGT_PAIRS = ("11", "12", "16", "22", "26", "66")
+_VOIGT_INDEX = {"11": (0, 0), "12": (0, 1), "16": (0, 2), "22": (1, 1), "26": (1, 2),
+                "66": (2, 2)}
+
+
+def section_form(a: Sequence[Any], b: Sequence[Any], m: dict[str, Any]) -> Any:
+    """aᵀ M b with the symmetric M given by its six entries ``m["11"] … m["66"]``."""
+    total = 0
+    for key, (i, j) in _VOIGT_INDEX.items():
+        total += m[key] * (a[i] * b[j] if i == j else a[i] * b[j] + a[j] * b[i])
+    return total
+
+
+def section_params(prefix: str) -> tuple[str, ...]:
+    """Kernel parameter names of a section matrix: ``A11, A12, A16, A22, A26, A66``."""
+    return tuple(f"{prefix}{ij}" for ij in VOIGT_PAIRS)
+
+
+def scaled_curvature(g: dict[str, Any]) -> tuple[Any, tuple[Any, Any, Any]]:
+    """n·n and κ̃ = ‖n‖ κ = [r_xx·n, r_yy·n, 2 r_xy·n] with n = r_x × r_y (flat reference):
+    κ = κ̃ / ‖n‖, so a density quadratic in κ needs no square root."""
+    n = cross(g["rx"], g["ry"])
+    return dot(n, n), (dot(g["rxx"], n), dot(g["ryy"], n), 2 * dot(g["rxy"], n))
