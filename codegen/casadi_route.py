@@ -12,7 +12,7 @@ from types import ModuleType, SimpleNamespace
 
 import numpy as np
 
-from .effects import EFFECTS, ELEC_QUANTITIES, LAMINATE_EFFECTS, MECH_QUANTITIES
+from .effects import EFFECTS, ELEC_QUANTITIES, LAMINATE_EFFECTS, MECH_QUANTITIES, elec_quantity
 from .effects.bundles import FUSED, LAMINATE_FUSED
 
 ALL_EFFECTS = (*EFFECTS, *FUSED, *LAMINATE_EFFECTS, *LAMINATE_FUSED)
@@ -42,20 +42,22 @@ def point_function(name: str):
 
 
 def g_index(name: str) -> list[int]:
-    """Positions of the effect's compact variables in the full 18-vector g."""
+    """Positions of the effect's compact variables in the full g (18 entries, 15 + 3 per
+    layer for a kernel over several piezoelectric layers)."""
     effect = {e.NAME: e for e in ALL_EFFECTS}[name]
     index = [3 * MECH_QUANTITIES.index(q) + c for q in effect.MECH for c in range(3)]
-    return index + [15 + ELEC_QUANTITIES.index(q) for q in effect.ELEC]
+    elec = [elec_quantity(q) for q in effect.ELEC]
+    return index + [15 + len(ELEC_QUANTITIES) * k + ELEC_QUANTITIES.index(b) for b, k in elec]
 
 
 def evaluate(name: str, g: np.ndarray, param: np.ndarray):
-    """W (n,), dW (n, 18), H (n, 18, 18) on full g vectors, by CasADi AD."""
+    """W (n,), dW (n, ng), H (n, ng, ng) on full g vectors (n, ng), by CasADi AD."""
     fn = point_function(name)
     idx = g_index(name)
-    n = g.shape[0]
+    n, ng = g.shape
     w = np.empty(n)
-    dw = np.zeros((n, 18))
-    h = np.zeros((n, 18, 18))
+    dw = np.zeros((n, ng))
+    h = np.zeros((n, ng, ng))
     for i in range(n):
         wi, gi, hi = fn(g[i, idx], param)
         w[i] = float(wi)

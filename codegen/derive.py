@@ -13,7 +13,7 @@ from types import ModuleType, SimpleNamespace
 
 import sympy as sp
 
-from .effects import ELEC_QUANTITIES, MECH_QUANTITIES, TABLE_ROW
+from .effects import ELEC_QUANTITIES, MECH_QUANTITIES, TABLE_ROW, elec_quantity
 from .fields import FIELDS, SHAPE_FUNCTIONS
 
 SYMPY_OPS = SimpleNamespace(atan2=sp.atan2, sqrt=sp.sqrt)
@@ -44,15 +44,26 @@ class Derived:
     density: sp.Expr
     variants: dict[str, Variant]
     components: tuple[str, ...]  # the effects a fused kernel sums; (name,) for a single effect
+    elec_layers: tuple[int, ...] = ()  # the piezoelectric layer of each electric quantity
 
     @property
     def nv(self) -> int:
         return len(self.variables)
 
     @property
+    def layers(self) -> int:
+        """The φ fields it reads (eE holds 12 coordinates per layer); 1 without any."""
+        return 1 + max(self.elec_layers, default=0)
+
+    @property
+    def ng(self) -> int:
+        """Length of the full point vector g: 15 mechanical, then 3 per layer."""
+        return 15 + len(ELEC_QUANTITIES) * self.layers
+
+    @property
     def ndof(self) -> int:
         mech = SHAPE_FUNCTIONS * len(FIELDS["mechanical"]["vector"])
-        return (mech if self.mech else 0) + (SHAPE_FUNCTIONS if self.elec else 0)
+        return (mech if self.mech else 0) + (SHAPE_FUNCTIONS * self.layers if self.elec else 0)
 
 
 def effect_symbols(effect: ModuleType | SimpleNamespace):
@@ -70,7 +81,8 @@ def effect_symbols(effect: ModuleType | SimpleNamespace):
         g[q] = s
         variables.append(s)
         names.append(q)
-        g_index.append(15 + ELEC_QUANTITIES.index(q))
+        base, layer = elec_quantity(q)
+        g_index.append(15 + len(ELEC_QUANTITIES) * layer + ELEC_QUANTITIES.index(base))
     params = {name: sp.Symbol(f"p_{name}", real=True) for name in effect.PARAMS}
     return g, params, tuple(variables), tuple(names), tuple(g_index)
 
@@ -109,8 +121,9 @@ def derive(effect: ModuleType | SimpleNamespace) -> Derived:
         variable_names=names,
         variable_g_index=g_index,
         mech_rows=tuple(TABLE_ROW[q] for q in effect.MECH),
-        elec_rows=tuple(TABLE_ROW[q] for q in effect.ELEC),
+        elec_rows=tuple(TABLE_ROW[elec_quantity(q)[0]] for q in effect.ELEC),
         density=w,
         variants=variants,
         components=tuple(getattr(effect, "COMPONENTS", (effect.NAME,))),
+        elec_layers=tuple(elec_quantity(q)[1] for q in effect.ELEC),
     )

@@ -122,7 +122,14 @@ def _contraction_plan(d: Derived) -> dict:
         if terms:
             kee.append((b, terms))
     pairs = [(c, e) for c in range(3) for e in range(c, 3)]
-    return {"g3": g3, "kpe": kpe, "kee": kee, "pairs": pairs,
+    # the electric quantities of each layer; the K_EE update works layer block by layer
+    # block, so a term coupling two layers' potentials would be lost: refuse it
+    layers = d.elec_layers or (0,) * ne
+    layer_elec = [[b for b in range(ne) if layers[b] == k] for k in range(d.layers)]
+    for b, terms in kee:
+        if any(layers[c] != layers[b] for c, _ in terms):
+            raise ValueError(f"{d.name}: the Hessian couples two layers' potentials")
+    return {"g3": g3, "kpe": kpe, "kee": kee, "pairs": pairs, "layer_elec": layer_elec,
             "pair_index": {pair: i for i, pair in enumerate(pairs)}}
 
 

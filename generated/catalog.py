@@ -4,7 +4,7 @@ Catalogue of the generated effect kernels, read by the runtime (both backends).
 """
 
 ABI_VERSION = 2
-SIGNATURE = "760e75395e2cfc7b"
+SIGNATURE = "c7c6f8376e298729"
 
 #: nodes of an element, and shape functions (per node: the value and ∂/∂x, ∂/∂y)
 NODES_PER_ELEMENT = 4
@@ -227,5 +227,16 @@ LAMINATE_EFFECTS = {
         "ops": {"w": 154, "wg": 827, "wgh": 3958},
         "components": ('laminate_membrane', 'laminate_bending', 'membrane_bending', 'laminate_piezo', 'piezo_bending', 'laminate_dielectric'),
         "fields": ('mechanical', 'electric'),
+    },
+    "laminate_coupled2": {
+        "mech": ('rx', 'ry', 'rxx', 'ryy', 'rxy'),
+        "elec": ('phi', 'phix', 'phiy', 'phi_2', 'phix_2', 'phiy_2'),
+        "params": ('A11', 'A12', 'A16', 'A22', 'A26', 'A66', 'D11', 'D12', 'D16', 'D22', 'D26', 'D66', 'B11', 'B12', 'B16', 'B22', 'B26', 'B66', 'pe31', 'pe32', 'pe36', 'zbar', 'h', 'chi11', 'chi22', 'chi33', 'pe31_2', 'pe32_2', 'pe36_2', 'zbar_2', 'h_2', 'chi11_2', 'chi22_2', 'chi33_2'),
+        "nv": 21,
+        "ndof": 60,
+        "ops": {"w": 185, "wg": 949, "wgh": 4164},
+        "components": ('laminate_membrane', 'laminate_bending', 'membrane_bending', 'laminate_piezo', 'piezo_bending', 'laminate_dielectric', 'laminate_piezo', 'piezo_bending', 'laminate_dielectric'),
+        "fields": ('mechanical', 'electric'),
+        "layers": 2,
     },
 }

@@ -9,7 +9,11 @@
  * Layered sections (FORMULATION §13): the per-layer kernels (laminate_piezo, piezo_bending,
  *   laminate_dielectric, laminate_coupled) read one piezoelectric layer's potential
  *   difference φ_k: eE[n_elem][12] holds that layer's element coordinates (the same
- *   3 nodal slots per node as φ), and a stack calls them once per layer.
+ *   3 nodal slots per node as φ), and a stack calls them once per layer. A kernel over L
+ *   layers (PZ_<EFFECT>_LAYERS > 1: laminate_coupled2) takes eE[n_elem][12 L], layer 1's
+ *   coordinates then layer 2's, and has 36 + 12 L unknowns (e_P, then each layer's e_E);
+ *   its point function takes g[n][15 + 3 L] (φ, φ_x, φ_y per layer). eE is NULL when unused,
+ *   as for every kernel.
  * The point functions (tests only) take g[n][18] = r_x, r_y, r_xx, r_yy, r_xy, phi, phi_x, phi_y
  * and return W[n], dW[n][18], H[n][18][18].
  */
@@ -17,7 +21,7 @@
 #define PIEZOANCF_KERNELS_H
 
 #define PZ_ABI_VERSION 2
-#define PZ_SIGNATURE "760e75395e2cfc7b"
+#define PZ_SIGNATURE "c7c6f8376e298729"
 
 /* membrane: 6 point variables, 3 parameters, 36 element unknowns */
 #define PZ_MEMBRANE_NV 6
@@ -94,6 +98,12 @@
 #define PZ_LAMINATE_COUPLED_NPARAM 26
 #define PZ_LAMINATE_COUPLED_NDOF 48
 
+/* laminate_coupled2: 21 point variables, 34 parameters, 60 element unknowns */
+#define PZ_LAMINATE_COUPLED2_NV 21
+#define PZ_LAMINATE_COUPLED2_NPARAM 34
+#define PZ_LAMINATE_COUPLED2_NDOF 60
+#define PZ_LAMINATE_COUPLED2_LAYERS 2
+
 /* cdef-begin (read by runtime/_build.py: plain prototypes only) */
 int pz_abi_version(void);
 const char *pz_signature(void);
@@ -130,6 +140,8 @@ int pz_laminate_dielectric_element(int n_elem, int n_qp, const double *tab, cons
 int pz_laminate_dielectric_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
 int pz_laminate_coupled_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
 int pz_laminate_coupled_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
+int pz_laminate_coupled2_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
+int pz_laminate_coupled2_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
 /* cdef-end */
 
 #endif

@@ -25,6 +25,8 @@ COUPLED = ("membrane", "bending", "piezo", "dielectric")
 # the fused laminate kernel's parts (FORMULATION §13), timed separately and summed like COUPLED
 LAMINATE = ("laminate_membrane", "laminate_bending", "membrane_bending", "laminate_piezo",
             "piezo_bending", "laminate_dielectric")
+# two piezoelectric layers: laminate_coupled for layer 1 and layer 2's three per-layer kernels
+TWO_LAYERS = ("laminate_coupled", "laminate_piezo", "piezo_bending", "laminate_dielectric")
 KERNEL_INFO = {**EFFECT_INFO, **LAMINATE_INFO}
 
 
@@ -38,7 +40,8 @@ def effect_parameters(effect: str, thickness: float = 1e-3) -> np.ndarray:
                                 {"h": 28e-6, "young": m.young, "poisson": m.poisson,
                                  "poling": 1, "d31": m.d31, "d32": m.d32,
                                  "rel_permittivity": m.rel_permittivity}])
-        values = {**sec, **sec["layers"][0]}
+        values = {**sec, **sec["layers"][0],
+                  **{k + "_2": v for k, v in sec["layers"][0].items()}}  # laminate_coupled2
     return np.array([values[p] for p in KERNEL_INFO[effect].params], dtype=float)
 
 
@@ -104,14 +107,23 @@ def kernel_records(elements: int = 400, quadratures: tuple[int, ...] = (4, 5),
         for nq in quadratures:
             rule = area_rule(nq, *ELEMENT)
             for jacobian in (False, True):
-                for parts, fused in ((COUPLED, ("coupled", "coupled_inplane")),
-                                     (LAMINATE, ("laminate_coupled",))):
+                timed: dict[str, float] = {}  # a kernel in two groups is timed once
+                for parts, fused, label in (
+                        (COUPLED, ("coupled", "coupled_inplane"), "+".join(COUPLED)),
+                        (LAMINATE, ("laminate_coupled",), "+".join(LAMINATE)),
+                        (TWO_LAYERS, ("laminate_coupled2",),
+                         "laminate_coupled+layer 2 (" + "+".join(TWO_LAYERS[1:]) + ")")):
                     separate = 0.0
                     for effect in (*parts, *fused):
+                        if effect in timed:
+                            separate += timed[effect] if effect in parts else 0.0
+                            continue
                         kernel = backend[effect]
                         p = effect_parameters(effect)
-                        seconds = best_time(lambda k=kernel, p=p, r=rule, j=jacobian: k.element(
-                            r.tab, r.wq, p, ep, ee, True, j), min_time)
+                        x = ee if KERNEL_INFO[effect].layers == 1 else np.concatenate([ee, ee], 1)
+                        seconds = best_time(lambda k=kernel, p=p, r=rule, j=jacobian, x=x: k.element(
+                            r.tab, r.wq, p, ep, x, True, j), min_time)
+                        timed[effect] = seconds
                         info = KERNEL_INFO[effect]
                         flops = (info.ops["wgh" if jacobian else "wg"]
                                  + contraction_flops(effect, jacobian)) * nq * nq
@@ -123,7 +135,7 @@ def kernel_records(elements: int = 400, quadratures: tuple[int, ...] = (4, 5),
                                         "fused": info.fused,
                                         "us_per_element": seconds / elements * 1e6,
                                         "gflops": flops * elements / seconds / 1e9})
-                    records.append({"effects": "+".join(parts), "backend": backend.name,
+                    records.append({"effects": label, "backend": backend.name,
                                     "quadrature": nq, "jacobian": jacobian, "elements": elements,
                                     "fused": False, "us_per_element": separate / elements * 1e6})
     return records

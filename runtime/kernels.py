@@ -54,6 +54,7 @@ class EffectInfo:
     ops: dict[str, int]
     components: tuple[str, ...]  # a fused kernel's effects; (name,) for a single effect
     fields: tuple[str, ...]  # the fields it acts on ("mechanical", "electric")
+    layers: int = 1  # φ fields in eE (12 coordinates each): 2 for laminate_coupled2
 
     @property
     def fused(self) -> bool:
@@ -64,7 +65,7 @@ class EffectInfo:
         """Where the kernel's unknowns sit in an element's [e_P; e_E] (sizes: the catalog's
         fields on the element's nodes)."""
         n_mech = catalog.NODES_PER_ELEMENT * len(catalog.FIELDS["mechanical"])
-        n_elec = catalog.NODES_PER_ELEMENT * len(catalog.FIELDS["electric"])
+        n_elec = catalog.NODES_PER_ELEMENT * len(catalog.FIELDS["electric"]) * self.layers
         return slice(0 if self.mech else n_mech, n_mech + (n_elec if self.elec else 0))
 
 
@@ -191,7 +192,8 @@ class CKernel(Kernel):
         g = _as_c_array(np.atleast_2d(g))
         param = _as_c_array(param)
         n = g.shape[0]
-        w, dw, h = np.empty(n), np.empty((n, 18)), np.empty((n, 18, 18))
+        ng = 15 + 3 * self.info.layers  # r_x … r_xy, then φ, φ_x, φ_y per layer
+        w, dw, h = np.empty(n), np.empty((n, ng)), np.empty((n, ng, ng))
         self._point(n, self._ptr(g), self._ptr(param), self._ptr(w), self._ptr(dw), self._ptr(h))
         return w, dw, h
 

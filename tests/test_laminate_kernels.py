@@ -29,9 +29,13 @@ PIEZO_PLY = {"h": 1e-4, "e1": 3e9, "e2": 2e9, "g12": 0.8e9, "nu12": 0.3, "theta"
              "poling": -1, "d31": 23e-12, "d32": 3e-12, "rel_permittivity": 12.0}
 STACK = sections.section([SUBSTRATE, PIEZO_PLY], z0=0.0)
 LAYER = STACK["layers"][0]
+LAYER_KEYS = ("h", "zbar", "pe31", "pe32", "pe36", "chi11", "chi22", "chi33")
+# laminate_coupled2's second layer (suffix _2): another ply's constants, any will do for
+# comparing routes
+LAYER_2 = sections.section([{**PIEZO_PLY, "poling": 1, "theta": -1.1, "h": 3e-4},
+                            SUBSTRATE])["layers"][0]
 VALUES = {**{k: v for k, v in STACK.items() if k[0] in "ABD" and k[1:] in sections.PAIRS},
-          **{k: LAYER[k] for k in ("h", "zbar", "pe31", "pe32", "pe36", "chi11", "chi22",
-                                   "chi33")}}
+          **{k: LAYER[k] for k in LAYER_KEYS}, **{k + "_2": LAYER_2[k] for k in LAYER_KEYS}}
 
 
 def params(effect: str) -> np.ndarray:
@@ -53,8 +57,15 @@ def split(effect: str, e: np.ndarray):
     return (e, None) if info.mech else (None, e)
 
 
+def potentials(effect: str, ee: np.ndarray) -> np.ndarray:
+    """eE of the kernel: one layer's 12 coordinates, or two layers' (the second a different
+    field, so a mix-up of the layers shows)."""
+    return ee if LAMINATE_INFO[effect].layers == 1 else np.concatenate([ee, -0.6 * ee[:, ::-1]], 1)
+
+
 def joined(effect: str, ep: np.ndarray, ee: np.ndarray) -> np.ndarray:
     info = LAMINATE_INFO[effect]
+    ee = potentials(effect, ee)
     return np.concatenate(([ep] if info.mech else []) + ([ee] if info.elec else []), axis=1)
 
 
@@ -86,7 +97,8 @@ def test_laminate_kernels_are_registered_apart_from_the_scene_effects():
     from piezoancf.effects import EFFECTS
 
     assert set(LAMINATE) == set(catalog.LAMINATE_EFFECTS) == \
-        {spec["kernel"] for spec in catalog.LAMINATE_PHYSICS.values()} | {"laminate_coupled"}
+        {spec["kernel"] for spec in catalog.LAMINATE_PHYSICS.values()} | \
+        {"laminate_coupled", "laminate_coupled2"}
     assert not set(LAMINATE) & set(catalog.EFFECTS)
     assert not set(LAMINATE) & set(EFFECT_INFO)
     assert not set(LAMINATE) & {k for e in EFFECTS.values() for k in e.kernels}
@@ -140,11 +152,12 @@ def test_sympy_point_derivatives_equal_casadi(effect):
     """Oracle: CasADi's automatic differentiation of the same density."""
     casadi_route = pytest.importorskip("piezoancf.codegen.casadi_route")
     rng = np.random.default_rng(7)
-    g = rng.standard_normal((8, 18))
+    g = rng.standard_normal((8, 15 + 3 * LAMINATE_INFO[effect].layers))
     g[:, 0] += 1.0
     g[:, 4] += 1.0
     g[:, 15:] *= 100.0
     p = params(effect)
+    assert len(casadi_route.g_index(effect)) == PY[effect].module.NV
     w, dw, h = PY[effect].point(g, p)
     w_ad, dw_ad, h_ad = casadi_route.evaluate(effect, g, p)
     np.testing.assert_allclose(w, w_ad, rtol=1e-12, atol=1e-14 * np.abs(w_ad).max())
@@ -170,20 +183,27 @@ def kinematics(ep, ee):
 
 def formula_energy(effect, ep, ee):
     """§13's energies with numpy, from the section matrices (not from the generated code)."""
-    eps, kappa, phi, phix, phiy = kinematics(ep, ee)
     a, b, d = (sections.matrix(STACK, m) for m in "ABD")
-    pe = np.array([VALUES["pe31"], VALUES["pe32"], VALUES["pe36"]])
-    h, zbar = VALUES["h"], VALUES["zbar"]
+
+    def layer(ee_k, sx):
+        eps, kappa, phi, phix, phiy = kinematics(ep, ee_k)
+        pe = np.array([VALUES["pe31" + sx], VALUES["pe32" + sx], VALUES["pe36" + sx]])
+        h, zbar = VALUES["h" + sx], VALUES["zbar" + sx]
+        return {"laminate_piezo": phi * (eps @ pe), "piezo_bending": -zbar * phi * (kappa @ pe),
+                "laminate_dielectric": -0.5 * (h * VALUES["chi11" + sx] * phix**2
+                                               + h * VALUES["chi22" + sx] * phiy**2
+                                               + VALUES["chi33" + sx] * phi**2 / h)}
+
+    eps, kappa, *_ = kinematics(ep, ee[:, :12])
     parts = {
         "laminate_membrane": 0.5 * np.einsum("nqi,ij,nqj->nq", eps, a, eps),
         "laminate_bending": 0.5 * np.einsum("nqi,ij,nqj->nq", kappa, d, kappa),
         "membrane_bending": -np.einsum("nqi,ij,nqj->nq", eps, b, kappa),
-        "laminate_piezo": phi * (eps @ pe),
-        "piezo_bending": -zbar * phi * (kappa @ pe),
-        "laminate_dielectric": -0.5 * (h * VALUES["chi11"] * phix**2 + h * VALUES["chi22"] * phiy**2
-                                       + VALUES["chi33"] * phi**2 / h),
+        **layer(ee[:, :12], ""),
     }
     parts["laminate_coupled"] = sum(parts.values())
+    if ee.shape[1] == 24:
+        parts["laminate_coupled2"] = parts["laminate_coupled"] + sum(layer(ee[:, 12:], "_2").values())
     return parts[effect] @ RULE.wq
 
 
@@ -192,7 +212,7 @@ def formula_energy(effect, ep, ee):
 def test_energy_equals_independent_formula(effect, state):
     ep, ee = states()[state]
     w = evaluate(effect, joined(effect, ep, ee))[0]
-    np.testing.assert_allclose(w, formula_energy(effect, ep, ee), rtol=1e-12)
+    np.testing.assert_allclose(w, formula_energy(effect, ep, potentials(effect, ee)), rtol=1e-12)
 
 
 @pytest.mark.parametrize("angle", [0.5, 1.9, 3.0, 4.5])
@@ -214,28 +234,48 @@ def test_rigid_rotation_gives_zero_energy_and_force(angle):
         assert np.abs(f[:, part]).max() < 1e-9 * np.abs(f_ref[:, part]).max(), effect
 
 
+@pytest.mark.parametrize("fused", ["laminate_coupled", "laminate_coupled2"])
 @pytest.mark.parametrize("backend_name", ["python", "c"])
-def test_fused_laminate_kernel_equals_the_sum_of_its_parts(backend_name):
-    """Oracle: the component kernels, called separately and summed."""
+def test_fused_laminate_kernel_equals_the_sum_of_its_parts(backend_name, fused):
+    """Oracle: the component kernels, called separately (a per-layer kernel once per layer,
+    with that layer's 12 coordinates and parameters) and summed."""
     if backend_name == "c" and not have_c():
         pytest.skip("C kernels not built")
     backend = load_backend(backend_name)
-    info = LAMINATE_INFO["laminate_coupled"]
+    info = LAMINATE_INFO[fused]
     for state in ("random", "stretch"):
         ep, ee = states()[state]
-        w, f, k = backend["laminate_coupled"].element(RULE.tab, RULE.wq, params(info.name), ep, ee)
+        ee = potentials(fused, ee)
+        w, f, k = backend[fused].element(RULE.tab, RULE.wq, params(fused), ep, ee)
         w_sum, f_sum = np.zeros_like(w), np.zeros_like(f)
         k_sum = np.zeros_like(k)
-        for name in info.components:
+        seen: dict[str, int] = {}
+        for name in info.components:  # a per-layer kernel's k-th occurrence is layer k
+            layer = seen[name] = seen.get(name, 0) + 1
             comp = LAMINATE_INFO[name]
-            wc, fc, kc = backend[name].element(RULE.tab, RULE.wq, params(name), ep, ee)
-            sl = comp.slot
+            sx = "" if layer == 1 else f"_{layer}"
+            p = np.array([VALUES[q + sx] if q in LAYER_KEYS else VALUES[q] for q in comp.params])
+            ee_k = ee[:, 12 * (layer - 1):12 * layer]
+            wc, fc, kc = backend[name].element(RULE.tab, RULE.wq, p, ep, ee_k)
+            cols = (list(range(36)) if comp.mech else []) + \
+                (list(range(36 + 12 * (layer - 1), 36 + 12 * layer)) if comp.elec else [])
             w_sum += wc
-            f_sum[:, sl] += fc
-            k_sum[:, sl, sl] += kc
+            f_sum[:, cols] += fc
+            k_sum[:, np.ix_(cols, cols)[0], np.ix_(cols, cols)[1]] += kc
         np.testing.assert_allclose(w, w_sum, rtol=1e-12, atol=1e-14 * np.abs(w_sum).max())
         np.testing.assert_allclose(f, f_sum, rtol=1e-11, atol=1e-12 * np.abs(f_sum).max())
         np.testing.assert_allclose(k, k_sum, rtol=1e-11, atol=1e-12 * np.abs(k_sum).max())
+
+
+def test_two_layer_kernel_extends_the_one_layer_kernel():
+    """The documented interface: laminate_coupled2's parameters are laminate_coupled's, then
+    layer 2's with the suffix _2; eE holds two layers (60 unknowns)."""
+    one, two = LAMINATE_INFO["laminate_coupled"], LAMINATE_INFO["laminate_coupled2"]
+    rest = two.params[len(one.params):]
+    assert two.params[:len(one.params)] == one.params
+    assert all(p.endswith("_2") for p in rest) and {p[:-2] for p in rest} == set(LAYER_KEYS)
+    assert two.layers == 2 and two.ndof == 60 and two.slot == slice(0, 60)
+    assert one.layers == 1 and one.ndof == 48
 
 
 def test_centred_isotropic_layer_reproduces_todays_kernels():

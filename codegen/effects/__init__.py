@@ -82,5 +82,17 @@ LAMINATE_PHYSICS: dict[str, dict[str, object]] = {
 
 MECH_QUANTITIES = ("rx", "ry", "rxx", "ryy", "rxy")
 ELEC_QUANTITIES = ("phi", "phix", "phiy")
+#: a kernel over several piezoelectric layers reads layer k's φ_k as phi_k, phix_k, phiy_k
+#: (k = 2, 3, …; layer 1's keep the plain names); its eE holds the layers one after another
+LAYER_SEPARATOR = "_"
+
+
+def elec_quantity(name: str) -> tuple[str, int]:
+    """An electric quantity's base name and its layer (0-based): "phix_2" -> ("phix", 1)."""
+    base, _, layer = name.partition(LAYER_SEPARATOR)
+    if base not in ELEC_QUANTITIES or (layer and not layer.isdigit()):
+        raise ValueError(f"{name!r} is not an electric quantity")
+    return base, int(layer) - 1 if layer else 0
+
 # Row of the shape-function table (s, s_x, s_y, s_xx, s_yy, s_xy) each quantity is built from.
 TABLE_ROW = {"rx": 1, "ry": 2, "rxx": 3, "ryy": 4, "rxy": 5, "phi": 0, "phix": 1, "phiy": 2}
