@@ -16,9 +16,9 @@ from pathlib import Path
 import pytest
 
 from piezoancf import scene as sc
-from piezoancf.tools import scene_reference as ref
 from piezoancf.cli import main
 from piezoancf.errors import SceneError
+from piezoancf.tools import scene_reference as ref
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
