@@ -95,8 +95,7 @@ def test_a_toy_effect_in_three_files_is_found_by_explain_the_planner_and_the_ker
     (work / "codegen/effects/prestress.py").write_text(TOY_DENSITY)
     # 2. codegen's effect list: a kernel, and its place among the physical effects
     init = work / "codegen/effects/__init__.py"
-    _edit(init, "from . import bending, dielectric, edge_moment, membrane, piezo",
-          "from . import bending, dielectric, edge_moment, membrane, piezo, prestress")
+    _edit(init, "    piezo_bending,\n)", "    piezo_bending,\n    prestress,\n)")
     _edit(init, "EFFECTS: tuple[ModuleType, ...] = (membrane, bending, piezo, dielectric, edge_moment)",
           "EFFECTS: tuple[ModuleType, ...] = (membrane, bending, piezo, dielectric, edge_moment, "
           "prestress)")

@@ -181,7 +181,7 @@ def test_verbosity_goes_to_stderr_before_or_after_the_command(tmp_path, capsys):
 
 
 def test_list_json_is_the_packaged_scenes(capsys):
-    from piezoancf.scene import packaged_scenes
+    from piezoancf.scene.schema import packaged_scenes
 
     assert main(["list", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)

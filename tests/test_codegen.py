@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import shutil
 import subprocess
@@ -27,15 +28,28 @@ def test_manifest_detects_an_edit(tmp_path, monkeypatch):
     assert kernels.check_generated_files() == ["membrane.c"]
 
 
+def _start_regeneration() -> subprocess.Popen | None:
+    """The regeneration check as a subprocess, started when the suite is collected: it is
+    the suite's longest test (minutes of SymPy), so it runs beside the others on a second
+    core, and its test, which waits for it, runs last (tests/conftest.py)."""
+    if importlib.util.find_spec("sympy") is None or importlib.util.find_spec("casadi") is None:
+        return None
+    return subprocess.Popen([sys.executable, "-m", "piezoancf.codegen", "--check"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={"PYTHONHASHSEED": "123", "PATH": "/usr/bin:/bin"})
+
+
+_REGENERATION = _start_regeneration()
+
+
+@pytest.mark.runs_last
 def test_generated_is_current_against_codegen():
     """Regenerates in memory and diffs; a hash seed other than make codegen's (0) also shows
     the output does not depend on set ordering."""
-    pytest.importorskip("sympy")
-    pytest.importorskip("casadi")
-    result = subprocess.run([sys.executable, "-m", "piezoancf.codegen", "--check"],
-                            capture_output=True, text=True,
-                            env={"PYTHONHASHSEED": "123", "PATH": "/usr/bin:/bin"})
-    assert result.returncode == 0, result.stderr
+    if _REGENERATION is None:
+        pytest.skip("the codegen extra (sympy, casadi) is not installed")
+    _, stderr = _REGENERATION.communicate(timeout=1800)
+    assert _REGENERATION.returncode == 0, stderr
 
 
 def test_generated_files_carry_no_paths_dates_or_hosts():

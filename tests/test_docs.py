@@ -15,9 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from piezoancf import scene as sc
 from piezoancf.cli import main
 from piezoancf.errors import SceneError
+from piezoancf.scene import schema as sc
 from piezoancf.tools import scene_reference as ref
 
 ROOT = Path(__file__).resolve().parent.parent

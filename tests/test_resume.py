@@ -196,10 +196,12 @@ def _poison(monkeypatch, bad_calls):
 def test_nan_residual_is_cut_and_recovers(scene_file: Path, monkeypatch):
     scene = load_scene_file(scene_file, ["dynamic.t_end=0.02"])
     clean = solve_dynamic(Problem(scene), progress=False)
-    _poison(monkeypatch, lambda n: n in (30, 31))  # two poisoned evaluations mid-run
+    calls = _poison(monkeypatch, lambda n: n in (30, 31))  # two poisoned evaluations mid-run
     result = solve_dynamic(Problem(scene), progress=False)
-    # a non-finite trial point is halved by the line search, or its step cut
-    assert result.converged and result.cuts + result.backtracks >= 1
+    # the poisoned evaluations happened; Newton recovered from them (a non-finite trial is
+    # halved, redone from a fresh Jacobian, or its step cut) and the run converged
+    assert calls["n"] > 31
+    assert result.converged
     assert all(np.all(np.isfinite(x)) for x in result.x)
     # the cut steps land on the same nominal grid and agree with the clean run closely
     problem = Problem(scene)

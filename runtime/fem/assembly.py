@@ -189,11 +189,12 @@ class Problem:
 
     @cached_property
     def potential_per_strain(self) -> float:
-        """h |ē31| / χ̄33: the potential (V) a unit membrane strain induces (open circuit)."""
+        """h |ē31| / χ̄33: the potential (V) a unit membrane strain induces (open circuit);
+        1 V for a material without coupling (d31 = d32 = 0: no strain induces any)."""
         m = self.material
         if not m.is_piezoelectric:
             return 1.0
-        return self.scene.plate.thickness * max(abs(m.e31), abs(m.e32)) / m.chi33_bar
+        return self.scene.plate.thickness * max(abs(m.e31), abs(m.e32)) / m.chi33_bar or 1.0
 
     def increment_scales(self, x: np.ndarray, lam: np.ndarray | None = None) -> np.ndarray:
         """The size below which an increment of each unknown (the free ones, then the
