@@ -95,8 +95,8 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def cmd_explain(args: argparse.Namespace) -> int:
+    from .fem.assembly import KERNEL_INFO as EFFECT_INFO
     from .fem.assembly import Problem
-    from .fem.kernels import EFFECT_INFO
 
     scene = _scene(args)
     problem = Problem(scene, args.backend)
@@ -120,28 +120,35 @@ def cmd_explain(args: argparse.Namespace) -> int:
               "kinks at no bending cost (a strip rolled twice around: 1.23 % tip error on "
               "16×1, 0.23 % on 16×2); use at least two elements across any direction that "
               "carries large bending")
+    print("section:")
+    for line in problem.section.describe():
+        print(f"  {line}")
     print("effects:")
     from .physics.effects import ORDER
 
     for effect in ORDER:
         mark = "+" if effect in plan.effects else "-"
-        print(f"  {mark} {effect:<11} {plan.reasons[effect]}")
+        print(f"  {mark} {effect:<16} {plan.reasons[effect]}")
     _explain_supports(problem)
     counts = problem.unknown_counts()
     print("unknowns: " + ", ".join(f"{k} {v}" for k, v in counts.items()) +
           f" (total {problem.n_unknowns})")
-    kernels = problem.element_kernels + (("edge_moment",) if problem.edge_moments else ())
-    if len(problem.element_kernels) == 1 and EFFECT_INFO[kernels[0]].fused:
-        print(f"fused kernel {kernels[0]} = {' + '.join(EFFECT_INFO[kernels[0]].components)} "
-              "(one contraction; energies per effect from the single kernels)")
+    calls = [(c.kernel, c.layer) for c in problem.assembly_calls] + \
+        ([("edge_moment", "")] if problem.edge_moments else [])
+    kernels = tuple(name for name, _ in calls)
+    for name in dict.fromkeys(kernels):
+        if EFFECT_INFO[name].fused:
+            print(f"fused kernel {name} = {' + '.join(EFFECT_INFO[name].components)} "
+                  "(one contraction; energies per effect from the single kernels)")
     print(f"kernels ({problem.backend.name}: {problem.backend.reason}):")
     ops_total = 0
-    for name in kernels:
+    for name, layer in calls:
         info = EFFECT_INFO[name]
         ops = info.ops["wgh"] * nq * nq
         ops_total += ops * (problem.mesh.n_elements if name != "edge_moment" else 1)
-        print(f"  pz_{name}_element: {info.ndof} element unknowns, {info.ops['wgh']} point ops "
-              f"(energy+force+Jacobian) × {nq * nq} points")
+        print(f"  pz_{name}_element{f' (layer {layer})' if layer else ''}: {info.ndof} element "
+              f"unknowns, {info.ops['wgh']} point ops (energy+force+Jacobian) × {nq * nq} "
+              "points")
     cost = _predicted_cost(problem, kernels)
     if cost:
         print(f"predicted kernel time per Newton iteration: {cost * 1e3:.2f} ms "
@@ -159,14 +166,19 @@ def _explain_supports(problem) -> None:
 
     for i, bc in enumerate(problem.scene.bcs):
         nodes = problem.mesh.select_nodes(bc.at, f"bc.{i}.at")
-        held = held_coordinates(problem.mesh, nodes, bc.fix)
+        mechanical = bc.fix if isinstance(bc.fix, str) else \
+            tuple(c for c in bc.fix if not c.startswith("phi:"))
+        held = held_coordinates(problem.mesh, nodes, mechanical)
         patterns: dict[str, int] = {}
         for row in held:
             names = ", ".join(name for name, on in zip(COORDINATES, row, strict=True) if on)
             patterns[names] = patterns.get(names, 0) + 1
         fix = bc.fix if isinstance(bc.fix, str) else "[" + ", ".join(bc.fix) + "]"
+        layers = [c for c in bc.components if c.startswith("phi:")]
         print(f"support bc.{i} ({fix} at {describe(bc.at)}, {nodes.size} node(s)): holds " +
-              "; ".join(f"{names} on {count} node(s)" for names, count in patterns.items()))
+              "; ".join(f"{names} on {count} node(s)" for names, count in patterns.items()) +
+              (f"; and {', '.join(layers)} (with its derivative along a held line)"
+               if layers else ""))
 
 
 def _predicted_cost(problem, kernels) -> float | None:

@@ -11,7 +11,7 @@ from piezoancf.fem.mesh import PlateMesh
 from piezoancf.generated import catalog
 from piezoancf.physics.effects import ORDER
 from piezoancf.scene.materials import EPSILON_0, PVDF
-from piezoancf.scene.schema import EFFECTS, Plate
+from piezoancf.scene.schema import EFFECTS, LAMINATE_ONLY_EFFECTS, Plate
 
 MESH = PlateMesh.from_plate(Plate(length=0.2, width=0.1, thickness=1e-3, mesh=(3, 2)))
 
@@ -47,7 +47,10 @@ def test_catalog_declares_the_slopes_of_each_value():
 
 
 def test_effect_list_has_one_source():
-    assert EFFECTS == ORDER == tuple(catalog.PHYSICS)
+    """The catalog's effects, with the laminate-only ones (membrane_bending) after bending."""
+    assert EFFECTS == ORDER
+    assert tuple(e for e in EFFECTS if e not in LAMINATE_ONLY_EFFECTS) == tuple(catalog.PHYSICS)
+    assert EFFECTS.index("membrane_bending") == EFFECTS.index("bending") + 1
 
 
 def test_layer_constants_are_the_formulation_s():

@@ -132,4 +132,4 @@ def test_get_material() -> None:
     assert isinstance(err, PiezoError)
     assert err.key == "material"
     assert "'pvfd'" in str(err) and "did you mean 'pvdf'?" in str(err)
-    assert "allowed: pvdf" in str(err)
+    assert "allowed: aluminium, brass, mfc-p2, pet, pvdf, pzt5a" in str(err)

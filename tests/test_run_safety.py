@@ -193,8 +193,11 @@ def test_rerun_replaces_the_old_files(tmp_path, capsys):
                   "--out", str(out))
     assert code == 0
     names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
-    assert names == ["contours.png", "fields.npz", "fields.vtu", "steps", "summary.json"]
+    # a static run in load steps writes its ParaView series over the load factor
+    assert names == ["contours.png", "fields.npz", "fields.vtu", "series", "series.pvd", "steps",
+                     "summary.json"]
     assert len(list((out / "steps").iterdir())) == 2
+    assert len(list((out / "series").iterdir())) == 2  # the dynamic run's 5 frames are gone
     assert summary(out)["scene"] == "paper-4.1"
 
 

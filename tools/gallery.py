@@ -22,7 +22,7 @@ from ..scene.schema import load_scene_file, packaged_scenes
 log = logging.getLogger("piezoancf.gallery")
 
 #: the figures a run may draw, in the order the gallery shows them
-FIGURES = ("contours.png", "probes.png", "energy.png")
+FIGURES = ("contours.png", "shapes.png", "probes.png", "energy.png")
 
 
 def compact_png(source: Path, dest: Path) -> None:

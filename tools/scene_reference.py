@@ -44,6 +44,10 @@ OTHER_DEFAULTS = {
     "load[].g": "[0.0, 0.0, -9.81]",
     "joint[].position": "the node's reference position",
     "material.name": '"custom"',
+    "layer[].name": "layer<i> (i: its place in the stack, from 0)",
+    "layer[].poling": '"up" for a piezoelectric layer',
+    "plate.reference": '"mid"',
+    "plate.thickness": "the sum of the layers (with [[layer]])",
 }
 
 #: each section: its title, the dotted prefix of its keys in KEY_DOCS, the keys the parser
@@ -52,6 +56,7 @@ SECTIONS: tuple[tuple[str, str, Sequence[str], type | None], ...] = (
     ("Top level", "", sc.TOP_KEYS, None),
     ("[material]", "material.", sc.MATERIAL_KEYS, None),
     ("[plate]", "plate.", sc.PLATE_KEYS, sc.Plate),
+    ("[[layer]]: layer stacks", "layer[].", sc.LAYER_KEYS, sc.Layer),
     ("[[bc]]: supports", "bc[].", sc.BC_KEYS, None),
     ("[[joint]]", "joint[].", sc.JOINT_KEYS, None),
     ("[[load]]", "load[].", tuple(dict.fromkeys(k for ks in sc.LOAD_KEYS.values() for k in ks)),
@@ -158,6 +163,10 @@ def allowed(key: str) -> str:
         "material": f"{materials} or a table",
         "plate.length": f"{lo:g} to {hi:g}", "plate.width": f"{lo:g} to {hi:g}",
         "plate.thickness": "> 0, < min(length, width)",
+        "plate.reference": code(sc.REFERENCES) + " or a height in [0, H] m",
+        "layer[].material": f"{materials} or a table",
+        "layer[].poling": code(sc.POLINGS),
+        "layer[].thickness": "> 0",
         "plate.mesh": f"nx, ny >= 1, nx·ny <= {sc.MAX_ELEMENTS:,}",
         "plate.quadrature": "{} to {}".format(*sc.QUADRATURE_RANGE),
         "bc[].at": "a selection (below)",
@@ -233,9 +242,15 @@ def choice_table(name: str) -> list[str]:
 def _materials() -> list[str]:
     rows = []
     for name, m in sorted(sc.MATERIALS.items()):
-        derived = (f"ē31 = {m.e31:.4g} C/m², ē32 = {m.e32:.4g} C/m², "
-                   f"χ̄33 = {m.chi33_bar:.4g} F/m" if m.is_piezoelectric else "elastic")
-        consts = ", ".join(f"{k} = {v:g}" for k, v in m.to_dict().items())
+        if not isinstance(m, sc.Material):
+            derived = "orthotropic ply ([[layer]] only; constants in fibre axes)"
+        elif m.is_piezoelectric:
+            derived = (f"ē31 = {m.e31:.4g} C/m², ē32 = {m.e32:.4g} C/m², "
+                       f"χ̄33 = {m.chi33_bar:.4g} F/m")
+        else:
+            derived = "elastic"
+        consts = ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
+                           for k, v in m.to_dict().items())
         rows.append((f"`{name}`", consts, derived))
     return table(("name", "datasheet constants (SI)", "derived layer constants"), rows)
 

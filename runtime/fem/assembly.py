@@ -24,11 +24,13 @@ import scipy.sparse as sps
 
 from ..errors import SceneError
 from ..generated import catalog, shape
-from ..physics.effects import EffectPlan, plan_effects
+from ..physics.effects import EFFECTS as PLANNER_EFFECTS
+from ..physics.effects import LAMINATE_KERNELS, EffectPlan, plan_effects
+from ..physics.section import Section
 from ..scene.schema import Load, Scene
 from .constraints import Constraints, Tie
 from .dofs import DofMap
-from .kernels import EFFECT_INFO, Backend, ScatterPlan, load_backend
+from .kernels import EFFECT_INFO, LAMINATE_INFO, Backend, EffectInfo, ScatterPlan, load_backend
 from .mesh import PlateMesh
 from .quadrature import area_rule, edge_rule
 
@@ -43,6 +45,31 @@ OUT_OF_PLANE = tuple(catalog.FIELDS["mechanical"].index(c)
 # ms (kernels + the rest): all 1600 elements at once 21.7 (16.2 + 5.5); chunks of 16: 19.4;
 # 32: 17.8; 64: 18.0 (13.8 + 4.3); 128: 18.4; 256: 18.3
 ASSEMBLY_CHUNK = 64
+
+
+#: every kernel's description, the single-layer and the laminate ones
+KERNEL_INFO: dict[str, EffectInfo] = {**EFFECT_INFO, **LAMINATE_INFO}
+#: an effect's share of the stored energy (FORMULATION §8): elastic, and the dielectric
+#: enthalpy whose negative is the electric energy
+ELASTIC_EFFECTS = ("membrane", "bending", "membrane_bending")
+
+
+@dataclass(frozen=True)
+class KernelCall:
+    """One generated kernel evaluated on the elements: for ``effect`` (of the plan), with
+    ``params``, reading the potential fields ``fields`` as its e_E (in that order), its
+    unknowns at ``index`` among an element's (mechanical, then each potential field's)."""
+
+    kernel: str
+    effect: str
+    params: np.ndarray
+    fields: tuple[str, ...]
+    index: slice | np.ndarray
+    layer: str = ""  # the piezoelectric layer of a per-layer call
+
+    @property
+    def info(self) -> EffectInfo:
+        return KERNEL_INFO[self.kernel]
 
 
 @dataclass
@@ -108,11 +135,15 @@ class Problem:
         self.plan: EffectPlan = plan_effects(scene)
         self.backend: Backend = load_backend(backend)
         self.mesh = PlateMesh.from_plate(scene.plate)
-        self.material = scene.material
+        assert self.plan.section is not None
+        self.section: Section = self.plan.section
+        #: the material of a single-layer section (None for a laminate)
+        self.material = self.section.single
         mesh = self.mesh
         self.electric = self.plan.electric
-        self.dofs = DofMap(mesh.n_nodes, mesh.elements,
-                           ("mechanical", "electric") if self.electric else ("mechanical",),
+        #: the potential fields, bottom to top: "electric", or one per piezoelectric layer
+        self.elec_fields = self.section.fields if self.electric else ()
+        self.dofs = DofMap(mesh.n_nodes, mesh.elements, ("mechanical", *self.elec_fields),
                            globals_)
         self.ndpn = self.dofs.per_node
         # before any big array: the element unknowns are the nodes' per-node coordinates
@@ -122,7 +153,10 @@ class Problem:
         self._kernel_buffers: dict[tuple[str, bool, int], tuple[np.ndarray, ...]] = {}
 
         self.mech_dofs = self.dofs.element_dofs("mechanical")
-        self.elec_dofs = self.dofs.element_dofs("electric") if self.electric else None
+        #: each potential field's element coordinates (n_elem, 12)
+        self.layer_dofs = {f: self.dofs.element_dofs(f) for f in self.elec_fields}
+        self.elec_dofs = np.concatenate([self.layer_dofs[f] for f in self.elec_fields], axis=1) \
+            if self.electric else None
         self.n_mech = self.mech_dofs.shape[1]  # e_P, per element
         self.elem_dofs = self.mech_dofs if not self.electric else \
             np.concatenate([self.mech_dofs, self.elec_dofs], axis=1)
@@ -130,7 +164,11 @@ class Problem:
 
         self.rule = area_rule(scene.plate.quadrature, mesh.dx, mesh.dy)
         self.params = self._kernel_params()
-        self.element_kernels = self._element_kernels(fused)
+        #: the kernels effect by effect (energies are reported per effect), and what one
+        #: assembly calls (fused where a fused kernel covers exactly the same energy)
+        self.calls = self._laminate_calls() if self.plan.laminate else self._single_calls()
+        self.assembly_calls = self._fused_calls(fused)
+        self.element_kernels = tuple(dict.fromkeys(c.kernel for c in self.assembly_calls))
         self._setup_constraints(ties, prescribed_globals)
         self._setup_loads()
         self._setup_pattern()
@@ -139,23 +177,106 @@ class Problem:
 
     # ------------------------------------------------------------------ set-up
     def _kernel_params(self) -> dict[str, np.ndarray]:
-        """Each kernel's parameter vector, in the order its catalogue entry names them."""
+        """Each single-layer kernel's parameter vector, in the order its catalogue entry
+        names them (a laminate's: empty; its calls carry their own)."""
         m, h = self.material, self.scene.plate.thickness
+        if m is None:
+            return {}
         values = {"h": h, "young": m.young, "poisson": m.poisson, "d31": m.d31, "d32": m.d32,
                   "rel_permittivity": m.rel_permittivity}
         return {name: np.array([values[p] for p in info.params], dtype=float)
                 for name, info in EFFECT_INFO.items()
                 if name != "edge_moment" and all(values.get(p) is not None for p in info.params)}
 
-    def _element_kernels(self, fused: bool) -> tuple[str, ...]:
-        """The kernels one assembly calls: a fused kernel when its effects are exactly the
-        active ones (same energy, force and Jacobian, one contraction instead of several)."""
-        active = self.plan.kernels()
-        if fused:
+    def _index(self, info: EffectInfo, fields: tuple[str, ...]) -> slice | np.ndarray:
+        """Where a kernel's unknowns (e_P if it reads them, then ``fields``' e_E) sit
+        among an element's: a slice when they are contiguous."""
+        width = self.nd - self.n_mech if not self.elec_fields else \
+            self.layer_dofs[self.elec_fields[0]].shape[1]
+        parts = [np.arange(self.n_mech)] if info.mech else []
+        for f in fields:
+            start = self.n_mech + self.elec_fields.index(f) * width
+            parts.append(np.arange(start, start + width))
+        index = np.concatenate(parts)
+        if np.all(np.diff(index) == 1):
+            return slice(int(index[0]), int(index[-1]) + 1)
+        return index
+
+    def _single_calls(self) -> tuple[KernelCall, ...]:
+        calls = []
+        for effect in self.plan.effects:
+            for kernel in PLANNER_EFFECTS[effect].kernels:
+                info = EFFECT_INFO[kernel]
+                fields = ("electric",) if info.elec else ()
+                calls.append(KernelCall(kernel, effect, self.params[kernel], fields,
+                                        self._index(info, fields)))
+        return tuple(calls)
+
+    def _laminate_calls(self) -> tuple[KernelCall, ...]:
+        """The laminate kernels of the plan's effects: the section's A, B, D once, the
+        coupling and dielectric once per piezoelectric layer (piezo_bending only for a
+        layer off the reference surface)."""
+        section, calls = self.section, []
+        for effect in self.plan.effects:
+            for kernel in LAMINATE_KERNELS.get(effect, ()):
+                info = LAMINATE_INFO[kernel]
+                if not info.elec:
+                    params = np.array([section.constants[p] for p in info.params])
+                    calls.append(KernelCall(kernel, effect, params, (), self._index(info, ())))
+                    continue
+                for layer in section.piezo:
+                    if kernel == "piezo_bending" and not section.off_reference(layer):
+                        continue
+                    params = np.array([layer.constants[p] for p in info.params])
+                    fields = (layer.field,)
+                    calls.append(KernelCall(kernel, effect, params, fields,
+                                            self._index(info, fields), layer.name))
+        return tuple(calls)
+
+    def _fused_calls(self, fused: bool) -> tuple[KernelCall, ...]:
+        """What one assembly calls: a fused kernel when it computes exactly the energy of
+        the calls it replaces (same force and Jacobian, one contraction instead of
+        several), else the calls one by one."""
+        if not fused:
+            return self.calls
+        if not self.plan.laminate:
+            active = tuple(c.kernel for c in self.calls)
             for name, info in EFFECT_INFO.items():
                 if info.fused and set(info.components) == set(active):
-                    return (name,)
-        return active
+                    return (KernelCall(name, "+".join(info.components), self.params[name],
+                                       ("electric",) if info.elec else (),
+                                       self._index(info, ("electric",) if info.elec else ())),)
+            return self.calls
+        return self._fused_laminate_calls()
+
+    def _fused_laminate_calls(self) -> tuple[KernelCall, ...]:
+        """laminate_coupled (one piezoelectric layer) or laminate_coupled2 (the bottom two)
+        in place of the section's and those layers' calls, when membrane, bending, piezo
+        and dielectric are all on. An inactive part inside the fused kernel gets zero
+        parameters (B when membrane_bending is off, z̄ when the layer's piezo_bending is),
+        so the fused energy is exactly the sum of the calls it replaces."""
+        section = self.section
+        needed = {"membrane", "bending", "piezo", "dielectric"}
+        if not needed <= set(self.plan.effects) or not section.piezo:
+            return self.calls
+        fused_layers = section.piezo[:2]
+        name = "laminate_coupled" if len(fused_layers) == 1 else "laminate_coupled2"
+        info = LAMINATE_INFO[name]
+        values = dict(section.constants)
+        if "membrane_bending" not in self.plan.effects:
+            values.update({k: 0.0 for k in values if k.startswith("B")})
+        for k, layer in enumerate(fused_layers):
+            suffix = "" if k == 0 else f"_{k + 1}"
+            for p, v in layer.constants.items():
+                values[p + suffix] = 0.0 if (p == "zbar" and not section.off_reference(layer)) \
+                    else v
+        params = np.array([values[p] for p in info.params])
+        fields = tuple(layer.field for layer in fused_layers)
+        replaced = {layer.name for layer in fused_layers}
+        rest = tuple(c for c in self.calls if c.effect not in needed | {"membrane_bending"}
+                     or (c.layer and c.layer not in replaced))
+        return (KernelCall(name, "+".join(info.components), params, fields,
+                           self._index(info, fields)), *rest)
 
     def reference_state(self) -> np.ndarray:
         x = np.zeros(self.n_full)
@@ -172,7 +293,9 @@ class Problem:
         self.fixed, self.free, self.full_to_free = c.fixed, c.free, c.full_to_free
         self.voltage_dofs = c.voltage_dofs
         self.joint_dofs, self.joint_targets, self.n_mult = c.joint_dofs, c.joint_targets, c.n_mult
-        is_elec = self.dofs.mask("electric") if self.electric else np.zeros(self.n_full, bool)
+        is_elec = np.zeros(self.n_full, dtype=bool)
+        for f in self.elec_fields:
+            is_elec |= self.dofs.mask(f)
         self.is_electric_dof = is_elec
         self.free_is_electric = is_elec[self.free]
         # each free unknown's time order (its field's, from the catalog): 2 with inertia,
@@ -191,10 +314,7 @@ class Problem:
     def potential_per_strain(self) -> float:
         """h |ē31| / χ̄33: the potential (V) a unit membrane strain induces (open circuit);
         1 V for a material without coupling (d31 = d32 = 0: no strain induces any)."""
-        m = self.material
-        if not m.is_piezoelectric:
-            return 1.0
-        return self.scene.plate.thickness * max(abs(m.e31), abs(m.e32)) / m.chi33_bar or 1.0
+        return self.section.potential_per_strain()
 
     def increment_scales(self, x: np.ndarray, lam: np.ndarray | None = None) -> np.ndarray:
         """The size below which an increment of each unknown (the free ones, then the
@@ -231,7 +351,7 @@ class Problem:
         """A force (N) below which a multiplier's change does not matter: E h L · 1e-6, the
         membrane force of a micro-strain across the plate."""
         size = max(self.mesh.length, self.mesh.width)
-        return self.material.young * self.scene.plate.thickness * size * 1e-6
+        return self.section.membrane_stiffness * size * 1e-6
 
     @property
     def n_unknowns(self) -> int:
@@ -243,7 +363,7 @@ class Problem:
 
     def _setup_loads(self) -> None:
         """Per load: a constant generalized-force vector for unit value, or an edge moment."""
-        mesh, h, rho = self.mesh, self.scene.plate.thickness, self.material.density
+        mesh = self.mesh
         self.load_vectors: dict[int, np.ndarray] = {}
         self.edge_moments: list[EdgeMomentLoad] = []
         area = shape.area_vector(mesh.dx, mesh.dy)
@@ -253,16 +373,17 @@ class Problem:
             if load.kind == "surface_charge":
                 elems = mesh.select_elements(load.region, f"{key}.region")
                 # Π contains +W_q = +∫ q φ dA: its gradient enters the residual with + sign
-                np.add.at(vec, self.elec_dofs[elems], np.broadcast_to(area, (elems.size, area.size)))
+                dofs = self.layer_dofs[self.load_field(load)][elems]
+                np.add.at(vec, dofs, np.broadcast_to(area, (elems.size, area.size)))
             elif load.kind == "gravity":
                 g = np.asarray(load.g, dtype=float)
-                per_elem = -rho * h * np.kron(area, g)  # V_g = −e_Pᵀ Q_g
+                per_elem = -self._mass_per_area() * np.kron(area, g)  # V_g = −e_Pᵀ Q_g
                 np.add.at(vec, self.mech_dofs, np.broadcast_to(per_elem, self.mech_dofs.shape))
             elif load.kind in ("edge_traction", "edge_force"):
                 elems, edge = mesh.edge_elements(load.at, f"{key}.at")
                 edge_len = mesh.length if edge in ("eta0", "eta1") else mesh.width
                 if load.kind == "edge_traction":
-                    line = np.asarray(load.traction, dtype=float) * h
+                    line = np.asarray(load.traction, dtype=float) * self.section.thickness
                 else:
                     line = np.asarray(load.force, dtype=float) / edge_len
                 ev = shape.edge_vector(edge, mesh.dx, mesh.dy)
@@ -280,6 +401,19 @@ class Problem:
             else:  # pragma: no cover - the scene loader rejects unknown kinds
                 raise SceneError(f"{key}.kind", f"unknown load kind {load.kind!r}")
             self.load_vectors[i] = vec
+
+    def load_field(self, load: Load) -> str:
+        """The potential field an electric load acts on (its ``layer``, or the only one)."""
+        if load.layer is None:
+            return self.elec_fields[0]
+        return next(p.field for p in self.section.piezo if p.name == load.layer)
+
+    def _mass_per_area(self) -> float:
+        if self.section.mass_per_area is None:
+            key = "material.density" if not self.scene.layers else "layer"
+            raise SceneError(key, "inertia and gravity need the density of every material",
+                             "density > 0 kg/m^3")
+        return self.section.mass_per_area
 
     def _edge_moment(self, i: int, load: Load) -> EdgeMomentLoad:
         mesh = self.mesh
@@ -378,10 +512,7 @@ class Problem:
 
     def _mass_matrix(self) -> np.ndarray:
         """Element mass matrix ρ h ∫ S_Pᵀ S_P dA (on e_P), exact, constant."""
-        if self.material.density is None:
-            raise SceneError("material.density", "inertia needs a density", "a value > 0")
-        m12 = self.material.density * self.scene.plate.thickness * \
-            shape.mass_pattern(self.mesh.dx, self.mesh.dy)
+        m12 = self._mass_per_area() * shape.mass_pattern(self.mesh.dx, self.mesh.dy)
         return np.kron(m12, np.eye(3))
 
     # ------------------------------------------------------------------ evaluation
@@ -414,33 +545,48 @@ class Problem:
         each effect's share is known), and written into the dict.
         """
         ep = x[self.mech_dofs[elements]]
-        ee = x[self.elec_dofs[elements]] if self.electric else None
         ne = ep.shape[0]
         tab, wq = self.rule.tab, self.rule.wq
         if energies is not None:
-            for name in self.plan.kernels():
-                w, _, _ = self.backend[name].element(tab, wq, self.params[name], ep, ee,
-                                                     False, False)
-                energies[name] = float(w.sum())
+            for call in self.calls:
+                w, _, _ = self.backend[call.kernel].element(
+                    tab, wq, call.params, ep, self._element_potentials(x, call, elements),
+                    False, False)
+                energies[call.effect] = energies.get(call.effect, 0.0) + float(w.sum())
             return None, None
         f = k = None
-        for name in self.element_kernels:
-            info = EFFECT_INFO[name]
+        for call in self.assembly_calls:
+            name = call.kernel
+            ee = self._element_potentials(x, call, elements)
             start = time.perf_counter()
-            _, fe, ke = self.backend[name].element(tab, wq, self.params[name], ep, ee, True, want_k,
+            _, fe, ke = self.backend[name].element(tab, wq, call.params, ep, ee, True, want_k,
                                                    out=self._kernel_out(name, want_k, ne))
             self.kernel_seconds[name] += time.perf_counter() - start
-            if info.ndof == self.nd and f is None:  # one kernel covers every unknown: no copy
+            if call.info.ndof == self.nd and f is None:  # one kernel covers every unknown
                 f, k = fe, ke
                 continue
             if f is None:
                 f = np.zeros((ne, self.nd))
                 k = np.zeros((ne, self.nd, self.nd)) if want_k else None
-            sl = info.slot
-            f[:, sl] += fe
-            if want_k:
-                k[:, sl, sl] += ke
+            index = call.index
+            if isinstance(index, slice):
+                f[:, index] += fe
+                if want_k:
+                    k[:, index, index] += ke
+            else:  # a layer's potential after another's: scattered by index
+                f[:, index] += fe
+                if want_k:
+                    k[:, index[:, None], index[None, :]] += ke
         return f, k
+
+    def _element_potentials(self, x: np.ndarray, call: KernelCall,
+                            elements: slice) -> np.ndarray | None:
+        """The e_E a call reads: its potential fields' element coordinates, side by side."""
+        if not call.fields:
+            return None
+        if len(call.fields) == 1:
+            return x[self.layer_dofs[call.fields[0]][elements]]
+        return np.concatenate([x[self.layer_dofs[f][elements]] for f in call.fields], axis=1)
 
     def _kernel_out(self, name: str, want_k: bool, ne: int) -> tuple[np.ndarray, ...]:
         """Output arrays of kernel ``name`` for ``ne`` elements, kept between calls (a fresh
@@ -449,7 +595,7 @@ class Problem:
         key = (name, want_k, ne)
         out = self._kernel_buffers.get(key)
         if out is None:
-            ndof = EFFECT_INFO[name].ndof
+            ndof = KERNEL_INFO[name].ndof
             out = (np.empty(ne), np.empty((ne, ndof)),
                    np.empty((ne, ndof, ndof)) if want_k else None)
             self._kernel_buffers[key] = out
@@ -525,11 +671,20 @@ class Problem:
 
     # ------------------------------------------------------------------ results
     def nodal(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """The nodal coordinates of the position and of the (bottom) potential field."""
         return (self.dofs.nodal(x, "mechanical"),
-                self.dofs.nodal(x, "electric") if self.electric else None)
+                self.dofs.nodal(x, self.elec_fields[0]) if self.electric else None)
+
+    def layer_potentials(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Each piezoelectric layer's nodal potential coordinates (n_nodes, 3), by layer
+        name ("" for a plate of one [material])."""
+        if not self.electric:
+            return {}
+        return {p.name: self.dofs.nodal(x, p.field) for p in self.section.piezo}
 
     def probe_values(self, x: np.ndarray) -> dict[str, dict[str, float]]:
-        q, phi = self.nodal(x)
+        q, _ = self.nodal(x)
+        potentials = self.layer_potentials(x)
         ref = self._reference_nodal
         out = {}
         for i, probe in enumerate(self.scene.probes):
@@ -538,11 +693,13 @@ class Problem:
             r0 = self.mesh.evaluate(ref, elem, xi, eta)
             values = {}
             for quantity in probe.quantities:
-                if quantity == "phi":
-                    if phi is None:  # the scene loader and plan_effects reject such a probe
+                if quantity.startswith("phi"):
+                    if not potentials:  # the scene loader and plan_effects reject such a probe
                         raise SceneError(f"probe.{i}.quantities", "phi without electric "
                                          "unknowns", "add 'piezo' and 'dielectric' to effects")
-                    values["phi"] = float(self.mesh.evaluate(phi, elem, xi, eta)[0])
+                    layer = quantity.partition(":")[2]
+                    phi = potentials[layer] if layer else next(iter(potentials.values()))
+                    values[quantity] = float(self.mesh.evaluate(phi, elem, xi, eta)[0])
                 else:
                     c = "xyz".index(quantity[1])
                     values[quantity] = float(r[c] - r0[c])
@@ -553,6 +710,6 @@ class Problem:
         """Elastic (membrane + bending) and electric stored energy (FORMULATION §8)."""
         e: dict[str, float] = {}
         self.element_arrays(x, want_k=False, energies=e)
-        elastic = e.get("membrane", 0.0) + e.get("bending", 0.0)
+        elastic = sum(e.get(name, 0.0) for name in ELASTIC_EFFECTS)
         electric = -e.get("dielectric", 0.0)  # U_e = −H_d
         return {"elastic": elastic, "electric": electric}

@@ -25,7 +25,7 @@ import scipy.sparse as sps
 from ..errors import SceneError
 from ..generated import catalog
 from ..scene.schema import Scene
-from .dofs import DofMap
+from .dofs import DofMap, field_components
 from .mesh import PlateMesh
 from .supports import COORDINATES, held_coordinates
 
@@ -127,15 +127,41 @@ class Constraints:
         return x
 
     # ------------------------------------------------------------------ set-up
+    def potential_fields(self) -> dict[str, str]:
+        """Each piezoelectric layer's potential field, by layer name ("" for a plate of one
+        [material]; a stack's only piezoelectric layer has the catalog's "electric")."""
+        fields = self.dofs.of_base("electric")
+        if fields == ("electric",):
+            names = self.scene.piezo_layers
+            return {names[0] if names else "": "electric"}
+        return {f.partition(":")[2]: f for f in fields}
+
+    def _field_of(self, layer: str | None) -> str:
+        fields = self.potential_fields()
+        return next(iter(fields.values())) if layer is None else fields[layer]
+
     def _supports(self, in_plane: bool) -> np.ndarray:
         dofs, mesh = self.dofs, self.mesh
         fixed = np.zeros(dofs.size, dtype=bool)
+        electric = set(catalog.FIELDS["electric"])
         for i, bc in enumerate(self.scene.bcs):
             nodes = mesh.select_nodes(bc.at, f"bc.{i}.at")
-            held = held_coordinates(mesh, nodes, bc.fix)
+            mechanical = bc.fix if isinstance(bc.fix, str) else \
+                tuple(c for c in bc.fix if not c.startswith("phi"))
+            held = held_coordinates(mesh, nodes, mechanical)
             for k, component in enumerate(COORDINATES):
-                if component in dofs.components:
+                if component in dofs.components and component not in electric:
                     fixed[dofs.dofs(nodes[held[:, k]], component)] = True
+            # the potentials it holds (φ, and its derivative along a held line): per layer
+            grounded = held_coordinates(mesh, nodes, ("phi",))
+            for layer, potential in self.potential_fields().items():
+                if not bc.holds_potential(layer):
+                    continue
+                for base, component in zip(catalog.FIELDS["electric"],
+                                           field_components(potential),
+                                           strict=True):
+                    k = COORDINATES.index(base)
+                    fixed[dofs.dofs(nodes[grounded[:, k]], component)] = True
         if in_plane:
             for component in catalog.OUT_OF_PLANE["mechanical"]:
                 fixed[dofs.dofs(np.arange(mesh.n_nodes), component)] = True
@@ -182,9 +208,9 @@ class Constraints:
                 continue
             elems = self.mesh.select_elements(load.region, f"load.{i}.region")
             nodes = np.unique(self.mesh.elements[elems])
-            values = self.dofs.dofs(nodes, "phi")
-            slopes = np.concatenate([self.dofs.dofs(nodes, c) for c in catalog.FIELDS["electric"]
-                                     if c != "phi"])
+            value, *derivatives = field_components(self._field_of(load.layer))
+            values = self.dofs.dofs(nodes, value)
+            slopes = np.concatenate([self.dofs.dofs(nodes, c) for c in derivatives])
             self.fixed[values] = self.fixed[slopes] = True
             out.append((i, values, slopes))
         return out
@@ -192,15 +218,19 @@ class Constraints:
     def _check_electrodes(self) -> None:
         """A node's potential is prescribed once: a ground (``fix`` with phi) and a voltage
         load, or two voltage loads, on the same node contradict each other."""
-        owner: dict[int, str] = {}
+        owner: dict[tuple[str, int], str] = {}  # (layer, node) -> who prescribes it
+        fields = self.potential_fields()
         for i, bc in enumerate(self.scene.bcs):
-            if "phi" in bc.components:
-                for node in self.mesh.select_nodes(bc.at, f"bc.{i}.at"):
-                    owner.setdefault(int(node), f"bc.{i} (fix = {bc.fix!r})")
+            for layer in fields:
+                if bc.holds_potential(layer):
+                    for node in self.mesh.select_nodes(bc.at, f"bc.{i}.at"):
+                        owner.setdefault((layer, int(node)), f"bc.{i} (fix = {bc.fix!r})")
         for i, values, _ in self.voltage_dofs:
+            load = self.scene.loads[i]
+            layer = load.layer if load.layer is not None else next(iter(fields))
             nodes = values // self.dofs.per_node
             for node in nodes:
-                other = owner.get(int(node))
+                other = owner.get((layer, int(node)))
                 if other is not None:
                     x, y = self.mesh.nodes[int(node)]
                     raise SceneError(f"load.{i}.region", f"the voltage load prescribes the "
@@ -208,7 +238,7 @@ class Constraints:
                                      f"{other} prescribes too", "electrodes and grounds on "
                                      "disjoint nodes (one prescribed potential per node)")
             for node in nodes:
-                owner.setdefault(int(node), f"load.{i} (voltage)")
+                owner.setdefault((layer, int(node)), f"load.{i} (voltage)")
 
     def _joints(self, in_plane: bool, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Spherical joints: Φ = r_node − p = 0, a multiplier per position coordinate that

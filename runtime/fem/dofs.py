@@ -9,6 +9,10 @@ coordinates a field has: it reads the catalog.
 After the nodal coordinates come the **global** unknowns, one number each for the whole
 plate, e.g. a conductor's potential that many nodal potentials are tied to
 (``constraints.Tie``). Each belongs to a field, for its time order and its scale.
+
+A layer stack with several piezoelectric layers has one copy of the catalog's electric
+field per layer, named ``"electric:<layer>"``, whose components carry the layer's name
+(``phi:<layer>``, ``phi_x:<layer>``, ``phi_y:<layer>``).
 """
 
 from __future__ import annotations
@@ -23,19 +27,31 @@ from ..generated import catalog
 ALL_COMPONENTS: tuple[str, ...] = tuple(c for f in catalog.FIELDS.values() for c in f)
 
 
+def base_field(field: str) -> str:
+    """The catalog field a (layer's copy of a) field is: "electric:top" -> "electric"."""
+    return field.partition(":")[0]
+
+
+def field_components(field: str) -> tuple[str, ...]:
+    """A field's coordinates per node: the catalog's, with ":<layer>" for a layer's copy."""
+    base, _, layer = field.partition(":")
+    return tuple(f"{c}:{layer}" if layer else c for c in catalog.FIELDS[base])
+
+
 class DofMap:
     """Numbering of the nodal coordinates of ``fields`` on a mesh's nodes."""
 
     def __init__(self, n_nodes: int, elements: np.ndarray, fields: Sequence[str],
                  globals_: Sequence[tuple[str, str]] = ()) -> None:
-        unknown = [f for f in fields if f not in catalog.FIELDS]
+        unknown = [f for f in fields if base_field(f) not in catalog.FIELDS]
         if unknown:
             raise ValueError(f"unknown field {unknown[0]!r}; the catalog has "
                              f"{', '.join(catalog.FIELDS)}")
-        self.fields = tuple(f for f in catalog.FIELDS if f in fields)  # catalog order
+        order = list(catalog.FIELDS)  # catalog order, a field's layer copies as given
+        self.fields = tuple(sorted(dict.fromkeys(fields), key=lambda f: order.index(base_field(f))))
         self.n_nodes = n_nodes
         self.elements = elements
-        self.components = tuple(c for f in self.fields for c in catalog.FIELDS[f])
+        self.components = tuple(c for f in self.fields for c in field_components(f))
         self.per_node = len(self.components)
         self.nodal_size = n_nodes * self.per_node
         #: the global unknowns: (name, field), stored after the nodal coordinates
@@ -47,7 +63,7 @@ class DofMap:
         self._global = {name: self.nodal_size + k for k, (name, _) in enumerate(self.globals)}
         self.size = self.nodal_size + len(self.globals)
         self._slot = {c: i for i, c in enumerate(self.components)}
-        self._field_slots = {f: np.array([self._slot[c] for c in catalog.FIELDS[f]])
+        self._field_slots = {f: np.array([self._slot[c] for c in field_components(f)])
                              for f in self.fields}
 
     def has(self, field: str) -> bool:
@@ -55,7 +71,7 @@ class DofMap:
 
     def width(self, field: str) -> int:
         """Coordinates of ``field`` per node."""
-        return len(catalog.FIELDS[field])
+        return len(catalog.FIELDS[base_field(field)])
 
     def slot(self, component: str) -> int:
         """Position of ``component`` among a node's unknowns."""
@@ -79,6 +95,10 @@ class DofMap:
         element's local order (the kernels' e_P or e_E)."""
         return self.node_dofs(field)[self.elements].reshape(len(self.elements), -1)
 
+    def of_base(self, base: str) -> tuple[str, ...]:
+        """The fields that are ``base`` or a layer's copy of it."""
+        return tuple(f for f in self.fields if base_field(f) == base)
+
     def mask(self, field: str) -> np.ndarray:
         """Boolean mask over all unknowns: those of ``field``."""
         out = np.zeros(self.size, dtype=bool)
@@ -90,7 +110,7 @@ class DofMap:
         """Each unknown's highest time derivative (its field's ``catalog.TIME_ORDER``)."""
         out = np.zeros(self.size, dtype=int)
         for f in self.fields:
-            out[self.mask(f)] = catalog.TIME_ORDER[f]
+            out[self.mask(f)] = catalog.TIME_ORDER[base_field(f)]
         return out
 
     def nodal(self, x: np.ndarray, field: str) -> np.ndarray:

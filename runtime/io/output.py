@@ -242,6 +242,10 @@ def nodal_fields(problem: Problem, x: np.ndarray) -> dict[str, np.ndarray]:
     }
     if e is not None:
         fields["potential_gradient"] = np.hstack(nodal_slots(e)[1:])
+    layers = problem.layer_potentials(x)
+    if len(layers) > 1:  # a stack's layers: "potential" is the bottom one's
+        for name, phi in layers.items():
+            fields[f"potential_{name}"] = phi[:, 0]
     return fields
 
 
@@ -312,7 +316,9 @@ class ResultWriter:
         mesh = meshio.Mesh(
             points=data["reference"],
             cells=[("quad", self.problem.mesh.elements)],
-            point_data={"displacement": data["displacement"], "potential": data["potential"]},
+            point_data={"displacement": data["displacement"], "potential": data["potential"],
+                        **{k: v for k, v in data.items() if k.startswith("potential_")
+                           and k != "potential_gradient"}},
         )
         # meshio picks the format by the suffix: the temporary name keeps .vtu
         with replaced_atomically(path, path.with_name(f"{path.stem}.{os.getpid()}.tmp.vtu")) as tmp:

@@ -36,7 +36,11 @@ def contour_plots(problem: Problem, x: np.ndarray, out_dir: Path, title: str) ->
     data = nodal_fields(problem, x)
     disp = data["displacement"]
     panels = [("in-plane displacement |u| (m)", np.hypot(disp[:, 0], disp[:, 1]), "viridis")]
-    if problem.electric:
+    layers = [name for name in problem.layer_potentials(x) if f"potential_{name}" in data]
+    if layers:
+        panels += [(f"φ of layer {name} (V)", data[f"potential_{name}"], "coolwarm")
+                   for name in layers]
+    elif problem.electric:
         panels.append(("potential difference φ (V)", data["potential"], "coolwarm"))
     if np.abs(disp[:, 2]).max() > 0:
         panels.append(("out-of-plane displacement u_z (m)", disp[:, 2], "magma"))
@@ -111,3 +115,31 @@ def history_plots(t: list[float], probes: list[dict], energy: dict[str, list[flo
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def shape_plot(problem: Problem, states: list[tuple[float, np.ndarray]], out_dir: Path,
+               title: str) -> list[Path]:
+    """Side view (x–z) of the plate's centre line at every load step, coloured by the load
+    factor: a curling strip's shapes in one figure."""
+    plt = _pyplot()
+    mesh = problem.mesh
+    middle = np.argmin(np.abs(np.linspace(0, mesh.width, mesh.ny + 1) - mesh.width / 2))
+    line = np.flatnonzero(mesh.grid_index[:, 1] == middle)
+    line = line[np.argsort(mesh.grid_index[line, 0])]
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    cmap = plt.get_cmap("viridis")
+    for factor, x in states:
+        q, _ = problem.nodal(x)
+        ax.plot(q[line, 0], q[line, 2], color=cmap(factor), lw=1.2)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m)")
+    ax.grid(alpha=0.3)
+    bar = fig.colorbar(plt.cm.ScalarMappable(cmap=cmap), ax=ax)
+    bar.set_label("load factor")
+    ax.set_title(f"{title}: centre line at each load step")
+    fig.tight_layout()
+    path = Path(out_dir) / "shapes.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]

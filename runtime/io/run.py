@@ -137,11 +137,16 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
                 start: float) -> None:
     finished: list[StaticStep] = []
 
+    stepped = max([problem.scene.static.steps] +
+                  [load.steps or 1 for load in problem.scene.loads]) > 1
+
     def on_step(step: StaticStep) -> None:
         finished.append(step)
         log.info("load step %d: load factor %.6g, %d Newton iterations", len(finished),
                  step.factor, step.iterations)
         writer.write_step(step.factor, step.x, {"lam": step.lam})
+        if stepped:  # a ParaView series over the load factor
+            writer.write_series_frame(step.factor, step.x)
         summary["probes"] = problem.probe_values(step.x)
         summary["solver"] = {"load_factor": step.factor, "load_steps": len(finished),
                              "converged": False}
@@ -175,9 +180,12 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
     writer.write_fields(x, result=Result.from_static(problem, result,
                                                      time.perf_counter() - start))
     if problem.scene.output.plots:
-        from .plots import contour_plots
+        from .plots import contour_plots, shape_plot
 
         plot_files(contour_plots, problem, x, writer.out_dir, problem.scene.name)
+        if len(result.steps) > 1 and not problem.plan.in_plane:
+            plot_files(shape_plot, problem, [(s.factor, s.x) for s in result.steps],
+                       writer.out_dir, problem.scene.name)
 
 
 class RunInterrupted(SolveError):

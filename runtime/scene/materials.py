@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import SceneError
 from ..generated import catalog
 
-__all__ = ["EPSILON_0", "MATERIALS", "PVDF", "Material", "get_material"]
+__all__ = ["EPSILON_0", "MATERIALS", "PVDF", "Material", "OrthotropicMaterial", "get_material"]
 
 #: Vacuum permittivity, F/m (CODATA 2018): the catalog's, which the kernels use.
 EPSILON_0 = catalog.EPSILON_0
@@ -193,11 +193,114 @@ PVDF = Material(
     rel_permittivity=12.0,
 )
 
+#: PZT-5A (Navy type II), the harvester's ceramic: E = 1/s11^E, d31 = d32 (transversely
+#: isotropic about the poling axis), ε_r at constant stress.
+PZT5A = Material(name="pzt5a", young=61.0e9, poisson=0.31, density=7750.0, d31=-171e-12,
+                 d32=-171e-12, d33=374e-12, rel_permittivity=1700.0)
+#: Substrates and shims (representative handbook values).
+PET = Material(name="pet", young=4.0e9, poisson=0.38, density=1390.0)
+BRASS = Material(name="brass", young=105.0e9, poisson=0.34, density=9000.0)
+ALUMINIUM = Material(name="aluminium", young=70.0e9, poisson=0.33, density=2700.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class OrthotropicMaterial:
+    """An orthotropic ply in its own axes (axis 1 along the fibres), SI units: used only
+    as a ``[[layer]]`` material, turned into plate axes by the layer's ``angle``.
+
+    Attributes:
+        young1, young2: Young's moduli along and across the fibres, Pa (> 0).
+        shear12: in-plane shear modulus G12, Pa (> 0).
+        poisson12: ν12 (strain across per strain along), with ν12² < E1/E2.
+        density: kg/m³.
+        d31, d32: strain constants along axes 1 and 2 for a field along the poling axis.
+        rel_permittivity: ε_r at constant stress along the field.
+        mode: ``"d31"`` (field through the thickness, e.g. MFC P2) or ``"d33"`` (field
+            along the fibres between interdigitated electrodes, MFC P1: needs ``d33`` and
+            the electrode ``pitch``, and ``d31`` is the strain across the fibres).
+    """
+
+    name: str = "custom"
+    young1: float
+    young2: float
+    shear12: float
+    poisson12: float
+    density: float | None = None
+    d31: float | None = None
+    d32: float | None = None
+    d33: float | None = None
+    rel_permittivity: float | None = None
+    mode: str = "d31"
+    pitch: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("young1", "young2", "shear12", "poisson12", "density", "d31", "d32", "d33",
+                     "rel_permittivity", "pitch"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, _number(value, f"material.{name}"))
+        for name in ("young1", "young2", "shear12"):
+            if not getattr(self, name) > 0.0:
+                raise SceneError(f"material.{name}", f"{name} = {getattr(self, name)!r} is not "
+                                 "positive", f"{name} > 0 Pa")
+        if not self.poisson12 ** 2 < self.young1 / self.young2:
+            raise SceneError("material.poisson12", f"poisson12 = {self.poisson12!r} makes the "
+                             "ply's stiffness indefinite", "poisson12² < young1/young2")
+        for name in ("density", "rel_permittivity", "pitch"):
+            value = getattr(self, name)
+            if value is not None and not value > 0.0:
+                raise SceneError(f"material.{name}", f"{name} = {value!r} is not positive",
+                                 f"{name} > 0")
+        if self.mode not in ("d31", "d33"):
+            raise SceneError("material.mode", f"unknown mode {self.mode!r}",
+                             '"d31" (field through the thickness) or "d33" (along the fibres)')
+        needed = ("d31", "rel_permittivity") + (("d33", "pitch") if self.mode == "d33" else ())
+        given = [k for k in ("d31", "d32", "d33", "rel_permittivity", "pitch")
+                 if getattr(self, k) is not None]
+        if given or self.mode == "d33":
+            missing = [k for k in needed if getattr(self, k) is None]
+            if missing:
+                raise SceneError(f"material.{missing[0]}", f"missing: a piezoelectric "
+                                 f"{self.mode}-mode ply needs {', '.join(needed)}",
+                                 ", ".join(needed) + " (or none of them: an elastic ply)")
+
+    @property
+    def is_piezoelectric(self) -> bool:
+        return self.d31 is not None and self.rel_permittivity is not None
+
+    def ply(self) -> dict[str, float | str]:
+        """The ply's constants as ``generated.sections.section`` reads them (no h, θ)."""
+        out: dict[str, float | str] = {"e1": self.young1, "e2": self.young2,
+                                       "g12": self.shear12, "nu12": self.poisson12}
+        if self.is_piezoelectric:
+            out.update(d31=self.d31 or 0.0, d32=self.d32 or 0.0,
+                       rel_permittivity=self.rel_permittivity or 0.0)
+            if self.mode == "d33":
+                out.update(mode="d33", d33=self.d33 or 0.0, pitch=self.pitch or 0.0)
+        return out
+
+    def to_dict(self) -> dict[str, float | str]:
+        out: dict[str, float | str] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "name" or value is None or (f.name == "mode" and value == "d31"):
+                continue
+            out[f.name] = value
+        return out
+
+
+#: MFC P2-type ply (d31 mode, PZT fibres in epoxy, fibres along axis 1): representative
+#: published constants of a macro-fibre composite; check a product's own datasheet.
+MFC_P2 = OrthotropicMaterial(name="mfc-p2", young1=30.336e9, young2=15.857e9, shear12=5.515e9,
+                             poisson12=0.31, density=5440.0, d31=-1.7e-10, d32=-1.0e-10,
+                             rel_permittivity=1500.0)
+
 #: Packaged materials by name.
-MATERIALS: dict[str, Material] = {"pvdf": PVDF}
+MATERIALS: dict[str, Material | OrthotropicMaterial] = {
+    m.name: m for m in (PVDF, PZT5A, PET, BRASS, ALUMINIUM, MFC_P2)}
 
 
-def get_material(name: str, key: str = "material") -> Material:
+def get_material(name: str, key: str = "material") -> Material | OrthotropicMaterial:
     """The packaged material called ``name`` (case-insensitive); SceneError if unknown."""
     if not isinstance(name, str):
         raise SceneError(key, f"expected a material name or table, got {name!r}",

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..errors import SceneError
 from ..fem.mesh import PlateMesh
-from .materials import MATERIALS, Material
+from .materials import MATERIALS, Material, OrthotropicMaterial
 from .schema import (
     EDGE_LOADS,
     LOAD_KEYS,
@@ -150,14 +150,15 @@ def load_to_dict(load: Load) -> dict[str, Any]:
 # ====================================================================== loads
 def SurfaceCharge(value: float | None = None, region: SelectionLike | None = None,  # noqa: N802
                   steps: int | None = None, *, amplitude: float | None = None,
-                  frequency: float | None = None, phase: float = 0.0) -> Load:
+                  frequency: float | None = None, phase: float = 0.0,
+                  layer: str | None = None) -> Load:
     """Free charge density q (C/m²) on the top electrode, −q on the bottom.
 
     ``region`` ``None`` means the whole plate; a sine ``amplitude · sin(2π f t + phase)``
-    (dynamics only) instead of ``value``.
+    (dynamics only) instead of ``value``; ``layer``: the piezoelectric layer of a stack.
     """
     return Load(kind="surface_charge", value=value, region=_as_selection(region), steps=steps,
-                amplitude=amplitude, frequency=frequency, phase=phase)
+                amplitude=amplitude, frequency=frequency, phase=phase, layer=layer)
 
 
 def EdgeTraction(at: SelectionLike, traction: Vec3Like,  # noqa: N802
@@ -183,10 +184,12 @@ def Gravity(g: Vec3Like = (0.0, 0.0, -9.81), steps: int | None = None) -> Load: 
 
 def Voltage(value: float | None = None, amplitude: float | None = None,  # noqa: N802
             frequency: float | None = None, phase: float = 0.0,
-            region: SelectionLike | None = None, steps: int | None = None) -> Load:
-    """Electrodes at a potential difference: ``value`` (V), or a sine (dynamics only)."""
+            region: SelectionLike | None = None, steps: int | None = None,
+            layer: str | None = None) -> Load:
+    """Electrodes at a potential difference: ``value`` (V), or a sine (dynamics only);
+    ``layer``: the piezoelectric layer of a stack whose faces they cover."""
     return Load(kind="voltage", value=value, amplitude=amplitude, frequency=frequency,
-                phase=phase, region=_as_selection(region), steps=steps)
+                phase=phase, region=_as_selection(region), steps=steps, layer=layer)
 
 
 def EdgeMoment(at: SelectionLike, moment: float, axis: Vec3Like,  # noqa: N802
@@ -286,8 +289,8 @@ class PlateHandle:
 
 
 # ====================================================================== model
-def _material_entry(material: Material | str | Mapping[str, Any]) -> Any:
-    if isinstance(material, Material):
+def _material_entry(material: Material | OrthotropicMaterial | str | Mapping[str, Any]) -> Any:
+    if isinstance(material, (Material, OrthotropicMaterial)):
         if MATERIALS.get(material.name) == material:
             return material.name
         table: dict[str, Any] = {"name": material.name} if material.name != "custom" else {}
@@ -296,6 +299,13 @@ def _material_entry(material: Material | str | Mapping[str, Any]) -> Any:
     if isinstance(material, Mapping):
         return dict(material)
     return material  # a packaged name (or garbage: the loader says why)
+
+
+def _positive_sizes(size: list[Any]) -> list[float]:
+    """The plate's (length, width) where both are positive numbers (else 1: the scene
+    loader then names the bad one)."""
+    return [float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0
+            else 1.0 for v in size]
 
 
 def _check_mesh(scene: Scene) -> None:
@@ -339,7 +349,7 @@ class Model:
     def _validate(data: Mapping[str, Any]) -> Scene:
         """The scene of ``data``, partial models allowed (placeholders for what is missing)."""
         trial = copy.deepcopy(dict(data))
-        if "plate" not in trial or "material" not in trial:
+        if "plate" not in trial or ("material" not in trial and "layer" not in trial):
             # only the top-level keys can be checked without a plate
             probe = {k: v for k, v in trial.items() if k in ("name", "description",
                                                                 "analysis", "effects")}
@@ -416,14 +426,18 @@ class Model:
         return self._plate
 
     # ------------------------------------------------------------------ building
-    def add_plate(self, size: tuple[float, float], thickness: float, mesh: tuple[int, int],
-                  material: Material | str | Mapping[str, Any],
+    def add_plate(self, size: tuple[float, float], thickness: float | None = None,
+                  mesh: tuple[int, int] = (1, 1),
+                  material: Material | str | Mapping[str, Any] | None = None,
                   quadrature: int = 5,
-                  origin: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> PlateHandle:
+                  origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                  reference: str | float | None = None) -> PlateHandle:
         """The plate: ``size = (length, width)`` (m), ``mesh = (nx, ny)`` elements.
 
-        ``material``: a :class:`Material`, a packaged name (``"pvdf"``) or a table.
-        One plate per model.
+        ``material``: a :class:`Material`, a packaged name (``"pvdf"``) or a table, with
+        the ``thickness``. Leave both out for a layer stack and add its layers, bottom to
+        top, with :meth:`add_layer` (``reference``: where the reference surface lies,
+        "mid", "bottom", "top" or a height above the bottom face). One plate per model.
         """
         if self._plate is not None:
             raise SceneError("plate", "the model already has a plate (one plate per model)",
@@ -435,10 +449,43 @@ class Model:
         plate = {
             "length": size[0], "width": size[1], "thickness": _scene_value(thickness),
             "mesh": mesh, "quadrature": _scene_value(quadrature), "origin": origin,
+            "reference": _scene_value(reference),
         }
+        plate = {k: v for k, v in plate.items() if v is not None}
+        if material is None:  # a stack: checked with a placeholder layer until add_layer
+            if thickness is not None:
+                raise SceneError("plate.thickness", "a layer stack's thickness is the sum of "
+                                 "its layers", "add_plate(size, mesh=...) and add_layer(...)")
+            trial = {"plate": {k: v for k, v in plate.items() if k != "reference"},
+                     "layer": [{"material": "pvdf",
+                                "thickness": 1e-3 * min(_positive_sizes(size))}]}
+            self._plate = PlateHandle(self._validate(trial).plate)
+            self._commit({"plate": plate}, need_plate=False)
+            return self._plate
         self._commit({"plate": plate, "material": _material_entry(material)}, need_plate=False)
         self._plate = PlateHandle(self._validate(self._data).plate)
         return self._plate
+
+    def add_layer(self, material: Material | OrthotropicMaterial | str | Mapping[str, Any],
+                  thickness: float, name: str | None = None, poling: str | None = None,
+                  angle: float | None = None) -> None:
+        """Put a layer on top of the stack (layers go bottom to top; the plate's thickness
+        is their sum). ``poling`` "up" (default for a piezoelectric layer) or "down";
+        ``angle`` (degrees) the fibre angle of an orthotropic ply."""
+        if self._plate is None:
+            raise SceneError("layer", "the model has no plate yet",
+                             "model.add_plate(size=(L, W), mesh=(nx, ny)) first")
+        if "material" in self._data:
+            raise SceneError("layer", "the plate was made of one material (add_plate's "
+                             "material): it has no stack", "add_plate(size, mesh=...) without "
+                             "material and thickness, then add_layer(...)")
+        item: dict[str, Any] = {"material": _material_entry(material),
+                                "thickness": _scene_value(thickness)}
+        for key, value in (("name", name), ("poling", poling), ("angle", angle)):
+            if value is not None:
+                item[key] = _scene_value(value)
+        self._commit({}, append=("layer", item))
+        self._plate = PlateHandle(self._validate(self._data).plate)
 
     def fix(self, selection: SelectionLike, components: str | Sequence[str]) -> None:
         """Fix components (``["ux", "uz"]``, or a preset ``"clamp"``/``"pin"``/``"all"``/``"ground"``)."""

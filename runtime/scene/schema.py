@@ -35,7 +35,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 
 from ..errors import SceneError
 from ..generated import catalog
-from .materials import MATERIALS, Material, get_material
+from .materials import MATERIALS, Material, OrthotropicMaterial, get_material
 
 __all__ = [
     "ANALYSES",
@@ -47,6 +47,7 @@ __all__ = [
     "FIX_PRESETS",
     "JOINT_KINDS",
     "KEY_DOCS",
+    "Layer",
     "LOAD_KEYS",
     "MECHANICAL_COMPONENTS",
     "PROBE_QUANTITIES",
@@ -72,8 +73,12 @@ __all__ = [
 SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
 
 ANALYSES = ("static", "dynamic")
-#: the physical effects a scene may call for, in order (the generated catalog's list)
-EFFECTS = tuple(catalog.PHYSICS)
+#: effects of layered sections only (the B coupling of an asymmetric stack; FORMULATION §13)
+LAMINATE_ONLY_EFFECTS = ("membrane_bending",)
+#: the physical effects a scene may call for, in order (the generated catalog's list, with
+#: the membrane–bending coupling after bending)
+EFFECTS = tuple(e for name in catalog.PHYSICS
+                for e in ((name, *LAMINATE_ONLY_EFFECTS) if name == "bending" else (name,)))
 #: The 9 mechanical coordinates of a node: position r, slopes r_x and r_y.
 MECHANICAL_COMPONENTS = ("ux", "uy", "uz", "rx_x", "rx_y", "rx_z", "ry_x", "ry_y", "ry_z")
 #: Every name allowed in a ``fix`` list.
@@ -92,12 +97,14 @@ DEFAULT_PROBE_QUANTITIES: tuple[str, ...] = ("ux", "uy", "uz")
 JOINT_KINDS = ("spherical",)
 #: Keys each load kind accepts (``kind`` included).
 LOAD_KEYS: dict[str, tuple[str, ...]] = {
-    "surface_charge": ("kind", "value", "amplitude", "frequency", "phase", "region", "steps"),
+    "surface_charge": ("kind", "value", "amplitude", "frequency", "phase", "region", "layer",
+                       "steps"),
     "edge_traction": ("kind", "at", "traction", "steps"),
     "edge_force": ("kind", "at", "force", "steps"),
     "point_force": ("kind", "at", "force", "steps"),
     "gravity": ("kind", "g", "steps"),
-    "voltage": ("kind", "value", "amplitude", "frequency", "phase", "region", "steps"),
+    "voltage": ("kind", "value", "amplitude", "frequency", "phase", "region", "layer",
+                "steps"),
     "edge_moment": ("kind", "at", "moment", "axis", "steps"),
 }
 ELECTRIC_LOADS = ("surface_charge", "voltage")
@@ -105,13 +112,23 @@ EDGE_LOADS = ("edge_traction", "edge_force", "edge_moment")
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 
 TOP_KEYS = (
-    "name", "description", "analysis", "effects", "material", "plate",
+    "name", "description", "analysis", "effects", "material", "plate", "layer",
     "bc", "joint", "load", "probe", "static", "dynamic", "output",
 )
-PLATE_KEYS = ("length", "width", "thickness", "mesh", "quadrature", "origin")
+PLATE_KEYS = ("length", "width", "thickness", "mesh", "quadrature", "origin", "reference")
 MATERIAL_KEYS = (
     "name", "young", "poisson", "density", "d31", "d32", "d33", "rel_permittivity",
 )
+#: an orthotropic ply's material (``[[layer]]`` only)
+ORTHOTROPIC_KEYS = (
+    "name", "young1", "young2", "shear12", "poisson12", "density", "d31", "d32", "d33",
+    "rel_permittivity", "mode", "pitch",
+)
+LAYER_KEYS = ("name", "material", "thickness", "poling", "angle")
+POLINGS = {"up": 1, "down": -1}
+REFERENCES = ("mid", "bottom", "top")
+#: relative tolerance of plate.thickness against the sum of the layers
+THICKNESS_RTOL = 1e-9
 BC_KEYS = ("at", "fix")
 JOINT_KEYS = ("kind", "at", "position")
 PROBE_KEYS = ("name", "at", "quantities")
@@ -166,6 +183,23 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
     "plate.quadrature": ("integer", "", "Gauss points per direction in each element"),
     "plate.origin": ("array of 3 numbers", "m", "where the corner (x, y) = (0, 0) sits; the "
                      "reference plane is z = origin[2]"),
+    "plate.reference": ("string or number", "m", "where the reference surface (the plate's "
+                        "kinematic surface, z = 0) lies in a [[layer]] stack: \"mid\", "
+                        "\"bottom\", \"top\", or a height above the stack's bottom face"),
+    "layer": ("array of tables", "", "a layered section, bottom to top (instead of "
+              "[material]): each layer's material, thickness and, if piezoelectric, poling"),
+    "layer[].name": ("string", "", "the layer's name (unique; default layer<i>): names its "
+                     "potential difference phi:<name>"),
+    "layer[].material": ("table or string", "", "a packaged material by name, or a table: "
+                         "isotropic (the [material] keys) or orthotropic (young1, young2, "
+                         "shear12, poisson12, density, d31, d32, rel_permittivity; mode, "
+                         "d33, pitch for a d33-mode ply)"),
+    "layer[].thickness": ("number", "m", "the layer's thickness (> 0)"),
+    "layer[].poling": ("string", "", "a piezoelectric layer's poling direction"),
+    "layer[].angle": ("number", "deg", "an orthotropic ply's fibre angle from x, "
+                      "counter-clockwise"),
+    "load[].layer": ("string", "", "the piezoelectric layer the charge or the electrodes "
+                     "act on (needed when the stack has more than one)"),
     "bc[].at": ("selection", "", "the nodes held"),
     "bc[].fix": ("string or array of strings", "", "what is held there: a preset or a list "
                  "of nodal components"),
@@ -241,7 +275,12 @@ CHOICE_DOCS: dict[str, dict[str, str]] = {
                        "rotation, exact past half a turn)"},
     "probe.quantities": {"ux": "displacement along x", "uy": "displacement along y",
                          "uz": "displacement along z",
-                         "phi": "potential difference top − bottom, V"},
+                         "phi": "potential difference top − bottom, V (of the only "
+                                "piezoelectric layer; a stack's layers: phi:<layer>)"},
+    "layer.poling": {"up": "poled along +n (the reference normal)",
+                     "down": "poled along −n"},
+    "plate.reference": {"mid": "the middle of the stack (default)",
+                        "bottom": "the stack's bottom face", "top": "the stack's top face"},
     "newton": {"full": "a fresh factorization every iteration",
                "modified": "keeps a factorization while the residual contracts"},
 }
@@ -288,11 +327,30 @@ class Plate:
     mesh: tuple[int, int]
     quadrature: int = 5
     origin: Vec3 = (0.0, 0.0, 0.0)
+    #: where the reference surface lies in a layer stack: "mid", "bottom", "top" or a height
+    #: (m) above the stack's bottom face
+    reference: str | float = "mid"
 
     @property
     def element_size(self) -> tuple[float, float]:
         """``(length / mesh[0], width / mesh[1])``."""
         return (self.length / self.mesh[0], self.width / self.mesh[1])
+
+
+@dataclass(frozen=True)
+class Layer:
+    """One ply of a stack, bottom to top: ``poling`` +1 (up, along +n), −1 (down) or None
+    (an elastic layer); ``angle`` the fibre angle in degrees (orthotropic plies)."""
+
+    name: str
+    material: Material | OrthotropicMaterial
+    thickness: float
+    poling: int | None = None
+    angle: float | None = None
+
+    @property
+    def is_piezoelectric(self) -> bool:
+        return self.material.is_piezoelectric
 
 
 @dataclass(frozen=True)
@@ -307,7 +365,18 @@ class BoundaryCondition:
     def components(self) -> tuple[str, ...]:
         """The fixed components (presets expanded), in the order of :data:`COMPONENTS`."""
         names = FIX_PRESETS[self.fix] if isinstance(self.fix, str) else self.fix
-        return tuple(c for c in COMPONENTS if c in names)
+        return tuple(c for c in COMPONENTS if c in names) + \
+            tuple(c for c in names if c.startswith("phi:"))
+
+    def holds_potential(self, layer: str = "") -> bool:
+        """Whether it holds the potential difference of ``layer`` ("": a single-layer
+        plate's; "phi" holds every layer's)."""
+        names = self.components
+        return "phi" in names or (bool(layer) and f"phi:{layer}" in names)
+
+    @property
+    def holds_any_potential(self) -> bool:
+        return any(c == "phi" or c.startswith("phi:") for c in self.components)
 
 
 @dataclass(frozen=True)
@@ -345,6 +414,7 @@ class Load:
     phase: float | None = None
     moment: float | None = None
     axis: Vec3 | None = None
+    layer: str | None = None  # an electric load's piezoelectric layer (stacks)
 
     @property
     def is_electric(self) -> bool:
@@ -406,8 +476,9 @@ class Scene:
     description: str
     analysis: str
     effects: tuple[str, ...] | None
-    material: Material
+    material: Material | None  # None when the plate is a [[layer]] stack
     plate: Plate
+    layers: tuple[Layer, ...] = ()
     bcs: tuple[BoundaryCondition, ...] = ()
     joints: tuple[Joint, ...] = ()
     loads: tuple[Load, ...] = ()
@@ -416,6 +487,33 @@ class Scene:
     dynamic: DynamicSettings | None = None
     output: OutputSettings = field(default_factory=OutputSettings)
     source: str = field(default="<dict>", compare=False)
+
+    @property
+    def is_piezoelectric(self) -> bool:
+        """The plate has a potential field: a piezoelectric material or layer."""
+        return bool(potential_layers(self.material, self.layers))
+
+    @property
+    def piezo_layers(self) -> tuple[str, ...]:
+        """The names of the piezoelectric layers of a stack, bottom to top (() without
+        [[layer]])."""
+        return tuple(layer.name for layer in self.layers if layer.is_piezoelectric)
+
+
+def potential_layers(material: Material | None, layers: Sequence[Layer]) -> tuple[str, ...]:
+    """The potential fields a plate has: ("",) for one piezoelectric [material], the
+    piezoelectric layers' names for a stack, () for an elastic plate."""
+    if layers:
+        return tuple(layer.name for layer in layers if layer.is_piezoelectric)
+    return ("",) if material is not None and material.is_piezoelectric else ()
+
+
+def phi_components(layers: tuple[str, ...]) -> tuple[str, ...]:
+    """The names that hold or report a potential difference: "phi" (every layer's, or the
+    only one's) and "phi:<layer>" per piezoelectric layer of a stack."""
+    if not layers:
+        return ()
+    return ("phi", *(f"phi:{name}" for name in layers if name))
 
 
 # ================================================================ value checkers
@@ -596,33 +694,81 @@ def _region(value: Any, key: str, plate: Plate) -> Selection | None:
 
 
 def _material(value: Any, key: str) -> Material:
+    """The plate's [material]: isotropic (an orthotropic ply needs a [[layer]] stack)."""
+    found = _any_material(value, key)
+    if not isinstance(found, Material):
+        raise SceneError(key, f"{found.name!r} is an orthotropic ply: it needs a [[layer]] "
+                         "stack (with its fibre angle)",
+                         "an isotropic material here, or [[layer]] material = "
+                         f"{found.name!r}")
+    return found
+
+
+def _any_material(value: Any, key: str) -> Material | OrthotropicMaterial:
     if isinstance(value, str):
         return get_material(value, key)
     table = _table(value, key, 'a [material] table or a packaged name such as "pvdf"')
+    if any(k in table for k in ("young1", "young2", "shear12", "poisson12")):
+        _check_keys(table, ORTHOTROPIC_KEYS, key)
+        for name in ("young1", "young2", "shear12", "poisson12"):
+            _require(table, name, key, "a finite number")
+        for name, v in table.items():
+            if name not in ("name", "mode") and _is_scalar(v):
+                _float(v, f"{key}.{name}")
+        return _keyed(key, lambda: OrthotropicMaterial(**table))
     _check_keys(table, MATERIAL_KEYS, key)
     for name in ("young", "poisson"):
         _require(table, name, key, "a finite number")
     for name, v in table.items():
         if name != "name" and _is_scalar(v):
             _float(v, f"{key}.{name}")  # finite and not absurdly large (the rest: Material)
-    return Material(**table)
+    return _keyed(key, lambda: Material(**table))
 
 
-def _plate(value: Any) -> Plate:
+def _keyed(key: str, make: Any) -> Any:
+    """``make()``, with a material's own "material.<name>" error keys put under ``key``."""
+    try:
+        return make()
+    except SceneError as exc:
+        if key == "material" or not exc.key.startswith("material"):
+            raise
+        raise SceneError(key + exc.key[len("material"):], exc.message, exc.allowed) from None
+
+
+def _plate(value: Any, stack: float | None = None) -> Plate:
+    """The [plate] table; ``stack``: the sum of the [[layer]] thicknesses, if any."""
     key = "plate"
     table = _table(value, key, "a [plate] table")
     _check_keys(table, PLATE_KEYS, key)
     length = _positive(_require(table, "length", key, "a number > 0 m"), "plate.length", "m")
     width = _positive(_require(table, "width", key, "a number > 0 m"), "plate.width", "m")
-    thickness = _positive(_require(table, "thickness", key, "a number > 0 m"),
-                          "plate.thickness", "m")
+    if stack is None:
+        thickness = _positive(_require(table, "thickness", key, "a number > 0 m"),
+                              "plate.thickness", "m")
+        if "reference" in table:
+            raise SceneError("plate.reference", "a reference surface needs a [[layer]] "
+                             "stack (a plate of one [material] is its own mid-surface)",
+                             "no plate.reference, or [[layer]] tables")
+    else:
+        thickness = stack
+        if "thickness" in table:
+            given = _positive(table["thickness"], "plate.thickness", "m")
+            if abs(given - stack) > THICKNESS_RTOL * stack:
+                raise SceneError("plate.thickness", f"thickness = {_show(table['thickness'])} "
+                                 f"m disagrees with the sum of the layers, {stack:.6g} m",
+                                 f"{stack:.6g} m, or no plate.thickness (the layers' sum)")
     lo, hi = PLATE_SIZE_RANGE
+    # a stack's thickness is the sum of its layers: its errors name the stack
+    thickness_key, shown = ("plate.thickness", _show(table["thickness"])) if stack is None \
+        else ("layer", f"{thickness:.6g} (the sum of the layers)")
     for name, v in (("length", length), ("width", width), ("thickness", thickness)):
         if not lo <= v <= hi:
-            raise SceneError(f"plate.{name}", f"{name} = {_show(table[name])} m is out of range",
+            what = shown if name == "thickness" else _show(table[name])
+            raise SceneError(thickness_key if name == "thickness" else f"plate.{name}",
+                             f"{name} = {what} m is out of range",
                              f"{lo:g} m <= {name} <= {hi:g} m")
     if thickness >= min(length, width):
-        raise SceneError("plate.thickness", f"thickness = {_show(table['thickness'])} m is not "
+        raise SceneError(thickness_key, f"thickness = {shown} m is not "
                          f"smaller than the plate's length ({_show(table['length'])} m) and "
                          f"width ({_show(table['width'])} m): not a thin plate",
                          "thickness < min(length, width) (the Kirchhoff-Love plate needs "
@@ -643,14 +789,115 @@ def _plate(value: Any) -> Plate:
                          f"at most {MAX_ELEMENTS} elements (e.g. [1000, 1000])")
     quadrature = _int(table.get("quadrature", 5), "plate.quadrature", *QUADRATURE_RANGE)
     origin = _vec3(table.get("origin", (0.0, 0.0, 0.0)), "plate.origin")
+    reference = _reference(table.get("reference", "mid"), thickness)
     return Plate(length=length, width=width, thickness=thickness, mesh=mesh,
-                 quadrature=quadrature, origin=origin)
+                 quadrature=quadrature, origin=origin, reference=reference)
 
 
-def _bc(value: dict[str, Any], key: str, plate: Plate, material: Material) -> BoundaryCondition:
+def _reference(value: Any, thickness: float) -> str | float:
+    allowed = '"mid", "bottom", "top", or a height in [0, H] m above the stack\'s bottom face'
+    if isinstance(value, str):
+        return _choice(value, "plate.reference", REFERENCES, "reference surface")
+    z = _float(value, "plate.reference", allowed)
+    if not -BOUNDS_RTOL * thickness <= z <= thickness * (1 + BOUNDS_RTOL):
+        raise SceneError("plate.reference", f"reference = {_show(value)} m lies outside the "
+                         f"stack (H = {thickness:.6g} m)", allowed)
+    return z
+
+
+def _layers(value: Any) -> tuple[Layer, ...]:
+    """The [[layer]] stack, bottom to top."""
+    tables = _array_of_tables(value, "layer")
+    if not tables:
+        raise SceneError("layer", "an empty stack", "one [[layer]] table per layer, bottom "
+                         "to top")
+    layers: list[Layer] = []
+    seen: dict[str, int] = {}
+    for i, table in enumerate(tables):
+        key = _join("layer", i)
+        _check_keys(table, LAYER_KEYS, key)
+        name = _str(table.get("name", f"layer{i}"), f"{key}.name", "a non-empty string")
+        if not name.strip() or any(c in name for c in ":/\\ "):
+            raise SceneError(f"{key}.name", f"{name!r} cannot name a layer",
+                             "a non-empty string without spaces, ':', '/' or '\\'")
+        if name in seen:
+            raise SceneError(f"{key}.name", f"duplicate layer name {name!r} (also "
+                             f"layer.{seen[name]}.name)", "unique layer names")
+        seen[name] = i
+        material = _any_material(_require(table, "material", key, "a packaged name or a "
+                                          "material table"), f"{key}.material")
+        h = _positive(_require(table, "thickness", key, "a number > 0 m"), f"{key}.thickness",
+                      "m")
+        poling: int | None = None
+        if "poling" in table:
+            if not material.is_piezoelectric:
+                raise SceneError(f"{key}.poling", f"layer {name!r} is elastic "
+                                 f"({material.name!r} has no d31, rel_permittivity): it has "
+                                 "no poling", "no poling key on an elastic layer")
+            poling = POLINGS[_choice(table["poling"], f"{key}.poling", tuple(POLINGS),
+                                     "poling")]
+        elif material.is_piezoelectric:
+            poling = POLINGS["up"]
+        angle: float | None = None
+        if "angle" in table:
+            if not isinstance(material, OrthotropicMaterial):
+                raise SceneError(f"{key}.angle", f"layer {name!r} is isotropic: a ply angle "
+                                 "changes nothing", "angle only on an orthotropic ply "
+                                 "(young1, young2, shear12, poisson12)")
+            angle = _float(table["angle"], f"{key}.angle", "a number (degrees)")
+        layers.append(Layer(name=name, material=material, thickness=h, poling=poling,
+                            angle=angle))
+    return tuple(layers)
+
+
+@dataclass(frozen=True)
+class _Body:
+    """What the [[bc]], [[load]] and [[probe]] loaders need to know of the plate's
+    materials: its potential fields (``potential_layers``), whether every material has a
+    density, and how to name the plate in a message."""
+
+    potentials: tuple[str, ...]
+    has_density: bool
+    what: str
+
+    @classmethod
+    def of(cls, material: Material | None, layers: tuple[Layer, ...]) -> _Body:
+        if layers:
+            return cls(potential_layers(None, layers),
+                       all(layer.material.density is not None for layer in layers),
+                       "the layer stack (no piezoelectric layer)")
+        assert material is not None
+        return cls(potential_layers(material, ()), material.density is not None,
+                   f"material {material.name!r} (not piezoelectric)")
+
+    @property
+    def density_key(self) -> str:
+        return "layer" if self.what.startswith("the layer") else "material.density"
+
+    def layer(self, value: Any, key: str, kind: str) -> str | None:
+        """The piezoelectric layer an electric load names (``layer`` key), checked."""
+        named = tuple(n for n in self.potentials if n)
+        if value is None:
+            if len(named) > 1:
+                raise SceneError(key, f"missing: the stack has {len(named)} piezoelectric "
+                                 f"layers, so {_a(kind)} load must name one",
+                                 ", ".join(named))
+            return None
+        name = _str(value, key)
+        if not named:
+            raise SceneError(key, "layer names a layer of a [[layer]] stack; this plate has "
+                             "no stack", "no layer key (the plate's one potential)")
+        if name not in named:
+            raise SceneError(key, f"{name!r} is not a piezoelectric layer" +
+                             _suggest(name, named), ", ".join(named))
+        return name
+
+
+def _bc(value: dict[str, Any], key: str, plate: Plate, body: _Body) -> BoundaryCondition:
     _check_keys(value, BC_KEYS, key)
+    allowed_components = (*COMPONENTS, *phi_components(body.potentials)[1:])
     fix_allowed = ('"clamp", "pin", "all", "ground" or a list of components from: '
-                   + ", ".join(COMPONENTS))
+                   + ", ".join(allowed_components))
     at = _selection(_require(value, "at", key, "a selection such as { x = 0.0 }"),
                     f"{key}.at", plate)
     raw = _require(value, "fix", key, fix_allowed)
@@ -661,7 +908,7 @@ def _bc(value: dict[str, Any], key: str, plate: Plate, material: Material) -> Bo
     elif isinstance(raw, (list, tuple)):
         if not raw:
             raise SceneError(fkey, "empty list of components", fix_allowed)
-        names = [_choice(c, fkey, COMPONENTS, "component") for c in raw]
+        names = [_choice(c, fkey, allowed_components, "component") for c in raw]
         duplicates = sorted({c for c in names if names.count(c) > 1})
         if duplicates:
             raise SceneError(fkey, f"duplicate component {duplicates[0]!r}", fix_allowed)
@@ -669,9 +916,9 @@ def _bc(value: dict[str, Any], key: str, plate: Plate, material: Material) -> Bo
     else:
         raise SceneError(fkey, f"expected a string or a list, got {_describe(raw)}", fix_allowed)
     bc = BoundaryCondition(at=at, fix=fix)
-    if "phi" in bc.components and not material.is_piezoelectric:
-        raise SceneError(fkey, f"fix = {_show(raw)} fixes the potential but material "
-                         f"{material.name!r} is not piezoelectric",
+    if bc.holds_any_potential and not body.potentials:
+        raise SceneError(fkey, f"fix = {_show(raw)} fixes the potential but {body.what} has "
+                         "none",
                          "mechanical components only, or a material with d31, d32, "
                          "rel_permittivity")
     return bc
@@ -703,7 +950,7 @@ def _edge(at: Selection, raw: Any, key: str, kind: str, plate: Plate) -> None:
         raise SceneError(key, f"{_show(raw)} is a line inside the plate, not an edge", allowed)
 
 
-def _load(value: dict[str, Any], key: str, plate: Plate, material: Material,
+def _load(value: dict[str, Any], key: str, plate: Plate, body: _Body,
           analysis: str) -> Load:
     kinds = ", ".join(LOAD_KEYS)
     kind = _choice(_require(value, "kind", key, kinds), f"{key}.kind", tuple(LOAD_KEYS),
@@ -726,10 +973,11 @@ def _load(value: dict[str, Any], key: str, plate: Plate, material: Material,
 
     if kind in ELECTRIC_LOADS:
         unit = "C/m^2" if kind == "surface_charge" else "V"
-        if not material.is_piezoelectric:
+        if not body.potentials:
             raise SceneError(f"{key}.kind", f"{_a(kind)} load needs a piezoelectric material; "
-                             f"material {material.name!r} has no d31, d32, rel_permittivity",
+                             f"{body.what} has no d31, d32, rel_permittivity",
                              "mechanical loads only, or a piezoelectric material")
+        kw["layer"] = body.layer(value.get("layer"), f"{key}.layer", kind)
         one_of = f"exactly one of value ({unit}) or amplitude (+ frequency, phase)"
         if ("value" in value) == ("amplitude" in value):
             bad = "both value and amplitude given" if "value" in value else "missing"
@@ -783,13 +1031,13 @@ def _load(value: dict[str, Any], key: str, plate: Plate, material: Material,
         kw["force"] = _vec3(get("force", "[fx, fy, fz] N"), f"{key}.force", "[fx, fy, fz] N")
     else:  # gravity
         kw["g"] = _vec3(value.get("g", DEFAULT_GRAVITY), f"{key}.g", "[gx, gy, gz] m/s^2")
-        if material.density is None:
-            raise SceneError("material.density", f"missing: the gravity load ({key}) needs "
-                             "the material density", "density > 0 kg/m^3")
+        if not body.has_density:
+            raise SceneError(body.density_key, f"missing: the gravity load ({key}) needs "
+                             "the density of every material", "density > 0 kg/m^3")
     return Load(**kw)
 
 
-def _probe(value: dict[str, Any], key: str, plate: Plate, material: Material) -> Probe:
+def _probe(value: dict[str, Any], key: str, plate: Plate, body: _Body) -> Probe:
     _check_keys(value, PROBE_KEYS, key)
     name = _str(_require(value, "name", key, "a non-empty string"), f"{key}.name",
                 "a non-empty string")
@@ -813,20 +1061,25 @@ def _probe(value: dict[str, Any], key: str, plate: Plate, material: Material) ->
         coords.append(c)
     quantities: tuple[str, ...] = DEFAULT_PROBE_QUANTITIES
     qkey = f"{key}.quantities"
-    q_allowed = "a non-empty list from: " + ", ".join(PROBE_QUANTITIES)
+    named = tuple(n for n in body.potentials if n)
+    # "phi" alone is the only potential's; a stack's layers are "phi:<layer>"
+    allowed_q = (*PROBE_QUANTITIES, *(f"phi:{n}" for n in named))
+    q_allowed = "a non-empty list from: " + ", ".join(allowed_q)
     if "quantities" in value:
         raw = value["quantities"]
         if not isinstance(raw, (list, tuple)) or not raw:
             raise SceneError(qkey, f"expected a non-empty list, got {_describe(raw)}", q_allowed)
-        names = [_choice(q, qkey, PROBE_QUANTITIES, "probe quantity") for q in raw]
+        names = [_choice(q, qkey, allowed_q, "probe quantity") for q in raw]
         duplicates = sorted({q for q in names if names.count(q) > 1})
         if duplicates:
             raise SceneError(qkey, f"duplicate quantity {duplicates[0]!r}", q_allowed)
         quantities = tuple(names)
-    if "phi" in quantities and not material.is_piezoelectric:
-        raise SceneError(qkey, f"probe {name!r} asks for 'phi' but material "
-                         f"{material.name!r} is not piezoelectric",
-                         "ux, uy, uz, or a piezoelectric material")
+    if "phi" in quantities and not body.potentials:
+        raise SceneError(qkey, f"probe {name!r} asks for 'phi' but {body.what} has no "
+                         "potential", "ux, uy, uz, or a piezoelectric material")
+    if "phi" in quantities and len(named) > 1:
+        raise SceneError(qkey, f"probe {name!r} asks for 'phi', but the stack has "
+                         f"{len(named)} piezoelectric layers", ", ".join(f"phi:{n}" for n in named))
     return Probe(name=name, at=(coords[0], coords[1]), quantities=quantities)
 
 
@@ -905,17 +1158,30 @@ def load_scene_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
             raise SceneError("effects", f"duplicate effect {duplicates[0]!r}", e_allowed)
         effects = tuple(names)
 
-    material = _material(_require(data, "material", "", 'a [material] table or "pvdf"'),
-                         "material")
-    plate = _plate(_require(data, "plate", "", "a [plate] table"))
+    layers: tuple[Layer, ...] = ()
+    material: Material | None = None
+    if "layer" in data:
+        if "material" in data:
+            raise SceneError("material", "a [material] and a [[layer]] stack: the layers "
+                             "carry the materials", "either [material] (one layer) or "
+                             "[[layer]] tables with their own material")
+        layers = _layers(data["layer"])
+        plate = _plate(_require(data, "plate", "", "a [plate] table"),
+                       sum(layer.thickness for layer in layers))
+    else:
+        material = _material(_require(data, "material", "",
+                                      'a [material] table, "pvdf", or [[layer]] tables'),
+                             "material")
+        plate = _plate(_require(data, "plate", "", "a [plate] table"))
+    body = _Body.of(material, layers)
 
-    bcs = tuple(_bc(t, _join("bc", i), plate, material)
+    bcs = tuple(_bc(t, _join("bc", i), plate, body)
                 for i, t in enumerate(_array_of_tables(data.get("bc", []), "bc")))
     joints = tuple(_joint(t, _join("joint", i), plate)
                    for i, t in enumerate(_array_of_tables(data.get("joint", []), "joint")))
-    loads = tuple(_load(t, _join("load", i), plate, material, analysis)
+    loads = tuple(_load(t, _join("load", i), plate, body, analysis)
                   for i, t in enumerate(_array_of_tables(data.get("load", []), "load")))
-    probes = tuple(_probe(t, _join("probe", i), plate, material)
+    probes = tuple(_probe(t, _join("probe", i), plate, body)
                    for i, t in enumerate(_array_of_tables(data.get("probe", []), "probe")))
     seen: dict[str, int] = {}
     for i, probe in enumerate(probes):
@@ -930,13 +1196,13 @@ def load_scene_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
         if dynamic is None:
             raise SceneError("dynamic", "missing: analysis = 'dynamic' needs a [dynamic] "
                              "section", "[dynamic] with t_end and dt (s)")
-        if material.density is None:
-            raise SceneError("material.density", "missing: analysis = 'dynamic' needs the "
-                             "material density", "density > 0 kg/m^3")
+        if not body.has_density:
+            raise SceneError(body.density_key, "missing: analysis = 'dynamic' needs the "
+                             "density of every material", "density > 0 kg/m^3")
     output = _output(data.get("output", {}))
 
     return Scene(name=name, description=description, analysis=analysis, effects=effects,
-                 material=material, plate=plate, bcs=bcs, joints=joints, loads=loads,
+                 material=material, plate=plate, layers=layers, bcs=bcs, joints=joints, loads=loads,
                  probes=probes, static=static, dynamic=dynamic, output=output, source=source)
 
 
@@ -1043,7 +1309,8 @@ def set_key(data: dict[str, Any], key: str, value: Any) -> None:
                     raise SceneError(key, f"{here} does not exist, so {parts[i + 1]} "
                                      "cannot index it", "indices of existing arrays")
                 nxt = current[part] = {}
-            elif i == 0 and part == "material" and isinstance(nxt, str):
+            elif part == "material" and isinstance(nxt, str) and \
+                    (i == 0 or (i == 2 and parts[0] == "layer")):
                 nxt = current[part] = dict(get_material(nxt, "material").to_dict())
             current = nxt
         elif isinstance(current, list):
@@ -1088,6 +1355,15 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def _material_out(mat: Material | OrthotropicMaterial) -> str | dict[str, Any]:
+    """A packaged material by name, any other as a table."""
+    if MATERIALS.get(mat.name) == mat:
+        return mat.name
+    table: dict[str, Any] = {"name": mat.name} if mat.name != "custom" else {}
+    table.update(mat.to_dict())
+    return table
+
+
 def scene_to_dict(scene: Scene) -> dict[str, Any]:
     """The scene as a plain TOML-ready dict (lists, no None): ``load_scene_dict`` inverts it.
 
@@ -1101,18 +1377,25 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
     }
     if scene.effects is not None:
         out["effects"] = list(scene.effects)
-    mat = scene.material
-    if MATERIALS.get(mat.name) == mat:
-        out["material"] = mat.name
-    else:
-        table: dict[str, Any] = {"name": mat.name} if mat.name != "custom" else {}
-        table.update(mat.to_dict())
-        out["material"] = table
+    if scene.material is not None:
+        out["material"] = _material_out(scene.material)
     p = scene.plate
     out["plate"] = {
         "length": p.length, "width": p.width, "thickness": p.thickness,
         "mesh": list(p.mesh), "quadrature": p.quadrature, "origin": list(p.origin),
     }
+    if scene.layers:
+        out["plate"]["reference"] = p.reference
+        out["layer"] = []
+        for layer in scene.layers:
+            entry: dict[str, Any] = {"name": layer.name,
+                                    "material": _material_out(layer.material),
+                                    "thickness": layer.thickness}
+            if layer.poling is not None:
+                entry["poling"] = "up" if layer.poling > 0 else "down"
+            if layer.angle is not None:
+                entry["angle"] = layer.angle
+            out["layer"].append(entry)
     if scene.bcs:
         out["bc"] = [{"at": _selection_out(b.at), "fix": _plain(b.fix)} for b in scene.bcs]
     if scene.joints:

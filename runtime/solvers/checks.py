@@ -307,8 +307,8 @@ def energy_floor(problem: Problem) -> float:
     """An absolute floor of the energy scale: the strain energy E h A ε²/2 of a uniform
     strain ε = 1e-8 over the plate (a run at rest has no other scale; Newton converges the
     positions to 1e-10 of the plate size, so energies below this are at its level)."""
-    mesh, m = problem.mesh, problem.material
-    return 0.5 * m.young * problem.scene.plate.thickness * mesh.length * mesh.width * 1e-16
+    mesh = problem.mesh
+    return 0.5 * problem.section.membrane_stiffness * mesh.length * mesh.width * 1e-16
 
 
 class EnergyAudit:

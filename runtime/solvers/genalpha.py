@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sps
 
 from ..errors import SolveError
-from ..fem.assembly import Problem
+from ..fem.assembly import ELASTIC_EFFECTS, Problem
 from ..fem.kernels import KernelError
 from ..scene.schema import NEWTON_VARIANTS, DynamicSettings
 from .checkpoint import Checkpoint
@@ -372,7 +372,7 @@ def _energies(problem: Problem, parts: dict[str, float]) -> dict[str, float]:
     for i in problem.load_vectors:
         if problem.scene.loads[i].kind == "gravity":
             grav += parts[f"load.{i}"]
-    elastic = parts.get("membrane", 0.0) + parts.get("bending", 0.0)
+    elastic = sum(parts.get(name, 0.0) for name in ELASTIC_EFFECTS)
     electric = -parts.get("dielectric", 0.0)
     total = kinetic + grav + elastic + electric
     return {"kinetic": kinetic, "gravity": grav, "elastic": elastic, "electric": electric,
