@@ -58,15 +58,32 @@ def run_report(summary: dict[str, Any], out: Path) -> str:
     """A finished run in a few lines of prose: what ran, what it cost, the probe values
     (the last output step's for a dynamic run), where the files are."""
     solver = summary.get("solver", {})
+    linearised = summary["analysis"] in ("modal", "harmonic")
     if summary["analysis"] == "static":
         steps = f"{solver.get('load_steps', 0)} load step(s)"
+    elif linearised:
+        steps = f"about the {solver.get('about', 'reference')} state"
     else:
         steps = f"{solver.get('steps', 0)} time step(s) of {solver.get('dt', 0):g} s"
+    iterations = solver.get("static_newton_iterations" if linearised else "newton_iterations", 0)
     lines = [f"{summary['scene']}: {summary.get('status', 'finished')} ({summary['analysis']}, "
-             f"{steps}, {solver.get('newton_iterations', 0)} Newton iterations, "
+             f"{steps}, {iterations} Newton iterations, "
              f"{summary.get('wall_time_s', 0.0):.2f} s, {summary['backend']} kernels)",
              f"effects: {', '.join(summary['effects'])} ({summary.get('model', 'plate')} model)",
              "unknowns: " + ", ".join(f"{k} {v}" for k, v in summary["unknowns"].items())]
+    for circuit, values in summary.get("modes", {}).items():
+        unit = "" if circuit == "k_eff" else " Hz"
+        lines.append(f"{circuit}: " + ", ".join(f"{v:.6g}" for v in values) + unit)
+    response = summary.get("frequency_response")
+    if response:
+        f = response["f"]
+        lines.append(f"frequency response at {len(f)} frequencies, {f[0]:.6g} to {f[-1]:.6g} "
+                     "Hz (summary.json frequency_response, bode.png)")
+        for name, values in response["probes"].items():
+            for q, v in values.items():
+                k = max(range(len(f)), key=v["abs"].__getitem__)
+                lines.append(f"  {name}.{q}: largest |{q}| = {v['abs'][k]:.6g} at "
+                             f"{f[k]:.6g} Hz")
     probes = dict(summary.get("probes", {}))
     times = probes.pop("t", None)
     if probes:
@@ -127,6 +144,9 @@ def cmd_explain(args: argparse.Namespace) -> int:
         mark = "+" if effect in plan.effects else "-"
         print(f"  {mark} {effect:<11} {plan.reasons[effect]}")
     _explain_supports(problem)
+    if scene.analysis in ("modal", "harmonic"):
+        for line in _explain_linearised(problem):
+            print(line)
     counts = problem.unknown_counts()
     print("unknowns: " + ", ".join(f"{k} {v}" for k, v in counts.items()) +
           f" (total {problem.n_unknowns})")
@@ -150,6 +170,60 @@ def cmd_explain(args: argparse.Namespace) -> int:
         print(f"predicted kernel work per Newton iteration: {ops_total / 1e6:.1f} Mop "
               "(run make bench for a time estimate)")
     return 0
+
+
+def _explain_linearised(problem) -> list[str]:
+    """What a modal or harmonic analysis will solve, in a few lines."""
+    scene = problem.scene
+    counts = problem.unknown_counts()
+    settings = scene.modal if scene.analysis == "modal" else scene.harmonic
+    about = settings.about
+    loads = range(len(scene.loads))
+    excite = tuple(loads) if scene.harmonic is None or scene.harmonic.excite is None \
+        else scene.harmonic.excite
+    static = [i for i in loads if scene.analysis == "modal" or i not in excite]
+    if about == "static":
+        state = ("the static solution under " + (", ".join(f"load.{i}" for i in static)
+                 if static else "no load (the reference)") +
+                 " (load-stepped Newton first), tangent there: prestress and large "
+                 "deformation included")
+    else:
+        state = "the reference (unloaded) state"
+    lines = [f"linearised about {state}; stiffness: the generated exact Jacobian there; "
+             "mass: the constant mass matrix"]
+    if scene.analysis == "modal":
+        m = scene.modal
+        where = f"nearest {m.shift:g} Hz" if m.shift is not None else "the lowest"
+        lines.append(f"modal: {m.modes} modes, {where}, by shift-invert Lanczos (ARPACK) on "
+                     "one sparse factorization per electric condition")
+        if m.circuit in ("short", "both"):
+            lines.append(f"  short circuit: every potential held at 0; K_uu v = ω² M v over "
+                         f"{counts['mechanical']} mechanical unknowns"
+                         + (f" and {counts['multipliers']} multipliers"
+                            if counts["multipliers"] else ""))
+        if m.circuit in ("open", "both"):
+            lines.append("  open circuit: the potentials free as the scene has them "
+                         f"({counts['electrical']} electric unknowns), condensed: K_oc = K_uu − "
+                         "K_uφ K_φφ⁻¹ K_φu, applied through the factorization of the whole "
+                         "coupled K − σM (never formed)")
+        if m.circuit == "both":
+            lines.append("  coupling k_eff² = (f_oc² − f_sc²)/f_oc² per mode, modes paired "
+                         "by order")
+    else:
+        h = scene.harmonic
+        d = scene.damping
+        f = h.frequencies
+        lines.append(f"harmonic: (−ω²M + iωC + K) X = F at {len(f)} frequencies "
+                     f"({f[0]:g} to {f[-1]:g} Hz), one complex sparse factorization each")
+        lines.append("  excitation: " + ", ".join(f"load.{i} ({scene.loads[i].kind})"
+                                                  for i in excite) +
+                     " at their values as amplitudes (phase 0)")
+        lines.append("  damping: " + (f"Rayleigh C = {d.alpha:g} M + {d.beta:g} K0 (K0: the "
+                                      "mechanical stiffness at the reference, potentials "
+                                      "grounded)" if d is not None and (d.alpha or d.beta)
+                                      else "none (C = 0): the response is unbounded at a "
+                                      "resonance"))
+    return lines
 
 
 def _explain_supports(problem) -> None:

@@ -65,6 +65,7 @@ def _full_scene() -> dict:
         "load": [{"kind": "gravity"}],
         "probe": [{"name": "A", "at": {"x": 1.0, "y": 1.0}}],
         "dynamic": {"t_end": 0.1, "dt": 0.01},
+        "harmonic": {"frequencies": [1.0]},
     }
 
 

@@ -32,6 +32,7 @@ REQUIRED = (
     "material", "material.young", "material.poisson", "plate", "plate.length", "plate.width",
     "plate.thickness", "plate.mesh", "bc[].at", "bc[].fix", "joint[].kind", "joint[].at",
     "load[].kind", "probe[].name", "probe[].at", "dynamic.t_end", "dynamic.dt",
+    "harmonic.frequencies",
 )
 #: defaults the parser fills in that are not a dataclass field's default (TOML text)
 OTHER_DEFAULTS = {
@@ -44,6 +45,8 @@ OTHER_DEFAULTS = {
     "load[].g": "[0.0, 0.0, -9.81]",
     "joint[].position": "the node's reference position",
     "material.name": '"custom"',
+    "modal.shift": "the lowest modes",
+    "harmonic.excite": "all loads",
 }
 
 #: each section: its title, the dotted prefix of its keys in KEY_DOCS, the keys the parser
@@ -60,6 +63,9 @@ SECTIONS: tuple[tuple[str, str, Sequence[str], type | None], ...] = (
     ("[static]", "static.", sc.STATIC_KEYS, sc.StaticSettings),
     ("[dynamic]", "dynamic.", sc.DYNAMIC_KEYS, sc.DynamicSettings),
     ("[output]", "output.", sc.OUTPUT_KEYS, sc.OutputSettings),
+    ("[modal]", "modal.", sc.MODAL_KEYS, sc.ModalSettings),
+    ("[harmonic]", "harmonic.", sc.HARMONIC_KEYS, sc.HarmonicSettings),
+    ("[damping]", "damping.", sc.DAMPING_KEYS, sc.DampingSettings),
 )
 
 #: exit codes of the command line (cli.EXIT_*) and what each means
@@ -81,7 +87,7 @@ EXIT_CODES = (
 #: summary.json, key by key: (key, when it is there, what it holds)
 SUMMARY = (
     ("scene", "always", "the scene's name"),
-    ("analysis", "always", '"static" or "dynamic"'),
+    ("analysis", "always", '"static", "dynamic", "modal" or "harmonic"'),
     ("effects", "always", "the effects simulated, in order"),
     ("model", "always", '"in-plane" (bending off, out-of-plane unknowns dropped) or '
      '"plate"'),
@@ -102,6 +108,11 @@ SUMMARY = (
     ("kernel_seconds", "when the solve ran", "time spent in each generated kernel"),
     ("wall_time_s", "always", "the run's wall time, s"),
     ("resumed_from", "after --resume", "{step, t} the run continued from"),
+    ("modes", "modal", '{"short": [Hz, ...], "open": [Hz, ...], "k_eff": [...]}: the '
+     "conditions solved, frequencies ascending; k_eff with both"),
+    ("frequency_response", "harmonic", '{"f": [Hz, ...], "probes": {probe: {quantity: '
+     '{"abs": [...], "phase": [rad, ...]}}}}: the complex amplitude of each probe quantity '
+     "for the exciting loads' values"),
 )
 
 #: the files a run writes into its folder
@@ -117,6 +128,13 @@ RUN_FILES = (
     ("series.pvd, series/", "dynamic: a ParaView time series of the output steps"),
     ("checkpoint.npz", "dynamic: the state to --resume from"),
     ("fields_last_converged.npz/.vtu", "a failed static run: its last converged step"),
+    ("modes.npz", "modal: frequencies, mass-normalised shapes (increments of every "
+     "coordinate), k_eff, the state linearised about"),
+    ("modes_short.pvd, modes_open.pvd, modes/", "modal: the mode shapes for ParaView (one "
+     ".vtu per mode, scaled for display) and a PNG per mode"),
+    ("frequency_response.npz", "harmonic: frequencies, the complex response of every "
+     "coordinate, the probes' complex amplitudes"),
+    ("bode.png", "harmonic: amplitude and phase of the probes over frequency"),
 )
 
 
@@ -177,6 +195,11 @@ def allowed(key: str) -> str:
         "dynamic.output_every": ">= 1",
         "output.energy": "`true`, `false`", "output.fields": "`true`, `false`",
         "output.plots": "`true`, `false`",
+        "modal.modes": "1 to 500", "modal.circuit": code(sc.MODAL_CIRCUITS),
+        "modal.about": code(sc.ABOUT_STATES), "modal.shift": ">= 0",
+        "harmonic.frequencies": "> 0", "harmonic.about": code(sc.ABOUT_STATES),
+        "harmonic.excite": "indices of [[load]]",
+        "damping.alpha": ">= 0", "damping.beta": ">= 0",
     }
     return choices.get(key, "")
 
@@ -199,13 +222,15 @@ def missing_docs() -> list[str]:
     it does not accept (the generator refuses to write a reference with either)."""
     accepted = {prefix + k for _, prefix, keys, _ in SECTIONS for k in keys
                 if not (prefix == "" and k in ("bc", "joint", "load", "probe", "static",
-                                               "dynamic", "output", "plate"))}
+                                               "dynamic", "output", "plate", "modal",
+                                               "harmonic", "damping"))}
     documented = set(sc.KEY_DOCS)
     problems = sorted((accepted - documented) | (documented - accepted))
     # and every choice of a key with a fixed set of values described, nothing more
     choices = {"analysis": sc.ANALYSES, "fix": tuple(sc.FIX_PRESETS),
                "joint.kind": sc.JOINT_KINDS, "load.kind": tuple(sc.LOAD_KEYS),
-               "probe.quantities": sc.PROBE_QUANTITIES, "newton": sc.NEWTON_VARIANTS}
+               "probe.quantities": sc.PROBE_QUANTITIES, "newton": sc.NEWTON_VARIANTS,
+               "modal.circuit": sc.MODAL_CIRCUITS, "about": sc.ABOUT_STATES}
     for name, values in choices.items():
         described = set(sc.CHOICE_DOCS.get(name, {}))
         problems += [f"{name} = {v!r}" for v in sorted(set(values) ^ described)]
@@ -358,12 +383,26 @@ def reference() -> str:
             out += ["Probe quantities:", ""] + choice_table("probe.quantities") + [""]
         if prefix == "":
             out += ["Besides the keys below, a scene has the tables `[material]` (or a "
-                    "material name), `[plate]`, `[static]`, `[dynamic]`, `[output]` and the "
+                    "material name), `[plate]`, `[static]`, `[dynamic]`, `[output]`, `[modal]`, "
+                    "`[harmonic]`, `[damping]` and the "
                     "arrays of tables `[[bc]]`, `[[joint]]`, `[[load]]`, `[[probe]]`, each "
                     "in its own section here.", "", "Analyses:", ""]
             out += choice_table("analysis") + [""]
         if prefix in ("static.", "dynamic."):
             out += ["`newton`:", ""] + choice_table("newton") + [""]
+        if prefix == "modal.":
+            out += ["A modal analysis (`analysis = \"modal\"`; the section may be left out "
+                    "for its defaults). `circuit`:", ""] + choice_table("modal.circuit")
+            out += ["", "`about` (also of `[harmonic]`):", ""] + choice_table("about")
+            out += ["", "See [modal-harmonic.md](modal-harmonic.md) for what is solved and "
+                    "the checks.", ""]
+        if prefix == "harmonic.":
+            out += ["A harmonic analysis (`analysis = \"harmonic\"`, this section required): "
+                    "the exciting loads' values are the amplitudes (phase 0) of sinusoidal "
+                    "loads; the response is linear in them.", ""]
+        if prefix == "damping.":
+            out += ["Used by harmonic analyses; modal damping ratio "
+                    "ζ = α/(2ω) + βω/2.", ""]
         out += key_table(prefix, keys, dataclass)
     out += [
         "", "## Selections", "",
@@ -376,8 +415,8 @@ def reference() -> str:
         "", "## Effects", "",
         "`effects = [...]` lists what to simulate; left out, the scene's contents decide "
         "(`piezoancf explain` prints each effect, on or off, and why). An explicit list must "
-        "make sense: `membrane` always, `piezo` with `dielectric`, `inertia` for a dynamic "
-        "analysis, `gravity` with a gravity load.", "",
+        "make sense: `membrane` always, `piezo` with `dielectric`, `inertia` for a dynamic, "
+        "modal or harmonic analysis, `gravity` with a gravity load.", "",
     ]
     out += _effects()
     out += ["", "## summary.json", "",

@@ -29,7 +29,10 @@ if TYPE_CHECKING:
 #: files and folders a run writes into its output folder (a new run moves them out first)
 RUN_FILES = ("summary.json", "fields.npz", "fields.vtu", "fields_last_converged.npz",
              "fields_last_converged.vtu", "contours.png", "probes.png", "energy.png",
-             "series.pvd", "series", "steps", "checkpoint.npz")
+             "series.pvd", "series", "steps", "checkpoint.npz",
+             # modal and harmonic analyses
+             "modes.npz", "modes", "modes_short.pvd", "modes_open.pvd",
+             "frequency_response.npz", "bode.png")
 LOCK_NAME = ".piezoancf.lock"
 
 
@@ -334,6 +337,14 @@ class ResultWriter:
         text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
                 f"  <Collection>\n{entries}\n  </Collection>\n</VTKFile>\n").encode()
         atomic_write(self.out_dir / "series.pvd", lambda fh: fh.write(text))
+
+    def write_collection(self, name: str, entries: list[tuple[float, str]]) -> None:
+        """A ParaView collection ``name`` (.pvd) of (label, file) pairs, e.g. mode shapes
+        labelled by their frequency."""
+        items = "\n".join(f'    <DataSet timestep="{t:.9g}" file="{f}"/>' for t, f in entries)
+        text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+                f"  <Collection>\n{items}\n  </Collection>\n</VTKFile>\n").encode()
+        atomic_write(self.out_dir / name, lambda fh: fh.write(text))
 
     def write_summary(self, summary: dict[str, Any]) -> None:
         _write_json(self.out_dir / "summary.json", summary)

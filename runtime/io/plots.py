@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..fem.assembly import Problem
+from ..fem.dofs import nodal_slots
 from .output import nodal_fields
 
 
@@ -111,3 +112,57 @@ def history_plots(t: list[float], probes: list[dict], energy: dict[str, list[flo
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def mode_plot(problem: Problem, shape: np.ndarray, title: str, path: Path) -> Path:
+    """One mode shape over the reference plate: its largest displacement component (u_z for
+    a bending mode, |u| in the plane otherwise) and, when it has one, its potential."""
+    plt = _pyplot()
+    q, e = problem.nodal(shape)
+    disp = nodal_slots(q)[0]
+    out_of_plane = np.abs(disp[:, 2]).max() >= np.hypot(disp[:, 0], disp[:, 1]).max()
+    panels = [("u_z", disp[:, 2], "coolwarm") if out_of_plane else
+              ("in-plane |u|", np.hypot(disp[:, 0], disp[:, 1]), "viridis")]
+    if e is not None and np.abs(e[:, 0]).max() > 0:
+        panels.append(("potential φ", e[:, 0], "coolwarm"))
+    # Gouraud-shaded meshes instead of contours, no layout engine: a run draws many of these
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.0), squeeze=False)
+    for ax, (label, values, cmap) in zip(axes[0], panels, strict=True):
+        xs, ys, grid = _grid(problem, values)
+        mesh = ax.pcolormesh(xs, ys, grid.T, shading="gouraud", cmap=cmap)
+        fig.colorbar(mesh, ax=ax)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_title(f"{label} (arbitrary scale)")
+    fig.suptitle(title)
+    fig.subplots_adjust(left=0.08, right=0.95, wspace=0.35)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+def bode_plot(frequencies: np.ndarray, probes: dict[str, dict[str, np.ndarray]], out_dir: Path,
+              title: str) -> Path | None:
+    """Amplitude (log) and phase (degrees) of each probe quantity over frequency."""
+    curves = [(f"{name}.{q}", v) for name, values in probes.items() for q, v in values.items()]
+    if not curves:
+        return None
+    plt = _pyplot()
+    fig, (amp, phase) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for label, values in curves:
+        amp.semilogy(frequencies, np.abs(values), label=label, marker="." if
+                     len(frequencies) < 30 else None)
+        phase.plot(frequencies, np.degrees(np.angle(values)), label=label)
+    amp.set_ylabel("amplitude (m or V)")
+    phase.set_ylabel("phase (degrees)")
+    phase.set_xlabel("f (Hz)")
+    for ax in (amp, phase):
+        ax.grid(alpha=0.3, which="both")
+    amp.legend(loc="best")
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(out_dir) / "bode.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

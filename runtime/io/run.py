@@ -77,6 +77,12 @@ def run_scene(scene: Scene, out_dir: Path, backend: str | None = None,
         try:
             if scene.analysis == "static":
                 _run_static(problem, writer, summary, start)
+            elif scene.analysis in ("modal", "harmonic"):
+                from . import linearised
+
+                run = linearised.run_modal if scene.analysis == "modal" else \
+                    linearised.run_harmonic
+                run(problem, writer, summary, start)
             else:
                 _run_dynamic(problem, writer, summary, start, ck)
         except BaseException as exc:

@@ -57,6 +57,14 @@ def _electric_reasons(scene: Scene) -> list[str]:
     return why
 
 
+def _linearised_reasons(scene: Scene) -> list[str]:
+    """A modal or harmonic analysis: its modes and responses move the plate out of its
+    plane, so it calls for bending (and the out-of-plane unknowns)."""
+    if scene.analysis in ("modal", "harmonic"):
+        return [f"{scene.analysis} analysis (out-of-plane modes and responses)"]
+    return []
+
+
 @dataclass(frozen=True)
 class Effect:
     name: str
@@ -89,8 +97,9 @@ EFFECTS: dict[str, Effect] = {e.name: e for e in (
     Effect("membrane", ("in-plane",), _kernels("membrane"), "always (the plate's in-plane stiffness)",
            lambda s: ["the plate's in-plane stiffness (always)"], lambda s: "off"),
     Effect("bending", ("in-plane", "out-of-plane"), _kernels("bending"),
-           "out-of-plane loads, bending moments, a non-flat reference",
-           _out_of_plane_reasons,
+           "out-of-plane loads, bending moments, a non-flat reference, a modal or harmonic "
+           "analysis",
+           lambda s: _out_of_plane_reasons(s) + _linearised_reasons(s),
            lambda s: ("off (exact): flat plate with in-plane loads only, so the deformation "
                       "stays in its plane, the curvature is zero and the out-of-plane unknowns "
                       "are dropped (in-plane model)")),
@@ -101,8 +110,10 @@ EFFECTS: dict[str, Effect] = {e.name: e for e in (
     Effect("dielectric", ("electric",), _kernels("dielectric"),
            "the same as piezo (Gauss's law for the potential)",
            _electric_reasons, lambda s: _NOT_PIEZO),
-    Effect("inertia", ("in-plane",), _kernels("inertia"), "a dynamic analysis (constant mass matrix)",
-           lambda s: ["dynamic analysis"] if s.analysis == "dynamic" else [],
+    Effect("inertia", ("in-plane",), _kernels("inertia"),
+           "a dynamic, modal or harmonic analysis (constant mass matrix)",
+           lambda s: [f"{s.analysis} analysis"] if s.analysis in ("dynamic", "modal",
+                                                                  "harmonic") else [],
            lambda s: "off: static analysis (no mass matrix)"),
     Effect("gravity", ("in-plane",), _kernels("gravity"), "a gravity load (constant force vector)",
            lambda s: ["a gravity load"] if any(ld.kind == "gravity" for ld in s.loads) else [],
@@ -177,8 +188,9 @@ def _check_explicit(scene: Scene, explicit: set[str]) -> None:
         raise SceneError("effects", f"load.{electric[0]} is electric but dielectric is not "
                          "in effects: the potential would have no equation",
                          "add 'piezo' and 'dielectric'")
-    if scene.analysis == "dynamic" and "inertia" not in explicit:
-        raise SceneError("effects", "a dynamic analysis needs inertia", "add 'inertia'")
+    if scene.analysis in ("dynamic", "modal", "harmonic") and "inertia" not in explicit:
+        raise SceneError("effects", f"a {scene.analysis} analysis needs inertia",
+                         "add 'inertia'")
     if any(load.kind == "gravity" for load in scene.loads) and "gravity" not in explicit:
         raise SceneError("effects", "a gravity load needs the gravity effect", "add 'gravity'")
     if "dielectric" not in explicit:

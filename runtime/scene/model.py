@@ -45,6 +45,8 @@ from .schema import (
 
 if TYPE_CHECKING:
     from ..io.results import Result
+    from ..solvers.harmonic import HarmonicResult
+    from ..solvers.modal import ModalResult
 
 __all__ = [
     "EdgeForce",
@@ -348,6 +350,10 @@ class Model:
             trial = probe
         if trial.get("analysis") == "dynamic" and "dynamic" not in trial:
             trial["dynamic"] = {"t_end": 1.0, "dt": 1.0}  # placeholder until set_dynamic
+        if trial.get("analysis") == "harmonic" and "harmonic" not in trial:
+            trial["harmonic"] = {"frequencies": [1.0]}  # placeholder until solve_harmonic
+            if not trial.get("load"):
+                trial["analysis"] = "modal"  # a harmonic model without loads yet
         scene = load_scene_dict(trial, source="<model>")
         _check_mesh(scene)
         return scene
@@ -619,6 +625,60 @@ class Model:
         problem = Problem(scene, backend)
         dyn = solve_dynamic(problem, scene.dynamic, progress=progress)
         return Result.from_dynamic(problem, dyn, wall_time=time.perf_counter() - start)
+
+    def _linearised_scene(self, analysis: str, section: str,
+                          settings: Mapping[str, Any]) -> Scene:
+        data = copy.deepcopy(self._data)
+        data["analysis"] = analysis
+        table = dict(data.get(section, {}))
+        table.update({k: _scene_value(v) for k, v in settings.items() if v is not None})
+        data[section] = table
+        return load_scene_dict(data, source="<model>")
+
+    def solve_modal(self, modes: int | None = None, circuit: str | None = None,
+                    about: str | None = None, shift: float | None = None,
+                    backend: str | None = None) -> ModalResult:
+        """Natural frequencies and mode shapes (``[modal]``; arguments override it for this
+        solve): ``circuit`` "short", "open" or "both"; ``about`` "reference" or "static"
+        (about the static solution of the model's loads); ``shift`` (Hz): the modes nearest
+        it. The result holds ``frequencies[circuit]`` (Hz), ``shapes[circuit]`` (one row per
+        mode, mass-normalised increments of the state) and ``k_eff``."""
+        from ..fem.assembly import Problem
+        from ..solvers.modal import solve_modal
+
+        scene = self._linearised_scene("modal", "modal", {"modes": modes, "circuit": circuit,
+                                                          "about": about, "shift": shift})
+        return solve_modal(Problem(scene, backend), scene.modal)
+
+    def solve_harmonic(self, frequencies: Sequence[float] | Mapping[str, Any] | None = None,
+                       about: str | None = None, excite: Sequence[int] | None = None,
+                       alpha: float | None = None, beta: float | None = None,
+                       backend: str | None = None) -> HarmonicResult:
+        """Steady response to the loads as sinusoidal amplitudes (``[harmonic]``,
+        ``[damping]``; arguments override them): ``frequencies`` in Hz, a list or
+        ``{"start": .., "stop": .., "count": ..}``; ``excite``: the driving loads' indices
+        (default all); ``alpha``, ``beta``: Rayleigh damping. The result holds
+        ``frequencies``, ``probes[name][quantity]`` (complex amplitudes) and ``response``
+        (the complex state increments, one row per frequency)."""
+        from ..fem.assembly import Problem
+        from ..solvers.harmonic import solve_harmonic
+
+        data = copy.deepcopy(self._data)
+        if alpha is not None or beta is not None:
+            damping = dict(data.get("damping", {}))
+            damping.update({k: v for k, v in (("alpha", alpha), ("beta", beta))
+                            if v is not None})
+            data["damping"] = damping
+        model = Model.__new__(Model)
+        model._data, model._plate = data, self._plate
+        if frequencies is None and "frequencies" not in data.get("harmonic", {}):
+            raise SceneError("harmonic.frequencies", "missing: neither given nor in the model",
+                             "solve_harmonic(frequencies=[...])")
+        scene = model._linearised_scene("harmonic", "harmonic", {
+            "frequencies": dict(frequencies) if isinstance(frequencies, Mapping) else
+            (list(frequencies) if frequencies is not None else None),
+            "about": about, "excite": list(excite) if excite is not None else None})
+        return solve_harmonic(Problem(scene, backend), scene.harmonic, scene.damping)
 
     def __repr__(self) -> str:
         counts = ", ".join(f"{len(self._data.get(k, []))} {k}" for k in ("bc", "joint", "load",

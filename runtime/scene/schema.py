@@ -51,9 +51,12 @@ __all__ = [
     "MECHANICAL_COMPONENTS",
     "PROBE_QUANTITIES",
     "BoundaryCondition",
+    "DampingSettings",
     "DynamicSettings",
+    "HarmonicSettings",
     "Joint",
     "Load",
+    "ModalSettings",
     "OutputSettings",
     "Plate",
     "Probe",
@@ -71,7 +74,9 @@ __all__ = [
 
 SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
 
-ANALYSES = ("static", "dynamic")
+ANALYSES = ("static", "dynamic", "modal", "harmonic")
+#: the analyses linearised about a state (FORMULATION §16): they need the mass matrix
+LINEARISED = ("modal", "harmonic")
 #: the physical effects a scene may call for, in order (the generated catalog's list)
 EFFECTS = tuple(catalog.PHYSICS)
 #: The 9 mechanical coordinates of a node: position r, slopes r_x and r_y.
@@ -107,6 +112,7 @@ DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 TOP_KEYS = (
     "name", "description", "analysis", "effects", "material", "plate",
     "bc", "joint", "load", "probe", "static", "dynamic", "output",
+    "modal", "harmonic", "damping",
 )
 PLATE_KEYS = ("length", "width", "thickness", "mesh", "quadrature", "origin")
 MATERIAL_KEYS = (
@@ -119,6 +125,11 @@ STATIC_KEYS = ("steps", "tolerance", "max_iterations", "newton")
 DYNAMIC_KEYS = ("t_end", "dt", "rho_inf", "output_every", "newton")
 NEWTON_VARIANTS = ("modified", "full")
 OUTPUT_KEYS = ("energy", "fields", "plots")
+MODAL_KEYS = ("modes", "circuit", "about", "shift")
+MODAL_CIRCUITS = ("short", "open", "both", "as-wired")
+ABOUT_STATES = ("reference", "static")
+HARMONIC_KEYS = ("frequencies", "about", "excite")
+DAMPING_KEYS = ("alpha", "beta")
 QUADRATURE_RANGE = (2, 7)
 MAX_ELEMENTS = 1_000_000  # 1000×1000: the element Jacobians alone already need ~18 GB
 #: Relative tolerance (times the plate size) for selections and probes on the plate.
@@ -139,8 +150,9 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
     "name": ("string", "", "the scene's name: the default results folder is "
              "results/<name>/"),
     "description": ("string", "", "one line, shown by piezoancf list"),
-    "analysis": ("string", "", "what to solve: an equilibrium (static) or a motion in time "
-                 "(dynamic)"),
+    "analysis": ("string", "", "what to solve: an equilibrium (static), a motion in time "
+                 "(dynamic), the vibration modes (modal) or the steady response to a "
+                 "sinusoidal load (harmonic)"),
     "effects": ("array of strings", "", "the physical effects to simulate; inferred from "
                 "the scene when absent (piezoancf explain says which and why)"),
     "material": ("table or string", "", "a packaged material by name, or a [material] "
@@ -217,11 +229,41 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
                       "electric, total) in summary.json and energy.png"),
     "output.fields": ("boolean", "", "write fields.npz, fields.vtu and the step files"),
     "output.plots": ("boolean", "", "write the PNG figures"),
+    "modal.modes": ("integer", "", "how many modes to compute, the lowest (or those "
+                    "nearest modal.shift)"),
+    "modal.circuit": ("string", "", "the electric condition of the modes"),
+    "modal.about": ("string", "", "the state the analysis is linearised about"),
+    "modal.shift": ("number", "Hz", "look for the modes nearest this frequency (default: "
+                    "the lowest modes)"),
+    "harmonic.frequencies": ("array of numbers or table", "Hz", "the frequencies: a list, "
+                             "or { start, stop, count } evenly spaced, both ends included"),
+    "harmonic.about": ("string", "", "as modal.about"),
+    "harmonic.excite": ("array of integers", "", "the loads (indices into [[load]]) that "
+                        "drive the response with their value as amplitude; default all. "
+                        "With about = \"static\" the other loads make the static state"),
+    "damping.alpha": ("number", "1/s", "mass-proportional Rayleigh coefficient α (C = α M + "
+                      "β K0)"),
+    "damping.beta": ("number", "s", "stiffness-proportional Rayleigh coefficient β (K0: the "
+                     "mechanical stiffness at the reference, potentials grounded)"),
 }
 #: One line per allowed value of the keys with a fixed set of choices.
 CHOICE_DOCS: dict[str, dict[str, str]] = {
     "analysis": {"static": "equilibrium under the loads, in load increments",
-                 "dynamic": "motion from rest in the reference state, generalized-α"},
+                 "dynamic": "motion from rest in the reference state, generalized-α",
+                 "modal": "natural frequencies, mode shapes and coupling factors, "
+                          "linearised about a state ([modal])",
+                 "harmonic": "steady response to the loads as sinusoidal amplitudes, "
+                             "linearised about a state ([harmonic], [damping])"},
+    "modal.circuit": {"short": "every potential held at 0 (electrodes shorted): the "
+                               "resonances",
+                      "open": "the potentials free as the scene has them (no charge "
+                              "flows): the antiresonances",
+                      "both": "short and open, and the coupling factor k_eff of each mode",
+                      "as-wired": "the scene's own circuits (not available yet: the plate "
+                                  "has no electrodes or circuits to wire)"},
+    "about": {"reference": "the unloaded reference state",
+              "static": "the static solution of the scene's static loads (prestress, "
+                        "large deformation)"},
     "fix": {"clamp": "position and orientation (the strain at the support stays free)",
             "pin": "position only",
             "all": "all 9 mechanical coordinates (position, both slopes: the strain too)",
@@ -399,6 +441,34 @@ class OutputSettings:
 
 
 @dataclass(frozen=True)
+class ModalSettings:
+    """``[modal]``: how many modes, in which electric condition, about which state;
+    ``shift`` (Hz) ``None``: the lowest modes."""
+
+    modes: int = 6
+    circuit: str = "both"
+    about: str = "reference"
+    shift: float | None = None
+
+
+@dataclass(frozen=True)
+class HarmonicSettings:
+    """``[harmonic]``: the frequencies (Hz), the state, the exciting loads (``None``: all)."""
+
+    frequencies: tuple[float, ...]
+    about: str = "reference"
+    excite: tuple[int, ...] | None = None
+
+
+@dataclass(frozen=True)
+class DampingSettings:
+    """``[damping]``: Rayleigh ``C = alpha M + beta K0`` (FORMULATION §15)."""
+
+    alpha: float = 0.0
+    beta: float = 0.0
+
+
+@dataclass(frozen=True)
 class Scene:
     """A validated scene. ``source`` (file path or ``"<dict>"``) is not part of equality."""
 
@@ -415,6 +485,9 @@ class Scene:
     static: StaticSettings = field(default_factory=StaticSettings)
     dynamic: DynamicSettings | None = None
     output: OutputSettings = field(default_factory=OutputSettings)
+    modal: ModalSettings | None = None
+    harmonic: HarmonicSettings | None = None
+    damping: DampingSettings | None = None
     source: str = field(default="<dict>", compare=False)
 
 
@@ -869,6 +942,89 @@ def _output(value: Any) -> OutputSettings:
                              for k, d in (("energy", False), ("fields", True), ("plots", True))})
 
 
+def _about(table: Mapping[str, Any], key: str) -> str:
+    return _choice(table.get("about", "reference"), key, ABOUT_STATES, "state")
+
+
+def _modal(value: Any) -> ModalSettings:
+    table = _table(value, "modal", "a [modal] table")
+    _check_keys(table, MODAL_KEYS, "modal")
+    circuit = _choice(table.get("circuit", "both"), "modal.circuit", MODAL_CIRCUITS, "circuit")
+    if circuit == "as-wired":
+        raise SceneError("modal.circuit", "'as-wired' needs electrodes and circuits, which "
+                         "scenes cannot describe yet", "'short', 'open' or 'both'")
+    shift = _float(table["shift"], "modal.shift", "a number >= 0 Hz") \
+        if "shift" in table else None
+    if shift is not None and shift < 0.0:
+        raise SceneError("modal.shift", f"shift = {_show(table['shift'])} is negative",
+                         "a number >= 0 Hz")
+    return ModalSettings(modes=_int(table.get("modes", 6), "modal.modes", 1, 500),
+                         circuit=circuit, about=_about(table, "modal.about"), shift=shift)
+
+
+def _frequencies(value: Any) -> tuple[float, ...]:
+    key = "harmonic.frequencies"
+    allowed = "a non-empty list of numbers > 0 Hz, or { start, stop, count }"
+    if isinstance(value, Mapping):
+        _check_keys(value, ("start", "stop", "count"), key)
+        start = _positive(_require(value, "start", key, "a number > 0 Hz"), f"{key}.start",
+                          "Hz")
+        stop = _positive(_require(value, "stop", key, "a number > 0 Hz"), f"{key}.stop", "Hz")
+        count = _int(_require(value, "count", key, "an integer >= 1"), f"{key}.count", 1,
+                     100_000)
+        if stop < start:
+            raise SceneError(f"{key}.stop", f"stop = {_show(value['stop'])} is below start = "
+                             f"{_show(value['start'])}", "stop >= start")
+        if count == 1:
+            return (start,)
+        step = (stop - start) / (count - 1)
+        return tuple(start + i * step for i in range(count - 1)) + (stop,)
+    if not isinstance(value, (list, tuple)) or not value:
+        raise SceneError(key, f"expected a list or a table, got {_describe(value)}", allowed)
+    return tuple(_positive(f, key, "Hz") for f in value)
+
+
+def _harmonic(value: Any, n_loads: int) -> HarmonicSettings:
+    table = _table(value, "harmonic", "a [harmonic] table")
+    _check_keys(table, HARMONIC_KEYS, "harmonic")
+    frequencies = _frequencies(_require(table, "frequencies", "harmonic",
+                                        "a list of numbers > 0 Hz, or { start, stop, count }"))
+    about = _about(table, "harmonic.about")
+    excite: tuple[int, ...] | None = None
+    allowed = f"a non-empty list of load indices 0..{n_loads - 1}" if n_loads else \
+        "no loads in the scene: add a [[load]] to excite"
+    if "excite" in table:
+        raw = table["excite"]
+        if not isinstance(raw, (list, tuple)) or not raw:
+            raise SceneError("harmonic.excite", f"expected a non-empty list, got "
+                             f"{_describe(raw)}", allowed)
+        excite = tuple(_int(i, "harmonic.excite", 0, max(n_loads - 1, 0)) for i in raw)
+        if n_loads == 0 or len(set(excite)) != len(excite):
+            raise SceneError("harmonic.excite", f"excite = {_show(raw)} names a load twice "
+                             "or a load that does not exist", allowed)
+    if n_loads == 0:
+        raise SceneError("load", "a harmonic analysis needs a [[load]]: its value is the "
+                         "amplitude of the excitation", "a force, charge or voltage load")
+    if about == "static" and (excite is None or len(excite) == n_loads):
+        raise SceneError("harmonic.excite", "about = 'static' needs the loads that make the "
+                         "static state: list in excite only the loads that drive the response",
+                         "a list of some of the load indices")
+    return HarmonicSettings(frequencies=frequencies, about=about, excite=excite)
+
+
+def _damping(value: Any) -> DampingSettings:
+    table = _table(value, "damping", "a [damping] table")
+    _check_keys(table, DAMPING_KEYS, "damping")
+    out = {}
+    for name in DAMPING_KEYS:
+        v = _float(table.get(name, 0.0), f"damping.{name}", "a number >= 0")
+        if v < 0.0:
+            raise SceneError(f"damping.{name}", f"{name} = {_show(table[name])} is negative "
+                             "(it would feed energy in)", "a number >= 0")
+        out[name] = v
+    return DampingSettings(**out)
+
+
 def _default_name(source: str) -> str:
     if source.startswith("<"):
         return "scene"
@@ -934,10 +1090,23 @@ def load_scene_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
             raise SceneError("material.density", "missing: analysis = 'dynamic' needs the "
                              "material density", "density > 0 kg/m^3")
     output = _output(data.get("output", {}))
+    modal = _modal(data["modal"]) if "modal" in data else None
+    harmonic = _harmonic(data["harmonic"], len(loads)) if "harmonic" in data else None
+    damping = _damping(data["damping"]) if "damping" in data else None
+    if analysis in LINEARISED:
+        if material.density is None:
+            raise SceneError("material.density", f"missing: analysis = {analysis!r} needs "
+                             "the material density (the mass matrix)", "density > 0 kg/m^3")
+        if analysis == "modal" and modal is None:
+            modal = ModalSettings()
+        if analysis == "harmonic" and harmonic is None:
+            raise SceneError("harmonic", "missing: analysis = 'harmonic' needs a [harmonic] "
+                             "section", "[harmonic] with frequencies (Hz)")
 
     return Scene(name=name, description=description, analysis=analysis, effects=effects,
                  material=material, plate=plate, bcs=bcs, joints=joints, loads=loads,
-                 probes=probes, static=static, dynamic=dynamic, output=output, source=source)
+                 probes=probes, static=static, dynamic=dynamic, output=output, modal=modal,
+                 harmonic=harmonic, damping=damping, source=source)
 
 
 def packaged_scenes() -> dict[str, Path]:
@@ -1141,4 +1310,9 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
     if scene.dynamic is not None:
         out["dynamic"] = {f.name: getattr(scene.dynamic, f.name) for f in fields(scene.dynamic)}
     out["output"] = {f.name: getattr(scene.output, f.name) for f in fields(scene.output)}
+    for name in ("modal", "harmonic", "damping"):
+        settings = getattr(scene, name)
+        if settings is not None:
+            out[name] = {f.name: _plain(getattr(settings, f.name)) for f in fields(settings)
+                         if getattr(settings, f.name) is not None}
     return out

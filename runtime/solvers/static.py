@@ -12,7 +12,7 @@ units for each field.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -102,10 +102,15 @@ def _missing_bending(problem: Problem) -> str:
 
 
 def solve_static(problem: Problem, settings: StaticSettings | None = None,
-                 on_step: Callable[[StaticStep], None] | None = None) -> StaticResult:
-    """Load-stepped Newton; every converged step is passed to ``on_step`` as it finishes."""
+                 on_step: Callable[[StaticStep], None] | None = None,
+                 only: Collection[int] | None = None) -> StaticResult:
+    """Load-stepped Newton; every converged step is passed to ``on_step`` as it finishes.
+    ``only``: the indices of the loads applied (default all; the others stay at 0, e.g. the
+    excitation of a harmonic analysis about a static state)."""
     settings = settings or problem.scene.static
-    steps = max([settings.steps] + [load.steps or 1 for load in problem.scene.loads])
+    applied = set(range(len(problem.scene.loads)) if only is None else only)
+    steps = max([settings.steps] + [load.steps or 1 for i, load in
+                                    enumerate(problem.scene.loads) if i in applied])
     free_motions = rigid_body_modes(problem)
     if free_motions:
         raise SolveError("static set-up (reference state)", "the plate has rigid-body motion: "
@@ -130,7 +135,8 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
     step_no = 0
     while factor < 1.0 - 1e-12:
         target = min(1.0, factor + increment)
-        scales = problem.load_scales(target)
+        scales = {i: (v if i in applied else 0.0)
+                  for i, v in problem.load_scales(target).items()}
         try:
             system = Equilibrium(problem, x, lam, scales, settings.tolerance)
             outcome = newton(system, options, linear, stats, kept, trace)
