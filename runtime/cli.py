@@ -217,7 +217,7 @@ def _explain_linearised(problem) -> list[str]:
                      f"({f[0]:g} to {f[-1]:g} Hz), one complex sparse factorization each")
         lines.append("  excitation: " + ", ".join(f"load.{i} ({scene.loads[i].kind})"
                                                   for i in excite) +
-                     " at their values as amplitudes (phase 0)")
+                     ", each value an amplitude (phase 0); the response is linear in them")
         lines.append("  damping: " + (f"Rayleigh C = {d.alpha:g} M + {d.beta:g} K0 (K0: the "
                                       "mechanical stiffness at the reference, potentials "
                                       "grounded)" if d is not None and (d.alpha or d.beta)
@@ -361,7 +361,7 @@ def build_parser() -> argparse.ArgumentParser:
     study.set_defaults(func=cmd_study)
     bench = add("bench", help="benchmarks")
     bench.add_argument("what", choices=("kernels", "newton", "solvers", "dynamic", "scaling",
-                                        "all"), help="what to measure")
+                                        "modal", "all"), help="what to measure")
     bench.add_argument("--json", help="write the records to this JSON file")
     bench.add_argument("--codegen", action="store_true", help="also time a full codegen")
     bench.add_argument("--plot", help="scaling: write the log-log figure here (PNG)")

@@ -186,4 +186,4 @@ def test_list_json_is_the_packaged_scenes(capsys):
     assert main(["list", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [r["name"] for r in rows] == list(packaged_scenes())
-    assert {r["analysis"] for r in rows} == {"static", "dynamic"}
+    assert {r["analysis"] for r in rows} == {"static", "dynamic", "modal", "harmonic"}

@@ -185,8 +185,8 @@ def print_table(records: list[dict[str, Any]]) -> None:
 
 def run_bench(what: str, json_path: Path | None, with_codegen: bool = False,
               plot: Path | None = None) -> dict[str, Any]:
-    """``what``: kernels, newton, solvers, dynamic, scaling or all; everything lands in one
-    JSON."""
+    """``what``: kernels, newton, solvers, dynamic, scaling, modal or all; everything lands
+    in one JSON."""
     result: dict[str, Any] = {"machine": {"platform": platform.platform(),
                                           "processor": platform.processor(),
                                           "python": platform.python_version()}}
@@ -211,6 +211,8 @@ def run_bench(what: str, json_path: Path | None, with_codegen: bool = False,
         result["static_newton"] = static_newton_records()
     if what in ("scaling", "all"):
         result["scaling"] = scaling_records(plot=plot)
+    if what in ("modal", "all"):
+        result["modal"] = linearised_records()
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
         previous = json.loads(json_path.read_text()) if json_path.exists() else {}
@@ -439,3 +441,57 @@ def scaling_records(meshes: tuple[int, ...] = (4, 8, 16, 32, 64),
         plt.close(fig)
         print(f"wrote {plot}")
     return {"records": records, "exponents": fits}
+
+
+def linearised_records(mesh: int = 32, modes: int = 10, repeats: int = 2,
+                       verbose: bool = True) -> list[dict[str, Any]]:
+    """Modal (``modes`` lowest, short and open circuit) and one harmonic frequency of the
+    coupled PVDF plate clamped on one edge, ``mesh``×``mesh``: the wall time of each part
+    (best of ``repeats``), the linearisation (one Jacobian) apart."""
+    from ..fem.assembly import Problem
+    from ..scene.schema import ModalSettings, load_scene_dict
+    from ..solvers.harmonic import excitation, harmonic_matrices
+    from ..solvers.linearised import linearise
+    from ..solvers.modal import solve_modal
+
+    scene = load_scene_dict({
+        "name": "plate-modes", "analysis": "harmonic", "material": "pvdf",
+        "plate": {"length": 0.1, "width": 0.1, "thickness": 1e-3, "mesh": [mesh, mesh]},
+        "bc": [{"at": {"x": 0.0}, "fix": "clamp"}],
+        "load": [{"kind": "edge_force", "at": {"x": 0.1}, "force": [0.0, 0.0, 1e-3]}],
+        "harmonic": {"frequencies": [100.0]}, "damping": {"beta": 1e-4}})
+    problem = Problem(scene)
+    records: list[dict[str, Any]] = []
+    lin = linearise(problem, "reference")
+    best: dict[str, float] = {}
+    for _ in range(repeats):
+        start = time.perf_counter()
+        lin = linearise(problem, "reference")
+        best["linearise"] = min(best.get("linearise", np.inf), time.perf_counter() - start)
+        for circuit in ("short", "open"):
+            result = solve_modal(problem, ModalSettings(modes=modes, circuit=circuit), lin)
+            best[circuit] = min(best.get(circuit, np.inf), result.seconds[circuit])
+        start = time.perf_counter()
+        matrices = harmonic_matrices(problem, lin, scene.damping)
+        rhs, _ = excitation(problem, lin, (0,))
+        best["harmonic_set_up"] = min(best.get("harmonic_set_up", np.inf),
+                                      time.perf_counter() - start)
+        for case, f in (("harmonic_first", 100.0), ("harmonic_frequency", 101.0)):
+            start = time.perf_counter()
+            matrices.solve(2 * np.pi * f, rhs)
+            best[case] = min(best.get(case, np.inf), time.perf_counter() - start)
+    counts = problem.unknown_counts()
+    for what, seconds in best.items():
+        records.append({"case": what, "mesh": mesh, "modes": modes, **counts,
+                        "seconds": seconds})
+    if verbose:
+        print(f"modal / harmonic, coupled PVDF plate {mesh}×{mesh} ({counts['mechanical']} "
+              f"mechanical + {counts['electrical']} electric unknowns), best of {repeats}:")
+        names = {"linearise": "Jacobian and mass matrix", "short": f"modal, {modes} modes, "
+                 "short circuit", "open": f"modal, {modes} modes, open circuit",
+                 "harmonic_set_up": "harmonic set-up (pattern, damping, excitation)",
+                 "harmonic_first": "harmonic, first frequency (+ the solver's analysis)",
+                 "harmonic_frequency": "harmonic, each further frequency"}
+        for r in records:
+            print(f"  {names[r['case']]:<52} {r['seconds']:8.3f} s")
+    return records
