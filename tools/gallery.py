@@ -22,7 +22,8 @@ from ..scene.schema import load_scene_file, packaged_scenes
 log = logging.getLogger("piezoancf.gallery")
 
 #: the figures a run may draw, in the order the gallery shows them
-FIGURES = ("contours.png", "probes.png", "energy.png")
+FIGURES = ("contours.png", "probes.png", "energy.png", "bode.png", "modes/short_01.png",
+           "modes/short_02.png")
 
 
 def compact_png(source: Path, dest: Path) -> None:
@@ -53,7 +54,7 @@ def make_gallery(out: Path, names: list[str] | None = None) -> dict[str, list[Pa
             for figure in FIGURES:
                 source = Path(tmp) / name / figure
                 if source.exists():
-                    dest = out / f"{name}-{figure}"
+                    dest = out / f"{name}-{figure.replace('/', '-')}"
                     compact_png(source, dest)
                     figures.append(dest)
             done[name] = figures

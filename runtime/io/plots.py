@@ -123,7 +123,11 @@ def mode_plot(problem: Problem, shape: np.ndarray, title: str, path: Path) -> Pa
     out_of_plane = np.abs(disp[:, 2]).max() >= np.hypot(disp[:, 0], disp[:, 1]).max()
     panels = [("u_z", disp[:, 2], "coolwarm") if out_of_plane else
               ("in-plane |u|", np.hypot(disp[:, 0], disp[:, 1]), "viridis")]
-    if e is not None and np.abs(e[:, 0]).max() > 0:
+    # the potential an uncoupled (bending) mode carries is round-off: drawn only when it is
+    # above 1e-6 of what a strain of the mode's size (|u|/L) induces
+    size = max(problem.mesh.length, problem.mesh.width)
+    strain = float(np.linalg.norm(disp, axis=1).max()) / size
+    if e is not None and np.abs(e[:, 0]).max() > 1e-6 * problem.potential_per_strain * strain:
         panels.append(("potential φ", e[:, 0], "coolwarm"))
     # Gouraud-shaded meshes instead of contours, no layout engine: a run draws many of these
     fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.0), squeeze=False)
@@ -136,8 +140,8 @@ def mode_plot(problem: Problem, shape: np.ndarray, title: str, path: Path) -> Pa
         ax.set_ylabel("y (m)")
         ax.set_title(f"{label} (arbitrary scale)")
     fig.suptitle(title)
-    fig.subplots_adjust(left=0.08, right=0.95, wspace=0.35)
-    fig.savefig(path, dpi=80)
+    fig.subplots_adjust(top=0.84, wspace=0.35)
+    fig.savefig(path, dpi=80, bbox_inches="tight")
     plt.close(fig)
     return path
 
