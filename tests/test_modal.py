@@ -111,15 +111,21 @@ def test_open_circuit_against_dense_condensation():
     assert np.abs(result.shapes["short"][0][phi]).max() == 0
 
 
-def test_free_plate_has_six_rigid_modes():
-    """A plate with no support: six rigid-body modes at 0 Hz (the default shift lies below
-    the spectrum, so K − σM is regular), then the elastic ones."""
-    scene = cantilever((3, 3), modes=7, circuit="short")
-    scene["material"] = {"young": 2e9, "poisson": 0.29, "density": 1780.0}
+@pytest.mark.parametrize("held", ["nothing", "joint"])
+def test_rigid_body_modes(held):
+    """A plate with no support has six rigid-body modes at 0 Hz, one on a spherical joint at
+    a corner three (the default shift lies below the spectrum, so K − σM is regular), in
+    both circuits, then the elastic ones; a rigid mode has no coupling factor."""
+    scene = cantilever((3, 3), modes=7, circuit="both")
     del scene["bc"]
-    f = modes(scene).frequencies["short"]
-    assert np.all(np.abs(f[:6]) < 1e-3 * f[6])
-    assert f[6] > 1.0
+    if held == "joint":
+        scene["joint"] = [{"kind": "spherical", "at": {"x": 0.0, "y": 0.0}}]
+    rigid = 6 if held == "nothing" else 3
+    result = modes(scene)
+    for f in result.frequencies.values():
+        assert np.all(np.abs(f[:rigid]) < 1e-4 * f[rigid])
+        assert f[rigid] > 1.0
+    assert np.all(result.k_eff[:rigid] == 0.0)
 
 
 def test_run_writes_modes_and_summary(tmp_path):

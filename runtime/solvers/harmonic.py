@@ -59,6 +59,11 @@ class HarmonicResult:
     def about(self) -> str:
         return self.linearisation.about
 
+    def __repr__(self) -> str:
+        f = self.frequencies
+        return (f"HarmonicResult(about {self.about}; {f.size} frequencies, {f[0]:.5g} to "
+                f"{f[-1]:.5g} Hz; probes {', '.join(self.probes) or 'none'})")
+
     def summary(self) -> dict[str, object]:
         """summary.json's ``"frequency_response"``: amplitude and phase (rad) per probe."""
         return {"f": [float(f) for f in self.frequencies],

@@ -38,10 +38,16 @@ __all__ = ["CIRCUITS", "ModalResult", "eigenmodes", "solve_modal"]
 CIRCUITS = {"short": ("short",), "open": ("open",), "both": ("short", "open")}
 # the default shift below the spectrum, relative to the largest diagonal ratio K_ii/M_ii (≈
 # the mesh's highest frequency squared): K + cM is regular also for a free plate (its
-# rigid-body modes give ω² = 0), every ω² ≥ 0 is then ordered by its distance from −c, and
-# c stays well below the first elastic ω² of the meshes we run (PVDF plate 8×8: c ≈ 3 against
-# ω1² ≈ 1.2e4), so the Lanczos iteration converges fast
-SHIFT_FRACTION = 1e-10
+# rigid-body modes give ω² = 0) and every ω² ≥ 0 is ordered by its distance from −c. c stays
+# above PARDISO's pivot perturbation (1e-8 of the scaled matrix): at 1e-10 a plate on a
+# spherical joint had one open-circuit rigid mode at 0.05 Hz instead of 1e-4 Hz. It may lie
+# above the first ω² (32×32 PVDF plate: c ≈ 3e4 against ω1² ≈ 1.2e4); the ordering holds
+# and the 10 modes of the bench took 1.4 s open circuit against 2.6 s at 1e-10
+SHIFT_FRACTION = 1e-7
+# ω² below this fraction of the largest diagonal ratio is a rigid-body mode (its computed
+# ω² is round-off, about 1e-16 of the ratio: 3e-17 on the plate on a joint, whose first
+# elastic ω² is 4e-6 of it); k_eff is 0 there, not a ratio of two round-offs
+RIGID_FRACTION = 1e-12
 
 
 @dataclass
@@ -59,6 +65,7 @@ class ModalResult:
     shapes: dict[str, np.ndarray] = field(default_factory=dict)
     eigenvalues: dict[str, np.ndarray] = field(default_factory=dict)  # ω², rad²/s²
     shift: float = 0.0  # σ, rad²/s²
+    rigid_below: float = 0.0  # ω² (rad²/s²) below which a mode is rigid (RIGID_FRACTION)
     seconds: dict[str, float] = field(default_factory=dict)
     backends: dict[str, str] = field(default_factory=dict)  # the factorization per condition
 
@@ -75,7 +82,13 @@ class ModalResult:
         lam_sc, lam_oc = self.eigenvalues["short"], self.eigenvalues["open"]
         with np.errstate(divide="ignore", invalid="ignore"):
             k2 = np.where(lam_oc > 0, (lam_oc - lam_sc) / lam_oc, 0.0)
+        k2[np.abs(lam_sc) <= self.rigid_below] = 0.0
         return np.sqrt(np.clip(k2, 0.0, None))
+
+    def __repr__(self) -> str:
+        parts = [f"{c} " + ", ".join(f"{f:.5g}" for f in v) + " Hz"
+                 for c, v in self.frequencies.items()]
+        return f"ModalResult(about {self.about}; " + "; ".join(parts) + ")"
 
     def summary(self) -> dict[str, list[float]]:
         """summary.json's ``"modes"``: frequencies in Hz per condition, and k_eff."""
@@ -87,14 +100,19 @@ class ModalResult:
         return out
 
 
-def default_shift(lin: Linearisation) -> float:
-    """σ = −c below the spectrum (see SHIFT_FRACTION)."""
+def diagonal_ratio(lin: Linearisation) -> float:
+    """max K_ii / M_ii over the unknowns with mass: about the mesh's highest ω²."""
     k = lin.stiffness.diagonal()
     m = lin.mass.diagonal()
     massive = m > 0
     if not np.any(massive):
         raise SolveError("modal set-up", "the mass matrix is zero")
-    return -SHIFT_FRACTION * float(np.max(np.abs(k[massive]) / m[massive]))
+    return float(np.max(np.abs(k[massive]) / m[massive]))
+
+
+def default_shift(lin: Linearisation) -> float:
+    """σ = −c below the spectrum (see SHIFT_FRACTION)."""
+    return -SHIFT_FRACTION * diagonal_ratio(lin)
 
 
 def eigenmodes(stiffness: sps.csr_matrix, mass: sps.csr_matrix, count: int, sigma: float,
@@ -148,6 +166,7 @@ def solve_modal(problem: Problem, settings: ModalSettings | None = None,
     sigma = (2.0 * np.pi * settings.shift) ** 2 if settings.shift is not None \
         else default_shift(lin)
     result.shift = sigma
+    result.rigid_below = RIGID_FRACTION * diagonal_ratio(lin)
     solved: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for circuit in CIRCUITS[settings.circuit]:
         start = time.perf_counter()
