@@ -41,8 +41,8 @@ CIRCUITS = {"short": ("short",), "open": ("open",), "both": ("short", "open")}
 # rigid-body modes give ω² = 0) and every ω² ≥ 0 is ordered by its distance from −c. c stays
 # above PARDISO's pivot perturbation (1e-8 of the scaled matrix): at 1e-10 a plate on a
 # spherical joint had one open-circuit rigid mode at 0.05 Hz instead of 1e-4 Hz. It may lie
-# above the first ω² (32×32 PVDF plate: c ≈ 3e4 against ω1² ≈ 1.2e4); the ordering holds
-# and the 10 modes of the bench took 1.4 s open circuit against 2.6 s at 1e-10
+# above the first ω² (32×32 PVDF plate: c ≈ 3e4 against ω1² ≈ 1.2e4); the ordering holds,
+# and the bench's 10 modes took as many Lanczos solves as at 1e-10 (35 short, 41 open)
 SHIFT_FRACTION = 1e-7
 # ω² below this fraction of the largest diagonal ratio is a rigid-body mode (its computed
 # ω² is round-off, about 1e-16 of the ratio: 3e-17 on the plate on a joint, whose first
