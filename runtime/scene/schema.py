@@ -1093,6 +1093,10 @@ def load_scene_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
     modal = _modal(data["modal"]) if "modal" in data else None
     harmonic = _harmonic(data["harmonic"], len(loads)) if "harmonic" in data else None
     damping = _damping(data["damping"]) if "damping" in data else None
+    if damping is not None and analysis == "dynamic":
+        raise SceneError("damping", "Rayleigh damping is used by harmonic analyses only: a "
+                         "dynamic run would ignore it (its only damping is rho_inf's)",
+                         "no [damping] in a dynamic scene, or analysis = 'harmonic'")
     if analysis in LINEARISED:
         if material.density is None:
             raise SceneError("material.density", f"missing: analysis = {analysis!r} needs "
