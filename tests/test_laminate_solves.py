@@ -365,3 +365,18 @@ def test_mfc_p1_d33_ply_strains_along_its_fibres():
                                               rel=1e-6)
     assert probes["a"]["ux"] == pytest.approx((math.sqrt(1 + 2 * d31 * field) - 1) * length,
                                               rel=1e-6)
+
+
+def test_bimorph_first_mode_is_euler_bernoullis():
+    """A layered section through the modal analysis: the bimorph cantilever (ν = 0, its
+    layers' potentials held by the voltage loads) has its first bending mode at
+    Euler–Bernoulli's λ1²/(2π) √(EI/(ρA)) / L² = 17.1232 Hz (λ1 = 1.8751040687), with the
+    stack's mass per area Σ ρ_k h_k and D = E H³/12."""
+    from piezoancf.solvers.modal import solve_modal
+
+    scene = load_scene_file("bimorph-actuator", ["analysis=modal", "modal.modes=1",
+                                                 "modal.circuit=short"])
+    result = solve_modal(Problem(scene))
+    lam, young, total, rho, length = 1.8751040687, 2e9, 1e-3, 1780.0, 0.1
+    beam = lam**2 / (2 * math.pi) * math.sqrt(young * total**2 / (12 * rho)) / length**2
+    assert result.frequencies["short"][0] == pytest.approx(beam, rel=2e-4)
