@@ -91,6 +91,11 @@ def run_report(summary: dict[str, Any], out: Path) -> str:
         for name, values in probes.items():
             shown = {q: (v[-1] if isinstance(v, list) else v) for q, v in values.items()}
             lines.append(f"  {name}: " + ", ".join(f"{q} = {v:.6g}" for q, v in shown.items()))
+    terminals = summary.get("terminals", {})
+    if terminals:
+        lines.append("terminals:")
+        for name, values in terminals.items():
+            lines.append(f"  {name}: V = {values['V']:.6g} V, Q = {values['Q']:.6g} C")
     lines.append(f"results: {out}/ (summary.json; piezoancf run --json prints it)")
     return "\n".join(lines)
 
@@ -147,6 +152,7 @@ def cmd_explain(args: argparse.Namespace) -> int:
         mark = "+" if effect in plan.effects else "-"
         print(f"  {mark} {effect:<16} {plan.reasons[effect]}")
     _explain_supports(problem)
+    _explain_wiring(problem)
     if scene.analysis in ("modal", "harmonic"):
         for line in _explain_linearised(problem):
             print(line)
@@ -253,6 +259,24 @@ def _explain_supports(problem) -> None:
               "; ".join(f"{names} on {count} node(s)" for names, count in patterns.items()) +
               (f"; and {', '.join(layers)} (with its derivative along a held line)"
                if layers else ""))
+
+
+def _explain_wiring(problem) -> None:
+    """Each conductor: its electrodes, what holds it, and the layers it ties."""
+    wiring = problem.wiring
+    if wiring is None:
+        return
+    for c in wiring.conductors:
+        element = problem.scene.circuits[c.circuit] if c.circuit is not None else None
+        held = ("floating (zero net charge)" if element is None else
+                "grounded (0 V)" if element.kind == "ground" else
+                f"a voltage source, {element.value:g} V against ground")
+        unknown = "its potential an unknown" if element is None else "its potential prescribed"
+        print(f"conductor {c.name} (electrodes {', '.join(c.electrodes)}): {held}, {unknown}")
+    for tie in wiring.ties:
+        between = " − ".join(n.partition(":")[2] for n, _ in tie.terms) or "0 (one conductor)"
+        print(f"  tied: {tie.coordinates.size} potential-difference coordinates = {between}, "
+              "their slopes held at 0")
 
 
 def _predicted_cost(problem, kernels) -> float | None:

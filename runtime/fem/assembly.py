@@ -143,8 +143,24 @@ class Problem:
         self.electric = self.plan.electric
         #: the potential fields, bottom to top: "electric", or one per piezoelectric layer
         self.elec_fields = self.section.fields if self.electric else ()
+        #: the conductors of the scene's electrodes (None without [[electrode]]): one global
+        #: unknown each, the layers' potentials between them tied (electrodes.py)
+        self.wiring = None
+        if scene.electrodes and self.electric:
+            from .electrodes import conductors
+
+            self.wiring = conductors(scene, mesh)
+            globals_ = (*globals_, *self.wiring.globals_(self.elec_fields[0]))
         self.dofs = DofMap(mesh.n_nodes, mesh.elements, ("mechanical", *self.elec_fields),
                            globals_)
+        self.global_sources: dict[str, str] = {}
+        if self.wiring is not None:
+            from .electrodes import wire
+
+            self.wiring = wire(scene, mesh, self.dofs, self.section, self.wiring)
+            ties = (*ties, *self.wiring.ties)
+            prescribed_globals = {**(self.wiring.prescribed or {}), **(prescribed_globals or {})}
+            self.global_sources = dict(self.wiring.sources or {})
         self.ndpn = self.dofs.per_node
         # before any big array: the element unknowns are the nodes' per-node coordinates
         check_memory(mesh.n_elements, catalog.NODES_PER_ELEMENT * self.ndpn)
@@ -289,7 +305,8 @@ class Problem:
         and which free unknowns are potentials and which slopes (for Newton's per-field
         test)."""
         c = self.constraints = Constraints(self.scene, self.mesh, self.dofs, self.plan.in_plane,
-                                           self.reference_state(), ties, prescribed_globals)
+                                           self.reference_state(), ties, prescribed_globals,
+                                           self.global_sources)
         self.fixed, self.free, self.full_to_free = c.fixed, c.free, c.full_to_free
         self.voltage_dofs = c.voltage_dofs
         self.joint_dofs, self.joint_targets, self.n_mult = c.joint_dofs, c.joint_targets, c.n_mult
@@ -532,6 +549,9 @@ class Problem:
             else:
                 base = 1.0
             scales[i] = factor * base
+        for j, element in enumerate(self.scene.circuits):  # voltage sources: like loads
+            if element.value is not None:
+                scales[f"circuit.{j}"] = factor * element.value
         return scales
 
     def element_arrays(self, x: np.ndarray, want_k: bool = True,
@@ -658,6 +678,18 @@ class Problem:
                 jac.sort_indices()
         self._last_full_force = full
         return r, jac
+
+    def terminals(self, x: np.ndarray, scales: dict | None = None) -> dict[str, dict[str, float]]:
+        """Each conductor's potential V and charge Q = −∂Π/∂P at the state ``x`` (by its
+        first electrode's name; {} without electrodes). Evaluates the residual there."""
+        if self.wiring is None:
+            return {}
+        from .electrodes import terminals
+
+        self.residual_and_jacobian(x, np.zeros(self.n_mult),
+                                   scales if scales is not None else self.load_scales(1.0),
+                                   want_k=False)
+        return terminals(self.scene, self.wiring, x, self.dofs, self.global_forces())
 
     def reactions(self) -> np.ndarray:
         """Generalized forces at the fixed coordinates from the last residual evaluation."""

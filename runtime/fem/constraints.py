@@ -49,7 +49,10 @@ class Constraints:
 
     def __init__(self, scene: Scene, mesh: PlateMesh, dofs: DofMap, in_plane: bool,
                  reference: np.ndarray, ties: tuple[Tie, ...] = (),
-                 prescribed_globals: dict[str, float] | None = None) -> None:
+                 prescribed_globals: dict[str, float] | None = None,
+                 global_sources: dict[str, str] | None = None) -> None:
+        """``global_sources``: global unknowns prescribed by a source, global name -> the
+        key of its current value in the load scales (e.g. "circuit.1")."""
         self.scene, self.mesh, self.dofs = scene, mesh, dofs
         self.fixed = self._supports(in_plane)
         #: per voltage load: its index, the φ it prescribes and their slopes (held at 0)
@@ -57,7 +60,9 @@ class Constraints:
         self._check_electrodes()
         #: prescribed global unknowns (full index -> value), e.g. a grounded conductor
         self.global_values = {dofs.global_dof(n): v for n, v in (prescribed_globals or {}).items()}
+        self.global_sources = {dofs.global_dof(n): k for n, k in (global_sources or {}).items()}
         self.fixed[list(self.global_values)] = True
+        self.fixed[list(self.global_sources)] = True
         self.dependent, self._tie_matrix = self._ties(ties)
         self.free = np.flatnonzero(~self.fixed & ~self.is_dependent)
         self.full_to_free = np.full(dofs.size, -1)
@@ -80,6 +85,8 @@ class Constraints:
             x[slopes] = 0.0
         for dof, value in self.global_values.items():
             x[dof] = value
+        for dof, key in self.global_sources.items():
+            x[dof] = scales.get(key, 0.0)
         if self.has_ties:
             x[self.dependent] = self._tie_matrix @ x
         return x

@@ -175,6 +175,8 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
         raise
     x = result.steps[-1].x
     summary["probes"] = problem.probe_values(x)
+    if problem.wiring is not None:  # per conductor: V, Q (FORMULATION §14)
+        summary["terminals"] = problem.terminals(x)
     summary["solver"] = {"newton_iterations": result.newton_iterations,
                          "load_steps": len(result.steps), "step_cuts": result.cuts,
                          "converged": True,

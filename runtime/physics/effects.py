@@ -100,6 +100,7 @@ def _electric_reasons(scene: Scene) -> list[str]:
             if bc.holds_any_potential]
     why += [f"probe {p.name} reports the potential" for p in scene.probes
             if any(q.startswith("phi") for q in p.quantities)]
+    why += [f"electrode {e.name}" for e in scene.electrodes]
     if not why:
         # kept although nothing electric is asked for: dropping it would change the answer
         why.append("the material is piezoelectric and the plate is open-circuit: "

@@ -493,6 +493,24 @@ class Model:
         self._commit({}, append=("layer", item))
         self._plate = PlateHandle(self._validate(self._data).plate)
 
+    def add_electrode(self, name: str, faces: Sequence[int],
+                      region: SelectionLike | None = None) -> None:
+        """An electrode on ``faces`` of the stack (0 = its bottom … N = its top; a plate of
+        one material: 0 and 1) over ``region`` (default the whole face). Touching
+        electrodes are one conductor; one with no circuit element floats."""
+        item: dict[str, Any] = {"name": name, "faces": [int(f) for f in faces]}
+        if region is not None:
+            item["region"] = _selection_dict(region, "electrode.region")
+        self._commit({}, append=("electrode", item))
+
+    def add_circuit(self, kind: str, between: Sequence[str], value: float | None = None) -> None:
+        """A circuit element between an electrode and ground: ``"ground"`` or a
+        ``"voltage"`` source of ``value`` volts (static runs grow it over the load steps)."""
+        item: dict[str, Any] = {"kind": kind, "between": list(between)}
+        if value is not None:
+            item["value"] = _scene_value(value)
+        self._commit({}, append=("circuit", item))
+
     def fix(self, selection: SelectionLike, components: str | Sequence[str]) -> None:
         """Fix components (``["ux", "uz"]``, or a preset ``"clamp"``/``"pin"``/``"all"``/``"ground"``)."""
         fix: Any = components if isinstance(components, str) else list(components)

@@ -119,8 +119,14 @@ DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 TOP_KEYS = (
     "name", "description", "analysis", "effects", "material", "plate", "layer",
     "bc", "joint", "load", "probe", "static", "dynamic", "output",
-    "modal", "harmonic", "damping",
+    "modal", "harmonic", "damping", "electrode", "circuit",
 )
+ELECTRODE_KEYS = ("name", "faces", "region")
+CIRCUIT_KEYS = ("kind", "between", "value")
+#: the circuit elements modelled: a ground and a constant voltage source against ground
+CIRCUIT_KINDS = ("ground", "voltage")
+#: circuit elements of FORMULATION §14 not modelled yet (refused with a message)
+CIRCUIT_PLANNED = ("resistor", "capacitor")
 PLATE_KEYS = ("length", "width", "thickness", "mesh", "quadrature", "origin", "reference")
 MATERIAL_KEYS = (
     "name", "young", "poisson", "density", "d31", "d32", "d33", "rel_permittivity",
@@ -210,6 +216,22 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
     "layer[].poling": ("string", "", "a piezoelectric layer's poling direction"),
     "layer[].angle": ("number", "deg", "an orthotropic ply's fibre angle from x, "
                       "counter-clockwise"),
+    "electrode": ("array of tables", "", "electrodes on faces of the stack; touching ones are "
+                  "one conductor with one potential"),
+    "electrode[].name": ("string", "", "the electrode's name (unique; a terminal's name in "
+                         "summary.json)"),
+    "electrode[].faces": ("array of integers", "", "the faces it covers: 0 = the bottom of the "
+                          "stack … N = its top (a plate of one [material]: 0 and 1); a "
+                          "conductive layer's two faces make one electrode"),
+    "electrode[].region": ("\"all\" or selection", "", "where it covers the faces (elements "
+                           "whose centre lies inside)"),
+    "circuit": ("array of tables", "", "what holds each conductor's potential; an electrode "
+                "with no element floats (zero net charge)"),
+    "circuit[].kind": ("string", "", "the circuit element"),
+    "circuit[].between": ("array of strings", "", "one electrode, or an electrode and "
+                          "\"ground\""),
+    "circuit[].value": ("number", "V", "a voltage source's potential against ground (static "
+                        "runs grow it over the load steps)"),
     "load[].layer": ("string", "", "the piezoelectric layer the charge or the electrodes "
                      "act on (needed when the stack has more than one)"),
     "bc[].at": ("selection", "", "the nodes held"),
@@ -319,6 +341,8 @@ CHOICE_DOCS: dict[str, dict[str, str]] = {
                          "uz": "displacement along z",
                          "phi": "potential difference top − bottom, V (of the only "
                                 "piezoelectric layer; a stack's layers: phi:<layer>)"},
+    "circuit.kind": {"ground": "the conductor at 0 V",
+                     "voltage": "the conductor at value V against ground"},
     "layer.poling": {"up": "poled along +n (the reference normal)",
                      "down": "poled along −n"},
     "plate.reference": {"mid": "the middle of the stack (default)",
@@ -468,6 +492,26 @@ class Load:
 
 
 @dataclass(frozen=True)
+class Electrode:
+    """An electrode on ``faces`` of the stack (0 = bottom … N = top) over ``region``
+    (None: the whole face); touching electrodes are one conductor."""
+
+    name: str
+    faces: tuple[int, ...]
+    region: Selection | None = None
+
+
+@dataclass(frozen=True)
+class Circuit:
+    """A circuit element ``between`` an electrode and ground: ``ground`` (P = 0) or a
+    ``voltage`` source (P = value, V)."""
+
+    kind: str
+    between: tuple[str, ...]
+    value: float | None = None
+
+
+@dataclass(frozen=True)
 class Probe:
     """A named point ``at = (x, y)`` (reference coordinates) and what to report there."""
 
@@ -559,6 +603,8 @@ class Scene:
     modal: ModalSettings | None = None
     harmonic: HarmonicSettings | None = None
     damping: DampingSettings | None = None
+    electrodes: tuple[Electrode, ...] = ()
+    circuits: tuple[Circuit, ...] = ()
     source: str = field(default="<dict>", compare=False)
 
     @property
@@ -1110,6 +1156,71 @@ def _load(value: dict[str, Any], key: str, plate: Plate, body: _Body,
     return Load(**kw)
 
 
+def _electrodes(value: Any, plate: Plate, body: _Body) -> tuple[Electrode, ...]:
+    out: list[Electrode] = []
+    seen: dict[str, int] = {}
+    for i, table in enumerate(_array_of_tables(value, "electrode")):
+        key = _join("electrode", i)
+        _check_keys(table, ELECTRODE_KEYS, key)
+        if not body.potentials:
+            raise SceneError("electrode", f"electrodes need a piezoelectric layer; "
+                             f"{body.what} has none", "no [[electrode]], or a piezoelectric "
+                             "material or layer")
+        name = _str(_require(table, "name", key, "a non-empty string"), f"{key}.name")
+        if not name.strip() or name == "ground":
+            raise SceneError(f"{key}.name", f"{name!r} cannot name an electrode",
+                             "a non-empty string other than \"ground\"")
+        if name in seen:
+            raise SceneError(f"{key}.name", f"duplicate electrode name {name!r} (also "
+                             f"electrode.{seen[name]}.name)", "unique electrode names")
+        seen[name] = i
+        allowed = "a non-empty list of face numbers (0 = the bottom of the stack)"
+        raw = _require(table, "faces", key, allowed)
+        if not isinstance(raw, (list, tuple)) or not raw:
+            raise SceneError(f"{key}.faces", f"expected {allowed}, got {_describe(raw)}",
+                             allowed)
+        faces = tuple(_int(f, f"{key}.faces", 0) for f in raw)
+        if len(set(faces)) != len(faces):
+            raise SceneError(f"{key}.faces", f"a face listed twice in {_show(raw)}", allowed)
+        region = _region(table["region"], f"{key}.region", plate) if "region" in table \
+            else None
+        out.append(Electrode(name=name, faces=faces, region=region))
+    return tuple(out)
+
+
+def _circuits(value: Any, electrodes: tuple[Electrode, ...], analysis: str
+              ) -> tuple[Circuit, ...]:
+    out: list[Circuit] = []
+    tables = _array_of_tables(value, "circuit")
+    if tables and not electrodes:
+        raise SceneError("circuit", "circuit elements connect electrodes; the scene has no "
+                         "[[electrode]]", "[[electrode]] tables first")
+    for i, table in enumerate(tables):
+        key = _join("circuit", i)
+        _check_keys(table, CIRCUIT_KEYS, key)
+        raw_kind = _require(table, "kind", key, ", ".join(CIRCUIT_KINDS))
+        if raw_kind in CIRCUIT_PLANNED:
+            raise SceneError(f"{key}.kind", f"a {raw_kind} is not modelled yet (circuits "
+                             "with current need the charge equations in time)",
+                             ", ".join(CIRCUIT_KINDS) + "; an electrode with no element "
+                             "floats (open circuit)")
+        kind = _choice(raw_kind, f"{key}.kind", CIRCUIT_KINDS, "circuit element")
+        allowed = "[electrode] or [electrode, \"ground\"]"
+        raw = _require(table, "between", key, allowed)
+        if not isinstance(raw, (list, tuple)) or not 1 <= len(raw) <= 2 or \
+                not all(isinstance(n, str) for n in raw):
+            raise SceneError(f"{key}.between", f"expected {allowed}, got {_describe(raw)}",
+                             allowed)
+        value: float | None = None
+        if kind == "voltage":
+            value = _float(_require(table, "value", key, "a number (V)"), f"{key}.value",
+                           "a number (V)")
+        elif "value" in table:
+            raise SceneError(f"{key}.value", "a ground has no value", "no value key")
+        out.append(Circuit(kind=kind, between=tuple(raw), value=value))
+    return tuple(out)
+
+
 def _probe(value: dict[str, Any], key: str, plate: Plate, body: _Body) -> Probe:
     _check_keys(value, PROBE_KEYS, key)
     name = _str(_require(value, "name", key, "a non-empty string"), f"{key}.name",
@@ -1339,6 +1450,8 @@ def load_scene_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
                   for i, t in enumerate(_array_of_tables(data.get("load", []), "load")))
     probes = tuple(_probe(t, _join("probe", i), plate, body)
                    for i, t in enumerate(_array_of_tables(data.get("probe", []), "probe")))
+    electrodes = _electrodes(data.get("electrode", []), plate, body)
+    circuits = _circuits(data.get("circuit", []), electrodes, analysis)
     seen: dict[str, int] = {}
     for i, probe in enumerate(probes):
         if probe.name in seen:
@@ -1377,7 +1490,8 @@ def load_scene_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
     return Scene(name=name, description=description, analysis=analysis, effects=effects,
                  material=material, plate=plate, layers=layers, bcs=bcs, joints=joints,
                  loads=loads, probes=probes, static=static, dynamic=dynamic, output=output,
-                 modal=modal, harmonic=harmonic, damping=damping, source=source)
+                 modal=modal, harmonic=harmonic, damping=damping, electrodes=electrodes,
+                 circuits=circuits, source=source)
 
 
 def packaged_scenes() -> dict[str, Path]:
@@ -1588,6 +1702,14 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
                     item[name] = _plain(v)
             loads.append(item)
         out["load"] = loads
+    if scene.electrodes:
+        out["electrode"] = [{"name": e.name, "faces": list(e.faces),
+                             **({"region": _selection_out(e.region)} if e.region else {})}
+                            for e in scene.electrodes]
+    if scene.circuits:
+        out["circuit"] = [{"kind": c.kind, "between": list(c.between),
+                           **({"value": c.value} if c.value is not None else {})}
+                          for c in scene.circuits]
     if scene.probes:
         out["probe"] = [
             {"name": pr.name, "at": {"x": pr.at[0], "y": pr.at[1]},

@@ -1,0 +1,238 @@
+"""Electrodes, conductors and the circuit elements that hold them (FORMULATION §14).
+
+An ``[[electrode]]`` covers a region of one or more faces of the stack (faces 0 = the
+bottom of the stack … N = its top; a plate of one ``[material]`` has faces 0 and 1). Every
+electrode is a conductor with one potential P, a global unknown; electrodes that touch
+(share a node on a face) are one conductor. Where both faces of a piezoelectric layer k are
+covered, its potential difference is the conductors' difference, ``φ_k = P_top − P_bottom``
+with ``φ_k,x = φ_k,y = 0``: a master–slave tie (``constraints.Tie``), eliminated, not
+penalised. Where a face is bare the layer's potential stays the paper's field.
+
+A conductor is held by a ``[[circuit]]`` element (``ground``: P = 0; ``voltage``: P = V
+against ground) or floats: a free unknown whose charge ``Q = −∂Π/∂P`` is zero at
+equilibrium. The charge of a held conductor is its reaction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SceneError
+from ..physics.section import Section
+from ..scene.schema import Scene
+from .constraints import Tie
+from .dofs import DofMap, field_components
+from .mesh import PlateMesh
+
+#: the name of the ground in a circuit's ``between``
+GROUND = "ground"
+
+
+@dataclass(frozen=True)
+class Conductor:
+    """Touching electrodes: one potential, the global unknown ``name`` (its first
+    electrode's name), held by circuit element ``circuit`` (None: floating)."""
+
+    name: str
+    electrodes: tuple[str, ...]
+    circuit: int | None = None
+
+    @property
+    def unknown(self) -> str:
+        return f"P:{self.name}"
+
+
+@dataclass(frozen=True)
+class Wiring:
+    """A scene's conductors and what they add to the Problem: global unknowns, ties,
+    prescribed values and the scale key of each source."""
+
+    conductors: tuple[Conductor, ...]
+    cover: dict[int, np.ndarray]  # face -> (n_nodes,) conductor index covering it, or -1
+    ties: tuple[Tie, ...] = ()
+    prescribed: dict[str, float] | None = None  # global name -> value (ground: 0)
+    sources: dict[str, str] | None = None  # global name -> its load-scale key ("circuit.j")
+
+    def globals_(self, field: str) -> tuple[tuple[str, str], ...]:
+        return tuple((c.unknown, field) for c in self.conductors)
+
+
+def _faces(scene: Scene) -> int:
+    """The number of faces of the plate's stack: layers + 1."""
+    return (len(scene.layers) or 1) + 1
+
+
+def conductors(scene: Scene, mesh: PlateMesh) -> Wiring:
+    """The conductors of the scene's electrodes (touching electrodes joined) and which
+    conductor covers each node of each face."""
+    n_faces = _faces(scene)
+    names = [e.name for e in scene.electrodes]
+    parent = list(range(len(names)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    covered: dict[int, np.ndarray] = {f: np.full(mesh.n_nodes, -1) for f in range(n_faces)}
+    for i, electrode in enumerate(scene.electrodes):
+        elements = mesh.select_elements(electrode.region, f"electrode.{i}.region")
+        if elements.size == 0:
+            raise SceneError(f"electrode.{i}.region", f"electrode {electrode.name!r} covers no "
+                             "element (an element is inside when its centre is)",
+                             "a region containing at least one element's centre")
+        nodes = np.unique(mesh.elements[elements])
+        for face in electrode.faces:
+            if face >= n_faces:
+                raise SceneError(f"electrode.{i}.faces", f"face {face} does not exist: the "
+                                 f"stack has faces 0 (bottom) to {n_faces - 1} (top)",
+                                 f"face numbers 0 … {n_faces - 1}")
+            others = covered[face][nodes]
+            for j in np.unique(others[others >= 0]):  # touching electrodes: one conductor
+                parent[root(int(j))] = root(i)
+            covered[face][nodes] = i
+    groups: dict[int, list[int]] = {}
+    for i in range(len(names)):
+        groups.setdefault(root(i), []).append(i)
+    index = {}
+    result = []
+    for members in sorted(groups.values()):
+        for i in members:
+            index[i] = len(result)
+        result.append(Conductor(names[members[0]], tuple(names[i] for i in members)))
+    cover = {f: np.where(c >= 0, np.array([index.get(int(i), -1) for i in c]), -1)
+             if c.size else c for f, c in covered.items()}
+    return _held(scene, Wiring(tuple(result), cover))
+
+
+def _held(scene: Scene, wiring: Wiring) -> Wiring:
+    """The circuit elements that hold conductors (ground, a voltage against ground)."""
+    by_electrode = {name: k for k, c in enumerate(wiring.conductors) for name in c.electrodes}
+    held: dict[int, int] = {}
+    for j, element in enumerate(scene.circuits):
+        key = f"circuit.{j}"
+        ends = [n for n in element.between if n != GROUND]
+        for name in ends:
+            if name not in by_electrode:
+                raise SceneError(f"{key}.between", f"{name!r} is not an electrode",
+                                 ", ".join(by_electrode) + ", or \"ground\"")
+        if len(ends) != 1:
+            raise SceneError(f"{key}.between", f"{_kind(element.kind)} between two electrodes "
+                             "needs a circuit between conductors, which is not modelled yet: "
+                             "connect one end to ground", "[electrode] or [electrode, \"ground\"]")
+        k = by_electrode[ends[0]]
+        if k in held:
+            raise SceneError(f"{key}.between", f"conductor {wiring.conductors[k].name!r} "
+                             f"(electrodes {', '.join(wiring.conductors[k].electrodes)}) is "
+                             f"already held by circuit.{held[k]}", "one element per conductor")
+        held[k] = j
+    conductors_ = tuple(Conductor(c.name, c.electrodes, held.get(k))
+                        for k, c in enumerate(wiring.conductors))
+    return Wiring(conductors_, wiring.cover)
+
+
+def _kind(kind: str) -> str:
+    return "a voltage source" if kind == "voltage" else f"a {kind}"
+
+
+def wire(scene: Scene, mesh: PlateMesh, dofs: DofMap, section: Section,
+         wiring: Wiring) -> Wiring:
+    """The ties of the layers between covered faces, the conductors' prescribed values and
+    sources, after checking that every conductor's potential is determined."""
+    ties: list[Tie] = []
+    links: list[set[int]] = [set() for _ in wiring.conductors]
+    tied_nodes: dict[str, np.ndarray] = {}
+    for layer in section.piezo:
+        k = layer.index
+        bottom, top = wiring.cover[k], wiring.cover[k + 1]
+        both = (bottom >= 0) & (top >= 0)
+        tied_nodes[layer.name] = np.flatnonzero(both)
+        value, *slopes = field_components(layer.field)
+        for pair in {(int(b), int(t)) for b, t in zip(bottom[both], top[both], strict=True)}:
+            nodes = np.flatnonzero(both & (bottom == pair[0]) & (top == pair[1]))
+            b, t = (wiring.conductors[i] for i in pair)
+            terms = () if pair[0] == pair[1] else ((t.unknown, 1.0), (b.unknown, -1.0))
+            zero = np.concatenate([dofs.dofs(nodes, c) for c in slopes])
+            ties.append(Tie(dofs.dofs(nodes, value), terms, zero))
+            if pair[0] != pair[1]:
+                links[pair[0]].add(pair[1])
+                links[pair[1]].add(pair[0])
+    _check_conflicts(scene, mesh, section, tied_nodes)
+    _check_determined(scene, wiring, links, ties)
+    prescribed: dict[str, float] = {}
+    sources: dict[str, str] = {}
+    for c in wiring.conductors:
+        if c.circuit is None:
+            continue
+        element = scene.circuits[c.circuit]
+        if element.kind == "ground":
+            prescribed[c.unknown] = 0.0
+        else:
+            sources[c.unknown] = f"circuit.{c.circuit}"
+    return Wiring(wiring.conductors, wiring.cover, tuple(ties), prescribed, sources)
+
+
+def _check_conflicts(scene: Scene, mesh: PlateMesh, section: Section,
+                     tied_nodes: dict[str, np.ndarray]) -> None:
+    """A layer's potential on an electroded node is the conductors': a voltage load or a
+    grounding [[bc]] on the same layer and node would prescribe it twice."""
+    only = section.piezo[0].name if len(section.piezo) == 1 else None
+    for i, load in enumerate(scene.loads):
+        if load.kind != "voltage":
+            continue
+        layer = load.layer if load.layer is not None else only
+        nodes = np.unique(mesh.elements[mesh.select_elements(load.region, f"load.{i}.region")])
+        if layer is not None and np.intersect1d(nodes, tied_nodes.get(layer, [])).size:
+            raise SceneError(f"load.{i}.region", "the voltage load prescribes the potential "
+                             "difference where electrodes cover both faces of the layer",
+                             "electrodes with a [[circuit]] voltage source, or a voltage "
+                             "load where the layer has no electrodes")
+    for i, bc in enumerate(scene.bcs):
+        nodes = mesh.select_nodes(bc.at, f"bc.{i}.at")
+        for layer in section.piezo:
+            if bc.holds_potential(layer.name) and \
+                    np.intersect1d(nodes, tied_nodes.get(layer.name, [])).size:
+                raise SceneError(f"bc.{i}.fix", "the support holds a potential difference "
+                                 "that electrodes set (both faces of the layer covered there)",
+                                 "ground the electrode with a [[circuit]] kind = \"ground\"")
+
+
+def _check_determined(scene: Scene, wiring: Wiring, links: list[set[int]],
+                      ties: list[Tie]) -> None:
+    """Each conductor's potential must enter a layer, and each group of conductors joined
+    through layers must have one held: else a potential (or their common level, which no
+    layer feels) has no equation."""
+    key = {c.name: f"electrode.{[e.name for e in scene.electrodes].index(c.name)}"
+           for c in wiring.conductors}
+    for k, c in enumerate(wiring.conductors):
+        if not links[k] and c.circuit is None:
+            raise SceneError(key[c.name], f"electrode {c.name!r} floats and no piezoelectric "
+                             "layer lies between it and another electrode: its potential "
+                             "enters no equation", "an electrode on the layer's other face, "
+                             "or a [[circuit]] that holds it")
+    seen: set[int] = set()
+    for start in range(len(wiring.conductors)):
+        if start in seen:
+            continue
+        group, todo = {start}, [start]
+        while todo:
+            for j in links[todo.pop()] - group:
+                group.add(j)
+                todo.append(j)
+        seen |= group
+        if all(wiring.conductors[j].circuit is None for j in group):
+            names = ", ".join(wiring.conductors[j].name for j in sorted(group))
+            raise SceneError("circuit", f"the conductors {names} all float: their common "
+                             "potential has no equation (a layer feels only differences)",
+                             f"a [[circuit]] kind = \"ground\" between [\"{wiring.conductors[start].name}\"]")
+
+
+def terminals(scene: Scene, wiring: Wiring, x: np.ndarray, dofs: DofMap,
+              forces: dict[str, float]) -> dict[str, dict[str, float]]:
+    """Per conductor (by its first electrode's name): its potential V and its charge
+    Q = −∂Π/∂P (the reaction of a held conductor; about 0 for a floating one)."""
+    return {c.name: {"V": float(x[dofs.global_dof(c.unknown)]),
+                     "Q": -float(forces[c.unknown])} for c in wiring.conductors}

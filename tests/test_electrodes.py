@@ -1,0 +1,208 @@
+"""Electrodes, conductors and their circuit elements in statics (FORMULATION §14).
+
+Expected values come from independent routes: the same potentials prescribed by a voltage
+load, the charge of a surface-charge load (Q = ∫ q dA), the closed-form series/parallel
+relations of a bimorph, and Gauss's law for a floating conductor; bad wiring is named.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from piezoancf.errors import SceneError
+from piezoancf.fem.assembly import Problem
+from piezoancf.scene.schema import load_scene_dict
+from piezoancf.solvers.static import solve_static
+
+L, H = 0.1, 1e-3
+BEAM_PVDF = {"young": 2e9, "poisson": 0.0, "density": 1780.0, "d31": 22e-12, "d32": 0.0,
+             "rel_permittivity": 12.0}
+
+
+def patch(**extra) -> dict:
+    """A PVDF patch clamped on x = 0 and pulled on x = L, electrodes on both faces."""
+    data = {"material": "pvdf",
+            "plate": {"length": L, "width": L, "thickness": H, "mesh": [3, 3]},
+            "bc": [{"at": {"x": 0.0}, "fix": "clamp"}],
+            "load": [{"kind": "edge_traction", "at": {"x": L}, "traction": [2.0e4, 0.0, 0.0]}],
+            "electrode": [{"name": "bottom", "faces": [0]}, {"name": "top", "faces": [1]}],
+            "circuit": [{"kind": "ground", "between": ["bottom"]}]}
+    data.update(extra)
+    return data
+
+
+def solve(data: dict):
+    problem = Problem(load_scene_dict(data))
+    result = solve_static(problem)
+    assert result.converged, result.message
+    x = result.steps[-1].x
+    return problem, x, problem.terminals(x)
+
+
+def test_a_voltage_source_equals_the_voltage_load():
+    """Electrodes on both faces, the top one at 1 V against the grounded bottom: the same
+    state as the voltage load of 1 V over the whole plate."""
+    problem, x, terms = solve(patch(circuit=[
+        {"kind": "ground", "between": ["bottom"]},
+        {"kind": "voltage", "between": ["top", "ground"], "value": 1.0}]))
+    direct = Problem(load_scene_dict({**patch(), "electrode": [], "circuit": [],
+                                      "load": patch()["load"] + [{"kind": "voltage",
+                                                                  "value": 1.0}]}))
+    x_direct = solve_static(direct).steps[-1].x
+    n = direct.dofs.nodal_size
+    assert np.max(np.abs(x[:n] - x_direct)) <= 1e-12 * np.max(np.abs(x_direct))
+    assert terms["top"]["V"] == 1.0 and terms["bottom"]["V"] == 0.0
+    assert terms["top"]["Q"] == pytest.approx(-terms["bottom"]["Q"], rel=1e-9)
+
+
+def test_the_charge_of_a_held_electrode_is_the_applied_charge():
+    """FORMULATION §6/§14's sign check: a surface charge q on the bare plate, held by a
+    point clamp (a free patch: example 4.1), induces a uniform potential V; holding the top
+    electrode at that V instead, its charge is Q = q A (and the bottom's −q A)."""
+    q = 1e-4
+    free = {**patch(), "electrode": [], "circuit": [],
+            "bc": [{"at": {"x": 0.0, "y": 0.0}, "fix": "clamp"}],
+            "load": [{"kind": "surface_charge", "value": q}]}
+    p_free = Problem(load_scene_dict(free))
+    x_free = solve_static(p_free).steps[-1].x
+    phi = p_free.dofs.nodal(x_free, "electric")[:, 0]
+    volts = float(np.mean(phi))
+    assert np.ptp(phi) < 1e-9 * abs(volts)  # uniform: holding it changes nothing
+    _, _, terms = solve(patch(load=[], bc=free["bc"], circuit=[
+        {"kind": "ground", "between": ["bottom"]},
+        {"kind": "voltage", "between": ["top"], "value": volts}]))
+    assert terms["top"]["Q"] == pytest.approx(q * L * L, rel=1e-6)
+    assert terms["bottom"]["Q"] == pytest.approx(-q * L * L, rel=1e-6)
+
+
+def test_a_floating_electrode_carries_no_charge():
+    """Open circuit: the top electrode floats; its potential makes its charge zero
+    (Gauss's law over the electrode). Independent route: the charge is linear in the
+    held potential, so two held solves (0 V, 1 V) give the potential of zero charge."""
+    problem, x, terms = solve(patch())
+    assert terms["top"]["V"] != 0.0
+    # the floating potential is between the two Dirichlet answers: zero charge lies on the
+    # line through (V, Q) of two held solves
+    q_at = []
+    for volts in (0.0, 1.0):
+        _, _, held = solve(patch(circuit=[{"kind": "ground", "between": ["bottom"]},
+                                          {"kind": "voltage", "between": ["top"],
+                                           "value": volts}]))
+        q_at.append(held["top"]["Q"])
+    assert abs(terms["top"]["Q"]) < 1e-9 * abs(q_at[1] - q_at[0])
+    v_zero = -q_at[0] / (q_at[1] - q_at[0])
+    assert terms["top"]["V"] == pytest.approx(v_zero, rel=1e-6)
+
+
+def bimorph(parallel: bool, volts: float = 1.0) -> dict:
+    """Electroded bimorph cantilever: series (opposite poling, the shim floating, V between
+    the outer faces) or parallel (same poling, the outer faces grounded together against the
+    shim at V)."""
+    return {
+        "plate": {"length": L, "width": 0.005, "mesh": [8, 2]},
+        "layer": [{"name": "lower", "material": BEAM_PVDF, "thickness": H / 2},
+                  {"name": "upper", "material": BEAM_PVDF, "thickness": H / 2,
+                   "poling": "up" if parallel else "down"}],
+        "bc": [{"at": {"x": 0.0}, "fix": "clamp"}],
+        "electrode": [{"name": "bottom", "faces": [0]}, {"name": "middle", "faces": [1]},
+                      {"name": "top", "faces": [2]}],
+        "circuit": ([{"kind": "ground", "between": ["bottom"]},
+                     {"kind": "ground", "between": ["top"]},
+                     {"kind": "voltage", "between": ["middle"], "value": volts}] if parallel
+                    else [{"kind": "ground", "between": ["bottom"]},
+                          {"kind": "voltage", "between": ["top"], "value": volts}]),
+        "probe": [{"name": "tip", "at": {"x": L, "y": 0.0025}, "quantities": ["uz"]}],
+    }
+
+
+def test_series_and_parallel_wiring_through_electrodes():
+    """Series: the floating middle electrode sits at V/2 with zero charge (equal layers),
+    each layer sees V/2 and the tip is 3 d31 V L²/(2H²). Parallel: each layer sees V, twice
+    the tip, and the middle terminal collects both layers' charge at twice the field: 4 ×
+    the series terminal's charge (FORMULATION §14: C_p differs by 4)."""
+    p_s, x_s, t_s = solve(bimorph(parallel=False))
+    p_p, x_p, t_p = solve(bimorph(parallel=True))
+    tip_s = p_s.probe_values(x_s)["tip"]["uz"]
+    tip_p = p_p.probe_values(x_p)["tip"]["uz"]
+    assert t_s["middle"]["V"] == pytest.approx(0.5, rel=1e-6)
+    assert abs(t_s["middle"]["Q"]) < 1e-9 * abs(t_s["top"]["Q"])
+    assert abs(tip_s) == pytest.approx(3 * 22e-12 * 1.0 * L**2 / (2 * H**2), rel=1e-6)
+    assert tip_p == pytest.approx(2 * tip_s, rel=1e-9)
+    # the blocked-free charge (cantilever, no external force): the terminals' charge ratio
+    assert t_p["middle"]["Q"] == pytest.approx(-4 * t_s["bottom"]["Q"], rel=1e-6)
+
+
+def test_a_shim_electrode_joins_its_two_faces():
+    """faces = [1, 2] on an elastic middle layer: one conductor, one potential."""
+    data = bimorph(parallel=False)
+    data["layer"].insert(1, {"name": "shim", "material": "brass", "thickness": 0.1e-3})
+    data["electrode"] = [{"name": "bottom", "faces": [0]}, {"name": "shim", "faces": [1, 2]},
+                         {"name": "top", "faces": [3]}]
+    problem, x, terms = solve(data)
+    assert set(terms) == {"bottom", "shim", "top"}
+    assert terms["shim"]["V"] == pytest.approx(0.5, rel=1e-6)  # symmetric stack
+
+
+def test_touching_electrodes_are_one_conductor():
+    data = patch(electrode=[{"name": "bottom", "faces": [0]},
+                            {"name": "left", "faces": [1], "region": {"x": [0.0, 0.05]}},
+                            {"name": "right", "faces": [1], "region": {"x": [0.03, 0.1]}}])
+    problem, _, terms = solve(data)
+    assert set(terms) == {"bottom", "left"}  # right touches left: named by the first
+    assert problem.wiring.conductors[1].electrodes == ("left", "right")
+
+
+def _bad(**changes):
+    data = copy.deepcopy(patch())
+    data.update(changes)
+    return data
+
+
+@pytest.mark.parametrize(("data", "key", "words"), [
+    (_bad(electrode=[{"name": "bottom", "faces": [3]}]), "electrode.0.faces", "does not exist"),
+    (_bad(circuit=[{"kind": "ground", "between": ["nope"]}]), "circuit.0.between",
+     "not an electrode"),
+    (_bad(circuit=[]), "circuit", "all float"),
+    (_bad(electrode=[{"name": "bottom", "faces": [0]}], circuit=[]), "electrode.0",
+     "enters no equation"),
+    (_bad(circuit=[{"kind": "resistor", "between": ["top", "ground"], "value": 1e5}]),
+     "circuit.0.kind", "not modelled"),
+    (_bad(circuit=[{"kind": "ground", "between": ["bottom"]},
+                   {"kind": "ground", "between": ["bottom"]}]), "circuit.1.between",
+     "already held"),
+    (_bad(electrode=[{"name": "a", "faces": [0]}, {"name": "a", "faces": [1]}]),
+     "electrode.1.name", "duplicate"),
+    (_bad(material={"young": 2e9, "poisson": 0.3}), "electrode", "need a piezoelectric"),
+    (_bad(load=patch()["load"] + [{"kind": "voltage", "value": 1.0}]), "load.1.region",
+     "electrodes cover both faces"),
+])
+def test_bad_wiring_is_named(data, key, words):
+    with pytest.raises(SceneError) as err:
+        Problem(load_scene_dict(data))
+    assert err.value.key == key
+    assert words in str(err.value)
+
+
+def test_wiring_through_the_python_api_and_the_scene_file_agree():
+    import piezoancf as pz
+
+    data = bimorph(parallel=False)
+    model = pz.Model("wired")
+    plate = model.add_plate(size=(L, 0.005), mesh=(8, 2))
+    for layer in data["layer"]:
+        model.add_layer(layer["material"], layer["thickness"], name=layer["name"],
+                        poling=layer.get("poling"))
+    model.clamp(plate.edge(x=0.0))
+    for electrode in data["electrode"]:
+        model.add_electrode(electrode["name"], electrode["faces"])
+    model.add_circuit("ground", ["bottom"])
+    model.add_circuit("voltage", ["top"], 1.0)
+    scene = load_scene_dict(data)
+    built = model.to_scene()
+    assert (built.electrodes, built.circuits) == (scene.electrodes, scene.circuits)
+    from piezoancf.scene.schema import scene_to_dict
+
+    assert load_scene_dict(scene_to_dict(scene)) == scene
