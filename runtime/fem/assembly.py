@@ -392,6 +392,12 @@ class Problem:
                 # Π contains +W_q = +∫ q φ dA: its gradient enters the residual with + sign
                 dofs = self.layer_dofs[self.load_field(load)][elems]
                 np.add.at(vec, dofs, np.broadcast_to(area, (elems.size, area.size)))
+            elif load.kind == "base_acceleration":
+                # relative coordinates q = q_rel + r u_b: M q̈_rel + f = −M r a_b exactly
+                # (FORMULATION §15), a dead inertial force −ρh a_b per unit value
+                e = np.asarray(load.direction, dtype=float)
+                per_elem = self._mass_per_area() * np.kron(area, e)
+                np.add.at(vec, self.mech_dofs, np.broadcast_to(per_elem, self.mech_dofs.shape))
             elif load.kind == "gravity":
                 g = np.asarray(load.g, dtype=float)
                 per_elem = -self._mass_per_area() * np.kron(area, g)  # V_g = −e_Pᵀ Q_g
@@ -541,7 +547,7 @@ class Problem:
         """Each load's current value: factor × value (statics), or its sine at time t."""
         scales = {}
         for i, load in enumerate(self.scene.loads):
-            if load.kind == "voltage" or load.kind == "surface_charge":
+            if load.kind in ("voltage", "surface_charge", "base_acceleration"):
                 base = load.value if load.amplitude is None else (
                     sine(load, t) if t is not None else 0.0)
             elif load.kind == "edge_moment":

@@ -51,7 +51,7 @@ def _out_of_plane_reasons(scene: Scene) -> list[str]:
     """Ingredients that move the plate out of its plane (and so call for bending)."""
     reasons = []
     for i, load in enumerate(scene.loads):
-        for name in ("traction", "force", "g"):
+        for name in ("traction", "force", "g", "direction"):
             vec = getattr(load, name)
             if vec is not None and vec[2] != 0.0:
                 reasons.append(f"load.{i} ({load.kind}) has an out-of-plane {name}")

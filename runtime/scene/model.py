@@ -49,6 +49,7 @@ if TYPE_CHECKING:
     from ..solvers.modal import ModalResult
 
 __all__ = [
+    "BaseAcceleration",
     "EdgeForce",
     "EdgeMoment",
     "EdgeTraction",
@@ -131,7 +132,7 @@ def load_to_dict(load: Load) -> dict[str, Any]:
         raise SceneError("load", f"expected a load (piezoancf.loads.*), got "
                          f"{type(load).__name__} {load!r}",
                          "loads.SurfaceCharge, EdgeTraction, EdgeForce, PointForce, Gravity, "
-                         "Voltage, EdgeMoment")
+                         "Voltage, EdgeMoment, BaseAcceleration")
     if load.kind not in LOAD_KEYS:
         raise SceneError("load.kind", f"unknown load kind {load.kind!r}", ", ".join(LOAD_KEYS))
     item: dict[str, Any] = {}
@@ -194,6 +195,15 @@ def Voltage(value: float | None = None, amplitude: float | None = None,  # noqa:
                 phase=phase, region=_as_selection(region), steps=steps, layer=layer)
 
 
+def BaseAcceleration(direction: Vec3Like, value: float | None = None,  # noqa: N802
+                     amplitude: float | None = None, frequency: float | None = None,
+                     phase: float = 0.0, steps: int | None = None) -> Load:
+    """The supports accelerate along ``direction``: ``value`` (m/s²), or a sine (dynamics
+    only); results are the motion relative to the supports."""
+    return Load(kind="base_acceleration", direction=_vec(direction), value=value,
+                amplitude=amplitude, frequency=frequency, phase=phase, steps=steps)
+
+
 def EdgeMoment(at: SelectionLike, moment: float, axis: Vec3Like,  # noqa: N802
                steps: int | None = None) -> Load:
     """Conservative bending moment (N·m, total over the edge) about the unit vector ``axis``."""
@@ -211,11 +221,12 @@ class _Loads:
     Gravity = staticmethod(Gravity)
     Voltage = staticmethod(Voltage)
     EdgeMoment = staticmethod(EdgeMoment)
+    BaseAcceleration = staticmethod(BaseAcceleration)
     Load = Load
 
     def __repr__(self) -> str:
         return "<piezoancf.loads: SurfaceCharge, EdgeTraction, EdgeForce, PointForce, " \
-            "Gravity, Voltage, EdgeMoment>"
+            "Gravity, Voltage, EdgeMoment, BaseAcceleration>"
 
 
 #: The load constructors: ``loads.SurfaceCharge(0.01)``, ``loads.EdgeForce(edge, f)``, ...

@@ -111,6 +111,8 @@ LOAD_KEYS: dict[str, tuple[str, ...]] = {
     "voltage": ("kind", "value", "amplitude", "frequency", "phase", "region", "layer",
                 "steps"),
     "edge_moment": ("kind", "at", "moment", "axis", "steps"),
+    "base_acceleration": ("kind", "direction", "value", "amplitude", "frequency", "phase",
+                          "steps"),
 }
 ELECTRIC_LOADS = ("surface_charge", "voltage")
 EDGE_LOADS = ("edge_traction", "edge_force", "edge_moment")
@@ -242,9 +244,11 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
     "joint[].position": ("array of 3 numbers", "m", "where the node is held"),
     "load[].kind": ("string", "", "the kind of load; the keys each kind takes are in "
                     "the table above"),
-    "load[].value": ("number", "C/m^2 or V", "a constant surface charge density or voltage "
-                     "(exactly one of value and amplitude)"),
-    "load[].amplitude": ("number", "C/m^2 or V", "amplitude of a sine in time (dynamic "
+    "load[].value": ("number", "C/m^2, V or m/s^2", "a constant surface charge density, "
+                     "voltage or base acceleration (exactly one of value and amplitude)"),
+    "load[].direction": ("array of 3 numbers", "", "the base's direction of motion "
+                         "(normalised)"),
+    "load[].amplitude": ("number", "C/m^2, V or m/s^2", "amplitude of a sine in time (dynamic "
                          "analyses only)"),
     "load[].frequency": ("number", "Hz", "frequency of the sine (with amplitude)"),
     "load[].phase": ("number", "rad", "phase of the sine"),
@@ -335,6 +339,8 @@ CHOICE_DOCS: dict[str, dict[str, str]] = {
         "gravity": "body force ρ g over the plate",
         "voltage": "electrodes on top and bottom over the region, held at a potential "
                    "difference",
+        "base_acceleration": "the supports accelerate along direction; the results are the "
+                             "motion relative to them",
         "edge_moment": "a conservative bending moment on an edge (follows the edge's "
                        "rotation, exact past half a turn)"},
     "probe.quantities": {"ux": "displacement along x", "uy": "displacement along y",
@@ -481,6 +487,7 @@ class Load:
     moment: float | None = None
     axis: Vec3 | None = None
     layer: str | None = None  # an electric load's piezoelectric layer (stacks)
+    direction: Vec3 | None = None  # a base acceleration's (unit) direction
 
     @property
     def is_electric(self) -> bool:
@@ -1097,26 +1104,7 @@ def _load(value: dict[str, Any], key: str, plate: Plate, body: _Body,
                              f"{body.what} has no d31, d32, rel_permittivity",
                              "mechanical loads only, or a piezoelectric material")
         kw["layer"] = body.layer(value.get("layer"), f"{key}.layer", kind)
-        one_of = f"exactly one of value ({unit}) or amplitude (+ frequency, phase)"
-        if ("value" in value) == ("amplitude" in value):
-            bad = "both value and amplitude given" if "value" in value else "missing"
-            raise SceneError(f"{key}.value", f"{bad} for {_a(kind)} load", one_of)
-        if "value" in value:
-            kw["value"] = _float(value["value"], f"{key}.value", f"a number ({unit})")
-            for name in ("frequency", "phase"):
-                if name in value:
-                    raise SceneError(f"{key}.{name}", f"{name} without amplitude",
-                                     "frequency and phase only with amplitude")
-        else:
-            kw["amplitude"] = _float(value["amplitude"], f"{key}.amplitude",
-                                     f"a number ({unit})")
-            kw["frequency"] = _positive(get("frequency", "a number > 0 Hz, with amplitude"),
-                                        f"{key}.frequency", "Hz")
-            kw["phase"] = _float(value.get("phase", 0.0), f"{key}.phase", "a number (rad)")
-            if analysis != "dynamic":
-                raise SceneError(f"{key}.amplitude", f"a time-varying {kind} load needs "
-                                 f"analysis = 'dynamic' (analysis is {analysis!r})",
-                                 f"value = ... for a static {kind} load")
+        _value_or_sine(value, key, kind, unit, analysis, kw)
         if "region" in value:
             kw["region"] = _region(value["region"], f"{key}.region", plate)
     elif kind in EDGE_LOADS:
@@ -1148,6 +1136,17 @@ def _load(value: dict[str, Any], key: str, plate: Plate, body: _Body,
             raise SceneError(f"{key}.at", f"a point_force load needs one node, got "
                              f"{_show(raw_at)}", "{ x = number, y = number }")
         kw["force"] = _vec3(get("force", "[fx, fy, fz] N"), f"{key}.force", "[fx, fy, fz] N")
+    elif kind == "base_acceleration":
+        allowed = "a nonzero vector [dx, dy, dz]"
+        direction = _vec3(get("direction", allowed), f"{key}.direction", allowed)
+        norm = math.sqrt(sum(c * c for c in direction))
+        if norm == 0.0:
+            raise SceneError(f"{key}.direction", "the direction is zero", allowed)
+        kw["direction"] = (direction[0] / norm, direction[1] / norm, direction[2] / norm)
+        _value_or_sine(value, key, kind, "m/s^2", analysis, kw)
+        if not body.has_density:
+            raise SceneError(body.density_key, f"missing: the base acceleration ({key}) "
+                             "needs the density of every material", "density > 0 kg/m^3")
     else:  # gravity
         kw["g"] = _vec3(value.get("g", DEFAULT_GRAVITY), f"{key}.g", "[gx, gy, gz] m/s^2")
         if not body.has_density:
@@ -1219,6 +1218,32 @@ def _circuits(value: Any, electrodes: tuple[Electrode, ...], analysis: str
             raise SceneError(f"{key}.value", "a ground has no value", "no value key")
         out.append(Circuit(kind=kind, between=tuple(raw), value=value))
     return tuple(out)
+
+
+def _value_or_sine(value: dict[str, Any], key: str, kind: str, unit: str, analysis: str,
+                   kw: dict[str, Any]) -> None:
+    """A load's constant ``value`` or its sine ``amplitude``, ``frequency``, ``phase``
+    (dynamic analyses only), into ``kw``."""
+    one_of = f"exactly one of value ({unit}) or amplitude (+ frequency, phase)"
+    if ("value" in value) == ("amplitude" in value):
+        bad = "both value and amplitude given" if "value" in value else "missing"
+        raise SceneError(f"{key}.value", f"{bad} for {_a(kind)} load", one_of)
+    if "value" in value:
+        kw["value"] = _float(value["value"], f"{key}.value", f"a number ({unit})")
+        for name in ("frequency", "phase"):
+            if name in value:
+                raise SceneError(f"{key}.{name}", f"{name} without amplitude",
+                                 "frequency and phase only with amplitude")
+        return
+    kw["amplitude"] = _float(value["amplitude"], f"{key}.amplitude", f"a number ({unit})")
+    kw["frequency"] = _positive(_require(value, "frequency", key,
+                                         "a number > 0 Hz, with amplitude"),
+                                f"{key}.frequency", "Hz")
+    kw["phase"] = _float(value.get("phase", 0.0), f"{key}.phase", "a number (rad)")
+    if analysis != "dynamic":
+        raise SceneError(f"{key}.amplitude", f"a time-varying {kind} load needs "
+                         f"analysis = 'dynamic' (analysis is {analysis!r})",
+                         f"value = ... for a static {kind} load")
 
 
 def _probe(value: dict[str, Any], key: str, plate: Plate, body: _Body) -> Probe:
