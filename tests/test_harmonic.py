@@ -145,9 +145,7 @@ def test_harmonic_scene_keys():
            ({"harmonic": {"frequencies": [1.0], "excite": [3]}}, "harmonic.excite"),
            ({"harmonic": {"frequencies": [1.0], "about": "static"}}, "harmonic.excite"),
            ({"harmonic": {"frequencies": [1.0]}, "damping": {"beta": -1.0}}, "damping.beta"),
-           ({}, "harmonic"),
-           ({"analysis": "dynamic", "dynamic": {"t_end": 1.0, "dt": 0.1},
-             "damping": {"beta": 1e-4}}, "damping")]
+           ({}, "harmonic")]
     for extra, key in bad:
         data = {**strip("harmonic"), **extra}
         with pytest.raises(SceneError) as info:

@@ -309,7 +309,8 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
 #: One line per allowed value of the keys with a fixed set of choices.
 CHOICE_DOCS: dict[str, dict[str, str]] = {
     "analysis": {"static": "equilibrium under the loads, in load increments",
-                 "dynamic": "motion from rest in the reference state, generalized-α",
+                 "dynamic": "motion from rest in the reference state, generalized-α "
+                            "(Rayleigh damping with [damping])",
                  "modal": "natural frequencies, mode shapes and coupling factors, "
                           "linearised about a state ([modal])",
                  "harmonic": "steady response to the loads as sinusoidal amplitudes, "
@@ -1497,10 +1498,6 @@ def load_scene_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
     modal = _modal(data["modal"]) if "modal" in data else None
     harmonic = _harmonic(data["harmonic"], len(loads)) if "harmonic" in data else None
     damping = _damping(data["damping"]) if "damping" in data else None
-    if damping is not None and analysis == "dynamic":
-        raise SceneError("damping", "Rayleigh damping is used by harmonic analyses only: a "
-                         "dynamic run would ignore it (its only damping is rho_inf's)",
-                         "no [damping] in a dynamic scene, or analysis = 'harmonic'")
     if analysis in LINEARISED:
         if not body.has_density:
             raise SceneError(body.density_key, f"missing: analysis = {analysis!r} needs "

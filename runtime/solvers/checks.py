@@ -333,8 +333,14 @@ class EnergyAudit:
     """
 
     def __init__(self, problem: Problem, mass, x0: np.ndarray, rho_inf: float,
-                 tol: float = ENERGY_GROWTH_TOLERANCE) -> None:
+                 tol: float = ENERGY_GROWTH_TOLERANCE, damping=None) -> None:
+        """``damping``: Rayleigh's C over the Newton unknowns; its dissipation is booked as
+        negative work, h v̄ᵀ C v̄ with the step's mean velocity v̄ (the balance of the
+        trapezoidal rule, generalized-α at ρ∞ = 1; with ρ∞ < 1 the scheme only removes
+        more)."""
         self.p, self.M, self.x0 = problem, mass, x0
+        self.damping = damping
+        self._v_prev: np.ndarray | None = None  # the velocity of the last booked state
         self.dissipative = rho_inf < 1.0
         self.tol = tol
         self.floor = energy_floor(problem)
@@ -354,12 +360,15 @@ class EnergyAudit:
     def to_dict(self) -> dict:
         return {"e0": self.e0, "work": self.work, "work_abs": self.work_abs,
                 "scale": self.scale, "d_min": self.d_min,
+                "v_prev": None if self._v_prev is None else self._v_prev.tolist(),
                 "reaction": None if self.reaction is None else self.reaction.tolist()}
 
     def restore(self, data: dict) -> None:
         self.e0 = data.get("e0")
         self.work, self.work_abs = float(data["work"]), float(data["work_abs"])
         self.scale, self.d_min = float(data["scale"]), float(data["d_min"])
+        v_prev = data.get("v_prev")
+        self._v_prev = None if v_prev is None else np.asarray(v_prev, dtype=float)
         r = data.get("reaction")
         self.reaction = None if r is None else np.asarray(r, dtype=float)
 
@@ -394,8 +403,16 @@ class EnergyAudit:
     def start(self, x: np.ndarray, v: np.ndarray, lam: np.ndarray, t: float) -> None:
         self.e0 = self.parts(x, v, t)
         self._last = (t, self.e0)
+        self._v_prev = v.copy()
         if self.voltage_dofs.size:
             self.reaction = self._reaction(x, lam, t)
+
+    def _rate(self, v: np.ndarray) -> float:
+        """The damping's dissipation rate vᵀ C v (W)."""
+        if self.damping is None:
+            return 0.0
+        u = np.concatenate([v[self.p.free], np.zeros(self.p.n_mult)])
+        return float(u @ (self.damping @ u))
 
     def check(self, t_prev: float, x_prev: np.ndarray, t: float, x: np.ndarray,
               v: np.ndarray, lam: np.ndarray, forces: np.ndarray | None = None) -> str | None:
@@ -414,6 +431,10 @@ class EnergyAudit:
             dphi = x[self.voltage_dofs] - x_prev[self.voltage_dofs]
             dw += 0.5 * float((self.reaction + reaction) @ dphi)
             self.reaction = reaction
+        if self.damping is not None:
+            v_prev = self._v_prev if self._v_prev is not None else v
+            dw -= self._rate(0.5 * (v + v_prev)) * (t - t_prev)
+            self._v_prev = v.copy()
         if self.varying:
             s0, s1 = p.load_scales(1.0, t_prev), p.load_scales(1.0, t)
             mid = 0.5 * (x + x_prev) - self.x0

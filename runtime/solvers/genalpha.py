@@ -58,6 +58,25 @@ def beta_prime(rho_inf: float, h: float) -> float:
     return (1.0 - alpha_m) / (h * h * beta * (1.0 - alpha_f))
 
 
+def rayleigh_damping(problem: Problem) -> sps.csr_matrix | None:
+    """The scene's Rayleigh damping C = α M + β K0 on the Newton unknowns (FORMULATION §15:
+    K0 the mechanical tangent at the reference with the potentials grounded, so C is one
+    constant matrix), or None without [damping]."""
+    settings = problem.scene.damping
+    if settings is None or (settings.alpha == 0.0 and settings.beta == 0.0):
+        return None
+    from .harmonic import reference_stiffness
+    from .linearised import linearise
+
+    lin = linearise(problem, "reference")
+    c = settings.alpha * lin.mass
+    if settings.beta:
+        c = c + settings.beta * reference_stiffness(problem, lin)
+    c = sps.csr_matrix(c)
+    c.sort_indices()
+    return c
+
+
 def mass_matrix(problem: Problem) -> sps.csr_matrix:
     """The global mass matrix over the full state vector (zero rows for electric dofs)."""
     if problem.mass_full is None:
@@ -170,6 +189,12 @@ class _Step:
         r, jac = self.p.residual_and_jacobian(self.x, self.lam, self.scales,
                                               want_k=want_jacobian, extra_k=self.extra_k,
                                               extra_f=self.integ.M @ self.vdot)
+        damping = self.integ.damping
+        if damping is not None:  # C v, and ∂(C v)/∂q = γ' C through the Newmark relation
+            r = r + damping @ self.integ.unknowns(self.v)
+            if jac is not None:
+                jac = (jac + self.gp * damping).tocsr()
+                jac.sort_indices()
         if jac is not None and self.integ.scaled:  # in place: S J S on the CSR data
             jac.data *= np.repeat(self.row, np.diff(jac.indptr)) * self.col[jac.indices]
         return self.row * r, jac
@@ -222,7 +247,13 @@ class _Integrator:
             raise SolveError("dynamic set-up", "first-order unknowns are not integrated yet")
         self.differential_local = order == 2
         self.differential = p.free[self.differential_local]  # full indices
+        #: Rayleigh damping C = α M + β K0 over the Newton unknowns (None without it)
+        self.damping = rayleigh_damping(problem)
         self.algebraic = p.free[~self.differential_local]
+
+    def unknowns(self, full: np.ndarray) -> np.ndarray:
+        """A full-length vector (a velocity) on the Newton unknowns, 0 on the multipliers."""
+        return np.concatenate([full[self.p.free], np.zeros(self.p.n_mult)])
 
     def options(self, full: bool) -> NewtonOptions:
         return NewtonOptions(self.tol, self.max_iterations, "full" if full else "modified")
@@ -276,6 +307,8 @@ class _Integrator:
         diff_local = np.flatnonzero(self.differential_local)
         nm = diff_local.size
         m_ff = self.M[self.differential][:, self.differential]
+        if self.damping is not None:
+            r = r + self.damping @ self.unknowns(v)
         f_m = r[diff_local]
         if p.n_mult:
             phi_q = c.joint_jacobian()[:, self.differential]
@@ -430,7 +463,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     want_energy = problem.scene.output.energy
     dt = settings.dt
     n_steps = settings.n_steps
-    audit = EnergyAudit(problem, integ.M, x_init, settings.rho_inf)
+    audit = EnergyAudit(problem, integ.M, x_init, settings.rho_inf, damping=integ.damping)
 
     def fail(where: str, why: str, exc: Exception | None = None):
         integ.book()

@@ -79,7 +79,8 @@ def linearise(problem: Problem, about: str, static_loads: Collection[int] | None
     if about == "static":
         static = solve_static(problem, only=applied)
         x, lam = static.steps[-1].x, static.steps[-1].lam
-        scales = {i: (v if i in applied else 0.0)
+        # circuit sources ("circuit.j") hold their conductors in the static state too
+        scales = {i: (v if i in applied or isinstance(i, str) else 0.0)
                   for i, v in problem.load_scales(1.0).items()}
     else:
         scales = {i: 0.0 for i in loads}
