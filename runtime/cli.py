@@ -91,11 +91,13 @@ def run_report(summary: dict[str, Any], out: Path) -> str:
         for name, values in probes.items():
             shown = {q: (v[-1] if isinstance(v, list) else v) for q, v in values.items()}
             lines.append(f"  {name}: " + ", ".join(f"{q} = {v:.6g}" for q, v in shown.items()))
-    terminals = summary.get("terminals", {})
+    terminals = dict(summary.get("terminals", {}))
+    t_terminals = terminals.pop("t", None)
     if terminals:
-        lines.append("terminals:")
+        lines.append("terminals" + (f" at t = {t_terminals[-1]:.6g} s:" if t_terminals else ":"))
         for name, values in terminals.items():
-            lines.append(f"  {name}: V = {values['V']:.6g} V, Q = {values['Q']:.6g} C")
+            shown = {q: (v[-1] if isinstance(v, list) else v) for q, v in values.items()}
+            lines.append(f"  {name}: V = {shown['V']:.6g} V, Q = {shown['Q']:.6g} C")
     lines.append(f"results: {out}/ (summary.json; piezoancf run --json prints it)")
     return "\n".join(lines)
 

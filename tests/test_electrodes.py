@@ -206,3 +206,29 @@ def test_wiring_through_the_python_api_and_the_scene_file_agree():
     from piezoancf.scene.schema import scene_to_dict
 
     assert load_scene_dict(scene_to_dict(scene)) == scene
+
+
+def test_dynamic_runs_report_terminal_histories(tmp_path):
+    """A series bimorph driven by a constant source from rest (ρ∞ = 1): at every output
+    step the charges balance (every tie weighs its two conductors +1 and −1, so no
+    charge is created: Q_bottom + Q_middle + Q_top = 0), the floating middle carries none,
+    the source holds its potential, and the current and power are the central
+    differences of the recorded charge and V·I."""
+    import json
+
+    from piezoancf.io.run import run_scene
+
+    data = bimorph(parallel=False)
+    data.update(analysis="dynamic", dynamic={"t_end": 0.01, "dt": 5e-4, "rho_inf": 1.0})
+    run_scene(load_scene_dict(data), tmp_path / "run")
+    terminals = json.loads((tmp_path / "run" / "summary.json").read_text())["terminals"]
+    t = np.array(terminals["t"])
+    q = {name: np.array(terminals[name]["Q"]) for name in ("bottom", "middle", "top")}
+    scale = np.max(np.abs(q["top"]))
+    assert scale > 0 and t.size == 21
+    assert np.max(np.abs(q["bottom"] + q["middle"] + q["top"])) < 1e-9 * scale
+    assert np.max(np.abs(q["middle"])) < 1e-9 * scale
+    assert terminals["top"]["V"] == [1.0] * t.size
+    current = np.array(terminals["top"]["current"])
+    np.testing.assert_allclose(current[1:-1], (q["top"][2:] - q["top"][:-2]) / (2 * 5e-4))
+    np.testing.assert_allclose(terminals["top"]["power"], current * 1.0)

@@ -113,8 +113,10 @@ SUMMARY = (
      "linear solver; on failure a one-line message and where the run stopped"),
     ("energy", "static; dynamic with output.energy", "static: {elastic, electric} in J; "
      "dynamic: lists {kinetic, gravity, elastic, electric, total} at the output steps"),
-    ("terminals", "static runs with [[electrode]]", '{conductor: {"V": volts, "Q": '
-     'coulombs}}: each conductor (by its first electrode) at the final state, Q = −∂Π/∂P'),
+    ("terminals", "runs with [[electrode]]", 'static: {conductor: {"V": volts, "Q": '
+     'coulombs}} at the final state (by its first electrode; Q = −∂Π/∂P); dynamic: '
+     '{"t": [times], conductor: {"V", "Q", "current", "power": [...]}} at the output '
+     "steps (current dQ/dt by differences, power V·I)"),
     ("kernel_seconds", "when the solve ran", "time spent in each generated kernel"),
     ("wall_time_s", "always", "the run's wall time, s"),
     ("resumed_from", "after --resume", "{step, t} the run continued from"),

@@ -200,6 +200,23 @@ class RunInterrupted(SolveError):
     """Ctrl-C or SIGTERM during a run: the summary says where it stopped (exit 130)."""
 
 
+def _terminal_histories(problem: Problem, times: list[float], states: list[np.ndarray]
+                        ) -> dict[str, Any]:
+    """Per conductor over the output steps: V, Q, the current dQ/dt (second-order
+    differences of the recorded Q) and the power V·I delivered through it."""
+    values = [problem.terminals(x, problem.load_scales(1.0, t)) for t, x in
+              zip(times, states, strict=True)]
+    t = np.asarray(times, dtype=float)
+    out: dict[str, Any] = {"t": list(times)}
+    for name in values[0]:
+        v = np.array([row[name]["V"] for row in values])
+        q = np.array([row[name]["Q"] for row in values])
+        current = np.gradient(q, t) if t.size > 2 else np.zeros_like(q)
+        out[name] = {"V": v.tolist(), "Q": q.tolist(), "current": current.tolist(),
+                     "power": (v * current).tolist()}
+    return out
+
+
 def _why(exc: BaseException) -> str:
     return str(exc) or "Ctrl-C"
 
@@ -251,6 +268,8 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
     for name in (result.probes[0] if result.probes else {}):
         probes[name] = {q: [p[name][q] for p in result.probes] for q in result.probes[0][name]}
     summary["probes"] = probes
+    if problem.wiring is not None and result.x:
+        summary["terminals"] = _terminal_histories(problem, result.t, result.x)
     if problem.scene.output.energy:
         summary["energy"] = {k: list(v) for k, v in result.energy.items()}
     summary["solver"] = {

@@ -138,7 +138,7 @@ class Section:
         return lines
 
 
-def _ply(layer: Layer, key: str) -> dict[str, float | str]:
+def _ply(layer: Layer) -> dict[str, float | str]:
     m = layer.material
     ply: dict[str, float | str] = {"h": layer.thickness}
     if isinstance(m, OrthotropicMaterial):
@@ -177,7 +177,7 @@ def section_of(scene: Scene) -> Section:
                        None if m.density is None else m.density * h, m)
     layers = scene.layers
     z0 = bottom_height(scene)
-    plies = [_ply(layer, f"layer.{k}") for k, layer in enumerate(layers)]
+    plies = [_ply(layer) for layer in layers]
     constants = sections.section(plies, z0)
     n_piezo = sum(layer.is_piezoelectric for layer in layers)
     piezo = []

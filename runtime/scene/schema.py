@@ -318,10 +318,13 @@ CHOICE_DOCS: dict[str, dict[str, str]] = {
     "modal.circuit": {"short": "every potential held at 0 (electrodes shorted): the "
                                "resonances",
                       "open": "the potentials free as the scene has them (no charge "
-                              "flows): the antiresonances",
+                              "flows; with [[electrode]]s: floating conductors at zero "
+                              "charge, held ones held, the scene's wiring): the "
+                              "antiresonances",
                       "both": "short and open, and the coupling factor k_eff of each mode",
-                      "as-wired": "the scene's own circuits (not available yet: the plate "
-                                  "has no electrodes or circuits to wire)"},
+                      "as-wired": "the scene's own circuits with current (resistors, "
+                                  "capacitors: not modelled yet; the wiring of grounds, "
+                                  "sources and floating electrodes is what open solves)"},
     "about": {"reference": "the unloaded reference state",
               "static": "the static solution of the scene's static loads (prestress, "
                         "large deformation)"},
@@ -1188,7 +1191,7 @@ def _electrodes(value: Any, plate: Plate, body: _Body) -> tuple[Electrode, ...]:
     return tuple(out)
 
 
-def _circuits(value: Any, electrodes: tuple[Electrode, ...], analysis: str
+def _circuits(value: Any, electrodes: tuple[Electrode, ...]
               ) -> tuple[Circuit, ...]:
     out: list[Circuit] = []
     tables = _array_of_tables(value, "circuit")
@@ -1341,8 +1344,10 @@ def _modal(value: Any) -> ModalSettings:
     _check_keys(table, MODAL_KEYS, "modal")
     circuit = _choice(table.get("circuit", "both"), "modal.circuit", MODAL_CIRCUITS, "circuit")
     if circuit == "as-wired":
-        raise SceneError("modal.circuit", "'as-wired' needs electrodes and circuits, which "
-                         "scenes cannot describe yet", "'short', 'open' or 'both'")
+        raise SceneError("modal.circuit", "'as-wired' needs circuit elements with current "
+                         "(resistors, capacitors), which are not modelled yet; 'open' solves "
+                         "the scene's grounds, sources and floating electrodes as wired",
+                         "'short', 'open' or 'both'")
     shift = _float(table["shift"], "modal.shift", "a number >= 0 Hz") \
         if "shift" in table else None
     if shift is not None and shift < 0.0:
@@ -1477,7 +1482,7 @@ def load_scene_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
     probes = tuple(_probe(t, _join("probe", i), plate, body)
                    for i, t in enumerate(_array_of_tables(data.get("probe", []), "probe")))
     electrodes = _electrodes(data.get("electrode", []), plate, body)
-    circuits = _circuits(data.get("circuit", []), electrodes, analysis)
+    circuits = _circuits(data.get("circuit", []), electrodes)
     seen: dict[str, int] = {}
     for i, probe in enumerate(probes):
         if probe.name in seen:
