@@ -84,6 +84,11 @@ def run_report(summary: dict[str, Any], out: Path) -> str:
                 k = max(range(len(f)), key=v["abs"].__getitem__)
                 lines.append(f"  {name}.{q}: largest |{q}| = {v['abs'][k]:.6g} at "
                              f"{f[k]:.6g} Hz")
+        for name, values in response.get("terminals", {}).items():
+            v = values["V"]
+            k = max(range(len(f)), key=v["abs"].__getitem__)
+            lines.append(f"  terminal {name}: largest |V| = {v['abs'][k]:.6g} V at "
+                         f"{f[k]:.6g} Hz")
     probes = dict(summary.get("probes", {}))
     times = probes.pop("t", None)
     if probes:

@@ -232,3 +232,23 @@ def test_dynamic_runs_report_terminal_histories(tmp_path):
     current = np.array(terminals["top"]["current"])
     np.testing.assert_allclose(current[1:-1], (q["top"][2:] - q["top"][:-2]) / (2 * 5e-4))
     np.testing.assert_allclose(terminals["top"]["power"], current * 1.0)
+
+
+def test_harmonic_response_reports_a_floating_electrodes_voltage():
+    """A bimorph sensor: bottom grounded, middle and top floating, a tip force amplitude.
+    Far below the first mode (0.1 Hz against about 17 Hz) the top's voltage amplitude is
+    the static open-circuit voltage of the same force (the static solver's terminal)."""
+    from piezoancf.solvers.harmonic import solve_harmonic
+
+    data = bimorph(parallel=False)
+    data["circuit"] = [{"kind": "ground", "between": ["bottom"]}]
+    data["load"] = [{"kind": "edge_force", "at": {"x": L}, "force": [0.0, 0.0, 1e-4]}]
+    _, _, static = solve(data)
+    harmonic = Problem(load_scene_dict({**data, "analysis": "harmonic",
+                                        "harmonic": {"frequencies": [0.1]}}))
+    result = solve_harmonic(harmonic)
+    v = result.terminals["top"][0]
+    assert abs(static["top"]["V"]) > 0
+    assert v.real == pytest.approx(static["top"]["V"], rel=1e-4)
+    summary = result.summary()["terminals"]["top"]["V"]
+    assert summary["abs"][0] == pytest.approx(abs(v))

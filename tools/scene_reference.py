@@ -124,7 +124,8 @@ SUMMARY = (
      "conditions solved, frequencies ascending; k_eff with both"),
     ("frequency_response", "harmonic", '{"f": [Hz, ...], "probes": {probe: {quantity: '
      '{"abs": [...], "phase": [rad, ...]}}}}: the complex amplitude of each probe quantity '
-     "for the exciting loads' values"),
+     "for the exciting loads' values; with [[electrode]]s also \"terminals\": {conductor: "
+     '{"V": {"abs", "phase"}}}'),
 )
 
 #: the files a run writes into its folder

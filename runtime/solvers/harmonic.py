@@ -52,6 +52,8 @@ class HarmonicResult:
     excite: tuple[int, ...]
     response: np.ndarray
     probes: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    #: each conductor's complex potential amplitude (V), by its first electrode's name
+    terminals: dict[str, np.ndarray] = field(default_factory=dict)
     seconds: dict[str, float] = field(default_factory=dict)
     backend: str = "superlu"
 
@@ -66,11 +68,17 @@ class HarmonicResult:
 
     def summary(self) -> dict[str, object]:
         """summary.json's ``"frequency_response"``: amplitude and phase (rad) per probe."""
-        return {"f": [float(f) for f in self.frequencies],
-                "probes": {name: {q: {"abs": [float(a) for a in np.abs(v)],
-                                      "phase": [float(a) for a in np.angle(v)]}
-                                  for q, v in values.items()}
-                           for name, values in self.probes.items()}}
+        def polar(v: np.ndarray) -> dict[str, list[float]]:
+            return {"abs": [float(a) for a in np.abs(v)],
+                    "phase": [float(a) for a in np.angle(v)]}
+
+        out: dict[str, object] = {
+            "f": [float(f) for f in self.frequencies],
+            "probes": {name: {q: polar(v) for q, v in values.items()}
+                       for name, values in self.probes.items()}}
+        if self.terminals:
+            out["terminals"] = {name: {"V": polar(v)} for name, v in self.terminals.items()}
+        return out
 
 
 def _union(*matrices: sps.csr_matrix) -> tuple[sps.csr_matrix, list[np.ndarray]]:
@@ -283,4 +291,7 @@ def solve_harmonic(problem: Problem, settings: HarmonicSettings | None = None,
     result = HarmonicResult(problem, lin, freqs, tuple(excite), response, seconds=seconds,
                             backend=matrices.backend)
     result.probes = probe_amplitudes(problem, response)
+    if problem.wiring is not None:  # a floating electrode's voltage: a sensor's output
+        result.terminals = {c.name: response[:, problem.dofs.global_dof(c.unknown)].copy()
+                            for c in problem.wiring.conductors}
     return result
