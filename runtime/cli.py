@@ -103,6 +103,9 @@ def run_report(summary: dict[str, Any], out: Path) -> str:
         for name, values in terminals.items():
             shown = {q: (v[-1] if isinstance(v, list) else v) for q, v in values.items()}
             lines.append(f"  {name}: V = {shown['V']:.6g} V, Q = {shown['Q']:.6g} C")
+    if summary.get("warnings"):  # each one is on stderr already
+        lines.append(f"{len(summary['warnings'])} physical-validity warning(s) (stderr, "
+                     "summary.json warnings)")
     lines.append(f"results: {out}/ (summary.json; piezoancf run --json prints it)")
     return "\n".join(lines)
 
@@ -149,6 +152,10 @@ def cmd_explain(args: argparse.Namespace) -> int:
               "kinks at no bending cost (a strip rolled twice around: 1.23 % tip error on "
               "16×1, 0.23 % on 16×2); use at least two elements across any direction that "
               "carries large bending")
+    from .physics.validity import input_warnings
+
+    for warning in input_warnings(scene):
+        print(f"warning: {warning}")
     print("section:")
     for line in problem.section.describe():
         print(f"  {line}")

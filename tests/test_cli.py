@@ -148,8 +148,12 @@ def test_run_prints_prose_and_the_summary_with_json(tmp_path, capsys):
     out = tmp_path / "r"
     assert main(["run", "paper-4.1", "--out", str(out), "--set", "plate.mesh=[2,2]"]) == 0
     captured = capsys.readouterr()
-    assert captured.err == ""  # progress is only shown with -v
+    # progress is only shown with -v; stderr holds only the physical-validity warnings
+    # (paper-4.1's 94 MV/m is beyond PVDF's breakdown and coercive fields)
+    assert [line for line in captured.err.splitlines()
+            if not line.startswith("piezoancf: warning: ")] == []
     summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["warnings"]) == 2
     text = captured.out
     assert text.startswith("paper-4.1: finished (static, 1 load step(s)")
     assert f"A: ux = {summary['probes']['A']['ux']:.6g}" in text and str(out) in text

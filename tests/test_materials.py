@@ -79,6 +79,7 @@ def test_to_dict_round_trip() -> None:
     assert d == {
         "young": E, "poisson": NU, "density": 1780.0,
         "d31": D31, "d32": D32, "d33": D33, "rel_permittivity": EPS_R,
+        "coercive_field": 50e6, "breakdown_field": 80e6,
     }
     assert Material(name="pvdf", **d) == PVDF
     assert Material(**d) != PVDF  # the name takes part in equality

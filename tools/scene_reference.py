@@ -117,6 +117,9 @@ SUMMARY = (
      'coulombs}} at the final state (by its first electrode; Q = −∂Π/∂P); dynamic: '
      '{"t": [times], conductor: {"V", "Q", "current", "power": [...]}} at the output '
      "steps (current dQ/dt by differences, power V·I)"),
+    ("warnings", "when there are any", "physical-validity warnings: fields beyond a "
+     "material's coercive or breakdown field, membrane strains beyond 2 %, inputs accepted "
+     "but unused"),
     ("kernel_seconds", "when the solve ran", "time spent in each generated kernel"),
     ("wall_time_s", "always", "the run's wall time, s"),
     ("resumed_from", "after --resume", "{step, t} the run continued from"),

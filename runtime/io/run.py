@@ -175,6 +175,7 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
         raise
     x = result.steps[-1].x
     summary["probes"] = problem.probe_values(x)
+    _warn(problem, summary, [step.x for step in result.steps])
     if problem.wiring is not None:  # per conductor: V, Q (FORMULATION §14)
         summary["terminals"] = problem.terminals(x)
     summary["solver"] = {"newton_iterations": result.newton_iterations,
@@ -198,6 +199,17 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
 
 class RunInterrupted(SolveError):
     """Ctrl-C or SIGTERM during a run: the summary says where it stopped (exit 130)."""
+
+
+def _warn(problem: Problem, summary: dict[str, Any], states: list[np.ndarray]) -> None:
+    """Physical-validity warnings (physics/validity.py) into the summary and the log."""
+    from ..physics.validity import input_warnings, state_warnings
+
+    warnings = input_warnings(problem.scene) + state_warnings(problem, states)
+    for warning in warnings:
+        log.warning("%s", warning)
+    if warnings:
+        summary["warnings"] = warnings
 
 
 def _terminal_histories(problem: Problem, times: list[float], states: list[np.ndarray]
@@ -268,6 +280,7 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
     for name in (result.probes[0] if result.probes else {}):
         probes[name] = {q: [p[name][q] for p in result.probes] for q in result.probes[0][name]}
     summary["probes"] = probes
+    _warn(problem, summary, list(result.x))
     if problem.wiring is not None and result.x:
         summary["terminals"] = _terminal_histories(problem, result.t, result.x)
     if problem.scene.output.energy:

@@ -33,7 +33,8 @@ __all__ = ["EPSILON_0", "MATERIALS", "PVDF", "Material", "OrthotropicMaterial", 
 #: Vacuum permittivity, F/m (CODATA 2018): the catalog's, which the kernels use.
 EPSILON_0 = catalog.EPSILON_0
 
-_NUMBER_FIELDS = ("young", "poisson", "density", "d31", "d32", "d33", "rel_permittivity")
+_NUMBER_FIELDS = ("young", "poisson", "density", "d31", "d32", "d33", "rel_permittivity",
+                  "coercive_field", "breakdown_field")
 _PIEZO_REQUIRED = ("d31", "d32", "rel_permittivity")
 
 
@@ -60,6 +61,9 @@ class Material:
         density: ρ, kg/m³ (> 0); needed for dynamics and gravity.
         d31, d32, d33: piezoelectric strain constants, C/N (= m/V).
         rel_permittivity: relative permittivity at constant stress ε_r (> 0).
+        coercive_field, breakdown_field: V/m, for warnings only: a field against the
+            poling beyond the coercive field depolarises the layer, any field beyond the
+            breakdown field arcs through it (the model does neither).
 
     Validation happens on construction and raises :class:`SceneError` with keys
     such as ``material.young``. Integers are stored as floats.
@@ -73,6 +77,8 @@ class Material:
     d32: float | None = None
     d33: float | None = None
     rel_permittivity: float | None = None
+    coercive_field: float | None = None
+    breakdown_field: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -95,6 +101,11 @@ class Material:
         if self.density is not None and not self.density > 0.0:
             raise SceneError("material.density", f"density = {self.density!r} is not positive",
                              "density > 0 kg/m^3")
+        for limit in ("coercive_field", "breakdown_field"):
+            value = getattr(self, limit)
+            if value is not None and not value > 0.0:
+                raise SceneError(f"material.{limit}", f"{limit} = {value!r} is not positive",
+                                 f"{limit} > 0 V/m")
         if self.rel_permittivity is not None and not self.rel_permittivity > 0.0:
             raise SceneError("material.rel_permittivity",
                              f"rel_permittivity = {self.rel_permittivity!r} is not positive",
@@ -191,12 +202,15 @@ PVDF = Material(
     d32=3e-12,
     d33=-33e-12,
     rel_permittivity=12.0,
+    coercive_field=50e6,  # representative of poled PVDF films (50 V/µm)
+    breakdown_field=80e6,  # a typical dielectric strength of PVDF film (80 V/µm)
 )
 
 #: PZT-5A (Navy type II), the harvester's ceramic: E = 1/s11^E, d31 = d32 (transversely
 #: isotropic about the poling axis), ε_r at constant stress.
 PZT5A = Material(name="pzt5a", young=61.0e9, poisson=0.31, density=7750.0, d31=-171e-12,
-                 d32=-171e-12, d33=374e-12, rel_permittivity=1700.0)
+                 d32=-171e-12, d33=374e-12, rel_permittivity=1700.0,
+                 coercive_field=1.2e6)  # 12 kV/cm, typical of a soft PZT
 #: Substrates and shims (representative handbook values).
 PET = Material(name="pet", young=4.0e9, poisson=0.38, density=1390.0)
 BRASS = Material(name="brass", young=105.0e9, poisson=0.34, density=9000.0)
@@ -232,10 +246,12 @@ class OrthotropicMaterial:
     rel_permittivity: float | None = None
     mode: str = "d31"
     pitch: float | None = None
+    coercive_field: float | None = None
+    breakdown_field: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("young1", "young2", "shear12", "poisson12", "density", "d31", "d32", "d33",
-                     "rel_permittivity", "pitch"):
+                     "rel_permittivity", "pitch", "coercive_field", "breakdown_field"):
             value = getattr(self, name)
             if value is not None:
                 object.__setattr__(self, name, _number(value, f"material.{name}"))
@@ -246,7 +262,7 @@ class OrthotropicMaterial:
         if not self.poisson12 ** 2 < self.young1 / self.young2:
             raise SceneError("material.poisson12", f"poisson12 = {self.poisson12!r} makes the "
                              "ply's stiffness indefinite", "poisson12² < young1/young2")
-        for name in ("density", "rel_permittivity", "pitch"):
+        for name in ("density", "rel_permittivity", "pitch", "coercive_field", "breakdown_field"):
             value = getattr(self, name)
             if value is not None and not value > 0.0:
                 raise SceneError(f"material.{name}", f"{name} = {value!r} is not positive",
@@ -293,7 +309,8 @@ class OrthotropicMaterial:
 #: published constants of a macro-fibre composite; check a product's own datasheet.
 MFC_P2 = OrthotropicMaterial(name="mfc-p2", young1=30.336e9, young2=15.857e9, shear12=5.515e9,
                              poisson12=0.31, density=5440.0, d31=-1.7e-10, d32=-1.0e-10,
-                             rel_permittivity=1500.0)
+                             rel_permittivity=1500.0,
+                             coercive_field=1.0e6)  # its allowed reverse field, about 1 V/µm
 
 #: Packaged materials by name.
 MATERIALS: dict[str, Material | OrthotropicMaterial] = {

@@ -132,11 +132,12 @@ CIRCUIT_PLANNED = ("resistor", "capacitor")
 PLATE_KEYS = ("length", "width", "thickness", "mesh", "quadrature", "origin", "reference")
 MATERIAL_KEYS = (
     "name", "young", "poisson", "density", "d31", "d32", "d33", "rel_permittivity",
+    "coercive_field", "breakdown_field",
 )
 #: an orthotropic ply's material (``[[layer]]`` only)
 ORTHOTROPIC_KEYS = (
     "name", "young1", "young2", "shear12", "poisson12", "density", "d31", "d32", "d33",
-    "rel_permittivity", "mode", "pitch",
+    "rel_permittivity", "mode", "pitch", "coercive_field", "breakdown_field",
 )
 LAYER_KEYS = ("name", "material", "thickness", "poling", "angle")
 POLINGS = {"up": 1, "down": -1}
@@ -190,8 +191,13 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
     "material.d31": ("number", "C/N", "piezoelectric strain constant: in-plane strain along "
                      "x per unit field along the normal"),
     "material.d32": ("number", "C/N", "the same along y"),
-    "material.d33": ("number", "C/N", "thickness strain constant (accepted and written back; "
-                     "the thin-plate model does not use it)"),
+    "material.d33": ("number", "C/N", "thickness strain constant (written back, and used by "
+                     "a d33-mode ply; a plate's d33 does not enter the thin-plate model, and "
+                     "a run warns that it is unused)"),
+    "material.coercive_field": ("number", "V/m", "the field against the poling that "
+                                "depolarises the material: a run warns beyond it"),
+    "material.breakdown_field": ("number", "V/m", "the dielectric strength: a run warns "
+                                 "when a field exceeds it"),
     "material.rel_permittivity": ("number", "", "relative permittivity ε_r at constant "
                                   "stress; d31, d32 and rel_permittivity together make the "
                                   "material piezoelectric"),
