@@ -136,12 +136,17 @@ RUN_FILES = (
     ("summary.json", "the summary above, rewritten after every finished step"),
     ("fields.npz", "every nodal unknown of the final state (positions, displacements, "
      "slopes, potentials, their gradients, multipliers, the mesh); pz.Result.load(folder)"),
-    ("fields.vtu", "the final state for ParaView: displacement and potential"),
+    ("fields.vtu", "the final state for ParaView: displacement, potential (each layer's: "
+     "potential_<layer>), the reference surface's membrane strain [ε_xx, ε_yy, γ_xy] and the "
+     "electric field along the poling (electric_field, electric_field_<layer>); the same "
+     "arrays in fields.npz"),
     ("steps/step_*.npz", "each converged load step or output step, as it finishes"),
     ("contours.png", "static: in-plane displacement, potential and u_z over the deformed "
      "plate"),
     ("probes.png, energy.png", "dynamic: probe histories; energies with output.energy"),
-    ("series.pvd, series/", "dynamic: a ParaView time series of the output steps"),
+    ("series.pvd, series/", "dynamic: a ParaView time series of the output steps; static "
+     "in several load steps: over the load factor"),
+    ("shapes.png", "static in several load steps, bending on: the centre line at each step"),
     ("checkpoint.npz", "dynamic: the state to --resume from"),
     ("fields_last_converged.npz/.vtu", "a failed static run: its last converged step"),
     ("modes.npz", "modal: frequencies, mass-normalised shapes (increments of every "

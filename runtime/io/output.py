@@ -28,7 +28,7 @@ if TYPE_CHECKING:
 
 #: files and folders a run writes into its output folder (a new run moves them out first)
 RUN_FILES = ("summary.json", "fields.npz", "fields.vtu", "fields_last_converged.npz",
-             "fields_last_converged.vtu", "contours.png", "probes.png", "energy.png",
+             "fields_last_converged.vtu", "contours.png", "shapes.png", "probes.png", "energy.png",
              "series.pvd", "series", "steps", "checkpoint.npz",
              # modal and harmonic analyses
              "modes.npz", "modes", "modes_short.pvd", "modes_open.pvd",
@@ -231,7 +231,9 @@ def json_default(obj: Any) -> Any:
 
 
 def nodal_fields(problem: Problem, x: np.ndarray) -> dict[str, np.ndarray]:
-    """Per-node arrays: reference coordinates, positions, displacements, slopes, potential."""
+    """Per-node arrays: reference coordinates, positions, displacements, slopes, potential
+    (each layer's), and derived: membrane strain [ε_xx, ε_yy, γ_xy] and the electric
+    field along the poling (each layer's)."""
     q, e = problem.nodal(x)
     r, r_x, r_y = nodal_slots(q)
     r0 = nodal_slots(problem.mesh.reference_coordinates())[0]
@@ -249,6 +251,12 @@ def nodal_fields(problem: Problem, x: np.ndarray) -> dict[str, np.ndarray]:
     if len(layers) > 1:  # a stack's layers: "potential" is the bottom one's
         for name, phi in layers.items():
             fields[f"potential_{name}"] = phi[:, 0]
+    # derived: the reference surface's membrane strain, each layer's field along its poling
+    from ..physics.validity import layer_fields, membrane_strains
+
+    fields["membrane_strain"] = membrane_strains(problem, x)
+    for name, field in layer_fields(problem, x).items():
+        fields["electric_field" + (f"_{name}" if len(layers) > 1 else "")] = field
     return fields
 
 
@@ -320,8 +328,9 @@ class ResultWriter:
             points=data["reference"],
             cells=[("quad", self.problem.mesh.elements)],
             point_data={"displacement": data["displacement"], "potential": data["potential"],
-                        **{k: v for k, v in data.items() if k.startswith("potential_")
-                           and k != "potential_gradient"}},
+                        **{k: v for k, v in data.items()
+                           if (k.startswith(("potential_", "electric_field"))
+                               and k != "potential_gradient") or k == "membrane_strain"}},
         )
         # meshio picks the format by the suffix: the temporary name keeps .vtu
         with replaced_atomically(path, path.with_name(f"{path.stem}.{os.getpid()}.tmp.vtu")) as tmp:

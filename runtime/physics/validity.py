@@ -68,11 +68,11 @@ def _layers(problem: Problem) -> list[tuple[str, Material | OrthotropicMaterial,
 def state_warnings(problem: Problem, states: list[np.ndarray]) -> list[str]:
     """Fields and strains beyond the limits, over the given states (worst values)."""
     out = []
-    potentials = [problem.layer_potentials(x) for x in states]
-    for name, material, poling, length in _layers(problem):
-        if not potentials or name not in potentials[0]:
+    per_state = [layer_fields(problem, x) for x in states]
+    for name, material, _, _ in _layers(problem):
+        if not per_state or name not in per_state[0]:
             continue
-        fields = np.array([-poling * p[name][:, 0] / length for p in potentials])
+        fields = np.array([f[name] for f in per_state])
         which = f"layer {name}" if name else "the plate"
         worst = float(np.max(np.abs(fields)))
         if material.breakdown_field is not None and worst > material.breakdown_field:
@@ -92,11 +92,25 @@ def state_warnings(problem: Problem, states: list[np.ndarray]) -> list[str]:
     return out
 
 
-def _membrane_strain(problem: Problem, x: np.ndarray) -> float:
-    """The largest Green–Lagrange membrane strain component at the nodes."""
+def layer_fields(problem: Problem, x: np.ndarray) -> dict[str, np.ndarray]:
+    """Each potential field's electric field along its poling axis at the nodes (V/m),
+    by layer name ("" for a plate of one [material]): E3 = −p φ/h, or −φ/pitch along the
+    fibres of a d33-mode ply."""
+    potentials = problem.layer_potentials(x)
+    return {name: -poling * potentials[name][:, 0] / length
+            for name, _, poling, length in _layers(problem) if name in potentials}
+
+
+def membrane_strains(problem: Problem, x: np.ndarray) -> np.ndarray:
+    """(n_nodes, 3) Green–Lagrange membrane strain of the reference surface at the nodes:
+    ε_xx = ½(r_x·r_x − 1), ε_yy = ½(r_y·r_y − 1), γ_xy = r_x·r_y."""
     q, _ = problem.nodal(x)
     _, r_x, r_y = nodal_slots(q)
-    exx = 0.5 * (np.einsum("ij,ij->i", r_x, r_x) - 1.0)
-    eyy = 0.5 * (np.einsum("ij,ij->i", r_y, r_y) - 1.0)
-    gxy = np.einsum("ij,ij->i", r_x, r_y)
-    return float(np.max(np.abs(np.concatenate([exx, eyy, gxy]))))
+    return np.column_stack([0.5 * (np.einsum("ij,ij->i", r_x, r_x) - 1.0),
+                            0.5 * (np.einsum("ij,ij->i", r_y, r_y) - 1.0),
+                            np.einsum("ij,ij->i", r_x, r_y)])
+
+
+def _membrane_strain(problem: Problem, x: np.ndarray) -> float:
+    """The largest membrane strain component at the nodes."""
+    return float(np.max(np.abs(membrane_strains(problem, x))))
