@@ -260,9 +260,7 @@ def _explain_supports(problem) -> None:
 
     for i, bc in enumerate(problem.scene.bcs):
         nodes = problem.mesh.select_nodes(bc.at, f"bc.{i}.at")
-        mechanical = bc.fix if isinstance(bc.fix, str) else \
-            tuple(c for c in bc.fix if not c.startswith("phi:"))
-        held = held_coordinates(problem.mesh, nodes, mechanical)
+        held = held_coordinates(problem.mesh, nodes, bc.mechanical_fix)
         patterns: dict[str, int] = {}
         for row in held:
             names = ", ".join(name for name, on in zip(COORDINATES, row, strict=True) if on)

@@ -159,8 +159,8 @@ class Problem:
 
             self.wiring = wire(scene, mesh, self.dofs, self.section, self.wiring)
             ties = (*ties, *self.wiring.ties)
-            prescribed_globals = {**(self.wiring.prescribed or {}), **(prescribed_globals or {})}
-            self.global_sources = dict(self.wiring.sources or {})
+            prescribed_globals = {**self.wiring.prescribed, **(prescribed_globals or {})}
+            self.global_sources = dict(self.wiring.sources)
         self.ndpn = self.dofs.per_node
         # before any big array: the element unknowns are the nodes' per-node coordinates
         check_memory(mesh.n_elements, catalog.NODES_PER_ELEMENT * self.ndpn)
@@ -207,8 +207,7 @@ class Problem:
     def _index(self, info: EffectInfo, fields: tuple[str, ...]) -> slice | np.ndarray:
         """Where a kernel's unknowns (e_P if it reads them, then ``fields``' e_E) sit
         among an element's: a slice when they are contiguous."""
-        width = self.nd - self.n_mech if not self.elec_fields else \
-            self.layer_dofs[self.elec_fields[0]].shape[1]
+        width = catalog.NODES_PER_ELEMENT * len(catalog.FIELDS["electric"])  # per field
         parts = [np.arange(self.n_mech)] if info.mech else []
         for f in fields:
             start = self.n_mech + self.elec_fields.index(f) * width
@@ -390,7 +389,7 @@ class Problem:
             if load.kind == "surface_charge":
                 elems = mesh.select_elements(load.region, f"{key}.region")
                 # Π contains +W_q = +∫ q φ dA: its gradient enters the residual with + sign
-                dofs = self.layer_dofs[self.load_field(load)][elems]
+                dofs = self.layer_dofs[self.constraints.field_of(load.layer)][elems]
                 np.add.at(vec, dofs, np.broadcast_to(area, (elems.size, area.size)))
             elif load.kind == "base_acceleration":
                 # relative coordinates q = q_rel + r u_b: M q̈_rel + f = −M r a_b exactly
@@ -424,12 +423,6 @@ class Problem:
             else:  # pragma: no cover - the scene loader rejects unknown kinds
                 raise SceneError(f"{key}.kind", f"unknown load kind {load.kind!r}")
             self.load_vectors[i] = vec
-
-    def load_field(self, load: Load) -> str:
-        """The potential field an electric load acts on (its ``layer``, or the only one)."""
-        if load.layer is None:
-            return self.elec_fields[0]
-        return next(p.field for p in self.section.piezo if p.name == load.layer)
 
     def _mass_per_area(self) -> float:
         if self.section.mass_per_area is None:
@@ -543,10 +536,16 @@ class Problem:
         """Set electrode potentials for the loads' current values (in place, and return)."""
         return self.constraints.apply(x, scales)
 
-    def load_scales(self, factor: float, t: float | None = None) -> dict[int, float]:
-        """Each load's current value: factor × value (statics), or its sine at time t."""
-        scales = {}
+    def load_scales(self, factor: float, t: float | None = None,
+                    only: set[int] | None = None) -> dict:
+        """Each load's current value: factor × value (statics), or its sine at time t; the
+        circuits' sources under "circuit.j". ``only``: the loads applied (the others at 0;
+        the sources always apply)."""
+        scales: dict = {}
         for i, load in enumerate(self.scene.loads):
+            if only is not None and i not in only:
+                scales[i] = 0.0
+                continue
             if load.kind in ("voltage", "surface_charge", "base_acceleration"):
                 base = load.value if load.amplitude is None else (
                     sine(load, t) if t is not None else 0.0)

@@ -143,7 +143,8 @@ class Constraints:
             return {names[0] if names else "": "electric"}
         return {f.partition(":")[2]: f for f in fields}
 
-    def _field_of(self, layer: str | None) -> str:
+    def field_of(self, layer: str | None) -> str:
+        """The potential field of ``layer`` (None: the only one)."""
         fields = self.potential_fields()
         return next(iter(fields.values())) if layer is None else fields[layer]
 
@@ -153,9 +154,7 @@ class Constraints:
         electric = set(catalog.FIELDS["electric"])
         for i, bc in enumerate(self.scene.bcs):
             nodes = mesh.select_nodes(bc.at, f"bc.{i}.at")
-            mechanical = bc.fix if isinstance(bc.fix, str) else \
-                tuple(c for c in bc.fix if not c.startswith("phi"))
-            held = held_coordinates(mesh, nodes, mechanical)
+            held = held_coordinates(mesh, nodes, bc.mechanical_fix)
             for k, component in enumerate(COORDINATES):
                 if component in dofs.components and component not in electric:
                     fixed[dofs.dofs(nodes[held[:, k]], component)] = True
@@ -215,7 +214,7 @@ class Constraints:
                 continue
             elems = self.mesh.select_elements(load.region, f"load.{i}.region")
             nodes = np.unique(self.mesh.elements[elems])
-            value, *derivatives = field_components(self._field_of(load.layer))
+            value, *derivatives = field_components(self.field_of(load.layer))
             values = self.dofs.dofs(nodes, value)
             slopes = np.concatenate([self.dofs.dofs(nodes, c) for c in derivatives])
             self.fixed[values] = self.fixed[slopes] = True

@@ -15,7 +15,7 @@ equilibrium. The charge of a held conductor is its reaction.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -52,8 +52,10 @@ class Wiring:
     conductors: tuple[Conductor, ...]
     cover: dict[int, np.ndarray]  # face -> (n_nodes,) conductor index covering it, or -1
     ties: tuple[Tie, ...] = ()
-    prescribed: dict[str, float] | None = None  # global name -> value (ground: 0)
-    sources: dict[str, str] | None = None  # global name -> its load-scale key ("circuit.j")
+    #: global name -> value (ground: 0)
+    prescribed: dict[str, float] = field(default_factory=dict)
+    #: global name -> its load-scale key ("circuit.j")
+    sources: dict[str, str] = field(default_factory=dict)
 
     def globals_(self, field: str) -> tuple[tuple[str, str], ...]:
         return tuple((c.unknown, field) for c in self.conductors)
@@ -97,14 +99,12 @@ def conductors(scene: Scene, mesh: PlateMesh) -> Wiring:
     groups: dict[int, list[int]] = {}
     for i in range(len(names)):
         groups.setdefault(root(i), []).append(i)
-    index = {}
+    conductor_of = np.full(len(names) + 1, -1)  # electrode -> conductor; [-1]: none
     result = []
     for members in sorted(groups.values()):
-        for i in members:
-            index[i] = len(result)
+        conductor_of[members] = len(result)
         result.append(Conductor(names[members[0]], tuple(names[i] for i in members)))
-    cover = {f: np.where(c >= 0, np.array([index.get(int(i), -1) for i in c]), -1)
-             if c.size else c for f, c in covered.items()}
+    cover = {f: conductor_of[c] for f, c in covered.items()}
     return _held(scene, Wiring(tuple(result), cover))
 
 

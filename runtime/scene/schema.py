@@ -457,6 +457,13 @@ class BoundaryCondition:
         return "phi" in names or (bool(layer) and f"phi:{layer}" in names)
 
     @property
+    def mechanical_fix(self) -> str | tuple[str, ...]:
+        """``fix`` without the layers' potentials ("phi:<layer>"), which the supports
+        module does not know (a preset as it is)."""
+        return self.fix if isinstance(self.fix, str) else \
+            tuple(c for c in self.fix if not c.startswith("phi:"))
+
+    @property
     def holds_any_potential(self) -> bool:
         return any(c == "phi" or c.startswith("phi:") for c in self.components)
 
@@ -995,20 +1002,17 @@ class _Body:
     potentials: tuple[str, ...]
     has_density: bool
     what: str
+    density_key: str  # the key a missing density is reported under
 
     @classmethod
     def of(cls, material: Material | None, layers: tuple[Layer, ...]) -> _Body:
         if layers:
             return cls(potential_layers(None, layers),
                        all(layer.material.density is not None for layer in layers),
-                       "the layer stack (no piezoelectric layer)")
+                       "the layer stack (no piezoelectric layer)", "layer")
         assert material is not None
         return cls(potential_layers(material, ()), material.density is not None,
-                   f"material {material.name!r} (not piezoelectric)")
-
-    @property
-    def density_key(self) -> str:
-        return "layer" if self.what.startswith("the layer") else "material.density"
+                   f"material {material.name!r} (not piezoelectric)", "material.density")
 
     def layer(self, value: Any, key: str, kind: str) -> str | None:
         """The piezoelectric layer an electric load names (``layer`` key), checked."""

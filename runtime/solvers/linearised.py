@@ -79,9 +79,7 @@ def linearise(problem: Problem, about: str, static_loads: Collection[int] | None
     if about == "static":
         static = solve_static(problem, only=applied)
         x, lam = static.steps[-1].x, static.steps[-1].lam
-        # circuit sources ("circuit.j") hold their conductors in the static state too
-        scales = {i: (v if i in applied or isinstance(i, str) else 0.0)
-                  for i, v in problem.load_scales(1.0).items()}
+        scales = problem.load_scales(1.0, only=applied)
     else:
         scales = {i: 0.0 for i in loads}
         x = problem.prescribed(problem.reference_state(), scales)

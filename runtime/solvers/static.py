@@ -135,9 +135,7 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
     step_no = 0
     while factor < 1.0 - 1e-12:
         target = min(1.0, factor + increment)
-        # circuit sources ("circuit.j") always apply; ``only`` selects among the loads
-        scales = {i: (v if i in applied or isinstance(i, str) else 0.0)
-                  for i, v in problem.load_scales(target).items()}
+        scales = problem.load_scales(target, only=applied)
         try:
             system = Equilibrium(problem, x, lam, scales, settings.tolerance)
             outcome = newton(system, options, linear, stats, kept, trace)
