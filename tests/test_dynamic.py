@@ -195,9 +195,11 @@ def test_rho_inf_damps_unresolved_mode_and_rho_one_conserves() -> None:
     for rho in (0.0, 1.0):
         # checks off: with ρ∞ < 1 the first step overshoots on this unresolved mode (1300×
         # the initial energy at ρ∞ = 0, gone by the second step), which is what a run's
-        # energy audit flags (test_energy_audit_*); this test studies the integrator itself
+        # energy audit flags (test_energy_audit_*); this test studies the integrator itself,
+        # so with full Newton (modified Newton's refreshes follow the machine's measured
+        # costs, and its answers differ at the Newton tolerance's level)
         res = solve_dynamic(dyn, DynamicSettings(t_end=20 * h, dt=h, rho_inf=rho),
-                            progress=False, x0=x0, checks=False)
+                            progress=False, x0=x0, checks=False, newton="full")
         total = np.array(res.energy["total"])
         out[rho] = (total, high_energy(res.x, res.v))
     total1, high1 = out[1.0]
@@ -205,10 +207,12 @@ def test_rho_inf_damps_unresolved_mode_and_rho_one_conserves() -> None:
     e0 = total1[0]
     # half of the energy is in mode k (measured 5.6e-8 off: the static state's own mode-k part)
     assert e_high0 == pytest.approx(0.5 * e0, rel=2e-7)
-    # measured 2.1e-7 (the same with superlu and banded): the strip's geometric nonlinearity
-    assert np.max(np.abs(total1 - e0)) < 6e-7 * e0, "rho_inf = 1 must conserve energy"
+    # measured 5.1e-7 (modified Newton: 4.2e-7 to 7.4e-7 over refresh costs of 0 to 1000
+    # iterations): the Newton tolerance's level on this 4e-10 J vibration (increments
+    # ≤ 1e-10 of the strip's length) and the strip's geometric nonlinearity
+    assert np.max(np.abs(total1 - e0)) < 1.5e-6 * e0, "rho_inf = 1 must conserve energy"
     assert np.max(np.abs(high1 - e_high0)) < 1.3e-6 * e_high0  # measured 4.3e-7
-    # measured 1.1e-27 after 20 steps: the mode's amplitude is at round-off (3e-14)
+    # measured 1.5e-25 after 20 steps: the mode's amplitude at the Newton tolerance (4e-13)
     assert high0[-1] < 1e-24 * e_high0, "rho_inf = 0 must annihilate the unresolved mode"
     # the whole high mode is lost, and ρ∞ = 0 damps the resolved modes a little too
     # (measured loss 1.264 e_high0)

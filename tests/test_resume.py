@@ -24,8 +24,10 @@ from piezoancf.errors import SolveError
 from piezoancf.fem.assembly import Problem
 from piezoancf.io.run import run_scene
 from piezoancf.scene.schema import load_scene_file
+from piezoancf.solvers import newton
 from piezoancf.solvers.checkpoint import read_checkpoint
 from piezoancf.solvers.genalpha import solve_dynamic
+from piezoancf.solvers.newton import NewtonCosts
 
 # a small PVDF pendulum (paper-4.4 on a 3×3 mesh): electric unknowns, a multiplier joint
 SCENE = """
@@ -68,7 +70,7 @@ def scene_file(tmp_path: Path) -> Path:
     return path
 
 
-def test_sigterm_then_resume_is_bit_for_bit(scene_file: Path, tmp_path: Path):
+def test_sigterm_then_resume_is_bit_for_bit(scene_file: Path, tmp_path: Path, monkeypatch):
     part = tmp_path / "part"
     proc = subprocess.Popen(cli("run", str(scene_file), "--out", str(part)),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
@@ -102,6 +104,10 @@ def test_sigterm_then_resume_is_bit_for_bit(scene_file: Path, tmp_path: Path):
     resumed = subprocess.run(cli("run", str(scene_file), "--resume", str(part)),
                              capture_output=True, text=True, timeout=120)
     assert resumed.returncode == 0, resumed.stderr
+    # the Newton costs the interrupted run measured and stored decide the uninterrupted
+    # run's refreshes too (measured again, they would differ with the machine's load)
+    costs = NewtonCosts.from_dict(ck.history["newton_costs"])
+    monkeypatch.setattr(newton, "measure_costs", lambda system: costs)
     full = tmp_path / "full"
     run_scene(load_scene_file(scene_file), full)  # uninterrupted, same (default) backend
 

@@ -291,7 +291,9 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
         "converged": result.converged, "rho_inf": result.rho_inf, "dt": result.dt,
         "assembly_seconds": round(result.assembly_seconds, 6),
         "linear_solve_seconds": round(result.solve_seconds, 6),
-        "linear_solver": dict(result.linear_backends)}
+        "linear_solver": dict(result.linear_backends),
+        # what modified Newton's refresh rule weighed (s): an iteration, a refresh
+        "newton_costs": None if result.newton_costs is None else result.newton_costs.to_dict()}
     summary["kernel_seconds"] = _kernel_time(problem)
     if result.x or resume is not None:
         writer.write_fields(result.x[-1] if result.x else resume.x,

@@ -24,22 +24,31 @@ def gauss_normals(problem: Problem, x: np.ndarray) -> np.ndarray:
     tab = problem.rule.tab
     rx = tab[:, 1, :] @ e  # (points, 12) @ (elements, 12, 3): batched BLAS, not einsum
     ry = tab[:, 2, :] @ e
-    return np.cross(rx, ry)
+    # the cross product by components (np.cross's axis handling cost more than the
+    # products on a 4×4 plate)
+    n = np.empty_like(rx)
+    n[..., 0] = rx[..., 1] * ry[..., 2] - rx[..., 2] * ry[..., 1]
+    n[..., 1] = rx[..., 2] * ry[..., 0] - rx[..., 0] * ry[..., 2]
+    n[..., 2] = rx[..., 0] * ry[..., 1] - rx[..., 1] * ry[..., 0]
+    return n
 
 
 def inverted_element(problem: Problem, x: np.ndarray, x_prev: np.ndarray,
-                     step: str = "load step", remedy: str = "use more steps") -> str | None:
+                     step: str = "load step", remedy: str = "use more steps",
+                     normals: tuple[np.ndarray, np.ndarray] | None = None) -> str | None:
     """What is wrong, naming the element, when the state ``x`` is collapsed or folded.
 
     Collapsed: |n| = sqrt(det a_ab) ≤ MIN_AREA_STRETCH at a Gauss point (stretch → 0; a
     Green–Lagrange material does not resist that). Folded: n turned against its direction
     in the previous converged state ``x_prev`` (n·n_prev ≤ 0; a load step cannot
-    legitimately turn a material element by 90° or more).
+    legitimately turn a material element by 90° or more). ``normals``: ``gauss_normals``
+    of ``x`` and ``x_prev`` when the caller has them (a time loop: each step's are the
+    next one's previous).
     """
-    n = gauss_normals(problem, x)
-    n_prev = gauss_normals(problem, x_prev)
-    area = np.linalg.norm(n, axis=2)
-    turn = (n * n_prev).sum(axis=2)
+    n, n_prev = normals if normals is not None else (gauss_normals(problem, x),
+                                                     gauss_normals(problem, x_prev))
+    area = np.sqrt(np.einsum("epi,epi->ep", n, n))
+    turn = np.einsum("epi,epi->ep", n, n_prev)
     bad = ~np.isfinite(area) | (area <= MIN_AREA_STRETCH) | (turn <= 0.0)
     if not bad.any():
         return None
@@ -463,9 +472,11 @@ class EnergyAudit:
 
 
 def dynamic_state_problem(problem: Problem, x: np.ndarray, x_prev: np.ndarray,
-                          v: np.ndarray, lam: np.ndarray) -> str | None:
-    """A non-finite state or an inverted (collapsed or folded) element after a time step."""
+                          v: np.ndarray, lam: np.ndarray,
+                          normals: tuple[np.ndarray, np.ndarray] | None = None) -> str | None:
+    """A non-finite state or an inverted (collapsed or folded) element after a time step
+    (``normals``: as ``inverted_element``'s)."""
     for name, arr in (("positions/potentials", x), ("velocities", v), ("multipliers", lam)):
         if not np.all(np.isfinite(arr)):
             return f"non-finite state: the {name} contain NaN or Inf"
-    return inverted_element(problem, x, x_prev, "time step", "use a smaller dt")
+    return inverted_element(problem, x, x_prev, "time step", "use a smaller dt", normals)

@@ -26,8 +26,8 @@ from ..fem.assembly import ELASTIC_EFFECTS, Problem
 from ..fem.kernels import KernelError
 from ..scene.schema import NEWTON_VARIANTS, DynamicSettings
 from .checkpoint import Checkpoint
-from .checks import EnergyAudit, OutOfPlaneStability, buckling_message, dynamic_state_problem
-from .newton import MAX_CUTS, NewtonFailed, NewtonOptions, NewtonStats, newton
+from .checks import EnergyAudit, OutOfPlaneStability, buckling_message, dynamic_state_problem, gauss_normals
+from .newton import MAX_CUTS, NewtonCosts, NewtonFailed, NewtonOptions, NewtonStats, Reuse, newton
 from .static import LinearSolver, SingularMatrix
 
 log = logging.getLogger("piezoancf.newton")
@@ -158,6 +158,7 @@ class DynamicResult:
     assembly_seconds: float = 0.0
     solve_seconds: float = 0.0
     linear_backends: dict[str, int] = field(default_factory=dict)  # factorizations by backend
+    newton_costs: NewtonCosts | None = None  # the costs modified Newton decided by
     rho_inf: float = 1.0
     dt: float = 0.0
 
@@ -222,11 +223,15 @@ class _Step:
 
 class _Integrator:
     def __init__(self, problem: Problem, rho_inf: float, tol: float, max_iterations: int,
-                 result: DynamicResult, scaled: bool = True, newton: str = "modified") -> None:
+                 result: DynamicResult, scaled: bool = True, newton: str = "modified",
+                 costs: NewtonCosts | None = None) -> None:
         if newton not in NEWTON_VARIANTS:
             raise ValueError(f"newton: {newton!r}; allowed: {', '.join(NEWTON_VARIANTS)}")
         self.newton = newton
-        self.kept = None  # the factorization modified Newton carries between steps
+        #: the factorization modified Newton carries between steps, and the measured costs
+        #: its rule weighs (measured in the first step unless given: a resumed run's are the
+        #: interrupted run's, so it decides the same)
+        self.reuse = Reuse(costs)
         self.fresh_steps_left = 0  # steps that start with a fresh factorization
         self.kept_h: float | None = None
         self.p = problem
@@ -263,6 +268,7 @@ class _Integrator:
         self.result.newton_iterations = self.stats.iterations
         self.result.assembly_seconds = self.stats.assembly_seconds
         self.result.backtracks = self.stats.backtracks
+        self.result.newton_costs = self.reuse.costs
 
     def solve(self, jac, rhs):
         try:
@@ -344,7 +350,7 @@ class _Integrator:
             return self._step(state, t_new, h, full=True)
         if self.fresh_steps_left > 0:  # no factorization carried into these steps
             self.fresh_steps_left -= 1
-            self.kept = None
+            self.reuse.drop()
         try:
             return self._step(state, t_new, h, full=False)
         except NewtonFailed:
@@ -361,7 +367,9 @@ class _Integrator:
         mf = self.differential
         bp = (1.0 - am) / (h * h * beta * (1.0 - af))
         gp = gamma / (h * beta)
-        # predictor: v̇ = 0, algebraic unknowns and multipliers at their last values
+        # predictor: v̇ = 0, algebraic unknowns and multipliers at their last values (v̇ as
+        # at t_n starts closer on smooth motion, but doubles the error of a ringing
+        # membrane: on hard-pvdf-pendulum it made full Newton fail and cut a step)
         a = (af * vdot_n - am * a_n) / (1.0 - am)
         v = v_n.copy()
         x = x_n.copy()
@@ -374,23 +382,26 @@ class _Integrator:
         # of the same size; it is dropped at every checkpoint, so a resumed run repeats the
         # original exactly
         same_h = self.kept_h is not None and abs(self.kept_h - h) <= 1e-9 * h
-        kept = self.kept if same_h and not full else None
-        self.kept = None  # dropped if this step fails
+        if not same_h:
+            self.reuse.drop()
 
         def trace(it: int, norm: float, alpha: float) -> None:
             log.debug("t = %.6g s iteration %d: scaled residual %.3e, step %.3g", t_new, it,
                       norm, alpha)
 
         try:
-            outcome = newton(system, self.options(full), self.linear, self.stats, kept,
+            outcome = newton(system, self.options(full), self.linear, self.stats, self.reuse,
                              trace if log.isEnabledFor(logging.DEBUG) else None)
+        except NewtonFailed:
+            self.reuse.drop()
+            raise
         finally:
             self.book()
         x, v, vdot, lam = system.x, system.v, system.vdot, system.lam
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(lam))):
             raise _NewtonFailed("non-finite state")
         if not full:
-            self.kept, self.kept_h = outcome.factorization, h
+            self.kept_h = h
         a_new = a + (1.0 - af) / (1.0 - am) * vdot
         self.result.max_iterations = max(self.result.max_iterations, outcome.iterations)
         return (x, v, vdot, a_new, lam), outcome.iterations
@@ -504,6 +515,8 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
         if "audit" not in hist:
             raise SolveError("dynamic resume", "the checkpoint has no energy audit state")
         audit.restore(hist["audit"])
+        if hist.get("newton_costs") is not None:  # the costs the interrupted run decided by
+            integ.reuse.costs = NewtonCosts.from_dict(hist["newton_costs"])
     else:
         try:
             state = integ.start(x_init, v_init, 0.0)
@@ -518,7 +531,9 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
                    "steps": result.steps, "newton_iterations": result.newton_iterations,
                    "max_iterations": result.max_iterations,
                    "step_iterations": result.step_iterations, "cuts": result.cuts,
-                   "audit": audit.to_dict()}
+                   "audit": audit.to_dict(),
+                   "newton_costs": None if integ.reuse.costs is None
+                   else integ.reuse.costs.to_dict()}
         on_checkpoint(Checkpoint(step=k, t=t, x=x, v=v, vdot=vdot, a=a, lam=lam,
                                  x_init=x_init, history=history))
 
@@ -528,6 +543,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
         bar = tqdm(total=n_steps, desc=f"dynamic {problem.scene.name}", unit="step",
                    file=sys.stderr, leave=False,
                    disable=not (sys.stderr.isatty() or "ipykernel" in sys.modules))
+    normals = (gauss_normals(problem, state[0]),) * 2 if checks else None
     try:
         t = settings.step_time(k_start)
         for k in range(k_start + 1, n_steps + 1):
@@ -556,8 +572,10 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
             t = t_target
             # every step is checked before it is kept: a state that is not a result stops
             # the run here, the steps before it stay on disk
+            if checks:  # the Gauss normals: this step's are the next one's previous
+                normals = (gauss_normals(problem, state[0]), normals[0])
             bad = checks and (
-                dynamic_state_problem(problem, state[0], x_prev, state[1], state[4])
+                dynamic_state_problem(problem, state[0], x_prev, state[1], state[4], normals)
                 or audit.check(t_prev, x_prev, t, state[0], state[1], state[4],
                                problem._last_full_force))
             if bad:
@@ -578,7 +596,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
                 record(t, state)
             if on_checkpoint is not None and (k % every == 0 or k == n_steps):
                 checkpoint(k, t)
-                integ.kept = None  # a resumed run starts here with no factorization either
+                integ.reuse.drop()  # a resumed run starts here with no factorization either
             if bar is not None:
                 bar.update(1)
     finally:

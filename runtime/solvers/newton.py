@@ -16,10 +16,21 @@ to 1/16 and took 3–10× the iterations). The next increment is computed with t
 own Jacobian, which the next iteration needs anyway, so an accepted full step costs
 nothing extra; a non-finite or rejected trial is halved.
 
-**Factorization reuse** (``variant = "modified"``): the factorization is kept, also into
-the caller's next solve, while the residual contracts fast enough to converge within the
-iteration budget at the observed rate and the increments do not grow; "full" refactorizes
-every iteration.
+**Factorization reuse** (``variant = "modified"``), by measured cost: a caller's
+:class:`Reuse` carries the factorization from one solve into the next with the measured
+costs of an iteration (a residual and a back-substitution) and of a refresh (the Jacobian's
+assembly and a factorization). Within a solve the kept factorization is refreshed when the
+iterations it still needs at its observed rate cost more than a refresh and the iterations
+after one; between solves the renewal rule of a replacement problem minimises the mean
+cost per solve: a solve starts with a fresh factorization when the last one cost more than
+the mean per solve since the kept factorization was made, its making included. "full"
+refactorizes every iteration.
+
+**Stopping test**: every increment per field in its physical units below the tolerance
+(``NewtonSystem.converged``). An estimate of the error left from the contraction rate,
+θ/(1 − θ)|d| (Hairer & Wanner), saved 8 % of the iterations on the 4×4 pendulum and
+was kept out: the rate of two increments misjudged slow components (a floating
+conductor's charge, a tiny-amplitude vibration's energy) by up to ten times.
 """
 
 from __future__ import annotations
@@ -39,11 +50,11 @@ from ..la.linear import Factorization, LinearSolver, SingularMatrix
 #: a step that needs more is, in every case measured, not a step worth taking (a 0.5 s step
 #: of a 10 C/m² plate converged after 11 halvings and then crawled for minutes to a fold)
 MAX_CUTS = 10
-#: modified Newton refactorizes when the scaled residual falls by less than this per
-#: iteration, or when the observed rate predicts more than the iteration budget
-CONTRACTION_LIMIT = 0.5
-#: below this share of the first residual the rate says nothing (round-off): keep going
-ROUNDOFF_FLOOR = 1e-10
+#: iterations a solve takes after a fresh factorization: one Newton step to the tolerance
+#: and one more increment that shows it (the cost rule's price of a refresh, in iterations)
+FRESH_ITERATIONS = 2
+#: best of this many timings of each part when the costs are measured
+COST_REPEATS = 3
 #: line search: trial step halvings before Newton gives up on an iteration
 MAX_BACKTRACKS = 8
 #: the line search's reference: the largest Newton increment of the last this many
@@ -101,41 +112,117 @@ class NewtonStats:
     backtracks: int = 0
 
 
+@dataclass(frozen=True)
+class NewtonCosts:
+    """Measured seconds of an iteration with a kept factorization (``iteration``: a
+    residual and a back-substitution) and of what a fresh one adds (``refresh``: the
+    Jacobian's assembly and the factorization)."""
+
+    iteration: float
+    refresh: float
+
+    @property
+    def ratio(self) -> float:
+        """A refresh's cost in iterations."""
+        return self.refresh / self.iteration
+
+    def to_dict(self) -> dict[str, float]:
+        return {"iteration": self.iteration, "refresh": self.refresh}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, float]) -> NewtonCosts:
+        return cls(float(data["iteration"]), float(data["refresh"]))
+
+
+@dataclass
+class Reuse:
+    """What modified Newton carries from one solve into the next (one per run): the kept
+    factorization, the measured costs (measured in the first solve unless given: a resumed
+    run passes the interrupted run's, so its decisions are the same), and the current
+    cycle, the solves since the kept factorization was made, for the renewal rule (costs in
+    iterations, the making counted as ``costs.ratio``)."""
+
+    costs: NewtonCosts | None = None
+    factorization: Factorization | None = None
+    cycle_cost: float = 0.0
+    cycle_solves: int = 0
+    last: float = 0.0  # the last solve's iterations with the kept factorization
+
+    def drop(self) -> None:
+        """Forget the factorization and its cycle (the costs stay)."""
+        self.factorization, self.cycle_cost, self.cycle_solves, self.last = None, 0.0, 0, 0.0
+
+    def renew(self) -> bool:
+        """Start the next solve with a fresh factorization: the last solve cost more than
+        the cycle's mean per solve (with increasing costs per solve, this minimises the
+        long-run mean; Barlow & Proschan's age replacement)."""
+        return self.factorization is not None and self.cycle_solves > 0 and \
+            self.last > self.cycle_cost / self.cycle_solves
+
+    def refreshed(self, factorization: Factorization) -> None:
+        """A new cycle: ``factorization`` was just made."""
+        assert self.costs is not None
+        self.factorization, self.cycle_cost, self.cycle_solves = factorization, \
+            self.costs.ratio, 0
+
+    def solved(self, factorization: Factorization, iterations: int) -> None:
+        """A solve converged after ``iterations`` with ``factorization`` (kept)."""
+        self.factorization = factorization
+        self.cycle_cost += iterations
+        self.cycle_solves += 1
+        self.last = float(iterations)
+
+
 @dataclass
 class NewtonOutcome:
     iterations: int
-    factorization: Factorization | None  # what modified Newton may carry into the next solve
 
 
 def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
-           stats: NewtonStats, kept: Factorization | None = None,
+           stats: NewtonStats, reuse: Reuse | None = None,
            trace: Callable[[int, float, float], None] | None = None) -> NewtonOutcome:
     """Solve ``system`` from its current state; raises :class:`NewtonFailed`.
 
-    ``kept`` is a factorization from an earlier solve of the same matrix structure and
-    scaling (modified Newton only). ``trace(iteration, residual, step)`` is called after
-    every iteration (the command line's ``-v -v`` log).
+    ``reuse`` (modified Newton) carries a factorization of the same matrix structure and
+    scaling from the caller's earlier solves, and the costs the rule weighs (measured here
+    when it has none). ``trace(iteration, residual, step)`` is called after every
+    iteration (the command line's ``-v -v`` log).
     """
     modified = options.variant == "modified"
-    factorization = kept if modified else None
+    if reuse is None or not modified:
+        reuse = Reuse()
+    if modified and reuse.costs is None:
+        reuse.costs = measure_costs(system)
+    if modified and reuse.renew():
+        reuse.drop()
+    factorization = reuse.factorization if modified else None
     r, jac = _evaluate(system, factorization is None, stats)
     fresh = factorization is None  # the factorization is the current point's own Jacobian
     if fresh:
         factorization = _factorize(linear, jac, system.ordering)
+        if modified:
+            reuse.refreshed(factorization)
     d = _solve(linear, factorization, -r)
-    norm0 = previous = np.inf
+    norm0 = np.inf
     sizes: list[float] = []  # the increments' sizes, in the fields' units
+    used = 0  # iterations with the current factorization
+    q_prev = np.inf  # the last increment's largest share of the tolerance (same factorization)
     for it in range(1, options.max_iterations + 1):
         norm = float(np.linalg.norm(factorization.scale * r))
         norm0 = norm if it == 1 else norm0
+        units = system.increment_scales()
+        q = float(np.max(np.abs(d) / units, initial=0.0)) / options.tolerance
+        rate = q / q_prev if used else np.inf  # contraction of this factorization's iteration
+        used += 1
         system.move(d, 1.0)
         if system.converged(d):
             system.accept()
             stats.iterations += 1
             _trace(trace, it, norm, 1.0)
-            return NewtonOutcome(it, factorization if modified else None)
-        refresh = not modified or _slow(norm, previous, norm0, it, options)
-        units = system.increment_scales()
+            if modified:
+                reuse.solved(factorization, used)
+            return NewtonOutcome(it)
+        refresh = not modified or _refresh_pays(q, rate, reuse.costs, it, options)
         sizes.append(float(np.linalg.norm(d / units)))
         reference = max(sizes[-MONOTONICITY_WINDOW:])
         try:
@@ -154,7 +241,16 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
             fresh = True
             d = _solve(linear, factorization, -r)
             sizes.pop()
+            used, q_prev = 0, np.inf
+            if modified:
+                reuse.refreshed(factorization)
             continue
+        if fresh:
+            used, q_prev = 0, np.inf
+            if modified:
+                reuse.refreshed(factorization)
+        else:
+            q_prev = q
         system.accept()
         stats.iterations += 1
         _trace(trace, it, norm, alpha)
@@ -162,26 +258,47 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
         # of a weakly driven potential can sit at round-off above tol·|φ|)
         if alpha == 1.0 and it >= 2 and \
                 float(np.linalg.norm(factorization.scale * r)) <= options.tolerance * norm0:
-            return NewtonOutcome(it, factorization if modified else None)
-        previous = norm
+            if modified:
+                reuse.solved(factorization, used)
+            return NewtonOutcome(it)
     raise NewtonFailed(f"no convergence in {options.max_iterations} Newton iterations "
                        f"(scaled residual {norm:.3e}, started at {norm0:.3e})")
 
 
-def _slow(norm: float, previous: float, norm0: float, it: int, options: NewtonOptions) -> bool:
-    """Modified Newton: drop the factorization when the residual contracts too slowly to
-    converge within the iteration budget (or not at all). Near round-off the rate says
-    nothing, so the factorization is kept there."""
-    if norm <= ROUNDOFF_FLOOR * norm0 or not np.isfinite(previous):
+def _refresh_pays(q: float, rate: float, costs: NewtonCosts | None, it: int,
+                  options: NewtonOptions) -> bool:
+    """Modified Newton: refactorize when the iterations the kept factorization still
+    needs at its observed ``rate``, from ``q`` times the tolerance, cost more than a refresh
+    and the iterations after one, or would exceed the iteration budget. The first increment
+    of a factorization shows no rate: it is kept for a second one."""
+    if not np.isfinite(rate):
         return False
-    rate = norm / previous
-    if rate > CONTRACTION_LIMIT:
+    if rate >= 1.0:
         return True
-    target = options.tolerance * norm0
-    if norm <= target or rate <= 0.0:
-        return False
-    needed = np.log(target / norm) / np.log(rate)  # iterations left at this rate
-    return it + needed > options.max_iterations
+    needed = np.log(q) / -np.log(rate) if q > 1.0 and rate > 0.0 else 0.0
+    ratio = costs.ratio if costs is not None else 0.0
+    return needed > ratio + FRESH_ITERATIONS or it + needed > options.max_iterations
+
+
+def measure_costs(system: NewtonSystem, repeats: int = COST_REPEATS) -> NewtonCosts:
+    """Time an iteration with a kept factorization and a refresh at the system's current
+    state (best of ``repeats``), with a solver of its own, so the caller's counters and
+    choices stay as they are; the state is not moved."""
+    linear, stats = LinearSolver(), NewtonStats()
+    residual = refresh = solve = np.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        r, jac = _evaluate(system, True, stats)
+        factorization = _factorize(linear, jac, system.ordering)
+        refresh = min(refresh, time.perf_counter() - start)
+        start = time.perf_counter()
+        r, _ = _evaluate(system, False, stats)
+        residual = min(residual, time.perf_counter() - start)
+        start = time.perf_counter()
+        _solve(linear, factorization, -r)
+        solve = min(solve, time.perf_counter() - start)
+    iteration = residual + solve
+    return NewtonCosts(iteration, max(refresh - residual, 0.0))
 
 
 def _line_search(system: NewtonSystem, d: np.ndarray, units: np.ndarray, reference: float,

@@ -28,7 +28,7 @@ from .checks import (
     load_value,
     rigid_body_modes,
 )
-from .newton import MAX_CUTS, NewtonFailed, NewtonOptions, NewtonStats, newton
+from .newton import MAX_CUTS, NewtonFailed, NewtonOptions, NewtonStats, Reuse, newton
 
 log = logging.getLogger("piezoancf.newton")
 
@@ -121,7 +121,7 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
     linear = LinearSolver()
     stats = NewtonStats()
     options = NewtonOptions(settings.tolerance, settings.max_iterations, settings.newton)
-    kept = None  # modified Newton's factorization, carried from one load step to the next
+    reuse = Reuse()  # modified Newton's factorization, carried from one load step to the next
 
     def trace(it: int, norm: float, alpha: float) -> None:
         log.debug("load step %d (factor %.6g) iteration %d: scaled residual %.3e, step %.3g",
@@ -138,8 +138,7 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
         scales = problem.load_scales(target, only=applied)
         try:
             system = Equilibrium(problem, x, lam, scales, settings.tolerance)
-            outcome = newton(system, options, linear, stats, kept, trace)
-            kept = outcome.factorization
+            outcome = newton(system, options, linear, stats, reuse, trace)
             x_new, lam_new, its = system.x, system.lam, outcome.iterations
             # a converged but collapsed or folded plate is not a result: cut the increment
             # (a real fold is then caught with a smaller step), and name the element if not
@@ -147,7 +146,7 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
             if inverted is not None:
                 raise NewtonFailed(inverted)
         except NewtonFailed as exc:
-            kept = None
+            reuse.drop()
             result.cuts += 1
             cuts_in_row += 1
             if cuts_in_row > MAX_CUTS:
