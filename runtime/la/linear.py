@@ -246,7 +246,9 @@ class BorderedFactorization(Factorization):
                 raise _NotPositive("dependent multipliers") from exc
             if np.min(np.diag(self.s_chol[0])) ** 2 < PIVOT_FLOOR:
                 raise _NotPositive("dependent multipliers")
-            self.s_d = d
+            # S⁻¹ itself (m ≤ MAX_BORDER): a product per solve instead of a triangular
+            # solve through scipy's checks (a third of a 4×4 pendulum's solve)
+            self.s_inv = scipy.linalg.cho_solve(self.s_chol, np.eye(d.size)) / np.outer(d, d)
 
     def _a_solve(self, b: np.ndarray) -> np.ndarray:
         raise NotImplementedError
@@ -257,9 +259,7 @@ class BorderedFactorization(Factorization):
         y = np.empty_like(b)
         u = self._a_solve(b[self.order])
         if self.c is not None:
-            d = self.s_d
-            lam = scipy.linalg.cho_solve(self.s_chol, (self.c @ u - b[self.border]) / d,
-                                         check_finite=False) / d  # solve() checks the result
+            lam = self.s_inv @ (self.c @ u - b[self.border])  # solve() checks the result
             u = u - self.x_c @ lam
             y[self.border] = lam
         y[self.order] = u
