@@ -249,14 +249,17 @@ def cantilever(length: float, width: float, thickness: float, nx: int, ny: int, 
 
 def pendulum(size: float, thickness: float, n: int, young: float, poisson: float,
              density: float, t_end: float, dt: float, rho_inf: float,
-             modified: bool = False) -> dict[str, Any]:
-    """Corner (0, 0) on a spherical joint (position held, slopes free), gravity −z."""
+             modified: bool = False, tolerance: float = 1e-8,
+             sample_every: float = 0.1) -> dict[str, Any]:
+    """Corner (0, 0) on a spherical joint (position held, slopes free), gravity −z;
+    ``tolerance``: Newton's relative residual tolerance (Exudyn's default 1e-8)."""
     t0 = time.perf_counter()
     plate = build_plate(size, size, thickness, n, n, young, poisson, density)
     fix_coordinates(plate, plate.node(0, 0), range(3))
     gravity(plate, (0.0, 0.0, -9.81))
     setup = time.perf_counter() - t0
-    out = solve_dynamic(plate, t_end, dt, rho_inf, probe=(size, size), modified=modified)
+    out = solve_dynamic(plate, t_end, dt, rho_inf, probe=(size, size), modified=modified,
+                        tolerance=tolerance, sample_every=sample_every)
     out["newton"] = "modified" if modified else "full"
     out["setup_s"] = setup
     out["version"] = exu.__version__

@@ -77,7 +77,7 @@ def cantilever(length: float, width: float, thickness: float, nx: int, ny: int, 
 def pendulum(size: float, thickness: float, n: int, young: float, poisson: float,
              density: float, t_end: float, dt: float, rho_inf: float,
              sample_every: float = 0.1, newton: str = "modified",
-             backend: str | None = None) -> dict[str, Any]:
+             backend: str | None = None, tolerance: float | None = None) -> dict[str, Any]:
     model = pz.Model(name="peer-pendulum", analysis="dynamic")
     plate = model.add_plate(size=(size, size), thickness=thickness, mesh=(n, n), quadrature=5,
                             material=pz.Material(young=young, poisson=poisson, density=density))
@@ -90,7 +90,8 @@ def pendulum(size: float, thickness: float, n: int, young: float, poisson: float
     problem = Problem(scene, backend)
     setup = time.perf_counter() - t0
     t0 = time.perf_counter()
-    dyn = solve_dynamic(problem, scene.dynamic, progress=False, newton=newton)
+    extra = {} if tolerance is None else {"tolerance": tolerance}
+    dyn = solve_dynamic(problem, scene.dynamic, progress=False, newton=newton, **extra)
     wall = time.perf_counter() - t0
     times = np.asarray(dyn.t)
     samples = int(round(t_end / sample_every))
@@ -103,5 +104,6 @@ def pendulum(size: float, thickness: float, n: int, young: float, poisson: float
     return {"converged": dyn.converged, "wall_s": wall, "setup_s": setup, "steps": dyn.steps,
             "newton_iterations": dyn.newton_iterations, "unknowns": problem.n_unknowns,
             "linear_solver": dyn.linear_backends,
+            "newton_costs": None if dyn.newton_costs is None else dyn.newton_costs.to_dict(),
             "backend": problem.backend.name, "effects": list(problem.plan.effects),
             "newton": newton, "times": out_t, "positions": out_p}

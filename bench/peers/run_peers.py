@@ -150,6 +150,39 @@ def pendulum_pair(n: int, t_end: float, mode: str) -> dict[str, Any]:
     return rec
 
 
+STOPPING_MESH, STOPPING_T_END, STOPPING_SAMPLE = 4, 0.2, 0.02
+
+
+def max_corner_diff(a: dict[str, Any], b: dict[str, Any]) -> float:
+    return max(max(abs(x - y) for x, y in zip(p, q, strict=True))
+               for p, q in zip(a["positions"], b["positions"], strict=True))
+
+
+def stopping_record() -> dict[str, Any]:
+    """How strict each code's default stopping test is, on the pendulum: its default answer
+    against the same steps solved by full Newton to a 100× stricter tolerance (the discrete
+    solution), next to the integrator's error (full Newton at dt against dt/2)."""
+    print(f"[stopping] pendulum {STOPPING_MESH}×{STOPPING_MESH}, {STOPPING_T_END:g} s",
+          flush=True)
+    common = dict(**PENDULUM, n=STOPPING_MESH, t_end=STOPPING_T_END, dt=PENDULUM_DT,
+                  rho_inf=PENDULUM_RHO, sample_every=STOPPING_SAMPLE)
+    ours = pz.pendulum(**common)
+    ours_exact = pz.pendulum(**common, newton="full", tolerance=1e-12)
+    half = pz.pendulum(**{**common, "dt": PENDULUM_DT / 2}, newton="full", tolerance=1e-12)
+    peer = ex.pendulum(**common, modified=True)
+    peer_exact = ex.pendulum(**common, modified=False, tolerance=1e-10)
+    rec = {"case": "stopping", "mesh": [STOPPING_MESH] * 2, "t_end": STOPPING_T_END,
+           "newton_error_ours_m": max_corner_diff(ours, ours_exact),
+           "newton_error_exudyn_m": max_corner_diff(peer, peer_exact),
+           "integrator_error_m": max_corner_diff(ours_exact, half),
+           "iterations_ours": ours["newton_iterations"],
+           "iterations_exudyn": peer["newton_iterations"]}
+    print(f"   Newton error ours {rec['newton_error_ours_m']:.1e} m, Exudyn "
+          f"{rec['newton_error_exudyn_m']:.1e} m; integrator {rec['integrator_error_m']:.1e} m",
+          flush=True)
+    return rec
+
+
 def markdown(result: dict[str, Any]) -> str:
     m = result["machine"]
     out = ["# piezoancf against Exudyn", "",
@@ -210,10 +243,16 @@ def markdown(result: dict[str, Any]) -> str:
         out += [f"## 3. Plate pendulum ({p['size']:g} × {p['size']:g} × {p['thickness']:g} m, "
                 f"E = {p['young']:g} Pa, ν = {p['poisson']:g}, ρ = {p['density']:g}; corner on a "
                 f"spherical joint, gravity; dt = {PENDULUM_DT:g}, ρ∞ = {PENDULUM_RHO:g})", "",
-                "Newton: `default` is each code's default (both modified Newton: each keeps "
-                "its factorization over many steps while the iteration contracts fast enough); "
-                "`full` refactorizes every iteration in both. The iteration counts differ with "
-                "the stopping tests (below).", "",
+                "Newton: `default` is each code's default, both modified Newton: Exudyn keeps "
+                "its Jacobian over many steps while the iteration contracts fast enough; "
+                "piezoancf keeps or refreshes its factorization by the measured costs of an "
+                "iteration and of a refresh (`summary.json`'s `newton_costs`: "
+                + ", ".join(f"{r['mesh'][0]}×{r['mesh'][1]} "
+                            f"{r['piezoancf']['newton_costs']['iteration'] * 1e3:.2f} and "
+                            f"{r['piezoancf']['newton_costs']['refresh'] * 1e3:.2f} ms"
+                            for r in pe if r['piezoancf'].get('newton_costs'))
+                + "). `full` refactorizes every iteration in both. The iteration counts differ "
+                "with the stopping tests (below).", "",
                 "| mesh | t_end | Newton | total s ours | total s Exudyn | ms/step ours | "
                 "ms/step Exudyn | its (ours / Exudyn) | Jacobians (ours / Exudyn) | ratio total "
                 "| max corner diff (m) |",
@@ -252,10 +291,7 @@ def markdown(result: dict[str, Any]) -> str:
             "Lagrange multipliers (`CoordinateConstraint`, 9 per clamped node); piezoancf "
             "holds the same 9 (`fix = \"all\"`) by elimination and uses multipliers for the "
             "joint only.",
-            "- **Stopping tests.** piezoancf: increments per field ≤ 1e-10 in its scale "
-            "(positions × the plate size, slopes × 1, multipliers × a force scale); "
-            "Exudyn: residual ≤ 1e-8 × initial residual (its default; 1e-10 stalls), "
-            "so it stops after fewer iterations.",
+            stopping_text(result),
             "- **Time integration.** Both generalized-α with ρ∞ = 0.9, index 3, fixed dt; "
             "piezoancf uses the Arnold–Brüls parameters and a consistent start; Exudyn computes "
             "initial accelerations (`computeInitialAccelerations`). The pendulum corners agree "
@@ -265,16 +301,36 @@ def markdown(result: dict[str, Any]) -> str:
             "- **Quadrature.** 5×5 Gauss in both for stiffness; Exudyn integrates the mass "
             "matrix with 5×5 Gauss (exact), piezoancf exactly.", ""]
     solvers = "; ".join(f"{r['case']} {r['mesh'][0]}×{r['mesh'][1]}: {solver_name(r['piezoancf'])}"
-                        for r in result["records"] if r["case"] != "square")
+                        for r in result["records"] if r["case"] not in ("square", "stopping"))
     out += ["ms/it: solve wall time / Newton iterations (piezoancf: also one iteration at the "
             "converged state, residual + exact Jacobian + factorization and solve, best of 3, in "
             "brackets). piezoancf's linear solver (`summary.json` names: `banded` and "
             "`bordered` Cholesky, `pardiso_spd` PARDISO's Cholesky, one BLAS/MKL thread): "
             f"{solvers}. Before the cases, each code ran one untimed solve ({WARM_UP}). "
             "ratio = Exudyn / piezoancf ms/it. Iteration counts differ because the stopping "
-            "tests differ (piezoancf: increments ≤ 1e-10 × plate size; Exudyn: residual ≤ 1e-8 × "
-            "its initial value, its default, since 1e-10 does not converge there).", ""]
+            "tests differ (piezoancf: increments ≤ 1e-10 per field in its scale; Exudyn: "
+            "residual ≤ 1e-8 × its initial value, its default, since 1e-10 does not converge "
+            "in its statics).", ""]
     return "\n".join(out)
+
+
+def stopping_text(result: dict[str, Any]) -> str:
+    text = ("- **Stopping tests.** piezoancf: every increment per field ≤ 1e-10 in its scale "
+            "(positions × the plate size, slopes × 1, multipliers × a force scale); Exudyn: "
+            "residual ≤ 1e-8 × its value at the step's start (its default; 1e-10 stalls in "
+            "its statics).")
+    rec = next((r for r in result["records"] if r["case"] == "stopping"), None)
+    if rec is None:
+        return text
+    return text + (
+        f" Measured on the pendulum ({rec['mesh'][0]}×{rec['mesh'][1]}, {rec['t_end']:g} s, "
+        f"the corner every {STOPPING_SAMPLE:g} s), each code's default answer against the same "
+        "steps solved by full Newton to a 100× stricter tolerance: piezoancf's differs by "
+        f"{rec['newton_error_ours_m']:.1e} m ({rec['iterations_ours']} iterations), Exudyn's "
+        f"by {rec['newton_error_exudyn_m']:.1e} m ({rec['iterations_exudyn']} iterations); "
+        "the integrator's own error there (piezoancf at dt against dt/2) is "
+        f"{rec['integrator_error_m']:.1e} m. Both stopping tests are far below the "
+        "integrator's error; the stricter one is the one with the smaller Newton error.")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -308,6 +364,8 @@ def main(argv: list[str] | None = None) -> int:
             [(4, 1.0, "default"), (8, 1.0, "default"), (4, 0.3, "full"), (8, 0.3, "full")]
         for n, t_end, mode in runs:
             records.append(pendulum_pair(n, t_end, mode))
+        if not args.quick:
+            records.append(stopping_record())
     result = {"machine": machine(), "quick": args.quick, "records": records,
               "parameters": {"cantilever": CANTILEVER, "cantilever_force": CANTILEVER_FORCE,
                              "cantilever_steps": CANTILEVER_STEPS, "small_force": SMALL_FORCE,
