@@ -89,6 +89,10 @@ def run_report(summary: dict[str, Any], out: Path) -> str:
             k = max(range(len(f)), key=v["abs"].__getitem__)
             lines.append(f"  terminal {name}: largest |V| = {v['abs'][k]:.6g} V at "
                          f"{f[k]:.6g} Hz")
+            if "power" in values:
+                k = max(range(len(f)), key=values["power"].__getitem__)
+                lines.append(f"  terminal {name}: largest power into its resistors "
+                             f"{values['power'][k]:.6g} W at {f[k]:.6g} Hz")
     probes = dict(summary.get("probes", {}))
     times = probes.pop("t", None)
     if probes:
@@ -102,7 +106,8 @@ def run_report(summary: dict[str, Any], out: Path) -> str:
         lines.append("terminals" + (f" at t = {t_terminals[-1]:.6g} s:" if t_terminals else ":"))
         for name, values in terminals.items():
             shown = {q: (v[-1] if isinstance(v, list) else v) for q, v in values.items()}
-            lines.append(f"  {name}: V = {shown['V']:.6g} V, Q = {shown['Q']:.6g} C")
+            mean = f", mean power {values['mean_power']:.6g} W" if "mean_power" in values else ""
+            lines.append(f"  {name}: V = {shown['V']:.6g} V, Q = {shown['Q']:.6g} C{mean}")
     if summary.get("warnings"):  # each one is on stderr already
         lines.append(f"{len(summary['warnings'])} physical-validity warning(s) (stderr, "
                      "summary.json warnings)")
@@ -278,12 +283,27 @@ def _explain_wiring(problem) -> None:
     wiring = problem.wiring
     if wiring is None:
         return
-    for c in wiring.conductors:
+    units = {"resistor": "Ω", "capacitor": "F"}
+    static = problem.scene.analysis == "static"
+    for k, c in enumerate(wiring.conductors):
         element = problem.scene.circuits[c.circuit] if c.circuit is not None else None
-        held = ("floating (zero net charge)" if element is None else
+        branches = [br for br in wiring.branches if k in (br.a, br.b)]
+        passive = "; ".join(
+            f"a {br.kind} of {br.value:g} "
+            f"{units[br.kind]} (circuit.{br.index}) to "
+            + ("ground" if br.b is None else
+               wiring.conductors[br.b if br.a == k else br.a].name) for br in branches)
+        source = ""
+        if element is not None and element.kind == "voltage":
+            source = (f"{element.value:g} V" if element.amplitude is None else
+                      f"{element.amplitude:g} V sin(2π {element.frequency:g} Hz t)")
+        held = (passive or "floating (zero net charge)" if element is None else
                 "grounded (0 V)" if element.kind == "ground" else
-                f"a voltage source, {element.value:g} V against ground")
-        unknown = "its potential an unknown" if element is None else "its potential prescribed"
+                f"a voltage source, {source} against ground")
+        shorted = static and any(br.kind == "resistor" and br.b is None for br in branches)
+        unknown = ("held at 0 V (a resistor carries no current in statics)" if shorted
+                   and element is None else "its potential an unknown" if element is None
+                   else "its potential prescribed")
         print(f"conductor {c.name} (electrodes {', '.join(c.electrodes)}): {held}, {unknown}")
     for tie in wiring.ties:
         between = " − ".join(n.partition(":")[2] for n, _ in tie.terms) or "0 (one conductor)"

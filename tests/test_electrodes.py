@@ -168,8 +168,24 @@ def _bad(**changes):
     (_bad(circuit=[]), "circuit", "all float"),
     (_bad(electrode=[{"name": "bottom", "faces": [0]}], circuit=[]), "electrode.0",
      "enters no equation"),
-    (_bad(circuit=[{"kind": "resistor", "between": ["top", "ground"], "value": 1e5}]),
-     "circuit.0.kind", "not modelled"),
+    (_bad(circuit=[{"kind": "ground", "between": ["bottom"]},
+                   {"kind": "resistor", "between": ["top", "ground"], "value": 0.0}]),
+     "circuit.1.value", "not positive"),
+    (_bad(circuit=[{"kind": "ground", "between": ["bottom"]},
+                   {"kind": "capacitor", "between": ["top", "ground"], "value": -1e-9}]),
+     "circuit.1.value", "not positive"),
+    (_bad(circuit=[{"kind": "ground", "between": ["bottom"]},
+                   {"kind": "resistor", "between": ["top", "bottom"], "value": 1e5}]),
+     "circuit.1.between", "short"),
+    (_bad(circuit=[{"kind": "ground", "between": ["bottom"]},
+                   {"kind": "resistor", "between": ["top", "nope"], "value": 1e5}]),
+     "circuit.1.between", "not an electrode"),
+    (_bad(circuit=[{"kind": "ground", "between": ["bottom"]},
+                   {"kind": "voltage", "between": ["top", "bottom"], "value": 1.0}]),
+     "circuit.1.between", "not modelled"),
+    (_bad(circuit=[{"kind": "ground", "between": ["bottom"]},
+                   {"kind": "ground", "between": ["top"], "value": 1.0}]),
+     "circuit.1.value", "has no value"),
     (_bad(circuit=[{"kind": "ground", "between": ["bottom"]},
                    {"kind": "ground", "between": ["bottom"]}]), "circuit.1.between",
      "already held"),
@@ -212,8 +228,8 @@ def test_dynamic_runs_report_terminal_histories(tmp_path):
     """A series bimorph driven by a constant source from rest (ρ∞ = 1): at every output
     step the charges balance (every tie weighs its two conductors +1 and −1, so no
     charge is created: Q_bottom + Q_middle + Q_top = 0), the floating middle carries none,
-    the source holds its potential, and the current and power are the central
-    differences of the recorded charge and V·I."""
+    the source holds its potential, and the current out of the terminal and its power are
+    minus the central differences of the recorded charge and V·I."""
     import json
 
     from piezoancf.io.run import run_scene
@@ -230,7 +246,7 @@ def test_dynamic_runs_report_terminal_histories(tmp_path):
     assert np.max(np.abs(q["middle"])) < 1e-9 * scale
     assert terminals["top"]["V"] == [1.0] * t.size
     current = np.array(terminals["top"]["current"])
-    np.testing.assert_allclose(current[1:-1], (q["top"][2:] - q["top"][:-2]) / (2 * 5e-4))
+    np.testing.assert_allclose(current[1:-1], -(q["top"][2:] - q["top"][:-2]) / (2 * 5e-4))
     np.testing.assert_allclose(terminals["top"]["power"], current * 1.0)
 
 

@@ -165,3 +165,37 @@ def test_bad_study_input_exits_2(tmp_path, capsys):
     assert main(["study", "paper-4.4", "--vary", "model=in-plane", "--workers", "0",
                  "--out", str(tmp_path)]) == 2
     assert "model" in capsys.readouterr().err
+
+
+def test_a_harmonic_study_over_the_load_gives_power_and_the_best_load(tmp_path):
+    """The harvester's frequency response over R: each run's largest power is the largest
+    |V|²/(2R) of the terminal voltage a direct harmonic solve gives (the voltage from the
+    response, the power from the branch), and the best load per frequency is the R with
+    the largest of those at that frequency."""
+    import numpy as np
+
+    from piezoancf.fem.assembly import Problem
+    from piezoancf.scene.schema import HarmonicSettings, load_scene_file
+    from piezoancf.solvers.harmonic import solve_harmonic
+
+    base = ["analysis=\"harmonic\"", "plate.mesh=[2, 1]",
+            "harmonic.frequencies=[110.0, 114.0, 118.0]"]
+    loads = (1e3, 3e4, 1e6)
+    result = run_study("harvester-bimorph", {"circuit.1.value": [repr(r) for r in loads]},
+                       repeats=1, workers=0, overrides=base, out_dir=tmp_path)
+    direct = []
+    for r in loads:
+        scene = load_scene_file("harvester-bimorph", [*base, f"circuit.1.value={r}"])
+        res = solve_harmonic(Problem(scene), HarmonicSettings(frequencies=(110.0, 114.0,
+                                                                          118.0)))
+        direct.append(np.abs(res.terminals["top"]) ** 2 / (2.0 * r))
+    for row, power in zip(result.rows, direct, strict=True):
+        assert row["top.max_power"] == pytest.approx(np.max(power), rel=1e-9)
+        assert row["top.f_max_power"] == (110.0, 114.0, 118.0)[int(np.argmax(power))]
+    best = result.best_load()["top"]
+    for k, (f, value, watts) in enumerate(best):
+        j = int(np.argmax([p[k] for p in direct]))
+        assert (f, float(value)) == ((110.0, 114.0, 118.0)[k], loads[j])
+        assert watts == pytest.approx(direct[j][k], rel=1e-9)
+    assert (tmp_path / "power.png").stat().st_size > 0
+    assert "Best circuit.1.value per frequency" in (tmp_path / "study.md").read_text()

@@ -22,7 +22,7 @@ from ..scene.schema import load_scene_file, packaged_scenes
 log = logging.getLogger("piezoancf.gallery")
 
 #: the figures a run may draw, in the order the gallery shows them
-FIGURES = ("contours.png", "shapes.png", "probes.png", "energy.png", "bode.png",
+FIGURES = ("contours.png", "shapes.png", "probes.png", "terminals.png", "energy.png", "bode.png",
            "modes/short_01.png", "modes/short_02.png")
 
 

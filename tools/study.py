@@ -131,12 +131,20 @@ def run_point(data: dict, source: str, backend: str | None, repeats: int) -> dic
                 res = solve_static(problem)
                 probes: dict[str, Any] = problem.probe_values(res.steps[-1].x)
                 out.update(t=None, steps=len(res.steps), newton_iterations=res.newton_iterations)
+            elif scene.analysis == "harmonic":
+                probes = _harmonic_point(problem, out)
             else:
                 dyn = solve_dynamic(problem, progress=False)
                 probes = {name: {q: [p[name][q] for p in dyn.probes] for q in qs}
                           for name, qs in (dyn.probes[0] if dyn.probes else {}).items()}
                 out.update(t=list(dyn.t), steps=dyn.steps,
                            newton_iterations=dyn.newton_iterations)
+                if problem.wiring is not None and dyn.x:  # the device's output
+                    from ..io.run import _terminal_histories
+
+                    hist = _terminal_histories(problem, dyn.t, dyn.x)
+                    out["measured"] = {f"{name}.mean_power": v["mean_power"]
+                                       for name, v in hist.items() if name != "t"}
             times.append(time.perf_counter() - start)
             out.update(probes=probes, unknowns=problem.n_unknowns, backend=problem.backend.name,
                        model="in-plane" if problem.plan.in_plane else "plate")
@@ -145,6 +153,27 @@ def run_point(data: dict, source: str, backend: str | None, repeats: int) -> dic
     out["times"] = times
     out["pid"] = os.getpid()  # which process ran it (one run per worker at a time)
     return out
+
+
+def _harmonic_point(problem: Any, out: dict[str, Any]) -> dict[str, Any]:
+    """A frequency response: each probe quantity's largest amplitude over the frequencies
+    (static-like, t None) and, per terminal with resistors, the largest power into them
+    and the frequency where it is (``out["measured"]``)."""
+    from ..solvers.harmonic import solve_harmonic
+
+    res = solve_harmonic(problem)
+    out.update(t=None, steps=len(res.frequencies), newton_iterations=0)
+    measured: dict[str, float] = {}
+    for name, power in res.power.items():
+        k = int(np.argmax(power))
+        measured[f"{name}.max_power"] = float(power[k])
+        measured[f"{name}.f_max_power"] = float(res.frequencies[k])
+    out["measured"] = measured
+    out["curves"] = {name: {"f": [float(f) for f in res.frequencies],
+                            "power": [float(v) for v in power]}
+                     for name, power in res.power.items()}
+    return {name: {q: float(np.max(np.abs(v))) for q, v in values.items()}
+            for name, values in res.probes.items()}
 
 
 # ------------------------------------------------------------------ executors
@@ -232,6 +261,8 @@ class StudyResult:
     workers: int
     repeats: int
     quantities: list[str] = field(default_factory=list)  # "probe.q" in the headline error
+    #: harmonic runs: run index -> terminal -> {"f": [...], "power": [...]}
+    curves: dict[int, dict[str, dict[str, list[float]]]] = field(default_factory=dict)
 
     def write(self, out_dir: Path | str) -> list[Path]:
         out = Path(out_dir)
@@ -240,7 +271,37 @@ class StudyResult:
         write_csv(self, paths[0])
         paths[1].write_text(markdown(self))
         plot(self, paths[2])
+        if self.measured and len(self.keys) == 1:  # a device's output against its parameter
+            paths.append(out / "power.png")
+            sweep_plot(self, paths[-1])
         return paths
+
+    def best_load(self) -> dict[str, list[tuple[float, str, float]]]:
+        """Per terminal, for each frequency of the harmonic runs (a sweep over one key, all
+        on the same frequencies): the value of the key with the largest power there and
+        that power, (f, value, W)."""
+        if len(self.keys) != 1 or not self.curves:
+            return {}
+        key = self.keys[0]
+        out: dict[str, list[tuple[float, str, float]]] = {}
+        runs = sorted(self.curves)
+        for name in self.curves[runs[0]]:
+            f = self.curves[runs[0]][name]["f"]
+            if any(self.curves[i].get(name, {}).get("f") != f for i in runs):
+                continue
+            power = np.array([self.curves[i][name]["power"] for i in runs])
+            best = np.argmax(power, axis=0)
+            out[name] = [(fk, str(self.rows[runs[b]][key]), float(power[b, k]))
+                         for k, (fk, b) in enumerate(zip(f, best, strict=True))]
+        return out
+
+    @property
+    def measured(self) -> list[str]:
+        """The device outputs the runs measured (terminal powers), in first-seen order."""
+        names: list[str] = []
+        for row in self.rows:
+            names += [k for k in row if k.endswith("power") and k not in names]
+        return names
 
 
 def _load_data(scene: str | Path) -> tuple[dict, str]:
@@ -404,6 +465,7 @@ def run_study(scene: str | Path, vary: Mapping[str, Sequence[Any]],
         return (run["probes"], run["t"]) if "failed" not in run else None
 
     rows = []
+    curves: dict[int, dict[str, dict[str, list[float]]]] = {}
     wanted = list(quantities) if quantities else None
     for i, (point, run, tk) in enumerate(zip(points, runs, tasks, strict=True)):
         row: dict[str, Any] = {"run": i, **point, "workers": executor.workers}
@@ -425,6 +487,9 @@ def run_study(scene: str | Path, vary: Mapping[str, Sequence[Any]],
         for name, values in (run.get("probes") or {}).items():
             for q, v in values.items():
                 row[f"{name}.{q}"] = v if run["t"] is None else v[-1]
+        row.update(run.get("measured", {}))
+        if "curves" in run:
+            curves[i] = run["curves"]
         for name, (_, rel) in errs.items():
             row[f"err {name}"] = rel
         chosen = [rel for name, (_, rel) in errs.items() if wanted is None or name in wanted]
@@ -441,7 +506,7 @@ def run_study(scene: str | Path, vary: Mapping[str, Sequence[Any]],
         r["pareto"] = j in pareto
     result = StudyResult(scene_name, keys, rows, sorted(pareto, key=lambda j: rows[j]["wall_time_s"]),
                          ref_text, executor.description, executor.workers, repeats,
-                         list(quantities or []))
+                         list(quantities or []), curves)
     if out_dir is not None:
         result.write(out_dir)
     return result
@@ -482,16 +547,68 @@ def markdown(result: StudyResult) -> str:
             f"({', '.join(result.quantities) if result.quantities else 'every probe quantity'}) "
             f"against {result.reference}. ★ = Pareto front (not dominated in time and error).",
             ""]
-    cols = [*result.keys, "unknowns", "Newton its", "wall time", "error", "Pareto"]
+    measured = result.measured
+    cols = [*result.keys, *measured, "unknowns", "Newton its", "wall time", "error", "Pareto"]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in result.rows:
         err = "reference" if r["reference"] else (f"{r['error']:.2e}" if r["error"] is not None
                                                   else "-")
         cells = [str(r[k]) for k in result.keys] + [
+            f"{r[k]:.4g}" if isinstance(r.get(k), float) else "-" for k in measured] + [
             str(r["unknowns"]), str(r["newton_iterations"]), _fmt_time(r["wall_time_s"]), err,
             "★" if r["pareto"] else ""]
         lines.append("| " + " | ".join(cells) + " |")
+    for name, best in result.best_load().items():
+        every = max(1, len(best) // 12)  # at most about a dozen rows
+        lines += ["", f"Best {result.keys[0]} per frequency at terminal {name}:", "",
+                  f"| f (Hz) | {result.keys[0]} | power (W) |", "|---|---|---|"]
+        lines += [f"| {f:.5g} | {v} | {p:.4g} |" for f, v, p in best[::every]]
     return "\n".join(head + lines) + "\n"
+
+
+def sweep_plot(result: StudyResult, path: Path) -> None:
+    """Each terminal power the runs measured against the one varied key (log axes where
+    the values span more than a decade)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    key = result.keys[0]
+    rows = [r for r in result.rows if r["status"] == "ok"]
+    x = [float(r[key]) for r in rows]
+    best = result.best_load()
+    fig, axes = plt.subplots(1, 2 if best else 1, figsize=(11 if best else 6.5, 4.2),
+                             squeeze=False)
+    ax = axes[0, 0]
+    if best:
+        right = axes[0, 1]
+        for name, rows_best in best.items():
+            right.plot([f for f, _, _ in rows_best], [float(v) for _, v, _ in rows_best],
+                       ".-", label=name)
+        right.set_yscale("log")
+        right.set_xlabel("f (Hz)")
+        right.set_ylabel(f"best {key}")
+        right.grid(True, which="both", alpha=0.3)
+        right.legend(fontsize=8)
+        right.set_title("the load with the largest power at each frequency", fontsize=9)
+    for name in result.measured:
+        if name.endswith("f_max_power"):
+            continue
+        y = [r.get(name) for r in rows]
+        if any(v is not None and v > 0 for v in y):
+            ax.plot(x, [v if v is not None else math.nan for v in y], "o-", label=name)
+    if x and min(x) > 0 and max(x) > 10 * min(x):
+        ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(key)
+    ax.set_ylabel("power (W)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"{result.scene}: power against {key}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def plot(result: StudyResult, path: Path) -> None:

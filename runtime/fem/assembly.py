@@ -28,6 +28,7 @@ from ..physics.effects import EFFECTS as PLANNER_EFFECTS
 from ..physics.effects import LAMINATE_KERNELS, EffectPlan, plan_effects
 from ..physics.section import Section
 from ..scene.schema import Load, Scene
+from .circuits import Network
 from .constraints import Constraints, Tie
 from .dofs import DofMap
 from .kernels import EFFECT_INFO, LAMINATE_INFO, Backend, EffectInfo, ScatterPlan, load_backend
@@ -186,6 +187,7 @@ class Problem:
         self.assembly_calls = self._fused_calls(fused)
         self.element_kernels = tuple(dict.fromkeys(c.kernel for c in self.assembly_calls))
         self._setup_constraints(ties, prescribed_globals)
+        self._setup_circuit()
         self._setup_loads()
         self._setup_pattern()
         self.mass_full = self._mass_matrix() if "inertia" in self.plan.effects else None
@@ -325,6 +327,28 @@ class Problem:
                                       catalog.ALONG[direction][value])] = True
         self.free_is_slope = slopes[self.free]
         self._increment_scale: np.ndarray | None = None  # increment_converged's, made once
+
+    def _setup_circuit(self) -> None:
+        """The resistors and capacitors (``circuits.Network``; None without them) and the
+        capacitors' constant matrix over the Newton unknowns."""
+        self.network: Network | None = None
+        self._capacitor_k: sps.csr_matrix | None = None
+        self._last_circuit_force = np.zeros(self.n_full)
+        if self.wiring is None or not self.wiring.branches:
+            return
+        self.network = Network(self.wiring, self.dofs, self.n_full)
+        if self.network.has_capacitors:
+            self._capacitor_k = self.to_unknowns(self.network.capacitor_matrix)
+
+    def to_unknowns(self, matrix: sps.spmatrix) -> sps.csr_matrix:
+        """A matrix over the full coordinates restricted to the Newton unknowns (the free
+        coordinates, then the multipliers), for terms on unknowns no tie depends on (the
+        conductors' potentials)."""
+        pick = sps.csr_matrix((np.ones(self.free.size), (np.arange(self.free.size), self.free)),
+                              shape=(self.n_unknowns, self.n_full))
+        out = (pick @ matrix @ pick.T).tocsr()
+        out.sort_indices()
+        return out
 
     @cached_property
     def potential_per_strain(self) -> float:
@@ -525,6 +549,9 @@ class Problem:
             self._reduction = sps.block_diag([t, sps.identity(self.n_mult)], format="csr") \
                 if self.n_mult else t
             self._reduction_t = self._reduction.T.tocsr()
+            # Tᵀ's block that carries the tied coordinates' forces onto the free masters
+            self._tied_to_free = self._reduction_t[:self.free.size, self.free.size:
+                                                   self.free.size + self._n_tied].tocsr()
 
     def _mass_matrix(self) -> np.ndarray:
         """Element mass matrix ρ h ∫ S_Pᵀ S_P dA (on e_P), exact, constant."""
@@ -555,8 +582,8 @@ class Problem:
                 base = 1.0
             scales[i] = factor * base
         for j, element in enumerate(self.scene.circuits):  # voltage sources: like loads
-            if element.value is not None:
-                scales[f"circuit.{j}"] = factor * element.value
+            if element.kind == "voltage":
+                scales[f"circuit.{j}"] = factor * element.voltage(t)
         return scales
 
     def element_arrays(self, x: np.ndarray, want_k: bool = True,
@@ -665,13 +692,15 @@ class Problem:
             full += scales[i] * vec
         if extra_f is not None:
             full += extra_f
+        if self._capacitor_k is not None:  # the circuit's capacitors (circuits.py)
+            assert self.network is not None
+            self._last_circuit_force = self.network.capacitor_force(x)
+            full += self._last_circuit_force
         if self.n_mult:
             full[self.joint_dofs] += lam
         r = np.concatenate([full[self.free], x[self.joint_dofs] - self.joint_targets])
         if self._n_tied:  # Tᵀ R: the tied coordinates' forces onto their masters
-            r[:self.free.size] += self._reduction_t[:self.free.size, self.free.size:
-                                                    self.free.size + self._n_tied] \
-                @ full[self.constraints.dependent]
+            r[:self.free.size] += self._tied_to_free @ full[self.constraints.dependent]
         jac = None
         if want_k:
             self.backend.copy_entries(*self._mirror, data)
@@ -680,6 +709,9 @@ class Problem:
             jac = sps.csr_matrix((data, self._indices, self._indptr), shape=(n, n))
             if self._n_tied:  # Tᵀ K T (scenes with ties only)
                 jac = (self._reduction_t @ jac @ self._reduction).tocsr()
+                jac.sort_indices()
+            if self._capacitor_k is not None:
+                jac = (jac + self._capacitor_k).tocsr()
                 jac.sort_indices()
         self._last_full_force = full
         return r, jac
@@ -694,16 +726,21 @@ class Problem:
         self.residual_and_jacobian(x, np.zeros(self.n_mult),
                                    scales if scales is not None else self.load_scales(1.0),
                                    want_k=False)
-        return terminals(self.scene, self.wiring, x, self.dofs, self.global_forces())
+        return terminals(self.scene, self.wiring, x, self.dofs,
+                         self.global_forces(device=True))
 
     def reactions(self) -> np.ndarray:
         """Generalized forces at the fixed coordinates from the last residual evaluation."""
         return self._last_full_force[self.fixed]
 
-    def global_forces(self) -> dict[str, float]:
+    def global_forces(self, device: bool = False) -> dict[str, float]:
         """Generalized force on each global unknown from the last residual evaluation (for
-        a prescribed conductor potential, its reaction: Q = −∂Π/∂P is minus this)."""
-        forces = self.constraints.master_forces(self._last_full_force)
+        a prescribed conductor potential, its reaction: Q = −∂Π/∂P is minus this).
+        ``device``: the plate's own, without the circuit's capacitors."""
+        full = self._last_full_force
+        if device and self._capacitor_k is not None:
+            full = full - self._last_circuit_force
+        forces = self.constraints.master_forces(full)
         return {name: float(f) for (name, _), f in zip(self.dofs.globals, forces, strict=True)}
 
     # ------------------------------------------------------------------ results
@@ -749,4 +786,6 @@ class Problem:
         self.element_arrays(x, want_k=False, energies=e)
         elastic = sum(e.get(name, 0.0) for name in ELASTIC_EFFECTS)
         electric = -e.get("dielectric", 0.0)  # U_e = −H_d
+        if self.network is not None:  # and the capacitors' ½ C v²
+            electric -= self.network.capacitor_enthalpy(x)
         return {"elastic": elastic, "electric": electric}

@@ -64,6 +64,7 @@ class Constraints:
         self.fixed[list(self.global_values)] = True
         self.fixed[list(self.global_sources)] = True
         self.dependent, self._tie_matrix = self._ties(ties)
+        self._tie_matrix_t = self._tie_matrix.T.tocsr()
         self.free = np.flatnonzero(~self.fixed & ~self.is_dependent)
         self.full_to_free = np.full(dofs.size, -1)
         self.full_to_free[self.free] = np.arange(self.free.size)
@@ -103,7 +104,15 @@ class Constraints:
         Tᵀ R): its own entry plus the weighted entries of the coordinates tied to it."""
         out = full_force[self.dofs.nodal_size:].copy()
         if self.has_ties:
-            out += (self._tie_matrix.T @ full_force[self.dependent])[self.dofs.nodal_size:]
+            out += (self._tie_matrix_t @ full_force[self.dependent])[self.dofs.nodal_size:]
+        return out
+
+    def reduced_force(self, full_force: np.ndarray, dofs: np.ndarray) -> np.ndarray:
+        """The generalized force on coordinates ``dofs`` that no tie depends on: their own
+        entries plus those of the coordinates tied to them (rows of Tᵀ R)."""
+        out = full_force[dofs].copy()
+        if self.has_ties:
+            out += (self._tie_matrix_t @ full_force[self.dependent])[dofs]
         return out
 
     # joints Φ(q, t) = q[joint_dofs] − targets: linear in q with constant targets, so

@@ -9,8 +9,10 @@ with ``φ_k,x = φ_k,y = 0``: a master–slave tie (``constraints.Tie``), elimin
 penalised. Where a face is bare the layer's potential stays the paper's field.
 
 A conductor is held by a ``[[circuit]]`` element (``ground``: P = 0; ``voltage``: P = V
-against ground) or floats: a free unknown whose charge ``Q = −∂Π/∂P`` is zero at
-equilibrium. The charge of a held conductor is its reaction.
+against ground) or is a free unknown: floating (its charge ``Q = −∂Π/∂P`` is zero), or
+connected through passive branches (resistors, capacitors: :mod:`.circuits`) to ground or
+to other conductors. In statics a resistor carries no current, so a resistor to ground
+holds its conductor at 0 V (a short). The charge of a held conductor is its reaction.
 """
 
 from __future__ import annotations
@@ -45,6 +47,19 @@ class Conductor:
 
 
 @dataclass(frozen=True)
+class Branch:
+    """A passive circuit element ``circuit.index``: a resistor (``value`` Ω) or a capacitor
+    (``value`` F) from conductor ``a`` to conductor ``b`` (indices; ``b`` None: ground)."""
+
+    index: int
+    kind: str
+    value: float
+    a: int
+    b: int | None
+    initial_voltage: float | None = None
+
+
+@dataclass(frozen=True)
 class Wiring:
     """A scene's conductors and what they add to the Problem: global unknowns, ties,
     prescribed values and the scale key of each source."""
@@ -56,6 +71,8 @@ class Wiring:
     prescribed: dict[str, float] = field(default_factory=dict)
     #: global name -> its load-scale key ("circuit.j")
     sources: dict[str, str] = field(default_factory=dict)
+    #: the resistors and capacitors
+    branches: tuple[Branch, ...] = ()
 
     def globals_(self, field: str) -> tuple[tuple[str, str], ...]:
         return tuple((c.unknown, field) for c in self.conductors)
@@ -109,9 +126,11 @@ def conductors(scene: Scene, mesh: PlateMesh) -> Wiring:
 
 
 def _held(scene: Scene, wiring: Wiring) -> Wiring:
-    """The circuit elements that hold conductors (ground, a voltage against ground)."""
+    """The circuit elements that hold conductors (ground, a voltage against ground) and the
+    passive branches (resistors, capacitors) between conductors or to ground."""
     by_electrode = {name: k for k, c in enumerate(wiring.conductors) for name in c.electrodes}
     held: dict[int, int] = {}
+    branches: list[Branch] = []
     for j, element in enumerate(scene.circuits):
         key = f"circuit.{j}"
         ends = [n for n in element.between if n != GROUND]
@@ -119,10 +138,24 @@ def _held(scene: Scene, wiring: Wiring) -> Wiring:
             if name not in by_electrode:
                 raise SceneError(f"{key}.between", f"{name!r} is not an electrode",
                                  ", ".join(by_electrode) + ", or \"ground\"")
+        if not ends:
+            raise SceneError(f"{key}.between", "both ends are the ground",
+                             "an electrode and \"ground\", or two electrodes")
+        if element.is_passive:
+            a = by_electrode[ends[0]]
+            b = by_electrode[ends[1]] if len(ends) == 2 else None
+            if a == b:
+                raise SceneError(f"{key}.between", f"{ends[0]!r} and {ends[1]!r} are one "
+                                 "conductor (their electrodes touch): the element is shorted",
+                                 "electrodes of two conductors")
+            assert element.value is not None
+            branches.append(Branch(j, element.kind, element.value, a, b,
+                                   element.initial_voltage))
+            continue
         if len(ends) != 1:
             raise SceneError(f"{key}.between", f"{_kind(element.kind)} between two electrodes "
-                             "needs a circuit between conductors, which is not modelled yet: "
-                             "connect one end to ground", "[electrode] or [electrode, \"ground\"]")
+                             "is not modelled yet: connect one end to ground",
+                             "[electrode] or [electrode, \"ground\"]")
         k = by_electrode[ends[0]]
         if k in held:
             raise SceneError(f"{key}.between", f"conductor {wiring.conductors[k].name!r} "
@@ -131,7 +164,7 @@ def _held(scene: Scene, wiring: Wiring) -> Wiring:
         held[k] = j
     conductors_ = tuple(Conductor(c.name, c.electrodes, held.get(k))
                         for k, c in enumerate(wiring.conductors))
-    return Wiring(conductors_, wiring.cover)
+    return Wiring(conductors_, wiring.cover, branches=tuple(branches))
 
 
 def _kind(kind: str) -> str:
@@ -161,7 +194,12 @@ def wire(scene: Scene, mesh: PlateMesh, dofs: DofMap, section: Section,
                 links[pair[0]].add(pair[1])
                 links[pair[1]].add(pair[0])
     _check_conflicts(scene, mesh, section, tied_nodes)
-    _check_determined(scene, wiring, links, ties)
+    grounded = {br.a for br in wiring.branches if br.b is None}
+    for br in wiring.branches:
+        if br.b is not None:
+            links[br.a].add(br.b)
+            links[br.b].add(br.a)
+    _check_determined(scene, wiring, links, ties, grounded)
     prescribed: dict[str, float] = {}
     sources: dict[str, str] = {}
     for c in wiring.conductors:
@@ -172,7 +210,21 @@ def wire(scene: Scene, mesh: PlateMesh, dofs: DofMap, section: Section,
             prescribed[c.unknown] = 0.0
         else:
             sources[c.unknown] = f"circuit.{c.circuit}"
-    return Wiring(wiring.conductors, wiring.cover, tuple(ties), prescribed, sources)
+    if scene.analysis == "static":  # no current at equilibrium: a resistor is a short
+        for br in wiring.branches:
+            if br.kind != "resistor":
+                continue
+            if br.b is not None:
+                raise SceneError(f"circuit.{br.index}.between", "in a static run a resistor "
+                                 "is a short; between two electrodes it would join their "
+                                 "conductors, which is not modelled",
+                                 "a resistor to ground, or analysis = \"dynamic\" or "
+                                 "\"harmonic\"")
+            c = wiring.conductors[br.a]
+            if c.circuit is None:
+                prescribed[c.unknown] = 0.0
+    return Wiring(wiring.conductors, wiring.cover, tuple(ties), prescribed, sources,
+                  wiring.branches)
 
 
 def _check_conflicts(scene: Scene, mesh: PlateMesh, section: Section,
@@ -201,14 +253,15 @@ def _check_conflicts(scene: Scene, mesh: PlateMesh, section: Section,
 
 
 def _check_determined(scene: Scene, wiring: Wiring, links: list[set[int]],
-                      ties: list[Tie]) -> None:
-    """Each conductor's potential must enter a layer, and each group of conductors joined
-    through layers must have one held: else a potential (or their common level, which no
+                      ties: list[Tie], grounded: set[int]) -> None:
+    """Each conductor's potential must enter a layer or a branch, and each group of
+    conductors joined through layers and branches must have one held or connected to
+    ground (``grounded``: by a branch): else a potential (or their common level, which no
     layer feels) has no equation."""
     key = {c.name: f"electrode.{[e.name for e in scene.electrodes].index(c.name)}"
            for c in wiring.conductors}
     for k, c in enumerate(wiring.conductors):
-        if not links[k] and c.circuit is None:
+        if not links[k] and c.circuit is None and k not in grounded:
             raise SceneError(key[c.name], f"electrode {c.name!r} floats and no piezoelectric "
                              "layer lies between it and another electrode: its potential "
                              "enters no equation", "an electrode on the layer's other face, "
@@ -223,7 +276,7 @@ def _check_determined(scene: Scene, wiring: Wiring, links: list[set[int]],
                 group.add(j)
                 todo.append(j)
         seen |= group
-        if all(wiring.conductors[j].circuit is None for j in group):
+        if all(wiring.conductors[j].circuit is None and j not in grounded for j in group):
             names = ", ".join(wiring.conductors[j].name for j in sorted(group))
             raise SceneError("circuit", f"the conductors {names} all float: their common "
                              "potential has no equation (a layer feels only differences)",

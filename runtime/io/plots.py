@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -102,7 +103,7 @@ def history_plots(t: list[float], probes: list[dict], energy: dict[str, list[flo
         paths.append(path)
     if energy:
         fig, ax = plt.subplots(figsize=(7, 4))
-        for key in ("kinetic", "gravity", "elastic", "electric", "total"):
+        for key in ("kinetic", "gravity", "elastic", "electric", "dissipated", "total"):
             if key in energy:
                 ax.plot(t, energy[key], label=key, lw=2 if key == "total" else 1)
         ax.set_xlabel("t (s)")
@@ -116,6 +117,32 @@ def history_plots(t: list[float], probes: list[dict], energy: dict[str, list[flo
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def terminal_plot(terminals: dict[str, Any], out_dir: Path, title: str) -> list[Path]:
+    """V(t) and the delivered power P(t) = V·I of every terminal (``terminals.png``), the
+    mean power over the last whole periods in the legend."""
+    plt = _pyplot()
+    t = terminals["t"]
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 4.8), sharex=True)
+    for name, values in terminals.items():
+        if name == "t":
+            continue
+        top.plot(t, values["V"], label=name)
+        bottom.plot(t, values["power"],
+                    label=f"{name} (mean {values['mean_power']:.4g} W)")
+    top.set_ylabel("V (V)")
+    bottom.set_ylabel("P = V·I (W)")
+    bottom.set_xlabel("t (s)")
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    fig.suptitle(title + ": terminals")
+    fig.tight_layout()
+    path = Path(out_dir) / "terminals.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]
 
 
 def shape_plot(problem: Problem, states: list[tuple[float, np.ndarray]], out_dir: Path,

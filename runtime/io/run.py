@@ -212,20 +212,43 @@ def _warn(problem: Problem, summary: dict[str, Any], states: list[np.ndarray]) -
         summary["warnings"] = warnings
 
 
+def excitation_period(problem: Problem) -> float | None:
+    """The longest period of the scene's sine loads and sources (s), or None."""
+    freqs = [load.frequency for load in problem.scene.loads if load.frequency] + \
+        [c.frequency for c in problem.scene.circuits if c.frequency]
+    return 1.0 / min(freqs) if freqs else None
+
+
+def mean_window(times: np.ndarray, period: float | None) -> np.ndarray:
+    """The output steps the mean power is taken over: the last whole periods of the
+    excitation within the second half of the run (at least one period when the run is that
+    long), else the whole run."""
+    if period is None or times[-1] - times[0] < period:
+        return np.ones(times.size, dtype=bool)
+    n = max(1, int(np.floor(0.5 * (times[-1] - times[0]) / period + 1e-9)))
+    return times >= times[-1] - n * period - 1e-9 * period
+
+
 def _terminal_histories(problem: Problem, times: list[float], states: list[np.ndarray]
                         ) -> dict[str, Any]:
-    """Per conductor over the output steps: V, Q, the current dQ/dt (second-order
-    differences of the recorded Q) and the power V·I delivered through it."""
+    """Per conductor over the output steps: V, Q, the current I = −dQ/dt out of it into
+    its circuit (second-order differences of the recorded Q), the power V·I it delivers
+    (negative where a source drives it) and the mean power over the last whole periods
+    (``mean_window``)."""
     values = [problem.terminals(x, problem.load_scales(1.0, t)) for t, x in
               zip(times, states, strict=True)]
     t = np.asarray(times, dtype=float)
+    window = mean_window(t, excitation_period(problem))
+    span = t[window][-1] - t[window][0]
     out: dict[str, Any] = {"t": list(times)}
     for name in values[0]:
         v = np.array([row[name]["V"] for row in values])
         q = np.array([row[name]["Q"] for row in values])
-        current = np.gradient(q, t) if t.size > 2 else np.zeros_like(q)
+        current = -np.gradient(q, t) if t.size > 2 else np.zeros_like(q)
+        power = v * current
+        mean = float(np.trapezoid(power[window], t[window]) / span) if span > 0 else 0.0
         out[name] = {"V": v.tolist(), "Q": q.tolist(), "current": current.tolist(),
-                     "power": (v * current).tolist()}
+                     "power": power.tolist(), "mean_power": mean}
     return out
 
 
@@ -297,8 +320,10 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
         writer.write_fields(result.x[-1] if result.x else resume.x,
                             result=Result.from_dynamic(problem, result) if result.x else None)
     if problem.scene.output.plots:
-        from .plots import history_plots
+        from .plots import history_plots, terminal_plot
 
         plot_files(history_plots, result.t, result.probes,
                    result.energy if problem.scene.output.energy else None,
                    writer.out_dir, problem.scene.name)
+        if "terminals" in summary:
+            plot_files(terminal_plot, summary["terminals"], writer.out_dir, problem.scene.name)

@@ -514,12 +514,20 @@ class Model:
             item["region"] = _selection_dict(region, "electrode.region")
         self._commit({}, append=("electrode", item))
 
-    def add_circuit(self, kind: str, between: Sequence[str], value: float | None = None) -> None:
-        """A circuit element between an electrode and ground: ``"ground"`` or a
-        ``"voltage"`` source of ``value`` volts (static runs grow it over the load steps)."""
+    def add_circuit(self, kind: str, between: Sequence[str], value: float | None = None, *,
+                    amplitude: float | None = None, frequency: float | None = None,
+                    phase: float | None = None, initial_voltage: float | None = None) -> None:
+        """A circuit element ``between`` an electrode and ``"ground"`` (or, a resistor or
+        capacitor, two electrodes): ``"ground"``; a ``"voltage"`` source of ``value`` volts
+        (static runs grow it over the load steps) or a sine of ``amplitude``, ``frequency``
+        (Hz), ``phase`` (rad); a ``"resistor"`` of ``value`` Ω (a short in statics); a
+        ``"capacitor"`` of ``value`` F. ``initial_voltage``: a resistor's or capacitor's
+        conductor potential at t = 0 (default 0, uncharged)."""
         item: dict[str, Any] = {"kind": kind, "between": list(between)}
-        if value is not None:
-            item["value"] = _scene_value(value)
+        for key, given in (("value", value), ("amplitude", amplitude), ("frequency", frequency),
+                           ("phase", phase), ("initial_voltage", initial_voltage)):
+            if given is not None:
+                item[key] = _scene_value(given)
         self._commit({}, append=("circuit", item))
 
     def fix(self, selection: SelectionLike, components: str | Sequence[str]) -> None:

@@ -124,11 +124,13 @@ TOP_KEYS = (
     "modal", "harmonic", "damping", "electrode", "circuit",
 )
 ELECTRODE_KEYS = ("name", "faces", "region")
-CIRCUIT_KEYS = ("kind", "between", "value")
-#: the circuit elements modelled: a ground and a constant voltage source against ground
-CIRCUIT_KINDS = ("ground", "voltage")
-#: circuit elements of FORMULATION §14 not modelled yet (refused with a message)
-CIRCUIT_PLANNED = ("resistor", "capacitor")
+CIRCUIT_KEYS = ("kind", "between", "value", "amplitude", "frequency", "phase",
+                "initial_voltage")
+#: the circuit elements: a ground and a voltage source hold a conductor (against ground);
+#: a resistor and a capacitor connect a conductor to ground or to another conductor
+CIRCUIT_KINDS = ("ground", "voltage", "resistor", "capacitor")
+#: the circuit elements that carry current through a branch (passive, several per conductor)
+PASSIVE_CIRCUITS = ("resistor", "capacitor")
 PLATE_KEYS = ("length", "width", "thickness", "mesh", "quadrature", "origin", "reference")
 MATERIAL_KEYS = (
     "name", "young", "poisson", "density", "d31", "d32", "d33", "rel_permittivity",
@@ -233,13 +235,22 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
                           "conductive layer's two faces make one electrode"),
     "electrode[].region": ("\"all\" or selection", "", "where it covers the faces (elements "
                            "whose centre lies inside)"),
-    "circuit": ("array of tables", "", "what holds each conductor's potential; an electrode "
-                "with no element floats (zero net charge)"),
+    "circuit": ("array of tables", "", "what holds each conductor's potential or connects "
+                "it (resistors, capacitors); an electrode with no element floats (zero net "
+                "charge)"),
     "circuit[].kind": ("string", "", "the circuit element"),
     "circuit[].between": ("array of strings", "", "one electrode, or an electrode and "
-                          "\"ground\""),
-    "circuit[].value": ("number", "V", "a voltage source's potential against ground (static "
-                        "runs grow it over the load steps)"),
+                          "\"ground\"; a resistor or capacitor also two electrodes"),
+    "circuit[].value": ("number", "V, Ω or F", "a voltage source's potential against ground "
+                        "(static runs grow it over the load steps), a resistor's resistance "
+                        "(Ω, > 0), a capacitor's capacitance (F, > 0)"),
+    "circuit[].amplitude": ("number", "V", "a sine voltage source V(t) = amplitude sin(2π "
+                            "frequency t + phase) (dynamic runs; instead of value)"),
+    "circuit[].frequency": ("number", "Hz", "the sine source's frequency"),
+    "circuit[].phase": ("number", "rad", "the sine source's phase (default 0)"),
+    "circuit[].initial_voltage": ("number", "V", "a resistor's or capacitor's conductor "
+                                  "potential at t = 0 of a dynamic run (a charged device; "
+                                  "default 0: uncharged), elements to ground only"),
     "load[].layer": ("string", "", "the piezoelectric layer the charge or the electrodes "
                      "act on (needed when the stack has more than one)"),
     "bc[].at": ("selection", "", "the nodes held"),
@@ -358,7 +369,11 @@ CHOICE_DOCS: dict[str, dict[str, str]] = {
                          "phi": "potential difference top − bottom, V (of the only "
                                 "piezoelectric layer; a stack's layers: phi:<layer>)"},
     "circuit.kind": {"ground": "the conductor at 0 V",
-                     "voltage": "the conductor at value V against ground"},
+                     "voltage": "the conductor at value V (or a sine) against ground",
+                     "resistor": "value Ω between its ends: a short in statics, current "
+                                 "(V/R) in dynamic and harmonic runs",
+                     "capacitor": "value F between its ends (charge C V; uncharged at the "
+                                  "start)"},
     "layer.poling": {"up": "poled along +n (the reference normal)",
                      "down": "poled along −n"},
     "plate.reference": {"mid": "the middle of the stack (default)",
@@ -527,12 +542,31 @@ class Electrode:
 
 @dataclass(frozen=True)
 class Circuit:
-    """A circuit element ``between`` an electrode and ground: ``ground`` (P = 0) or a
-    ``voltage`` source (P = value, V)."""
+    """A circuit element ``between`` an electrode and ground (or two electrodes, passive
+    elements): ``ground`` (P = 0), a ``voltage`` source (P = value, V, or a sine of
+    ``amplitude``, ``frequency``, ``phase``), a ``resistor`` (value Ω) or a ``capacitor``
+    (value F). ``initial_voltage``: a passive element's conductor potential at t = 0."""
 
     kind: str
     between: tuple[str, ...]
     value: float | None = None
+    amplitude: float | None = None
+    frequency: float | None = None
+    phase: float | None = None
+    initial_voltage: float | None = None
+
+    @property
+    def is_passive(self) -> bool:
+        return self.kind in PASSIVE_CIRCUITS
+
+    def voltage(self, t: float | None) -> float:
+        """A source's voltage at time ``t`` (a sine's is 0 when ``t`` is None: statics)."""
+        if self.amplitude is None:
+            return float(self.value or 0.0)
+        if t is None:
+            return 0.0
+        return self.amplitude * math.sin(2.0 * math.pi * (self.frequency or 0.0) * t +
+                                         (self.phase or 0.0))
 
 
 @dataclass(frozen=True)
@@ -1201,7 +1235,7 @@ def _electrodes(value: Any, plate: Plate, body: _Body) -> tuple[Electrode, ...]:
     return tuple(out)
 
 
-def _circuits(value: Any, electrodes: tuple[Electrode, ...]
+def _circuits(value: Any, electrodes: tuple[Electrode, ...], analysis: str
               ) -> tuple[Circuit, ...]:
     out: list[Circuit] = []
     tables = _array_of_tables(value, "circuit")
@@ -1211,26 +1245,35 @@ def _circuits(value: Any, electrodes: tuple[Electrode, ...]
     for i, table in enumerate(tables):
         key = _join("circuit", i)
         _check_keys(table, CIRCUIT_KEYS, key)
-        raw_kind = _require(table, "kind", key, ", ".join(CIRCUIT_KINDS))
-        if raw_kind in CIRCUIT_PLANNED:
-            raise SceneError(f"{key}.kind", f"a {raw_kind} is not modelled yet (circuits "
-                             "with current need the charge equations in time)",
-                             ", ".join(CIRCUIT_KINDS) + "; an electrode with no element "
-                             "floats (open circuit)")
-        kind = _choice(raw_kind, f"{key}.kind", CIRCUIT_KINDS, "circuit element")
-        allowed = "[electrode] or [electrode, \"ground\"]"
+        kind = _choice(_require(table, "kind", key, ", ".join(CIRCUIT_KINDS)), f"{key}.kind",
+                       CIRCUIT_KINDS, "circuit element")
+        allowed = ("[electrode, \"ground\"] or [electrode, electrode]"
+                   if kind in PASSIVE_CIRCUITS else "[electrode] or [electrode, \"ground\"]")
         raw = _require(table, "between", key, allowed)
         if not isinstance(raw, (list, tuple)) or not 1 <= len(raw) <= 2 or \
-                not all(isinstance(n, str) for n in raw):
+                not all(isinstance(n, str) for n in raw) or len(set(raw)) != len(raw):
             raise SceneError(f"{key}.between", f"expected {allowed}, got {_describe(raw)}",
                              allowed)
-        value: float | None = None
+        kw: dict[str, Any] = {}
         if kind == "voltage":
-            value = _float(_require(table, "value", key, "a number (V)"), f"{key}.value",
-                           "a number (V)")
-        elif "value" in table:
-            raise SceneError(f"{key}.value", "a ground has no value", "no value key")
-        out.append(Circuit(kind=kind, between=tuple(raw), value=value))
+            _value_or_sine(table, key, "voltage source", "V", analysis, kw)
+        elif kind in PASSIVE_CIRCUITS:
+            unit = "Ω" if kind == "resistor" else "F"
+            kw["value"] = _positive(_require(table, "value", key, f"a number > 0 ({unit})"),
+                                    f"{key}.value", unit)
+        for name in ("value", "amplitude", "frequency", "phase", "initial_voltage"):
+            if name in table and name not in kw and not (
+                    name == "initial_voltage" and kind in PASSIVE_CIRCUITS):
+                raise SceneError(f"{key}.{name}", f"{_a(kind)} has no {name}",
+                                 "no such key for this kind")
+        if "initial_voltage" in table:
+            if len([n for n in raw if n != "ground"]) != 1:
+                raise SceneError(f"{key}.initial_voltage", "an initial voltage needs an "
+                                 "element between an electrode and ground",
+                                 "between = [electrode, \"ground\"]")
+            kw["initial_voltage"] = _float(table["initial_voltage"], f"{key}.initial_voltage",
+                                           "a number (V)")
+        out.append(Circuit(kind=kind, between=tuple(raw), **kw))
     return tuple(out)
 
 
@@ -1254,9 +1297,9 @@ def _value_or_sine(value: dict[str, Any], key: str, kind: str, unit: str, analys
                                          "a number > 0 Hz, with amplitude"),
                                 f"{key}.frequency", "Hz")
     kw["phase"] = _float(value.get("phase", 0.0), f"{key}.phase", "a number (rad)")
-    if analysis != "dynamic":
+    if analysis == "static":  # harmonic: the amplitude and phase; modal: not applied
         raise SceneError(f"{key}.amplitude", f"a time-varying {kind} load needs "
-                         f"analysis = 'dynamic' (analysis is {analysis!r})",
+                         f"analysis = 'dynamic' or 'harmonic' (analysis is {analysis!r})",
                          f"value = ... for a static {kind} load")
 
 
@@ -1492,7 +1535,7 @@ def load_scene_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
     probes = tuple(_probe(t, _join("probe", i), plate, body)
                    for i, t in enumerate(_array_of_tables(data.get("probe", []), "probe")))
     electrodes = _electrodes(data.get("electrode", []), plate, body)
-    circuits = _circuits(data.get("circuit", []), electrodes)
+    circuits = _circuits(data.get("circuit", []), electrodes, analysis)
     seen: dict[str, int] = {}
     for i, probe in enumerate(probes):
         if probe.name in seen:
@@ -1745,7 +1788,8 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
                             for e in scene.electrodes]
     if scene.circuits:
         out["circuit"] = [{"kind": c.kind, "between": list(c.between),
-                           **({"value": c.value} if c.value is not None else {})}
+                           **{k: getattr(c, k) for k in CIRCUIT_KEYS[2:]
+                              if getattr(c, k) is not None}}
                           for c in scene.circuits]
     if scene.probes:
         out["probe"] = [

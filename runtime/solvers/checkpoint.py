@@ -3,7 +3,8 @@
 A checkpoint holds everything the generalized-α integrator needs to continue exactly where
 it stopped: the nominal step index ``k`` (``t = k dt``), the state ``x``, ``v``, ``v̇``
 (``vdot``), the acceleration-like variable ``a``, the multipliers ``λ`` (and, inside ``x``,
-the potentials φ), the initial state the gravity energy is measured from, and the history
+the potentials φ), the circuit's state (resistor charges, initial conductor charges), the
+initial state the gravity energy is measured from, and the history
 the summary reports (probe values, energies, Newton counts). Each nominal step starts with
 the nominal ``dt`` (step cuts recover within one step), so the continuation from a
 checkpoint is the same arithmetic as the uninterrupted run: the final state agrees bit
@@ -31,11 +32,11 @@ __all__ = ["CHECKPOINT_NAME", "Checkpoint", "CheckpointError", "checkpoint_inter
            "read_checkpoint", "scene_fingerprint", "verify_steps", "write_checkpoint"]
 
 CHECKPOINT_NAME = "checkpoint.npz"
-FORMAT = 2  # 2: a checksum of its own and of the step files it keeps
+FORMAT = 3  # 2: a checksum of its own and of the step files it keeps; 3: the circuit state
 #: at most about this many checkpoints per run (the history inside grows with the run)
 MAX_CHECKPOINTS = 200
 
-_ARRAYS = ("x", "v", "vdot", "a", "lam", "x_init")
+_ARRAYS = ("x", "v", "vdot", "a", "lam", "x_init", "circuit")
 
 
 class CheckpointError(PiezoError):
@@ -54,6 +55,9 @@ class Checkpoint:
     a: np.ndarray
     lam: np.ndarray
     x_init: np.ndarray
+    #: the circuit's own state (genalpha's resistor charges and the conductors' initial
+    #: charges; empty without resistors or capacitors)
+    circuit: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: result history so far: t, probes, energy, steps, newton_iterations, max_iterations,
     #: step_iterations, cuts (plain JSON types)
     history: dict[str, Any] = field(default_factory=dict)
@@ -63,9 +67,10 @@ class Checkpoint:
     step_sha256: list[str] = field(default_factory=list)
 
     @property
-    def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The integrator's state tuple ``(x, v, v̇, a, λ)`` (copies)."""
-        return (self.x.copy(), self.v.copy(), self.vdot.copy(), self.a.copy(), self.lam.copy())
+    def state(self) -> tuple[np.ndarray, ...]:
+        """The integrator's state tuple ``(x, v, v̇, a, λ, circuit)`` (copies)."""
+        return (self.x.copy(), self.v.copy(), self.vdot.copy(), self.a.copy(), self.lam.copy(),
+                self.circuit.copy())
 
 
 def scene_fingerprint(scene: Any) -> str:

@@ -350,8 +350,17 @@ class EnergyAudit:
         self.scale = self.floor
         self.d_min = 0.0
         self.reaction: np.ndarray | None = None  # ∂Π/∂φ at the electrodes, last state
-        self.voltage_dofs = (np.concatenate([d for _, d, _ in problem.voltage_dofs])
-                             if problem.voltage_dofs else np.zeros(0, dtype=int))
+        # the potentials whose force ∂Π/∂φ does work: the electrodes a load or a source
+        # holds, and the conductors a circuit branch touches (their charge moves)
+        booked = [d for _, d, _ in problem.voltage_dofs]
+        booked.append(np.fromiter(problem.constraints.global_sources, dtype=int))
+        if problem.network is not None:
+            touched = problem.network.conductor_dofs
+            booked.append(touched[problem.full_to_free[touched] >= 0])
+        self.voltage_dofs = np.unique(np.concatenate(booked)) if booked else \
+            np.zeros(0, dtype=int)
+        #: the energy the resistors and the damping have taken out (J), booked per step
+        self.dissipated = 0.0
         self.varying = [i for i, load in enumerate(problem.scene.loads)
                         if load.is_time_varying and i in problem.load_vectors]
         self._last: tuple[float, dict[str, float]] | None = None  # (t, parts) last evaluated
@@ -359,7 +368,7 @@ class EnergyAudit:
     # -- state for checkpoints
     def to_dict(self) -> dict:
         return {"e0": self.e0, "work": self.work, "work_abs": self.work_abs,
-                "scale": self.scale, "d_min": self.d_min,
+                "scale": self.scale, "d_min": self.d_min, "dissipated": self.dissipated,
                 "v_prev": None if self._v_prev is None else self._v_prev.tolist(),
                 "reaction": None if self.reaction is None else self.reaction.tolist()}
 
@@ -367,6 +376,7 @@ class EnergyAudit:
         self.e0 = data.get("e0")
         self.work, self.work_abs = float(data["work"]), float(data["work_abs"])
         self.scale, self.d_min = float(data["scale"]), float(data["d_min"])
+        self.dissipated = float(data.get("dissipated", 0.0))
         v_prev = data.get("v_prev")
         self._v_prev = None if v_prev is None else np.asarray(v_prev, dtype=float)
         r = data.get("reaction")
@@ -384,6 +394,8 @@ class EnergyAudit:
         p = self.p
         parts: dict[str, float] = {"kinetic": 0.5 * float(v @ (self.M @ v))}
         p.element_arrays(x, want_k=False, energies=parts)
+        if p.network is not None and p.network.has_capacitors:
+            parts["capacitors"] = p.network.capacitor_enthalpy(x)
         scales = p.load_scales(1.0, t)
         for em in p.edge_moments:
             kernel = p.backend["edge_moment"]
@@ -398,7 +410,7 @@ class EnergyAudit:
     def _reaction(self, x: np.ndarray, lam: np.ndarray, t: float) -> np.ndarray:
         p = self.p
         p.residual_and_jacobian(x, lam, p.load_scales(1.0, t), want_k=False)
-        return p._last_full_force[self.voltage_dofs].copy()
+        return p.constraints.reduced_force(p._last_full_force, self.voltage_dofs)
 
     def start(self, x: np.ndarray, v: np.ndarray, lam: np.ndarray, t: float) -> None:
         self.e0 = self.parts(x, v, t)
@@ -425,16 +437,22 @@ class EnergyAudit:
         p = self.p
         dw = 0.0
         if self.voltage_dofs.size:
-            reaction = (forces[self.voltage_dofs].copy() if forces is not None
-                        else self._reaction(x, lam, t))
+            reaction = (p.constraints.reduced_force(forces, self.voltage_dofs)
+                        if forces is not None else self._reaction(x, lam, t))
             assert self.reaction is not None
             dphi = x[self.voltage_dofs] - x_prev[self.voltage_dofs]
             dw += 0.5 * float((self.reaction + reaction) @ dphi)
             self.reaction = reaction
         if self.damping is not None:
             v_prev = self._v_prev if self._v_prev is not None else v
-            dw -= self._rate(0.5 * (v + v_prev)) * (t - t_prev)
+            loss = self._rate(0.5 * (v + v_prev)) * (t - t_prev)
+            self.dissipated += loss
+            dw -= loss
             self._v_prev = v.copy()
+        net = p.network
+        if net is not None and net.has_resistors:  # h v̄²/R: what the trapezoidal rule books
+            v_mean = net.resistor_incidence @ (0.5 * (x + x_prev))
+            self.dissipated += float(net.conductance @ (v_mean * v_mean)) * (t - t_prev)
         if self.varying:
             s0, s1 = p.load_scales(1.0, t_prev), p.load_scales(1.0, t)
             mid = 0.5 * (x + x_prev) - self.x0

@@ -166,6 +166,66 @@ class _NewtonFailed(NewtonFailed):
     """The dynamic solver's failures (kept as a name for its callers and tests)."""
 
 
+class CircuitStep:
+    """The circuit's part of the dynamic equations (``fem/circuits.py``).
+
+    Each resistor's charge s (passed from a to b) obeys ``ṡ = v/R``, first order. It is
+    advanced by the generalized-α velocity update with the mechanical parameters, equations
+    at t_{n+1}: ``(1 − α_m) a_{n+1} + α_m a_n = (1 − α_f) ṡ_{n+1} + α_f ṡ_n`` and
+    ``s_{n+1} = s_n + h (1 − γ) a_n + h γ a_{n+1}`` (the relation v_{n+1} has with v̇ in §7).
+    That is second order by the same condition ``γ = ½ − α_m + α_f``; for ``ρ∞ = 1`` it is the
+    trapezoidal rule (whose balance books ``h v̄²/R`` exactly), and in the stiff limit
+    ``R C ≪ h`` its roots are ``−ρ∞`` and ``1 − 1/γ``, so it damps as the mechanical step does.
+    With ṡ_{n+1} = v_{n+1}/R, s_{n+1} is affine in the potentials, ``base + k v_{n+1}/R`` with
+    ``k = h γ (1 − α_f)/(1 − α_m)``, and is eliminated: the conductors' rows get
+    ``−A_Rᵀ s + Q(0)`` and the Newton matrix ``−k A_Rᵀ A_R/R``, no new unknowns.
+
+    The state is one flat array: s, ṡ, a (per resistor) and the initial charges Q(0) of the
+    conductors the branches touch (their potentials at t = 0 are given, not solved)."""
+
+    def __init__(self, problem: Problem, alpha_m: float, alpha_f: float, gamma: float) -> None:
+        net = problem.network
+        assert net is not None
+        self.p, self.net = problem, net
+        self.alpha_m, self.alpha_f, self.gamma = alpha_m, alpha_f, gamma
+        self.n_r = net.resistors.size
+        self.dofs = net.conductor_dofs  # full coordinates
+        self.laplacian = problem.to_unknowns(net.resistor_laplacian) if self.n_r else None
+
+    def unpack(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        n = self.n_r
+        return c[:n], c[n:2 * n], c[2 * n:3 * n], c[3 * n:]
+
+    def start(self, x: np.ndarray, full_force: np.ndarray) -> np.ndarray:
+        """s = 0, ṡ = a = v/R, and Q(0) = −∂Π/∂P at the given initial potentials."""
+        sdot = self.net.resistor_currents(x)
+        charge = -self.p.constraints.reduced_force(full_force, self.dofs)
+        return np.concatenate([np.zeros(self.n_r), sdot, sdot, charge])
+
+    def predict(self, c: np.ndarray, h: float) -> tuple[np.ndarray, float, np.ndarray]:
+        """(base, k, a*): s_{n+1} = base + k ṡ_{n+1}, a_{n+1} = a* + (1−α_f)/(1−α_m) ṡ_{n+1}."""
+        s, sdot, a, _ = self.unpack(c)
+        am, af, g = self.alpha_m, self.alpha_f, self.gamma
+        a_pred = (af * sdot - am * a) / (1.0 - am)
+        base = s + h * (1.0 - g) * a + h * g * a_pred
+        return base, h * g * (1.0 - af) / (1.0 - am), a_pred
+
+    def force(self, x: np.ndarray, c: np.ndarray, base: np.ndarray, k: float) -> np.ndarray:
+        """The circuit's terms of the conductors' rows over the full coordinates."""
+        out = np.zeros(self.p.n_full)
+        out[self.dofs] = self.unpack(c)[3]
+        if self.n_r:
+            out += self.net.resistor_charge_force(base + k * self.net.resistor_currents(x))
+        return out
+
+    def finish(self, x: np.ndarray, c: np.ndarray, base: np.ndarray, k: float,
+               a_pred: np.ndarray) -> np.ndarray:
+        sdot = self.net.resistor_currents(x)
+        factor = (1.0 - self.alpha_f) / (1.0 - self.alpha_m)
+        return np.concatenate([base + k * sdot, sdot, a_pred + factor * sdot,
+                               self.unpack(c)[3]])
+
+
 # ---------------------------------------------------------------------- integrator
 class _Step:
     """One generalized-α step's equations at t_{n+1} as a Newton system, in the
@@ -174,9 +234,12 @@ class _Step:
     them by the Newmark relations, the algebraic ones (potentials, multipliers) alone."""
 
     def __init__(self, integ: _Integrator, x: np.ndarray, v: np.ndarray, lam: np.ndarray,
-                 scales: dict[int, float], bp: float, gp: float) -> None:
+                 scales: dict[int, float], bp: float, gp: float,
+                 circuit: tuple[np.ndarray, np.ndarray, float] | None = None) -> None:
+        """``circuit``: (the circuit state at t_n, base, k) of ``CircuitStep.predict``."""
         p = integ.p
         self.integ, self.p, self.scales, self.bp, self.gp = integ, p, scales, bp, gp
+        self.circuit = circuit
         self.ordering = p.ordering
         self.row, self.col = _scaling(p, bp) if integ.scaled else (
             np.ones(p.n_unknowns), np.ones(p.n_unknowns))
@@ -194,6 +257,13 @@ class _Step:
             r = r + damping @ self.integ.unknowns(self.v)
             if jac is not None:
                 jac = (jac + self.gp * damping).tocsr()
+                jac.sort_indices()
+        circuit = self.integ.circuit
+        if circuit is not None and self.circuit is not None:  # resistors, initial charges
+            c, base, k = self.circuit
+            r = r + self.integ.unknowns(circuit.force(self.x, c, base, k))
+            if jac is not None and circuit.laplacian is not None:
+                jac = (jac - k * circuit.laplacian).tocsr()
                 jac.sort_indices()
         if jac is not None and self.integ.scaled:  # in place: S J S on the CSR data
             jac.data *= np.repeat(self.row, np.diff(jac.indptr)) * self.col[jac.indices]
@@ -250,6 +320,9 @@ class _Integrator:
         #: Rayleigh damping C = α M + β K0 over the Newton unknowns (None without it)
         self.damping = rayleigh_damping(problem)
         self.algebraic = p.free[~self.differential_local]
+        #: resistors and capacitors (None without them)
+        self.circuit = (CircuitStep(p, self.alpha_m, self.alpha_f, self.gamma)
+                        if p.network is not None else None)
 
     def unknowns(self, full: np.ndarray) -> np.ndarray:
         """A full-length vector (a velocity) on the Newton unknowns, 0 on the multipliers."""
@@ -281,6 +354,8 @@ class _Integrator:
         x = p.prescribed(x.copy(), scales)
         lam = np.zeros(p.n_mult)
         alg_local = np.flatnonzero(~self.differential_local)
+        if self.circuit is not None:  # a circuit's conductors start at their given potential
+            alg_local = np.setdiff1d(alg_local, p.full_to_free[self.circuit.dofs])
         for _ in range(self.max_iterations if alg_local.size else 0):
             # Gauss's law for φ_0 (linear in φ: 1-2 iterations)
             r, jac = self._assemble(x, lam, scales)
@@ -304,24 +379,28 @@ class _Integrator:
                                 f"Φ_q v + Φ_t = {violation[k]:.3g} m/s); give the joint's "
                                 "node zero velocity")
         r, _ = self._assemble(x, lam, scales, want_k=False)
+        circuit = (self.circuit.start(x, p._last_full_force) if self.circuit is not None
+                   else np.zeros(0))
         diff_local = np.flatnonzero(self.differential_local)
         nm = diff_local.size
         m_ff = self.M[self.differential][:, self.differential]
         if self.damping is not None:
             r = r + self.damping @ self.unknowns(v)
         f_m = r[diff_local]
-        if p.n_mult:
+        if nm == 0 and not p.n_mult:  # nothing moves (every coordinate held)
+            mat, rhs = None, np.zeros(0)
+        elif p.n_mult:
             phi_q = c.joint_jacobian()[:, self.differential]
             mat = sps.bmat([[m_ff, phi_q.T], [phi_q, None]], format="csr")
             rhs = np.concatenate([-f_m, c.joint_acceleration(x, v, t0)])
         else:
             mat, rhs = m_ff.tocsr(), -f_m
-        sol = self.solve(mat, rhs)
+        sol = self.solve(mat, rhs) if mat is not None else rhs
         vdot = np.zeros(p.n_full)
         vdot[self.differential] = sol[:nm]
         lam = sol[nm:].copy()
         self.book()
-        return x, v, vdot, vdot.copy(), lam
+        return x, v, vdot, vdot.copy(), lam, circuit
 
     def _assemble(self, x, lam, scales, want_k=True):
         start = time.perf_counter()
@@ -355,7 +434,7 @@ class _Integrator:
             return self._step(state, t_new, h, full=True)
 
     def _step(self, state, t_new, h, full: bool):
-        x_n, v_n, vdot_n, a_n, lam_n = state
+        x_n, v_n, vdot_n, a_n, lam_n, c_n = state
         p = self.p
         am, af, gamma, beta = self.alpha_m, self.alpha_f, self.gamma, self.beta
         mf = self.differential
@@ -369,7 +448,11 @@ class _Integrator:
         x[mf] = x_n[mf] + h * v_n[mf] + h * h * (0.5 - beta) * a_n[mf] + h * h * beta * a[mf]
         scales = p.load_scales(1.0, t_new)
         x = p.prescribed(x, scales)
-        system = _Step(self, x, v, lam_n.copy(), scales, bp, gp)
+        circuit = None
+        if self.circuit is not None:
+            c_base, c_k, c_a = self.circuit.predict(c_n, h)
+            circuit = (c_n, c_base, c_k)
+        system = _Step(self, x, v, lam_n.copy(), scales, bp, gp, circuit)
         # modified Newton: a factorization is kept, within the step and into the next ones
         # of the same size; it is dropped at every checkpoint, so a resumed run repeats the
         # original exactly
@@ -392,24 +475,30 @@ class _Integrator:
         if not full:
             self.kept, self.kept_h = outcome.factorization, h
         a_new = a + (1.0 - af) / (1.0 - am) * vdot
+        c_new = c_n if self.circuit is None else self.circuit.finish(x, c_n, c_base, c_k, c_a)
         self.result.max_iterations = max(self.result.max_iterations, outcome.iterations)
-        return (x, v, vdot, a_new, lam), outcome.iterations
+        return (x, v, vdot, a_new, lam, c_new), outcome.iterations
 
 
-def _energies(problem: Problem, parts: dict[str, float]) -> dict[str, float]:
+def _energies(problem: Problem, parts: dict[str, float],
+              dissipated: float | None = None) -> dict[str, float]:
     """The reported energies (FORMULATION §8) from the energy audit's parts of the state:
     kinetic, gravity (measured from the initial position), elastic (membrane + bending),
-    electric stored energy (U_e = −H_d), and their total."""
+    electric stored energy (U_e = −H_d, and the capacitors' ½ C v²), their total, and with
+    resistors or damping the energy they have taken out (``dissipated``, J)."""
     kinetic = parts["kinetic"]
     grav = 0.0
     for i in problem.load_vectors:
         if problem.scene.loads[i].kind == "gravity":
             grav += parts[f"load.{i}"]
     elastic = sum(parts.get(name, 0.0) for name in ELASTIC_EFFECTS)
-    electric = -parts.get("dielectric", 0.0)
+    electric = -parts.get("dielectric", 0.0) - parts.get("capacitors", 0.0)
     total = kinetic + grav + elastic + electric
-    return {"kinetic": kinetic, "gravity": grav, "elastic": elastic, "electric": electric,
-            "total": total}
+    out = {"kinetic": kinetic, "gravity": grav, "elastic": elastic, "electric": electric,
+           "total": total}
+    if dissipated is not None:
+        out["dissipated"] = dissipated
+    return out
 
 
 def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
@@ -457,6 +546,11 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     stability = OutOfPlaneStability(problem) if problem.plan.in_plane else None
     x_ref = problem.reference_state()
     x_init = x_ref.copy() if x0 is None else np.asarray(x0, dtype=float).copy()
+    if x0 is None and problem.network is not None:  # a charged element's conductor
+        for branch in problem.network.branches:
+            if branch.initial_voltage is not None:
+                x_init[problem.dofs.global_dof(problem.wiring.conductors[branch.a].unknown)] = \
+                    branch.initial_voltage
     if resume is not None:
         x_init = resume.x_init.copy()
     v_init = np.zeros(problem.n_full) if v0 is None else np.asarray(v0, dtype=float).copy()
@@ -464,6 +558,8 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     dt = settings.dt
     n_steps = settings.n_steps
     audit = EnergyAudit(problem, integ.M, x_init, settings.rho_inf, damping=integ.damping)
+    lossy = integ.damping is not None or (problem.network is not None and
+                                          problem.network.has_resistors)
 
     def fail(where: str, why: str, exc: Exception | None = None):
         integ.book()
@@ -476,14 +572,15 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
         raise err from exc
 
     def record(t: float, state) -> None:
-        x, v, _, _, lam = state
+        x, v, _, _, lam, _ = state
         result.t.append(t)
         result.x.append(x.copy())
         result.v.append(v.copy())
         result.lam.append(lam.copy())
         result.probes.append(problem.probe_values(x))
         if want_energy:
-            e = _energies(problem, audit.parts_at(x, v, t))
+            e = _energies(problem, audit.parts_at(x, v, t), audit.dissipated
+                          if lossy else None)
             for k, val in e.items():
                 result.energy.setdefault(k, []).append(val)
 
@@ -513,14 +610,14 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
         record(0.0, state)
 
     def checkpoint(k: int, t: float) -> None:
-        x, v, vdot, a, lam = state
+        x, v, vdot, a, lam, circuit = state
         history = {"t": result.t, "probes": result.probes, "energy": result.energy,
                    "steps": result.steps, "newton_iterations": result.newton_iterations,
                    "max_iterations": result.max_iterations,
                    "step_iterations": result.step_iterations, "cuts": result.cuts,
                    "audit": audit.to_dict()}
         on_checkpoint(Checkpoint(step=k, t=t, x=x, v=v, vdot=vdot, a=a, lam=lam,
-                                 x_init=x_init, history=history))
+                                 x_init=x_init, circuit=circuit, history=history))
 
     bar = None
     if progress and n_steps > PROGRESS_MIN_STEPS:

@@ -54,6 +54,8 @@ class HarmonicResult:
     probes: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     #: each conductor's complex potential amplitude (V), by its first electrode's name
     terminals: dict[str, np.ndarray] = field(default_factory=dict)
+    #: per conductor with resistors from it: the mean power into them, Σ |v|²/(2R) (W)
+    power: dict[str, np.ndarray] = field(default_factory=dict)
     seconds: dict[str, float] = field(default_factory=dict)
     backend: str = "superlu"
 
@@ -77,7 +79,9 @@ class HarmonicResult:
             "probes": {name: {q: polar(v) for q, v in values.items()}
                        for name, values in self.probes.items()}}
         if self.terminals:
-            out["terminals"] = {name: {"V": polar(v)} for name, v in self.terminals.items()}
+            out["terminals"] = {name: {"V": polar(v), **(
+                {"power": [float(p) for p in self.power[name]]} if name in self.power else {})}
+                for name, v in self.terminals.items()}
         return out
 
 
@@ -110,11 +114,15 @@ class HarmonicMatrices:
     SuperLU). Without it, SuperLU on the problem's nested-dissection ordering."""
 
     def __init__(self, stiffness: sps.csr_matrix, mass: sps.csr_matrix,
-                 damping: sps.csr_matrix, ordering: np.ndarray | None) -> None:
+                 damping: sps.csr_matrix, ordering: np.ndarray | None,
+                 conductance: sps.csr_matrix | None = None) -> None:
+        """``conductance``: the resistors' Aᵀ A/R over the unknowns, whose admittance
+        enters as ``−Aᵀ A/(iωR) = (i/ω) Aᵀ A/R`` (circuits.py)."""
         n = stiffness.shape[0]
+        g = conductance if conductance is not None else sps.csr_matrix((n, n))
         # every diagonal entry in the pattern (PARDISO needs them, the multipliers' are 0)
-        pattern, (self.k, self.m, self.c, _) = _union(stiffness, mass, damping,
-                                                      sps.identity(n, format="csr"))
+        pattern, (self.k, self.m, self.c, self.g, _) = _union(
+            stiffness, mass, damping, g, sps.identity(n, format="csr"))
         self.n = n
         self.perm = np.arange(n) if ordering is None else np.asarray(ordering)
         # the symmetric scaling of the Newton solves (1/sqrt|K_ii|; a multiplier row by its
@@ -132,6 +140,7 @@ class HarmonicMatrices:
         self.scale = scale
         weight = scale[rows] * scale[pattern.indices]
         self.k, self.m, self.c = self.k * weight, self.m * weight, self.c * weight
+        self.g = self.g * weight
         # the permuted CSC matrix's data positions in the pattern, once
         tagged = sps.csr_matrix((np.arange(1, pattern.nnz + 1, dtype=float), pattern.indices,
                                  pattern.indptr), shape=(n, n))
@@ -150,14 +159,20 @@ class HarmonicMatrices:
 
     def matrix(self, omega: float) -> sps.csr_matrix:
         """A(ω), unscaled, on the union pattern (for checks)."""
-        data = (self.k + 1j * omega * self.c - omega**2 * self.m) / \
+        data = self._data(omega) / \
             (self.scale[np.repeat(np.arange(self.n), np.diff(self.pattern.indptr))] *
              self.scale[self.pattern.indices])
         return sps.csr_matrix((data, self.pattern.indices, self.pattern.indptr),
                               shape=(self.n, self.n))
 
-    def solve(self, omega: float, rhs: np.ndarray) -> np.ndarray:
+    def _data(self, omega: float) -> np.ndarray:
         data = self.k + 1j * omega * self.c - omega**2 * self.m
+        if omega > 0.0:
+            data = data + (1j / omega) * self.g
+        return data
+
+    def solve(self, omega: float, rhs: np.ndarray) -> np.ndarray:
+        data = self._data(omega)
         if self.backend == "pardiso_complex":
             return self._pardiso_solve(omega, data, rhs)
         a = sps.csc_matrix((data[self.source], self.indices, self.indptr), shape=(self.n,) * 2)
@@ -221,21 +236,37 @@ def harmonic_matrices(problem: Problem, lin: Linearisation,
     c = alpha * lin.mass
     if beta:
         c = c + beta * reference_stiffness(problem, lin)
-    return HarmonicMatrices(lin.stiffness, lin.mass, sps.csr_matrix(c), problem.ordering)
+    net = problem.network
+    conductance = problem.to_unknowns(net.resistor_laplacian) \
+        if net is not None and net.has_resistors else None
+    return HarmonicMatrices(lin.stiffness, lin.mass, sps.csr_matrix(c), problem.ordering,
+                            conductance)
 
 
 def excitation(problem: Problem, lin: Linearisation, excite: tuple[int, ...]
                ) -> tuple[np.ndarray, np.ndarray]:
     """(F over the Newton unknowns, X_p over the full coordinates): the right-hand side of
-    the exciting loads at their values, and the potentials their electrodes prescribe."""
-    on = dict(lin.scales)
-    full = problem.load_scales(1.0)
-    for i in excite:
-        on[i] = full[i]
-    x1 = problem.prescribed(lin.x.copy(), on)
+    the exciting loads, and the potentials their electrodes prescribe, as complex
+    amplitudes of ``Re(F e^{iωt})``: a load's ``value`` with phase 0, a sine
+    ``amplitude · sin(ωt + phase)`` as ``amplitude · e^{i(phase − π/2)}``. Each load's part
+    is the residual's change when it alone is switched on at x*."""
     r0, _ = problem.residual_and_jacobian(lin.x, lin.lam, lin.scales, want_k=False)
-    r1, _ = problem.residual_and_jacobian(x1, lin.lam, on, want_k=False)
-    return -(r1 - r0), x1 - lin.x
+    rhs = np.zeros(r0.size, dtype=complex)
+    prescribed = np.zeros(problem.n_full, dtype=complex)
+    for i in excite:
+        load = problem.scene.loads[i]
+        on = dict(lin.scales)
+        if load.amplitude is not None:
+            on[i] = load.amplitude
+            phasor = np.exp(1j * ((load.phase or 0.0) - 0.5 * np.pi))
+        else:
+            on[i] = problem.load_scales(1.0)[i]
+            phasor = 1.0
+        x1 = problem.prescribed(lin.x.copy(), on)
+        r1, _ = problem.residual_and_jacobian(x1, lin.lam, on, want_k=False)
+        rhs -= phasor * (r1 - r0)
+        prescribed += phasor * (x1 - lin.x)
+    return rhs, prescribed
 
 
 def probe_amplitudes(problem: Problem, response: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
@@ -294,4 +325,19 @@ def solve_harmonic(problem: Problem, settings: HarmonicSettings | None = None,
     if problem.wiring is not None:  # a floating electrode's voltage: a sensor's output
         result.terminals = {c.name: response[:, problem.dofs.global_dof(c.unknown)].copy()
                             for c in problem.wiring.conductors}
+        result.power = resistor_power(problem, response)
     return result
+
+
+def resistor_power(problem: Problem, response: np.ndarray) -> dict[str, np.ndarray]:
+    """Per conductor, the mean power Σ |v|²/(2R) into the resistors that run from it (v the
+    complex branch voltage amplitude), one value per row of ``response``."""
+    net = problem.network
+    if net is None or not net.has_resistors or problem.wiring is None:
+        return {}
+    v = np.asarray(net.resistor_incidence @ response.T)  # (n_resistors, frequencies)
+    out: dict[str, np.ndarray] = {}
+    for i, j in enumerate(net.resistors):
+        name = problem.wiring.conductors[net.branches[int(j)].a].name
+        out[name] = out.get(name, 0.0) + 0.5 * net.conductance[i] * np.abs(v[i]) ** 2
+    return out

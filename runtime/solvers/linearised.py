@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sps
 
-from ..errors import SolveError
+from ..errors import SceneError, SolveError
 from ..fem.assembly import Problem
 from .static import StaticResult, solve_static
 
@@ -77,6 +77,13 @@ def linearise(problem: Problem, about: str, static_loads: Collection[int] | None
     applied = set(loads if static_loads is None else static_loads)
     static = None
     if about == "static":
+        net = problem.network
+        if net is not None and net.has_resistors:  # its conductor would float at DC
+            j = net.branches[int(net.resistors[0])].index
+            raise SceneError(f"circuit.{j}", "a linearisation about the static state with a "
+                             "resistor is not modelled (the resistor's short at equilibrium "
+                             "would need another set of held potentials)",
+                             "about = \"reference\", or the resistor left out")
         static = solve_static(problem, only=applied)
         x, lam = static.steps[-1].x, static.steps[-1].lam
         scales = problem.load_scales(1.0, only=applied)
