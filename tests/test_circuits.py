@@ -276,3 +276,20 @@ def test_a_large_amplitude_harvester_balances_its_energy():
     balance = energy["total"] + energy["dissipated"]
     assert energy["dissipated"][-1] > 0.1 * balance[0]
     assert np.max(np.abs(balance - balance[0])) < 1e-2 * balance[0]
+
+
+def test_the_coupled_step_with_a_resistor_is_second_order():
+    """The harvester under base excitation into 30 kΩ (ρ∞ = 0.8): the top electrode's
+    voltage and the tip at t = 4 ms change 4× less with each halving of dt (differences of
+    successive solutions: the error of a second-order step)."""
+    values = []
+    for dt in (1e-4, 5e-5, 2.5e-5):
+        problem = Problem(load_scene_file("harvester-bimorph", [
+            "plate.mesh=[2, 1]", "dynamic.t_end=0.004", f"dynamic.dt={dt}",
+            "dynamic.rho_inf=0.8", "circuit.1.value=3e4"]))
+        result = solve_dynamic(problem, progress=False)
+        values.append([result.x[-1][problem.dofs.global_dof("P:top")],
+                       result.probes[-1]["tip"]["uz"]])
+    steps = np.abs(np.diff(np.array(values), axis=0))
+    ratio = steps[0] / steps[1]
+    assert np.all((3.5 < ratio) & (ratio < 4.5)), ratio
