@@ -293,3 +293,29 @@ def test_the_coupled_step_with_a_resistor_is_second_order():
     steps = np.abs(np.diff(np.array(values), axis=0))
     ratio = steps[0] / steps[1]
     assert np.all((3.5 < ratio) & (ratio < 4.5)), ratio
+
+
+def test_modes_as_wired_with_a_load_capacitor_lie_between_short_and_open():
+    """As wired with a capacitor C_L across the harvester: C_L → 0 is the open circuit and
+    C_L → ∞ the short one (each to 1e-6), and a C_L near the bimorph's own capacitance puts
+    the first mode in between (the single-mode formula: f² = f_sc² + (f_oc² − f_sc²) C_s/(C_s
+    + C_L), to its 1e-3). A resistor as wired is refused: its modes are complex."""
+    def first(circuit: str, load: float | None = None) -> float:
+        overrides = ["analysis=\"modal\"", "plate.mesh=[2, 1]", "modal.modes=1",
+                     f"modal.circuit=\"{circuit}\"", "output.plots=false"]
+        if load is not None:
+            overrides += ["circuit.1.kind=\"capacitor\"", f"circuit.1.value={load}"]
+        return solve_modal(Problem(load_scene_file("harvester-bimorph", overrides))
+                           ).frequencies[circuit][0]
+
+    f_sc, f_oc = first("short"), first("open")
+    assert first("as-wired", 1e-15) == pytest.approx(f_oc, rel=1e-6)
+    assert first("as-wired", 1.0) == pytest.approx(f_sc, rel=1e-6)
+    chi33 = 1700 * 8.8541878128e-12 - D31 ** 2 * E_P
+    c_series = chi33 * WIDTH * LENGTH / (2 * HP)
+    f = first("as-wired", c_series)
+    assert f_sc < f < f_oc
+    assert f ** 2 == pytest.approx(f_sc ** 2 + 0.5 * (f_oc ** 2 - f_sc ** 2), rel=1e-3)
+    with pytest.raises(SceneError) as err:
+        first("as-wired")
+    assert err.value.key == "circuit.1"

@@ -339,9 +339,9 @@ CHOICE_DOCS: dict[str, dict[str, str]] = {
                               "charge, held ones held, the scene's wiring): the "
                               "antiresonances",
                       "both": "short and open, and the coupling factor k_eff of each mode",
-                      "as-wired": "the scene's own circuits with current (resistors, "
-                                  "capacitors: not modelled yet; the wiring of grounds, "
-                                  "sources and floating electrodes is what open solves)"},
+                      "as-wired": "the scene's own circuit: grounds, sources, capacitors "
+                                  "and floating electrodes as wired (real modes; refused with "
+                                  "a resistor, whose modes are complex: see harmonic)"},
     "about": {"reference": "the unloaded reference state",
               "static": "the static solution of the scene's static loads (prestress, "
                         "large deformation)"},
@@ -1396,11 +1396,6 @@ def _modal(value: Any) -> ModalSettings:
     table = _table(value, "modal", "a [modal] table")
     _check_keys(table, MODAL_KEYS, "modal")
     circuit = _choice(table.get("circuit", "both"), "modal.circuit", MODAL_CIRCUITS, "circuit")
-    if circuit == "as-wired":
-        raise SceneError("modal.circuit", "'as-wired' needs circuit elements with current "
-                         "(resistors, capacitors), which are not modelled yet; 'open' solves "
-                         "the scene's grounds, sources and floating electrodes as wired",
-                         "'short', 'open' or 'both'")
     shift = _float(table["shift"], "modal.shift", "a number >= 0 Hz") \
         if "shift" in table else None
     if shift is not None and shift < 0.0:

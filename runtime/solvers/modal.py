@@ -35,7 +35,8 @@ from .linearised import Linearisation, linearise, restrict, restrict_ordering
 __all__ = ["CIRCUITS", "ModalResult", "eigenmodes", "solve_modal"]
 
 #: the electric conditions of ``[modal] circuit``, solved in this order
-CIRCUITS = {"short": ("short",), "open": ("open",), "both": ("short", "open")}
+CIRCUITS = {"short": ("short",), "open": ("open",), "both": ("short", "open"),
+            "as-wired": ("as-wired",)}
 # the default shift below the spectrum, relative to the largest diagonal ratio K_ii/M_ii (≈
 # the mesh's highest frequency squared): K + cM is regular also for a free plate (its
 # rigid-body modes give ω² = 0) and every ω² ≥ 0 is ordered by its distance from −c. c stays
@@ -161,6 +162,13 @@ def solve_modal(problem: Problem, settings: ModalSettings | None = None,
                          ", ".join(repr(c) for c in CIRCUITS))
     if problem.mass_full is None:
         raise SceneError("effects", "a modal analysis needs inertia", "add 'inertia'")
+    net = problem.network
+    if settings.circuit == "as-wired" and net is not None and net.has_resistors:
+        j = net.branches[int(net.resistors[0])].index
+        raise SceneError(f"circuit.{j}", "modes as wired with a resistor are complex (the "
+                         "resistor damps them), which a modal analysis does not solve",
+                         "circuit = \"short\", \"open\" or \"both\", or the harmonic "
+                         "analysis for the response with the resistor")
     lin = lin or linearise(problem, settings.about)
     result = ModalResult(problem, lin, seconds={"linearise": lin.seconds})
     sigma = (2.0 * np.pi * settings.shift) ** 2 if settings.shift is not None \
@@ -170,9 +178,10 @@ def solve_modal(problem: Problem, settings: ModalSettings | None = None,
     solved: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for circuit in CIRCUITS[settings.circuit]:
         start = time.perf_counter()
-        if circuit == "open" and not np.any(lin.electric) and "short" in solved:
-            solved["open"] = solved["short"]  # no potentials: open is short
-            result.backends["open"] = result.backends["short"]
+        # as wired without a resistor: the open system (its grounds, sources, capacitors)
+        if circuit != "short" and not np.any(lin.electric) and "short" in solved:
+            solved[circuit] = solved["short"]  # no potentials: open is short
+            result.backends[circuit] = result.backends["short"]
         else:
             keep = ~lin.electric if circuit == "short" else np.ones(lin.size, bool)
             k = restrict(lin.stiffness, keep) if circuit == "short" else lin.stiffness
