@@ -143,8 +143,8 @@ def run_point(data: dict, source: str, backend: str | None, repeats: int) -> dic
                     from ..io.run import _terminal_histories
 
                     hist = _terminal_histories(problem, dyn.t, dyn.x)
-                    out["measured"] = {f"{name}.mean_power": v["mean_power"]
-                                       for name, v in hist.items() if name != "t"}
+                    out["measured"] = {f"{name}.mean_power": hist[name]["mean_power"]
+                                       for name in _powered(problem)}
             times.append(time.perf_counter() - start)
             out.update(probes=probes, unknowns=problem.n_unknowns, backend=problem.backend.name,
                        model="in-plane" if problem.plan.in_plane else "plate")
@@ -153,6 +153,15 @@ def run_point(data: dict, source: str, backend: str | None, repeats: int) -> dic
     out["times"] = times
     out["pid"] = os.getpid()  # which process ran it (one run per worker at a time)
     return out
+
+
+def _powered(problem: Any) -> list[str]:
+    """The terminals that can deliver power: driven by a source or connected to a branch
+    (a grounded one is at 0 V, a floating one carries no current)."""
+    wiring = problem.wiring
+    touched = {k for br in wiring.branches for k in (br.a, br.b) if k is not None}
+    return [c.name for k, c in enumerate(wiring.conductors) if k in touched or (
+        c.circuit is not None and problem.scene.circuits[c.circuit].kind == "voltage")]
 
 
 def _harmonic_point(problem: Any, out: dict[str, Any]) -> dict[str, Any]:
