@@ -141,7 +141,8 @@ def run_harmonic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
         from .plots import bode_plot
 
         try:
-            bode_plot(result.frequencies, result.probes, writer.out_dir, problem.scene.name)
+            bode_plot(result.frequencies, result.probes, writer.out_dir, problem.scene.name,
+                      result.terminals, result.power)
         except OSError as exc:
             raise os_error(writer.out_dir / "bode.png", exc) from exc
     log.info("harmonic: %d frequencies in %.2f s", result.frequencies.size,

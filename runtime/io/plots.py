@@ -206,23 +206,35 @@ def mode_plot(problem: Problem, shape: np.ndarray, title: str, path: Path) -> Pa
 
 
 def bode_plot(frequencies: np.ndarray, probes: dict[str, dict[str, np.ndarray]], out_dir: Path,
-              title: str) -> Path | None:
-    """Amplitude (log) and phase (degrees) of each probe quantity over frequency."""
+              title: str, terminals: dict[str, np.ndarray] | None = None,
+              power: dict[str, np.ndarray] | None = None) -> Path | None:
+    """Amplitude (log) and phase (degrees) of each probe quantity and each terminal's
+    voltage (those not held at 0) over frequency; with resistors, a third panel with the
+    mean power into them."""
     curves = [(f"{name}.{q}", v) for name, values in probes.items() for q, v in values.items()]
+    curves += [(f"terminal {name} V", v) for name, v in (terminals or {}).items()
+               if np.any(np.abs(v) > 0)]
     if not curves:
         return None
     plt = _pyplot()
-    fig, (amp, phase) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    rows = 3 if power else 2
+    fig, axes = plt.subplots(rows, 1, figsize=(7, 3 * rows), sharex=True)
+    amp, phase = axes[0], axes[1]
     for label, values in curves:
         amp.semilogy(frequencies, np.abs(values), label=label, marker="." if
                      len(frequencies) < 30 else None)
         phase.plot(frequencies, np.degrees(np.angle(values)), label=label)
     amp.set_ylabel("amplitude (m or V)")
     phase.set_ylabel("phase (degrees)")
-    phase.set_xlabel("f (Hz)")
-    for ax in (amp, phase):
+    if power:
+        for name, watts in power.items():
+            axes[2].semilogy(frequencies, watts, label=f"into the resistors from {name}")
+        axes[2].set_ylabel("mean power (W)")
+        axes[2].legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("f (Hz)")
+    for ax in axes:
         ax.grid(alpha=0.3, which="both")
-    amp.legend(loc="best")
+    amp.legend(loc="best", fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
     path = Path(out_dir) / "bode.png"
