@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -102,7 +103,7 @@ def history_plots(t: list[float], probes: list[dict], energy: dict[str, list[flo
         paths.append(path)
     if energy:
         fig, ax = plt.subplots(figsize=(7, 4))
-        for key in ("kinetic", "gravity", "elastic", "electric", "total"):
+        for key in ("kinetic", "gravity", "elastic", "electric", "dissipated", "total"):
             if key in energy:
                 ax.plot(t, energy[key], label=key, lw=2 if key == "total" else 1)
         ax.set_xlabel("t (s)")
@@ -116,6 +117,32 @@ def history_plots(t: list[float], probes: list[dict], energy: dict[str, list[flo
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def terminal_plot(terminals: dict[str, Any], out_dir: Path, title: str) -> list[Path]:
+    """V(t) and the delivered power P(t) = V·I of every terminal (``terminals.png``), the
+    mean power over the last whole periods in the legend."""
+    plt = _pyplot()
+    t = terminals["t"]
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 4.8), sharex=True)
+    for name, values in terminals.items():
+        if name == "t":
+            continue
+        top.plot(t, values["V"], label=name)
+        bottom.plot(t, values["power"],
+                    label=f"{name} (mean {values['mean_power']:.4g} W)")
+    top.set_ylabel("V (V)")
+    bottom.set_ylabel("P = V·I (W)")
+    bottom.set_xlabel("t (s)")
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    fig.suptitle(title + ": terminals")
+    fig.tight_layout()
+    path = Path(out_dir) / "terminals.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]
 
 
 def shape_plot(problem: Problem, states: list[tuple[float, np.ndarray]], out_dir: Path,
@@ -179,23 +206,35 @@ def mode_plot(problem: Problem, shape: np.ndarray, title: str, path: Path) -> Pa
 
 
 def bode_plot(frequencies: np.ndarray, probes: dict[str, dict[str, np.ndarray]], out_dir: Path,
-              title: str) -> Path | None:
-    """Amplitude (log) and phase (degrees) of each probe quantity over frequency."""
+              title: str, terminals: dict[str, np.ndarray] | None = None,
+              power: dict[str, np.ndarray] | None = None) -> Path | None:
+    """Amplitude (log) and phase (degrees) of each probe quantity and each terminal's
+    voltage (those not held at 0) over frequency; with resistors, a third panel with the
+    mean power into them."""
     curves = [(f"{name}.{q}", v) for name, values in probes.items() for q, v in values.items()]
+    curves += [(f"terminal {name} V", v) for name, v in (terminals or {}).items()
+               if np.any(np.abs(v) > 0)]
     if not curves:
         return None
     plt = _pyplot()
-    fig, (amp, phase) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    rows = 3 if power else 2
+    fig, axes = plt.subplots(rows, 1, figsize=(7, 3 * rows), sharex=True)
+    amp, phase = axes[0], axes[1]
     for label, values in curves:
         amp.semilogy(frequencies, np.abs(values), label=label, marker="." if
                      len(frequencies) < 30 else None)
         phase.plot(frequencies, np.degrees(np.angle(values)), label=label)
     amp.set_ylabel("amplitude (m or V)")
     phase.set_ylabel("phase (degrees)")
-    phase.set_xlabel("f (Hz)")
-    for ax in (amp, phase):
+    if power:
+        for name, watts in power.items():
+            axes[2].semilogy(frequencies, watts, label=f"into the resistors from {name}")
+        axes[2].set_ylabel("mean power (W)")
+        axes[2].legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("f (Hz)")
+    for ax in axes:
         ax.grid(alpha=0.3, which="both")
-    amp.legend(loc="best")
+    amp.legend(loc="best", fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
     path = Path(out_dir) / "bode.png"
