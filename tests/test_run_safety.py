@@ -28,10 +28,21 @@ from piezoancf.errors import SolveError
 from piezoancf.fem.assembly import Problem
 from piezoancf.io.output import RunFolder
 from piezoancf.scene.schema import load_scene_file
+from piezoancf.solvers import newton
 from piezoancf.solvers.checks import ENERGY_GROWTH_TOLERANCE, EnergyAudit
 from piezoancf.solvers.genalpha import mass_matrix, solve_dynamic
+from piezoancf.solvers.newton import NewtonCosts
 
 PENDULUM = ["plate.mesh=[3,3]", "output.plots=false"]
+
+
+@pytest.fixture(autouse=True, scope="module")
+def given_newton_costs():
+    """These tests interrupt runs after a count of residual evaluations: modified Newton's
+    costs are given, not measured (a measurement evaluates residuals too)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(newton, "measure_costs", lambda system: NewtonCosts(1e-3, 4e-3))
+        yield
 
 
 def run(capsys, *args: str) -> tuple[int, str]:

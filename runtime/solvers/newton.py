@@ -44,7 +44,7 @@ import numpy as np
 import scipy.sparse as sps
 
 from ..fem.kernels import KernelError
-from ..la.linear import Factorization, LinearSolver, SingularMatrix
+from ..la.linear import Factorization, LinearSolver, SingularMatrix, solver_choice
 
 #: halvings of a load increment or a time step before a solve gives up (statics, dynamics);
 #: a step that needs more is, in every case measured, not a step worth taking (a 0.5 s step
@@ -280,10 +280,21 @@ def _refresh_pays(q: float, rate: float, costs: NewtonCosts | None, it: int,
     return needed > ratio + FRESH_ITERATIONS or it + needed > options.max_iterations
 
 
+#: measured costs by the kind and size of system and the linear solver chosen, for the
+#: process's lifetime: the runs of one size in one process decide alike (the same scene
+#: gives the same bits) and measure once
+_MEASURED: dict[tuple[str, int, str], NewtonCosts] = {}
+
+
 def measure_costs(system: NewtonSystem, repeats: int = COST_REPEATS) -> NewtonCosts:
     """Time an iteration with a kept factorization and a refresh at the system's current
     state (best of ``repeats``), with a solver of its own, so the caller's counters and
-    choices stay as they are; the state is not moved."""
+    choices stay as they are; the state is not moved. Measured once per kind and size of
+    system in a process (``_MEASURED``)."""
+    size = -1 if system.ordering is None else int(np.size(system.ordering))
+    key = (type(system).__name__, size, solver_choice())
+    if key in _MEASURED:
+        return _MEASURED[key]
     linear, stats = LinearSolver(), NewtonStats()
     residual = refresh = solve = np.inf
     for _ in range(repeats):
@@ -297,8 +308,8 @@ def measure_costs(system: NewtonSystem, repeats: int = COST_REPEATS) -> NewtonCo
         start = time.perf_counter()
         _solve(linear, factorization, -r)
         solve = min(solve, time.perf_counter() - start)
-    iteration = residual + solve
-    return NewtonCosts(iteration, max(refresh - residual, 0.0))
+    costs = _MEASURED[key] = NewtonCosts(residual + solve, max(refresh - residual, 0.0))
+    return costs
 
 
 def _line_search(system: NewtonSystem, d: np.ndarray, units: np.ndarray, reference: float,
