@@ -329,8 +329,11 @@ def stopping_text(result: dict[str, Any]) -> str:
         f"{rec['newton_error_ours_m']:.1e} m ({rec['iterations_ours']} iterations), Exudyn's "
         f"by {rec['newton_error_exudyn_m']:.1e} m ({rec['iterations_exudyn']} iterations); "
         "the integrator's own error there (piezoancf at dt against dt/2) is "
-        f"{rec['integrator_error_m']:.1e} m. Both stopping tests are far below the "
-        "integrator's error; the stricter one is the one with the smaller Newton error.")
+        f"{rec['integrator_error_m']:.1e} m. Both Newton errors are far below the "
+        "integrator's; piezoancf's stopping test is the stricter, its error "
+        f"{rec['newton_error_exudyn_m'] / max(rec['newton_error_ours_m'], 1e-300):.0f}× "
+        "smaller than Exudyn's, with "
+        f"{rec['iterations_ours'] / rec['iterations_exudyn']:.2f}× Exudyn's iterations.")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -293,7 +293,7 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
     "static.max_iterations": ("integer", "", "Newton iterations per load increment before "
                               "the increment is halved"),
     "static.newton": ("string", "", "full Newton refactorizes every iteration; modified "
-                      "keeps a factorization while the residual contracts"),
+                      "keeps or refreshes a factorization by measured cost"),
     "dynamic.t_end": ("number", "s", "end time"),
     "dynamic.dt": ("number", "s", "time step (<= t_end; the last step is shorter "
                    "when t_end is not a multiple of dt)"),
@@ -379,7 +379,7 @@ CHOICE_DOCS: dict[str, dict[str, str]] = {
     "plate.reference": {"mid": "the middle of the stack (default)",
                         "bottom": "the stack's bottom face", "top": "the stack's top face"},
     "newton": {"full": "a fresh factorization every iteration",
-               "modified": "keeps a factorization while the residual contracts"},
+               "modified": "keeps or refreshes a factorization by measured cost"},
 }
 
 Vec3 = tuple[float, float, float]
@@ -583,7 +583,7 @@ class StaticSettings:
     steps: int = 1
     tolerance: float = 1e-10
     max_iterations: int = 30
-    newton: str = "full"  # "modified": keep the factorization while Newton contracts
+    newton: str = "full"  # "modified": keep or refresh the factorization by cost
 
 
 @dataclass(frozen=True)
@@ -592,7 +592,7 @@ class DynamicSettings:
     dt: float
     rho_inf: float = 0.8
     output_every: int = 1
-    newton: str = "modified"  # "modified": keep the factorization while Newton contracts
+    newton: str = "modified"  # "modified": keep or refresh the factorization by cost
 
     @property
     def n_steps(self) -> int:

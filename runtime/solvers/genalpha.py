@@ -523,9 +523,9 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     """Integrate from t = 0 to ``settings.t_end`` with fixed step ``settings.dt``.
 
     ``newton`` (default: the scene's ``dynamic.newton``): "modified" (keeps a factorization,
-    also into the next steps of the same size, while the residual contracts by
-    CONTRACTION_LIMIT per iteration) or "full" (refactorizes every iteration); both converge
-    to the same tolerance.
+    also into the next steps of the same size, or refreshes it, as the measured costs of an
+    iteration and of a refresh say: ``newton.Reuse``) or "full" (refactorizes every
+    iteration); both converge to the same tolerance.
 
     ``resume`` continues from a :class:`~piezoancf.solvers.checkpoint.Checkpoint` (its state and
     history; the result is the uninterrupted run's, bit for bit). ``on_checkpoint`` receives
