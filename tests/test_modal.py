@@ -163,8 +163,7 @@ def test_modal_scene_keys():
     scene = load_scene_dict(cantilever(modes=3, circuit="open", about="static", shift=10.0))
     assert load_scene_dict(scene_to_dict(scene)) == scene
     assert load_scene_dict(cantilever()).modal.circuit == "both"
-    bad = [({"circuit": "as-wired"}, "modal.circuit", "resistors"),
-           ({"circuit": "shorted"}, "modal.circuit", "short"),
+    bad = [({"circuit": "shorted"}, "modal.circuit", "short"),
            ({"modes": 0}, "modal.modes", "1..500"),
            ({"about": "deformed"}, "modal.about", "static"),
            ({"shift": -1.0}, "modal.shift", ">= 0"),

@@ -290,7 +290,14 @@ def _set(data: dict[str, Any], path: str, value: Any) -> None:
         cur[last] = value
 
 
-_DELETE = object()
+class _Delete:
+    """The marker of a key to delete (a stable repr: test ids must match across workers)."""
+
+    def __repr__(self) -> str:
+        return "<deleted>"
+
+
+_DELETE = _Delete()
 
 # (start, dotted path to change, new value, expected error key, fragment of the message)
 BAD: list[tuple[str, str, Any, str, str]] = [
