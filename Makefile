@@ -5,6 +5,8 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.piezoancf-installed
 GENERATED := $(wildcard generated/*.c generated/*.h generated/*.py)
 PYTEST_ARGS ?=
+# processes the test suite runs on (pytest-xdist; 0: in this process)
+TEST_WORKERS ?= 2
 # extras installed with the package; CI adds "fast" so the PARDISO path is tested too
 EXTRAS ?= codegen,dev
 
@@ -33,7 +35,7 @@ PUBLIC_API := runtime/__init__.py runtime/scene/model.py runtime/io/results.py
 test: $(STAMP)
 	$(BIN)/ruff check codegen runtime tools tests bench
 	$(BIN)/mypy --follow-imports=silent --ignore-missing-imports $(PUBLIC_API)
-	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) $(PYTEST_ARGS)
 
 # Regenerate generated/ (byte-identical when codegen/ did not change), then rebuild the C.
 # codegen runs as the top-level package "codegen" (PYTHONPATH=.): it never imports the
