@@ -292,7 +292,7 @@ def test_the_coupled_step_with_a_resistor_is_second_order():
                        result.probes[-1]["tip"]["uz"]])
     steps = np.abs(np.diff(np.array(values), axis=0))
     ratio = steps[0] / steps[1]
-    assert np.all((3.5 < ratio) & (ratio < 4.5)), ratio
+    assert np.all((ratio > 3.5) & (ratio < 4.5)), ratio
 
 
 def test_modes_as_wired_with_a_load_capacitor_lie_between_short_and_open():
@@ -319,3 +319,19 @@ def test_modes_as_wired_with_a_load_capacitor_lie_between_short_and_open():
     with pytest.raises(SceneError) as err:
         first("as-wired")
     assert err.value.key == "circuit.1"
+
+
+def test_a_resumed_run_with_a_resistor_is_bit_for_bit():
+    """A checkpoint carries the resistors' charges and the initial conductor charges: the
+    harvester resumed from its middle checkpoint ends in the uninterrupted run's state."""
+    overrides = ["plate.mesh=[2, 1]", "dynamic.t_end=0.004", "dynamic.dt=2e-4"]
+    problem = Problem(load_scene_file("harvester-bimorph", overrides))
+    checkpoints = []
+    whole = solve_dynamic(problem, progress=False, on_checkpoint=checkpoints.append,
+                          checkpoint_every=5)
+    middle = checkpoints[1]
+    assert middle.circuit.size > 0 and np.any(middle.circuit != 0.0)
+    again = solve_dynamic(Problem(load_scene_file("harvester-bimorph", overrides)),
+                          progress=False, resume=middle, on_checkpoint=lambda ck: None,
+                          checkpoint_every=5)  # the same checkpoints drop the same factorizations
+    assert np.array_equal(again.x[-1], whole.x[-1])
