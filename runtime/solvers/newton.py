@@ -27,10 +27,10 @@ the mean per solve since the kept factorization was made, its making included. "
 refactorizes every iteration.
 
 **Stopping test**: every increment per field in its physical units below the tolerance
-(``NewtonSystem.converged``). An estimate of the error left from the contraction rate,
-θ/(1 − θ)|d| (Hairer & Wanner), saved 8 % of the iterations on the 4×4 pendulum and
-was kept out: the rate of two increments misjudged slow components (a floating
-conductor's charge, a tiny-amplitude vibration's energy) by up to ten times.
+(``NewtonSystem.converged``). The error estimate from the contraction rate, θ/(1 − θ)|d|
+(Hairer & Wanner), is not used: with θ from two increments it misjudged slow components
+(a floating conductor's charge, a tiny vibration's energy) by up to ten times, for 8 %
+fewer iterations on the 4×4 pendulum.
 """
 
 from __future__ import annotations
