@@ -335,3 +335,19 @@ def test_a_resumed_run_with_a_resistor_is_bit_for_bit():
                           progress=False, resume=middle, on_checkpoint=lambda ck: None,
                           checkpoint_every=5)  # the same checkpoints drop the same factorizations
     assert np.array_equal(again.x[-1], whole.x[-1])
+
+
+def test_a_sine_source_drives_the_bimorph_and_its_work_is_booked():
+    """A 10 V sine source at the short-circuit resonance, ρ∞ = 1, no damping: the motion
+    grows (its elastic energy over the last period is 10× that of the first) and every step passes the
+    energy audit, which holds only if the source's work ∫ V dQ is booked."""
+    data = _as_dict(load_scene_file("harvester-bimorph", ["plate.mesh=[2, 1]"]))
+    data["circuit"] = [data["circuit"][0], {"kind": "voltage", "between": ["top", "ground"],
+                                            "amplitude": 10.0, "frequency": 114.3}]
+    data.update(load=[], output={"energy": True},
+                dynamic={"t_end": 0.02, "dt": 1.25e-4, "rho_inf": 1.0})
+    for key in ("harmonic", "damping"):
+        data.pop(key)
+    result = solve_dynamic(Problem(load_scene_dict(data)), progress=False)
+    elastic = np.array(result.energy["elastic"])
+    assert result.converged and elastic[-40:].max() > 10 * elastic[:20].max() > 0
