@@ -126,76 +126,122 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_explain(args: argparse.Namespace) -> int:
-    from .fem.assembly import KERNEL_INFO as EFFECT_INFO
-    from .fem.assembly import Problem
+STABILITY_NOTE = (
+    "dropping bending is exact only while the planar state is stable, so the in-plane model "
+    "is checked for out-of-plane stability after every solve (each static load step, each "
+    "dynamic output step): the out-of-plane block of the full energy's Hessian (geometric "
+    "stiffness of the in-plane stress + bending, supports applied) must be positive "
+    "definite, else the run stops: the plate buckles out of its plane")
 
-    scene = _scene(args)
-    problem = Problem(scene, args.backend)
-    plan = problem.plan
-    nq = scene.plate.quadrature
-    print(f"scene {scene.name}: {scene.analysis}, {scene.plate.mesh[0]}×{scene.plate.mesh[1]} "
-          f"elements, {nq}×{nq} Gauss points, model: "
-          f"{'in-plane (out-of-plane unknowns dropped)' if plan.in_plane else 'plate'}")
-    if plan.in_plane:
-        print("stability: dropping bending is exact only while the planar state is stable, so "
-              "the in-plane model is checked for out-of-plane stability after every solve "
-              "(each static load step, each dynamic output step): the out-of-plane block of the "
-              "full energy's Hessian (geometric stiffness of the in-plane stress + bending, "
-              "supports applied) must be positive definite, else the run stops: the plate "
-              "buckles out of its plane")
-    if "bending" in plan.effects and min(scene.plate.mesh) == 1:
-        across = "the width (y)" if scene.plate.mesh[1] == 1 else "the length (x)"
-        print(f"warning: one element across {across} with bending on: the element is "
-              "non-conforming (its slope r_x may jump across element edges x = const, r_y "
-              "across y = const), and with one element across a plate that curls finds "
-              "kinks at no bending cost (a strip rolled twice around: 1.23 % tip error on "
-              "16×1, 0.23 % on 16×2); use at least two elements across any direction that "
-              "carries large bending")
+
+def explain_data(problem) -> dict:
+    """What ``explain`` reports, as JSON types (``explain --json`` prints it; the prose is
+    written from it)."""
+    from .fem.assembly import KERNEL_INFO as EFFECT_INFO
+    from .physics.effects import ORDER
     from .physics.validity import input_warnings
 
-    for warning in input_warnings(scene):
-        print(f"warning: {warning}")
-    print("section:")
-    for line in problem.section.describe():
-        print(f"  {line}")
-    print("effects:")
-    from .physics.effects import ORDER
-
-    for effect in ORDER:
-        mark = "+" if effect in plan.effects else "-"
-        print(f"  {mark} {effect:<16} {plan.reasons[effect]}")
-    _explain_supports(problem)
-    _explain_wiring(problem)
-    if scene.analysis in ("modal", "harmonic"):
-        for line in _explain_linearised(problem):
-            print(line)
-    counts = problem.unknown_counts()
-    print("unknowns: " + ", ".join(f"{k} {v}" for k, v in counts.items()) +
-          f" (total {problem.n_unknowns})")
+    scene, plan = problem.scene, problem.plan
+    nq = scene.plate.quadrature
+    warnings = []
+    if "bending" in plan.effects and min(scene.plate.mesh) == 1:
+        across = "the width (y)" if scene.plate.mesh[1] == 1 else "the length (x)"
+        warnings.append(f"one element across {across} with bending on: the element is "
+                        "non-conforming (its slope r_x may jump across element edges x = "
+                        "const, r_y across y = const), and with one element across a plate "
+                        "that curls finds kinks at no bending cost (a strip rolled twice "
+                        "around: 1.23 % tip error on 16×1, 0.23 % on 16×2); use at least two "
+                        "elements across any direction that carries large bending")
+    warnings += input_warnings(scene)
     calls = [(c.kernel, c.layer) for c in problem.assembly_calls] + \
         ([("edge_moment", "")] if problem.edge_moments else [])
     kernels = tuple(name for name, _ in calls)
-    for name in dict.fromkeys(kernels):
-        if EFFECT_INFO[name].fused:
-            print(f"fused kernel {name} = {' + '.join(EFFECT_INFO[name].components)} "
-                  "(one contraction; energies per effect from the single kernels)")
-    print(f"kernels ({problem.backend.name}: {problem.backend.reason}):")
     ops_total = 0
+    kernel_rows = []
     for name, layer in calls:
         info = EFFECT_INFO[name]
-        ops = info.ops["wgh"] * nq * nq
-        ops_total += ops * (problem.mesh.n_elements if name != "edge_moment" else 1)
-        print(f"  pz_{name}_element{f' (layer {layer})' if layer else ''}: {info.ndof} element "
-              f"unknowns, {info.ops['wgh']} point ops (energy+force+Jacobian) × {nq * nq} "
-              "points")
-    cost = _predicted_cost(problem, kernels)
+        ops_total += info.ops["wgh"] * nq * nq * (problem.mesh.n_elements
+                                                  if name != "edge_moment" else 1)
+        kernel_rows.append({"kernel": f"pz_{name}_element", "layer": layer or None,
+                            "element_unknowns": info.ndof, "point_ops": info.ops["wgh"],
+                            "points": nq * nq})
+    counts = problem.unknown_counts()
+    data = {
+        "scene": scene.name, "analysis": scene.analysis, "mesh": list(scene.plate.mesh),
+        "quadrature": nq, "model": "in-plane" if plan.in_plane else "plate",
+        "stability_check": STABILITY_NOTE if plan.in_plane else None,
+        "warnings": warnings,
+        "section": problem.section.describe(),
+        "effects": [{"effect": e, "on": e in plan.effects, "reason": plan.reasons[e]}
+                    for e in ORDER],
+        "supports": _explain_supports(problem),
+        **_explain_wiring(problem),
+        "linearised": _explain_linearised(problem)
+        if scene.analysis in ("modal", "harmonic") else [],
+        "unknowns": {**counts, "total": problem.n_unknowns},
+        "fused_kernels": {name: list(EFFECT_INFO[name].components)
+                          for name in dict.fromkeys(kernels) if EFFECT_INFO[name].fused},
+        "backend": problem.backend.name, "backend_reason": problem.backend.reason,
+        "kernels": kernel_rows,
+        "predicted_kernel_seconds_per_iteration": _predicted_cost(problem, kernels),
+        "kernel_mop_per_iteration": ops_total / 1e6,
+    }
+    return data
+
+
+def cmd_explain(args: argparse.Namespace) -> int:
+    from .fem.assembly import Problem
+
+    problem = Problem(_scene(args), args.backend)
+    data = explain_data(problem)
+    if args.json:
+        print(json.dumps(data, indent=2))
+        return 0
+    print(f"scene {data['scene']}: {data['analysis']}, {data['mesh'][0]}×{data['mesh'][1]} "
+          f"elements, {data['quadrature']}×{data['quadrature']} Gauss points, model: "
+          f"{'in-plane (out-of-plane unknowns dropped)' if data['model'] == 'in-plane' else 'plate'}")
+    if data["stability_check"]:
+        print(f"stability: {data['stability_check']}")
+    for warning in data["warnings"]:
+        print(f"warning: {warning}")
+    print("section:")
+    for line in data["section"]:
+        print(f"  {line}")
+    print("effects:")
+    for row in data["effects"]:
+        print(f"  {'+' if row['on'] else '-'} {row['effect']:<16} {row['reason']}")
+    for bc in data["supports"]:
+        print(f"support bc.{bc['bc']} ({bc['fix']} at {bc['at']}, {bc['nodes']} node(s)): holds "
+              + "; ".join(f"{names} on {count} node(s)" for names, count in bc["holds"].items())
+              + (f"; and {', '.join(bc['layers'])} (with its derivative along a held line)"
+                 if bc["layers"] else ""))
+    for c in data["conductors"]:
+        print(f"conductor {c['name']} (electrodes {', '.join(c['electrodes'])}): {c['held']}, "
+              f"{c['unknown']}")
+    for tie in data["ties"]:
+        print(f"  tied: {tie['coordinates']} potential-difference coordinates = "
+              f"{tie['between']}, their slopes held at 0")
+    for line in data["linearised"]:
+        print(line)
+    counts = data["unknowns"]
+    print("unknowns: " + ", ".join(f"{k} {v}" for k, v in counts.items() if k != "total") +
+          f" (total {counts['total']})")
+    for name, parts in data["fused_kernels"].items():
+        print(f"fused kernel {name} = {' + '.join(parts)} "
+              "(one contraction; energies per effect from the single kernels)")
+    print(f"kernels ({data['backend']}: {data['backend_reason']}):")
+    for k in data["kernels"]:
+        layer = f" (layer {k['layer']})" if k["layer"] else ""
+        print(f"  {k['kernel']}{layer}: "
+              f"{k['element_unknowns']} element unknowns, {k['point_ops']} point ops "
+              f"(energy+force+Jacobian) × {k['points']} points")
+    cost = data["predicted_kernel_seconds_per_iteration"]
     if cost:
         print(f"predicted kernel time per Newton iteration: {cost * 1e3:.2f} ms "
               f"(from results/bench/kernels.json)")
     else:
-        print(f"predicted kernel work per Newton iteration: {ops_total / 1e6:.1f} Mop "
-              "(run make bench for a time estimate)")
+        print(f"predicted kernel work per Newton iteration: {data['kernel_mop_per_iteration']:.1f}"
+              " Mop (run make bench for a time estimate)")
     return 0
 
 
@@ -253,11 +299,12 @@ def _explain_linearised(problem) -> list[str]:
     return lines
 
 
-def _explain_supports(problem) -> None:
+def _explain_supports(problem) -> list[dict]:
     """What each [[bc]] holds, node by node (see piezoancf.fem.supports)."""
     from .fem.mesh import describe
     from .fem.supports import COORDINATES, held_coordinates
 
+    out = []
     for i, bc in enumerate(problem.scene.bcs):
         nodes = problem.mesh.select_nodes(bc.at, f"bc.{i}.at")
         held = held_coordinates(problem.mesh, nodes, bc.mechanical_fix)
@@ -266,29 +313,30 @@ def _explain_supports(problem) -> None:
             names = ", ".join(name for name, on in zip(COORDINATES, row, strict=True) if on)
             patterns[names] = patterns.get(names, 0) + 1
         fix = bc.fix if isinstance(bc.fix, str) else "[" + ", ".join(bc.fix) + "]"
-        layers = [c for c in bc.components if c.startswith("phi:")]
-        print(f"support bc.{i} ({fix} at {describe(bc.at)}, {nodes.size} node(s)): holds " +
-              "; ".join(f"{names} on {count} node(s)" for names, count in patterns.items()) +
-              (f"; and {', '.join(layers)} (with its derivative along a held line)"
-               if layers else ""))
+        out.append({"bc": i, "fix": fix, "at": describe(bc.at), "nodes": int(nodes.size),
+                    "holds": patterns,
+                    "layers": [c for c in bc.components if c.startswith("phi:")]})
+    return out
 
 
-def _explain_wiring(problem) -> None:
+def _explain_wiring(problem) -> dict[str, list[dict]]:
     """Each conductor: its electrodes, what holds it, and the layers it ties."""
     wiring = problem.wiring
     if wiring is None:
-        return
+        return {"conductors": [], "ties": []}
+    conductors = []
     for c in wiring.conductors:
         element = problem.scene.circuits[c.circuit] if c.circuit is not None else None
         held = ("floating (zero net charge)" if element is None else
                 "grounded (0 V)" if element.kind == "ground" else
                 f"a voltage source, {element.value:g} V against ground")
         unknown = "its potential an unknown" if element is None else "its potential prescribed"
-        print(f"conductor {c.name} (electrodes {', '.join(c.electrodes)}): {held}, {unknown}")
-    for tie in wiring.ties:
-        between = " − ".join(n.partition(":")[2] for n, _ in tie.terms) or "0 (one conductor)"
-        print(f"  tied: {tie.coordinates.size} potential-difference coordinates = {between}, "
-              "their slopes held at 0")
+        conductors.append({"name": c.name, "electrodes": list(c.electrodes), "held": held,
+                           "unknown": unknown})
+    ties = [{"coordinates": int(tie.coordinates.size),
+             "between": " − ".join(n.partition(":")[2] for n, _ in tie.terms)
+             or "0 (one conductor)"} for tie in wiring.ties]
+    return {"conductors": conductors, "ties": ties}
 
 
 def _predicted_cost(problem, kernels) -> float | None:
@@ -388,6 +436,8 @@ def build_parser() -> argparse.ArgumentParser:
     listing.set_defaults(func=cmd_list)
     explain = add("explain", help="effects, unknowns, kernels, cost; runs nothing")
     scene_args(explain)
+    explain.add_argument("--json", action="store_true",
+                         help="print the explanation as JSON instead of prose")
     explain.set_defaults(func=cmd_explain)
     study = add("study", help="accuracy against time over a grid of knobs (or a "
                            "parameter sweep), on Dask")

@@ -25,13 +25,20 @@ def test_run_writes_the_contracted_summary_and_files(tmp_path, capsys):
     # ux, uy, rx_y (its other held coordinates, rx_z and ry_z, are out of plane)
     assert summary["unknowns"] == {"mechanical": 16 * 9 - 3 * 16 - 3, "electrical": 48,
                                    "multipliers": 0}
-    fields = np.load(out / "fields.npz")
-    assert fields["displacement"].shape == (16, 3)
-    # the probe at the node A equals the nodal displacement written to fields.npz
-    node_a = int(np.flatnonzero((np.abs(fields["nodes"] - [0.1, 0.1]) < 1e-12).all(axis=1))[0])
-    assert np.isclose(summary["probes"]["A"]["ux"], fields["displacement"][node_a, 0], rtol=1e-12)
-    assert (out / "fields.vtu").exists() and (out / "contours.png").exists()
-    assert len(list((out / "steps").glob("step_*.npz"))) == 1
+    # the result files, read back by meshio's own XDMF reader (what ParaView reads)
+    import meshio
+
+    with meshio.xdmf.TimeSeriesReader(out / "results.xdmf") as reader:
+        points, _ = reader.read_points_cells()
+        assert reader.num_steps == 1
+        t, point_data, _ = reader.read_data(0)
+    assert t == 1.0 and point_data["displacement"].shape == (16, 3)
+    # the probe at the node A equals the nodal displacement written there
+    node_a = int(np.flatnonzero((np.abs(points[:, :2] - [0.1, 0.1]) < 1e-12).all(axis=1))[0])
+    assert np.isclose(summary["probes"]["A"]["ux"], point_data["displacement"][node_a, 0],
+                      rtol=1e-12)
+    assert (out / "results.h5").exists() and (out / "contours.png").exists()
+    assert not (out / "steps").exists()  # the journal goes once the run has finished
 
 
 def test_set_override_changes_the_result_linearly(tmp_path):
@@ -89,6 +96,21 @@ def test_list_and_explain(capsys):
         "ry_z on 7 node(s)" in text
 
 
+def test_explain_json_is_what_a_run_reports(tmp_path, capsys):
+    """explain --json: machine-readable, and its effects and unknown counts are the ones
+    the run of the same scene reports in summary.json."""
+    assert main(["explain", "paper-4.1", "--set", "plate.mesh=[2,2]", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert main(["run", "paper-4.1", "--set", "plate.mesh=[2,2]", "--set", "output.plots=false",
+                 "--json", "--out", str(tmp_path / "r")]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert [e["effect"] for e in data["effects"] if e["on"]] == summary["effects"]
+    counts = dict(data["unknowns"])
+    assert counts.pop("total") == sum(summary["unknowns"].values())
+    assert counts == summary["unknowns"] and data["model"] == summary["model"]
+    assert data["supports"][0]["nodes"] == 1 and data["backend"] == summary["backend"]
+
+
 def test_explain_warns_of_one_element_across_with_bending(capsys):
     """The element is non-conforming: one element across a curling plate finds kinks
     (docs/limits.md, 'One element across')."""
@@ -101,18 +123,30 @@ def test_explain_warns_of_one_element_across_with_bending(capsys):
 
 
 def test_dynamic_run_writes_histories_energy_and_series(tmp_path):
+    """10 steps with output_every = 2: the histories and the result files hold t = 0 and
+    every second step, nothing else."""
+    import piezoancf as pz
+
     out = tmp_path / "pendulum"
     assert main(["run", "paper-4.4", "--out", str(out), "--set", "plate.mesh=[2,2]",
-                 "--set", "dynamic.t_end=0.01"]) == 0
+                 "--set", "dynamic.t_end=0.01", "--set", "dynamic.output_every=2"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     t = summary["probes"]["t"]
-    assert len(t) == 11 and np.isclose(t[-1], 0.01)
+    assert len(t) == 6 and np.isclose(t[-1], 0.01)
     assert len(summary["probes"]["C"]["uz"]) == len(t)
     energy = summary["energy"]
     assert set(energy) == {"kinetic", "gravity", "elastic", "electric", "total"}
     assert energy["gravity"][0] == 0.0 and energy["gravity"][-1] < 0  # it falls
     assert summary["unknowns"]["multipliers"] == 3
-    assert (out / "series.pvd").exists() and (out / "energy.png").exists()
+    assert (out / "energy.png").exists()
+    result = pz.Result.load(out)
+    np.testing.assert_allclose(result.times, t, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(result.history["C"]["uz"], summary["probes"]["C"]["uz"])
+    # the corner's displacement at every output step is the probe's history
+    uz = [result.displacement(0.3, 0.3, step=k)[2] for k in range(result.n_steps)]
+    np.testing.assert_allclose(uz, summary["probes"]["C"]["uz"], rtol=1e-12, atol=1e-15)
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
+        "energy.png", "probes.png", "results.h5", "results.xdmf", "summary.json"]
 
 
 # ------------------------------------------------------------------ conventions

@@ -487,7 +487,7 @@ def test_failure_raises_solve_error_after_passing_finished_steps(monkeypatch) ->
     seen = []
     with pytest.raises(SolveError) as info:
         solve_dynamic(problem, on_step=seen.append, progress=False)
-    assert [s.index for s in seen] == [1, 2, 3]
+    assert [s.index for s in seen] == [0, 1, 2, 3]  # the consistent start, then each step
     assert "t = 0.003 s to 0.004 s" in str(info.value) and "injected failure" in str(info.value)
     assert f"{MAX_CUTS} halvings" in str(info.value)
     assert info.value.result.steps == 3

@@ -19,6 +19,7 @@ from momentum import impulse_balance_error
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+import piezoancf as pz
 from piezoancf.errors import SolveError
 from piezoancf.fem.assembly import Problem
 from piezoancf.io.run import run_scene
@@ -193,7 +194,7 @@ def test_paper_41_at_very_high_charge_converges_unfolded(q, tmp_path):
     scene = load_scene_file("hard-high-charge", [f"load.0.value={q}"])
     summary = run_scene(scene, tmp_path / "run")
     assert summary["solver"]["converged"]
-    x = np.load(tmp_path / "run" / "fields.npz")["state"]
+    x = pz.Result.load(tmp_path / "run").state
     problem = Problem(scene)
     assert np.all(np.isfinite(x))
     ez = -q / PVDF.chi_T
@@ -229,10 +230,12 @@ def test_beyond_material_inversion_stops_with_element_and_load(scene_of, factor,
         assert "inverted" in text or "collapsed" in text
         summary = json.loads((out / "summary.json").read_text())
         assert summary["solver"]["converged"] is False and summary["solver"]["message"] == text
-        assert not (out / "fields.npz").exists()  # no result that looks like a solution
+        # the finished steps may be kept as results, marked as a run that did not converge
+        assert not (out / "results.h5").exists() or \
+            pz.Result.load(out).stats["converged"] is False
         report(f"{scene_of} q = {q:.3f} (inversion at {Q_INVERSION:.3f}): {text}")
     else:  # pragma: no cover - the physics says this cannot happen; keep the check honest
-        x = np.load(out / "fields.npz")["state"]
+        x = pz.Result.load(out).state
         assert min_area_stretch(problem, x) > 1e-3 and nodal_min_stretch(problem, x) > 0
     for path in (out / "steps").glob("step_*.npz"):  # every finished step is sound
         x = np.load(path)["x"]
@@ -388,7 +391,7 @@ def test_plate_not_held_is_a_clear_rigid_body_error(tmp_path):
     summary = json.loads((tmp_path / "free" / "summary.json").read_text())
     assert summary["solver"]["converged"] is False and "rigid-body motion" in \
         summary["solver"]["message"]
-    assert not (tmp_path / "free" / "fields.npz").exists()
+    assert not (tmp_path / "free" / "results.h5").exists()  # no step finished
 
 
 @pytest.mark.parametrize("bcs, joints, expected", [

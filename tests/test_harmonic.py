@@ -128,7 +128,7 @@ def test_about_static_and_run(tmp_path):
     expected = static_probe(both)["tip"]["uz"] - static_probe(tension_only)["tip"]["uz"]
     assert tensioned == pytest.approx(expected, rel=1e-4)
     assert tensioned < 0.9 * 1e-6 * L**3 / (3 * E * B * H**3 / 12)
-    for name in ("frequency_response.npz", "bode.png", "fields.npz"):
+    for name in ("frequency_response.npz", "bode.png", "results.h5"):
         assert (tmp_path / name).exists(), name
 
 

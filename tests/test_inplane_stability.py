@@ -180,7 +180,9 @@ plots = false
     assert summary["solver"]["converged"] is False and summary["solver"]["load_steps"] == 1
     assert "buckl" in summary["solver"]["message"]
     assert len(list((out / "steps").glob("step_*.npz"))) == 1
-    assert (out / "fields_last_converged.npz").exists()
+    kept = pz.Result.load(out)  # the stable step, as a result marked not converged
+    assert kept.n_steps == 1 and list(kept.load_factors) == [0.5]
+    assert kept.stats["converged"] is False
 
 
 @pytest.mark.parametrize("name", ["paper-4.1", "paper-4.2"])

@@ -95,7 +95,7 @@ def test_toml_round_trip(model_41: pz.Model, tmp_path) -> None:
 
 
 def test_save_load_round_trip(result_41: pz.Result, tmp_path) -> None:
-    path = result_41.save(tmp_path / "result.npz")
+    path = result_41.save(tmp_path / "result")
     back = pz.Result.load(path)
     for name in ("state", "reference", "positions", "displacements", "slopes_x", "slopes_y",
                  "potentials", "potential_gradients", "multipliers"):

@@ -14,6 +14,6 @@ def test_readme_python_example_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
     exec(compile(blocks[0], "README.md", "exec"), namespace)
-    assert (tmp_path / "patch.npz").exists() and (tmp_path / "patch.toml").exists()
-    assert (tmp_path / "figures" / "contours.png").exists()
+    assert (tmp_path / "patch.h5").exists() and (tmp_path / "patch.xdmf").exists()
+    assert (tmp_path / "patch.toml").exists() and (tmp_path / "figures" / "ux.png").exists()
     assert namespace["result"].probes["A"]["phi"] > 0  # positive charge raises the top electrode

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import piezoancf as pz
 from piezoancf.errors import SolveError
 from piezoancf.fem.assembly import Problem
 from piezoancf.io.run import run_scene
@@ -105,17 +106,17 @@ def test_sigterm_then_resume_is_bit_for_bit(scene_file: Path, tmp_path: Path):
     full = tmp_path / "full"
     run_scene(load_scene_file(scene_file), full)  # uninterrupted, same (default) backend
 
-    a, b = np.load(part / "fields.npz"), np.load(full / "fields.npz")
-    assert np.array_equal(a["state"], b["state"])  # bit for bit
+    a, b = pz.Result.load(part), pz.Result.load(full)
+    assert np.array_equal(a.states, b.states)  # every output step, bit for bit
+    assert np.array_equal(a.labels, b.labels) and a.n_steps == 151  # t = 0 and 150 steps
     sa = json.loads((part / "summary.json").read_text())
     sb = json.loads((full / "summary.json").read_text())
     assert sa["solver"]["converged"] and sa["solver"]["steps"] == 300
     assert sa["resumed_from"]["step"] == ck.step
     assert sa["probes"] == sb["probes"] and sa["energy"] == sb["energy"]
     assert sa["solver"]["newton_iterations"] == sb["solver"]["newton_iterations"]
-    assert len(list((part / "steps").glob("step_*.npz"))) == 300
-    last = np.load(part / "steps" / "step_00299.npz")
-    assert np.array_equal(last["x"], b["state"])
+    # finished: the journal and the checkpoint are gone, the result files hold it all
+    assert not (part / "steps").exists() and not (part / "checkpoint.npz").exists()
 
 
 def test_resume_refuses_another_scene(scene_file: Path, tmp_path: Path):
@@ -175,6 +176,8 @@ def test_static_interrupt_keeps_finished_load_steps(tmp_path: Path, monkeypatch)
     assert len(steps) == done
     for path in steps:
         assert np.all(np.isfinite(np.load(path)["x"]))
+    result = pz.Result.load(tmp_path / "static")  # the finished load steps, as results
+    assert result.n_steps == done and result.load_factors[-1] == done / 8
 
 
 def _poison(monkeypatch, bad_calls):

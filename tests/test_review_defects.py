@@ -129,7 +129,7 @@ def test_a_runs_folder_and_its_fields_file_load_as_a_result(tmp_path, capsys):
     assert main(["run", "paper-4.1", "--set", "plate.mesh=[2,2]", "--set", "output.plots=false",
                  "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    for source in (out, out / "fields.npz", str(out)):
+    for source in (out, out / "results.h5", out / "results.xdmf", str(out)):
         result = pz.Result.load(source)
         assert result.probes == summary["probes"]
         assert result.scene.plate.mesh == (2, 2) and result.scene.name == "paper-4.1"
@@ -139,17 +139,16 @@ def test_a_runs_folder_and_its_fields_file_load_as_a_result(tmp_path, capsys):
             assert ux == pytest.approx(probe["ux"], rel=1e-12)
             assert uy == pytest.approx(probe["uy"], rel=1e-12)
             assert result.potential(x, y) == pytest.approx(probe["phi"], rel=1e-12)
-    # fields.npz keeps its own arrays (the nodal displacement at A is the probe)
-    fields = np.load(out / "fields.npz")
-    node_a = int(np.flatnonzero((np.abs(fields["nodes"] - [L, L]) < 1e-12).all(axis=1))[0])
-    assert fields["displacement"][node_a, 0] == pytest.approx(summary["probes"]["A"]["ux"],
-                                                              rel=1e-12)
+    # the nodal field of the result files at the node A is the probe
+    node_a = int(np.flatnonzero((np.abs(result.mesh.nodes - [L, L]) < 1e-12).all(axis=1))[0])
+    assert result.nodal("displacement")[node_a, 0] == pytest.approx(summary["probes"]["A"]["ux"],
+                                                                    rel=1e-12)
 
 
 def test_result_save_and_load_of_a_file_still_work(tmp_path):
     model = pz.load_scene("paper-4.1", ["plate.mesh=[2,2]"])
     result = model.solve_static()
-    again = pz.Result.load(result.save(tmp_path / "r.npz"))
+    again = pz.Result.load(result.save(tmp_path / "r"))
     assert again.probes == result.probes
     assert np.array_equal(again.state, result.state)
 
@@ -158,7 +157,7 @@ def test_loading_a_folder_without_a_result_names_it(tmp_path):
     with pytest.raises(SceneError) as info:
         pz.Result.load(tmp_path)
     assert info.value.key == str(tmp_path)
-    assert "fields.npz" in info.value.message
+    assert "results.h5" in info.value.message
 
 
 # ------------------------------------------------------------------ 5: Model.set

@@ -69,11 +69,15 @@ def test_unresolved_pendulum_fails_the_energy_audit(tmp_path, capsys):
     assert 7 <= step <= 11 and float(failed.group(2)) == pytest.approx(0.05 * (step - 1))
     s = summary(out)
     assert s["status"] == "failed" and s["solver"]["converged"] is False
-    kept = sorted((out / "steps").glob("step_*.npz"))
-    assert len(kept) == s["solver"]["steps"] == step - 1
+    kept = sorted((out / "steps").glob("step_*.npz"))  # t = 0 and each finished step
+    assert len(kept) == s["solver"]["steps"] + 1 == step
     for path in kept:
         with np.load(path) as data:
             assert np.all(np.isfinite(data["x"]))
+    # the finished steps are also a result file set, which Result.load opens
+    result = pz.Result.load(out)
+    assert result.n_steps == step and result.stats["converged"] is False
+    np.testing.assert_allclose(result.times, 0.05 * np.arange(step), rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("overrides, check", [
@@ -175,7 +179,9 @@ def test_interrupted_run_is_kept_unless_resume_or_overwrite(tmp_path, capsys, mo
     assert summary(out)["status"] == "interrupted"
     code, _ = run(capsys, *args, "--out", str(out), "--overwrite")
     assert code == 0 and summary(out)["status"] == "finished"
-    assert len(list((out / "steps").glob("*.npz"))) == 4
+    # a finished run keeps its result files, not the journal and checkpoint --resume needs
+    assert not (out / "steps").exists() and not (out / "checkpoint.npz").exists()
+    assert pz.Result.load(out).n_steps == 5  # t = 0 and the 4 steps
     # --out and --resume through two spellings of the same folder: the same folder (the
     # run is finished, so resuming has nothing left to do)
     code, err = run(capsys, *args, "--out", str(out / ".." / "int"), "--resume", str(out))
@@ -183,21 +189,20 @@ def test_interrupted_run_is_kept_unless_resume_or_overwrite(tmp_path, capsys, mo
 
 
 def test_rerun_replaces_the_old_files(tmp_path, capsys):
-    """A dynamic run (5 series frames, 4 steps, energy and probe plots), then a static run
-    into the same folder: nothing of the first is left."""
+    """A dynamic run (5 output steps, energy and probe plots), then a static run into the
+    same folder: nothing of the first is left; each is one result file set."""
     out = tmp_path / "re"
     code, _ = run(capsys, "paper-4.4", "--set", "plate.mesh=[2,2]", "--set",
                   "dynamic.t_end=0.004", "--out", str(out))
-    assert code == 0 and (out / "series").is_dir() and (out / "energy.png").exists()
+    assert code == 0 and (out / "energy.png").exists()
+    assert pz.Result.load(out).n_steps == 5
     code, _ = run(capsys, "paper-4.1", "--set", "plate.mesh=[2,2]", "--set", "static.steps=2",
                   "--out", str(out))
     assert code == 0
     names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
-    # a static run in load steps writes its ParaView series over the load factor
-    assert names == ["contours.png", "fields.npz", "fields.vtu", "series", "series.pvd", "steps",
-                     "summary.json"]
-    assert len(list((out / "steps").iterdir())) == 2
-    assert len(list((out / "series").iterdir())) == 2  # the dynamic run's 5 frames are gone
+    assert names == ["contours.png", "results.h5", "results.xdmf", "summary.json"]
+    result = pz.Result.load(out)  # both load steps, labelled by their load factor
+    assert result.scene.name == "paper-4.1" and list(result.load_factors) == [0.5, 1.0]
     assert summary(out)["scene"] == "paper-4.1"
 
 
@@ -253,7 +258,7 @@ def test_summary_status_is_always_final(tmp_path, capsys, monkeypatch):
             os.kill(os.getpid(), signal.SIGINT)  # arrives while the summary is written
         original(self, data)
 
-    monkeypatch.setattr(ResultWriter, "write_fields", ctrl_c)
+    monkeypatch.setattr(ResultWriter, "write_results", ctrl_c)
     monkeypatch.setattr(ResultWriter, "write_summary", second_ctrl_c)
     code, err = run(capsys, *base, "--out", str(tmp_path / "int"))
     assert code == cli.EXIT_INTERRUPTED and "Traceback" not in err
@@ -328,16 +333,19 @@ def test_damaged_kept_step_is_named_and_good_resume_works(interrupted, tmp_path,
 
 
 def test_result_load_on_damaged_or_foreign_files(tmp_path):
+    import h5py
+
     model = pz.load_scene("paper-4.1", ["plate.mesh=[2,2]"])
-    saved = model.solve_static().save(tmp_path / "r.npz")
+    saved = model.solve_static().save(tmp_path / "r")
     data = saved.read_bytes()
-    np.savez(tmp_path / "foreign.npz", a=np.arange(3))
+    with h5py.File(tmp_path / "foreign.h5", "w") as fh:  # HDF5, not a piezoancf result
+        fh.create_dataset("a", data=np.arange(3))
     np.save(tmp_path / "plain.npy", np.arange(3))
-    cases = {"empty.npz": b"", "truncated.npz": data[: len(data) // 3],
-             "random.npz": np.random.default_rng(1).bytes(2000)}
+    cases = {"empty.h5": b"", "truncated.h5": data[: len(data) // 3],
+             "random.h5": np.random.default_rng(1).bytes(2000)}
     for name, content in cases.items():
         (tmp_path / name).write_bytes(content)
-    for name in [*cases, "foreign.npz", "plain.npy", "missing.npz"]:
+    for name in [*cases, "foreign.h5", "plain.npy", "missing.h5"]:
         with pytest.raises(pz.SceneError) as info:
             pz.Result.load(tmp_path / name)
         assert info.value.key == str(tmp_path / name) and "\n" not in str(info.value)

@@ -173,7 +173,7 @@ def test_cli_bad_scene_exit_2_one_line_nothing_written(tmp_path: Path):
         lines = res.stderr.strip().splitlines()
         assert len(lines) == 1 and key in lines[0], (override, res.stderr)
         assert "Traceback" not in res.stderr
-        assert not (out / "summary.json").exists() and not (out / "fields.npz").exists()
+        assert not (out / "summary.json").exists() and not (out / "results.h5").exists()
     # a typo in a key: the message names the key and the nearest valid name
     bad = tmp_path / "typo.toml"
     text = (packaged_scenes()["paper-4.2"]).read_text().replace("thickness", "thicknes")

@@ -58,25 +58,3 @@ def test_unused_d33_is_named_but_not_for_a_packaged_material(tmp_path):
     from piezoancf.physics.validity import input_warnings
 
     assert input_warnings(load_scene_file("paper-4.2")) == []  # the packaged PVDF's d33
-
-
-def test_derived_fields_are_the_free_strain_and_the_field(tmp_path):
-    """A point-clamped patch under V: the field along the poling is −V/h at every node and
-    the membrane strain is the free (Green–Lagrange) strain d31 E3, d32 E3, 0; both in
-    fields.npz and in the ParaView file."""
-    import meshio
-    import numpy as np
-
-    volts, h = 100.0, 1e-3
-    data = {**patch(volts), "output": {"fields": True, "plots": False}}
-    data["load"] = data["load"][:1]
-    run_scene(load_scene_dict(data), tmp_path / "run")
-    arrays = np.load(tmp_path / "run" / "fields.npz")
-    field = -volts / h
-    np.testing.assert_allclose(arrays["electric_field"], field, rtol=1e-12)
-    strain = arrays["membrane_strain"]
-    np.testing.assert_allclose(strain[:, 0], 2e-11 * field, rtol=1e-6)
-    np.testing.assert_allclose(strain[:, 1], 2e-11 * field, rtol=1e-6)
-    assert np.max(np.abs(strain[:, 2])) < 1e-6 * abs(2e-11 * field)
-    vtu = meshio.read(tmp_path / "run" / "fields.vtu")
-    np.testing.assert_allclose(vtu.point_data["membrane_strain"], strain)

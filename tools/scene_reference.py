@@ -134,21 +134,19 @@ SUMMARY = (
 #: the files a run writes into its folder
 RUN_FILES = (
     ("summary.json", "the summary above, rewritten after every finished step"),
-    ("fields.npz", "every nodal unknown of the final state (positions, displacements, "
-     "slopes, potentials, their gradients, multipliers, the mesh); pz.Result.load(folder)"),
-    ("fields.vtu", "the final state for ParaView: displacement, potential (each layer's: "
-     "potential_<layer>), the reference surface's membrane strain [ε_xx, ε_yy, γ_xy] and the "
-     "electric field along the poling (electric_field, electric_field_<layer>); the same "
-     "arrays in fields.npz"),
-    ("steps/step_*.npz", "each converged load step or output step, as it finishes"),
+    ("results.xdmf, results.h5", "every load step (static) or output step from t = 0 "
+     "(dynamic): displacement, potential, the derived fields (membrane strain, curvature, "
+     "membrane forces, bending moments, each layer's electric field, displacement and "
+     "charge density) for ParaView, and the states, histories and scene for "
+     "pz.Result.load(folder) (docs/outputs.md); also a failed or interrupted run's finished "
+     "steps; with about = \"static\" in modal and harmonic analyses, that state"),
     ("contours.png", "static: in-plane displacement, potential and u_z over the deformed "
      "plate"),
     ("probes.png, energy.png", "dynamic: probe histories; energies with output.energy"),
-    ("series.pvd, series/", "dynamic: a ParaView time series of the output steps; static "
-     "in several load steps: over the load factor"),
     ("shapes.png", "static in several load steps, bending on: the centre line at each step"),
-    ("checkpoint.npz", "dynamic: the state to --resume from"),
-    ("fields_last_converged.npz/.vtu", "a failed static run: its last converged step"),
+    ("steps/step_*.npz, checkpoint.npz", "while a run goes, and after it failed or was "
+     "interrupted: each finished step as it finishes, and (dynamic) the state to --resume "
+     "from; removed when the run finishes"),
     ("modes.npz", "modal: frequencies, mass-normalised shapes (increments of every "
      "coordinate), k_eff, the state linearised about"),
     ("modes_short.pvd, modes_open.pvd, modes/", "modal: the mode shapes for ParaView (one "
@@ -461,7 +459,9 @@ def reference() -> str:
     out += ["", "One run writes into a folder at a time (a lock, `DIR/.piezoancf.lock`). A "
             "folder that holds an interrupted run is refused unless `--resume DIR` continues "
             "it or `--overwrite` replaces it; a finished run's files are removed before a new "
-            "run writes.", ""]
+            "run writes. `--resume` on a finished run (same scene) has nothing to do. The "
+            "result files, the derived fields and `pz.Result`: "
+            "[outputs.md](outputs.md).", ""]
     return "\n".join(out)
 
 

@@ -1,8 +1,11 @@
-"""Results on disk: summary.json, fields.npz, ParaView files, written as the run goes.
+"""Results on disk: summary.json, the result file set, figures (docs/outputs.md).
 
-Every converged load step (statics) or output time (dynamics) is written and flushed at
-once under ``steps/``, so a run that fails or is interrupted keeps what it finished; the
-summary says where it stopped and why.
+While a run goes, every converged load step (statics) or output step (dynamics) is
+written and flushed at once under ``steps/`` (the journal), so a run that fails or is
+interrupted keeps what it finished, and ``--resume`` continues from it; the summary says
+where it stopped and why. At the end the journal becomes ``results.xdmf`` + ``results.h5``
+(every step, io/resultfile.py); a finished run then removes the journal and its
+checkpoint, a failed or interrupted one keeps them.
 """
 
 from __future__ import annotations
@@ -22,17 +25,23 @@ import numpy as np
 from ..errors import OutputError
 from ..fem.assembly import Problem
 from ..fem.dofs import nodal_slots
+from ..physics.derived import section_law
 
 if TYPE_CHECKING:
-    from .results import Result
+    from .resultfile import Frame
 
-#: files and folders a run writes into its output folder (a new run moves them out first)
-RUN_FILES = ("summary.json", "fields.npz", "fields.vtu", "fields_last_converged.npz",
-             "fields_last_converged.vtu", "contours.png", "shapes.png", "probes.png", "energy.png",
-             "series.pvd", "series", "steps", "checkpoint.npz",
+#: the stem of a run's result file set: results.xdmf + results.h5
+RESULT_STEM = "results"
+
+#: files and folders a run writes into its output folder (a new run moves them out first;
+#: fields.*, series* and fields_last_converged.* are what earlier versions wrote)
+RUN_FILES = ("summary.json", "results.xdmf", "results.h5", "contours.png", "shapes.png",
+             "probes.png", "energy.png", "steps", "checkpoint.npz",
              # modal and harmonic analyses
              "modes.npz", "modes", "modes_short.pvd", "modes_open.pvd",
-             "frequency_response.npz", "bode.png")
+             "frequency_response.npz", "bode.png",
+             "fields.npz", "fields.vtu", "fields_last_converged.npz",
+             "fields_last_converged.vtu", "series.pvd", "series")
 LOCK_NAME = ".piezoancf.lock"
 
 
@@ -231,32 +240,19 @@ def json_default(obj: Any) -> Any:
 
 
 def nodal_fields(problem: Problem, x: np.ndarray) -> dict[str, np.ndarray]:
-    """Per-node arrays: reference coordinates, positions, displacements, slopes, potential
-    (each layer's), and derived: membrane strain [ε_xx, ε_yy, γ_xy] and the electric
-    field along the poling (each layer's)."""
+    """Per-node arrays of the state ``x``: reference coordinates, positions, slopes and
+    the result files' fields (displacement, potentials, the derived fields)."""
+    from .resultfile import point_fields
+    from .results import frame_of
+
     q, e = problem.nodal(x)
     r, r_x, r_y = nodal_slots(q)
-    r0 = nodal_slots(problem.mesh.reference_coordinates())[0]
-    fields = {
-        "reference": r0,
-        "position": r,
-        "displacement": r - r0,
-        "slope_x": r_x,
-        "slope_y": r_y,
-        "potential": e[:, 0] if e is not None else np.zeros(problem.mesh.n_nodes),
-    }
+    fields = {"reference": nodal_slots(problem.mesh.reference_coordinates())[0],
+              "position": r, "slope_x": r_x, "slope_y": r_y}
     if e is not None:
         fields["potential_gradient"] = np.hstack(nodal_slots(e)[1:])
-    layers = problem.layer_potentials(x)
-    if len(layers) > 1:  # a stack's layers: "potential" is the bottom one's
-        for name, phi in layers.items():
-            fields[f"potential_{name}"] = phi[:, 0]
-    # derived: the reference surface's membrane strain, each layer's field along its poling
-    from ..physics.validity import layer_fields, membrane_strains
-
-    fields["membrane_strain"] = membrane_strains(problem, x)
-    for name, field in layer_fields(problem, x).items():
-        fields["electric_field" + (f"_{name}" if len(layers) > 1 else "")] = field
+    fields.update(point_fields(problem.mesh, section_law(problem.scene),
+                               frame_of(problem, 0.0, x, np.zeros(0))))
     return fields
 
 
@@ -268,12 +264,13 @@ def _index(path: Path) -> int:
 
 
 class ResultWriter:
-    """Writes a run's results into ``out_dir`` step by step."""
+    """Writes a run's results into ``out_dir`` step by step (the journal), then the result
+    file set."""
 
     def __init__(self, out_dir: Path, problem: Problem, fields: bool = True,
-                 keep_steps: int | None = None, step_times: list[float] | None = None) -> None:
-        """``keep_steps``: resume after that many written steps (``step_times`` their labels):
-        those files and series frames are kept, later ones removed; else a fresh start."""
+                 keep_steps: int | None = None) -> None:
+        """``keep_steps``: resume after that many journal steps (those files are kept,
+        later ones removed); else a fresh start."""
         self.out_dir = Path(out_dir)
         self.problem = problem
         self.fields = fields
@@ -281,7 +278,6 @@ class ResultWriter:
         keep = keep_steps or 0
         try:
             self.out_dir.mkdir(parents=True, exist_ok=True)
-            self.steps_dir.mkdir(exist_ok=True)
             for old in self.steps_dir.glob("step_*.npz*"):
                 if keep_steps is None or _index(old) >= keep:
                     old.unlink()  # a rerun into the same folder must not mix runs
@@ -290,14 +286,14 @@ class ResultWriter:
         #: sha256 of every step file written (the checkpoint records them)
         self.step_sha256: list[str] = []
         self.count = keep
-        self.vtu_files: list[tuple[float, str]] = []
-        if keep and self.fields and step_times is not None:
-            for i, t in enumerate(step_times[:keep]):
-                if (self.out_dir / "series" / f"frame_{i:05d}.vtu").exists():
-                    self.vtu_files.append((t, f"series/frame_{i:05d}.vtu"))
 
     def write_step(self, label: float, x: np.ndarray, extra: dict[str, Any] | None = None) -> None:
-        """One finished step: the full state (for restart and inspection), flushed."""
+        """One finished step into the journal: the full state (and ``extra``: lam, v),
+        flushed."""
+        try:
+            self.steps_dir.mkdir(exist_ok=True)
+        except OSError as exc:
+            raise os_error(self.steps_dir, exc) from exc
         path = self.steps_dir / f"step_{self.count:05d}.npz"
         arrays = {"x": x, "label": np.array(label)}
         for key, value in (extra or {}).items():
@@ -306,52 +302,59 @@ class ResultWriter:
         self.step_sha256.append(file_sha256(path))
         self.count += 1
 
-    def write_fields(self, x: np.ndarray, name: str = "fields",
-                     result: Result | None = None) -> None:
-        """``name``.npz (nodal arrays) and ``name``.vtu; with ``result`` (of the state x) the
-        npz also holds what :meth:`Result.save` writes, so ``Result.load`` reads it."""
+    def journal(self) -> Iterator[Frame]:
+        """The journal's steps as result-file frames, read one at a time."""
+        from .results import frame_of
+
+        for i in range(self.count):
+            with np.load(self.steps_dir / f"step_{i:05d}.npz") as step:
+                lam = step["lam"] if "lam" in step.files else np.zeros(self.problem.n_mult)
+                yield frame_of(self.problem, float(step["label"]), step["x"], lam)
+
+    def write_results(self, meta: dict[str, Any], histories: dict[str, np.ndarray]) -> None:
+        """results.xdmf + results.h5 from every journal step (with output.fields)."""
+        if not self.fields or self.count == 0:
+            return
+        from .resultfile import write
+        from .results import index_maps
+
+        write(self.out_dir / RESULT_STEM, self.problem.scene, self.journal(), meta, histories,
+              index_maps(self.problem))
+
+    def write_fields(self, x: np.ndarray) -> None:
+        """The result file set of one state (a modal or harmonic analysis's static state)."""
         if not self.fields:
             return
-        mesh = self.problem.mesh
-        data = nodal_fields(self.problem, x)
-        arrays = result.to_arrays() if result is not None else {}  # state, reference: the same
-        arrays.update(nodes=mesh.nodes, elements=mesh.elements, state=x, **data)
-        atomic_write(self.out_dir / f"{name}.npz", lambda fh: np.savez(fh, **arrays))
-        self.write_vtu(x, self.out_dir / f"{name}.vtu")
+        from .resultfile import write
+        from .results import frame_of, index_maps, problem_meta
+
+        write(self.out_dir / RESULT_STEM, self.problem.scene,
+              [frame_of(self.problem, 1.0, x, np.zeros(self.problem.n_mult))],
+              problem_meta(self.problem), {}, index_maps(self.problem))
+
+    def remove_journal(self) -> None:
+        """A finished run no longer needs its journal and checkpoint (for --resume)."""
+        try:
+            if self.steps_dir.exists():
+                shutil.rmtree(self.steps_dir)
+            (self.out_dir / "checkpoint.npz").unlink(missing_ok=True)
+        except OSError as exc:
+            raise os_error(self.steps_dir, exc) from exc
 
     def write_vtu(self, x: np.ndarray, path: Path) -> None:
-        """Quad mesh of the deformed plate with displacement and potential (meshio)."""
+        """The plate (reference mesh) with the nodal fields of the state x (meshio)."""
         import meshio
 
-        data = nodal_fields(self.problem, x)
-        mesh = meshio.Mesh(
-            points=data["reference"],
-            cells=[("quad", self.problem.mesh.elements)],
-            point_data={"displacement": data["displacement"], "potential": data["potential"],
-                        **{k: v for k, v in data.items()
-                           if (k.startswith(("potential_", "electric_field"))
-                               and k != "potential_gradient") or k == "membrane_strain"}},
-        )
+        from .resultfile import point_fields
+        from .results import frame_of
+
+        data = point_fields(self.problem.mesh, section_law(self.problem.scene),
+                            frame_of(self.problem, 0.0, x, np.zeros(0)))
+        mesh = meshio.Mesh(points=nodal_slots(self.problem.mesh.reference_coordinates())[0],
+                           cells=[("quad", self.problem.mesh.elements)], point_data=data)
         # meshio picks the format by the suffix: the temporary name keeps .vtu
         with replaced_atomically(path, path.with_name(f"{path.stem}.{os.getpid()}.tmp.vtu")) as tmp:
             mesh.write(str(tmp))
-
-    def write_series_frame(self, t: float, x: np.ndarray) -> None:
-        """One frame of a ParaView time series (series/frame_XXXXX.vtu + series.pvd)."""
-        if not self.fields:
-            return
-        series = self.out_dir / "series"
-        try:
-            series.mkdir(exist_ok=True)
-        except OSError as exc:
-            raise os_error(series, exc) from exc
-        name = f"frame_{len(self.vtu_files):05d}.vtu"
-        self.write_vtu(x, series / name)
-        self.vtu_files.append((t, f"series/{name}"))
-        entries = "\n".join(f'    <DataSet timestep="{t:.9g}" file="{f}"/>' for t, f in self.vtu_files)
-        text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
-                f"  <Collection>\n{entries}\n  </Collection>\n</VTKFile>\n").encode()
-        atomic_write(self.out_dir / "series.pvd", lambda fh: fh.write(text))
 
     def write_collection(self, name: str, entries: list[tuple[float, str]]) -> None:
         """A ParaView collection ``name`` (.pvd) of (label, file) pairs, e.g. mode shapes

@@ -202,3 +202,87 @@ def bode_plot(frequencies: np.ndarray, probes: dict[str, dict[str, np.ndarray]],
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+#: component names of the vector fields, for titles
+COMPONENTS = {"displacement": ("u_x", "u_y", "u_z"), "position": ("x", "y", "z"),
+              "membrane_strain": ("ε_xx", "ε_yy", "γ_xy"),
+              "curvature": ("κ_xx", "κ_yy", "2κ_xy"),
+              "membrane_force": ("N_xx", "N_yy", "N_xy"),
+              "bending_moment": ("M_xx", "M_yy", "M_xy")}
+
+
+def deformed_plot(result, path: Path, field: str, component: int | None, step: int,
+                  scale: float | None) -> Path:
+    """One step of ``result`` in 3-D: the deformed plate (displacement × ``scale``) coloured
+    by ``field`` (a vector's component, or its magnitude), evaluated inside the elements
+    on a grid finer than the mesh, with a colour bar in the field's unit."""
+    from ..errors import SceneError
+    from .resultfile import unit_of
+    from .results import QUANTITIES
+
+    base, layer = field, None
+    if base not in QUANTITIES:
+        for name in QUANTITIES:
+            if field.startswith(name + "_") and QUANTITIES[name] == 0:
+                base, layer = name, field[len(name) + 1:]
+    if base not in QUANTITIES:
+        raise SceneError("field", f"cannot plot {field!r}", ", ".join(result.fields()))
+    mesh = result.mesh
+    per = max(1, min(4, 80 // max(mesh.nx, mesh.ny)))
+    xs = np.linspace(0.0, mesh.length, mesh.nx * per + 1)
+    ys = np.linspace(0.0, mesh.width, mesh.ny * per + 1)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    values = result.evaluate(base, gx, gy, step, layer)
+    names = COMPONENTS.get(base)
+    if values.ndim == 3:
+        if component is None:
+            values, label = np.linalg.norm(values, axis=2), f"|{base}|"
+        else:
+            if not 0 <= component < 3:
+                raise SceneError("component", f"{component} is not a component", "0, 1 or 2")
+            values, label = values[..., component], f"{names[component] if names else base}"
+    else:
+        label = field
+    u = result.evaluate("displacement", gx, gy, step)
+    size = max(mesh.length, mesh.width)
+    biggest = float(np.max(np.linalg.norm(u, axis=2)))
+    if scale is None:
+        scale = max(1.0, 0.1 * size / biggest) if biggest > 0 else 1.0
+    r0 = np.stack([gx + mesh.origin[0], gy + mesh.origin[1], np.full_like(gx, mesh.origin[2])],
+                  axis=2)
+    r = r0 + scale * u
+    plt = _pyplot()
+    from matplotlib import cm, colors
+
+    lo, hi = float(values.min()), float(values.max())
+    if hi - lo <= 1e-10 * max(abs(lo), abs(hi), 1e-300):  # uniform: a visible colour range
+        lo, hi = lo - 1e-3 * abs(lo) - 1e-300, hi + 1e-3 * abs(hi) + 1e-300
+    norm = colors.Normalize(lo, hi)
+    cmap = plt.get_cmap("viridis")
+    fig = plt.figure(figsize=(7.5, 5.5))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot_surface(r[..., 0], r[..., 1], r[..., 2], facecolors=cmap(norm(values)),
+                    rstride=1, cstride=1, linewidth=0, antialiased=False, shade=False)
+    for k in range(0, gx.shape[0], per):  # the element edges
+        ax.plot(r[k, :, 0], r[k, :, 1], r[k, :, 2], color="k", lw=0.3)
+    for k in range(0, gx.shape[1], per):
+        ax.plot(r[:, k, 0], r[:, k, 1], r[:, k, 2], color="k", lw=0.3)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    span = np.ptp(r.reshape(-1, 3), axis=0)
+    ax.set_box_aspect(np.maximum(span, 0.05 * span.max()))
+    ax.locator_params(nbins=4)  # a thin strip's short side has room for few ticks
+    if span[2] <= 1e-9 * span.max():  # flat: no z scale to read
+        ax.set_zticks([])
+    unit = unit_of(base)
+    bar = fig.colorbar(cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.7, pad=0.1)
+    bar.set_label(f"{label} ({unit})" if unit and unit != "1" else label)
+    which = f"{result.label} = {result.labels[step]:.6g}" if result.label != "state" else ""
+    magnified = f", displacement × {scale:.3g}" if scale != 1.0 else ""
+    ax.set_title(f"{result.scene.name}: {label}\n{which}{magnified}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import json
 import logging
 import time
 from pathlib import Path
@@ -14,7 +16,7 @@ from ..fem.assembly import Problem
 from ..scene.schema import Scene
 from ..solvers.static import StaticStep, solve_static
 from .output import ResultWriter, RunFolder, deferred_interrupts
-from .results import Result
+from .results import Result, dynamic_stats, histories, probe_history, problem_meta
 
 log = logging.getLogger("piezoancf.run")
 
@@ -35,7 +37,7 @@ def base_summary(problem: Problem) -> dict[str, Any]:
 
 def run_scene(scene: Scene, out_dir: Path, backend: str | None = None,
               resume: bool = False, overwrite: bool = False) -> dict[str, Any]:
-    """Solve ``scene``; write summary.json, fields, ParaView files and plots to ``out_dir``.
+    """Solve ``scene``; write summary.json, the result files and plots to ``out_dir``.
 
     The folder is held with a lock while the run writes (a second writer is refused). A
     folder that holds a run that did not finish is refused unless ``resume`` (continue its
@@ -47,7 +49,9 @@ def run_scene(scene: Scene, out_dir: Path, backend: str | None = None,
     why) and every finished step are written before the SolveError propagates; an interrupt
     (Ctrl-C, SIGTERM as KeyboardInterrupt) raises RunInterrupted. A dynamic run writes
     ``checkpoint.npz`` as it goes; ``resume`` continues from it (same scene and backend),
-    bit for bit, after checking it and the kept step files against their checksums.
+    bit for bit, after checking it and the kept step files against their checksums (a
+    finished run has nothing to resume: its summary is returned). The journal of steps and
+    the checkpoint are removed once a run has finished.
     """
     start = time.perf_counter()
     problem = Problem(scene, backend)
@@ -59,6 +63,11 @@ def run_scene(scene: Scene, out_dir: Path, backend: str | None = None,
     with RunFolder(out_dir, resume=resume, overwrite=overwrite) as folder:
         out = folder.path
         ck = None
+        if resume and folder.previous_status() == "finished" \
+                and not (out / "checkpoint.npz").exists():
+            _same_scene(out, scene)
+            log.info("%s: the run in %s/ is finished; nothing to resume", scene.name, out_dir)
+            return dict(json.loads((out / "summary.json").read_text()))
         if resume:
             from ..solvers.checkpoint import CheckpointError, read_checkpoint, verify_steps
 
@@ -67,9 +76,7 @@ def run_scene(scene: Scene, out_dir: Path, backend: str | None = None,
             ck = read_checkpoint(out, scene, problem.backend.name)
             verify_steps(out, ck)
             writer = ResultWriter(out, problem, fields=scene.output.fields,
-                                  keep_steps=ck.step,
-                                  step_times=[scene.dynamic.step_time(i)
-                                              for i in range(1, ck.step + 1)])
+                                  keep_steps=len(ck.step_sha256))
             writer.step_sha256 = list(ck.step_sha256)
         else:
             writer = ResultWriter(out, problem, fields=scene.output.fields)
@@ -89,9 +96,23 @@ def run_scene(scene: Scene, out_dir: Path, backend: str | None = None,
             _final_summary(writer, summary, start, exc)
             raise
         _final_summary(writer, summary, start, None)
+        writer.remove_journal()  # the results are on disk; nothing is left to resume
     log.info("%s: finished in %.2f s; results in %s/", scene.name, summary["wall_time_s"],
              out_dir)
     return summary
+
+
+def _same_scene(out: Path, scene: Scene) -> None:
+    """--resume on a finished run: its result files must be for the same scene."""
+    from ..solvers.checkpoint import CheckpointError, scene_fingerprint
+    from .resultfile import read
+
+    path = out / "results.h5"
+    if path.exists():
+        stored = json.dumps(read(path)[0]["scene"], sort_keys=True, default=str)
+        if stored != scene_fingerprint(scene):
+            raise CheckpointError(f"--resume {out}: the finished run there was for a "
+                                  "different scene (same file and --set options needed)")
 
 
 def _final_summary(writer: ResultWriter, summary: dict[str, Any], start: float,
@@ -143,16 +164,11 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
                 start: float) -> None:
     finished: list[StaticStep] = []
 
-    stepped = max([problem.scene.static.steps] +
-                  [load.steps or 1 for load in problem.scene.loads]) > 1
-
     def on_step(step: StaticStep) -> None:
         finished.append(step)
         log.info("load step %d: load factor %.6g, %d Newton iterations", len(finished),
                  step.factor, step.iterations)
         writer.write_step(step.factor, step.x, {"lam": step.lam})
-        if stepped:  # a ParaView series over the load factor
-            writer.write_series_frame(step.factor, step.x)
         summary["probes"] = problem.probe_values(step.x)
         summary["solver"] = {"load_factor": step.factor, "load_steps": len(finished),
                              "converged": False}
@@ -170,8 +186,7 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
                              "load_factor": finished[-1].factor if finished else 0.0,
                              "message": str(exc)}
         summary["kernel_seconds"] = _kernel_time(problem)
-        if finished:
-            writer.write_fields(finished[-1].x, "fields_last_converged")
+        _keep_finished(writer, problem, exc)
         raise
     x = result.steps[-1].x
     summary["probes"] = problem.probe_values(x)
@@ -186,8 +201,8 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
                          "linear_solver": dict(result.linear_backends)}
     summary["energy"] = problem.energies(x)
     summary["kernel_seconds"] = _kernel_time(problem)
-    writer.write_fields(x, result=Result.from_static(problem, result,
-                                                     time.perf_counter() - start))
+    done = Result.from_static(problem, result, time.perf_counter() - start)
+    writer.write_results(done.meta(), done.histories())
     if problem.scene.output.plots:
         from .plots import contour_plots, shape_plot
 
@@ -195,6 +210,15 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
         if len(result.steps) > 1 and not problem.plan.in_plane:
             plot_files(shape_plot, problem, [(s.factor, s.x) for s in result.steps],
                        writer.out_dir, problem.scene.name)
+
+
+def _keep_finished(writer: ResultWriter, problem: Problem, exc: BaseException) -> None:
+    """A failed or interrupted run's finished steps as result files too (the journal stays
+    for --resume); a failure to write them does not hide why the run stopped."""
+    meta = problem_meta(problem)
+    meta["stats"] = {"converged": False, "message": str(exc)}
+    with contextlib.suppress(OutputError, OSError, KeyboardInterrupt), deferred_interrupts():
+        writer.write_results(meta, {})
 
 
 class RunInterrupted(SolveError):
@@ -241,12 +265,16 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
     last = {"t": resume.t if resume is not None else 0.0,
             "step": resume.step if resume is not None else 0}
 
+    settings = problem.scene.dynamic
+    n_steps = settings.n_steps if settings else 1
+    output_every = settings.output_every if settings else 1
+
     def on_step(record: Any) -> None:
         t, x = float(record.t), np.asarray(record.x)
         log.debug("time step %d: t = %.6g s, %d Newton iterations", record.index, t,
                   record.iterations)
-        writer.write_step(t, x, {"v": record.v, "lam": record.lam})
-        writer.write_series_frame(t, x)
+        if record.index % output_every == 0 or record.index == n_steps:  # t = 0 included
+            writer.write_step(t, x, {"v": record.v, "lam": record.lam})
         last["t"], last["step"] = t, record.index
 
     fingerprint = scene_fingerprint(problem.scene)
@@ -256,9 +284,7 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
         ck.step_sha256 = list(writer.step_sha256)
         write_checkpoint(writer.out_dir, ck)
 
-    settings = problem.scene.dynamic
-    n_steps = settings.n_steps if settings else 1
-    every = checkpoint_interval(n_steps, settings.output_every if settings else 1)
+    every = checkpoint_interval(n_steps, output_every)
     if resume is not None:
         summary["resumed_from"] = {"step": resume.step, "t": resume.t}
     try:
@@ -275,6 +301,7 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
         summary["solver"] = {"converged": False, "message": str(exc),
                              "output_steps": writer.count, "steps": last["step"],
                              "t": last["t"]}
+        _keep_finished(writer, problem, exc)
         raise
     probes: dict[str, Any] = {"t": list(result.t)}
     for name in (result.probes[0] if result.probes else {}):
@@ -293,9 +320,13 @@ def _run_dynamic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
         "linear_solve_seconds": round(result.solve_seconds, 6),
         "linear_solver": dict(result.linear_backends)}
     summary["kernel_seconds"] = _kernel_time(problem)
-    if result.x or resume is not None:
-        writer.write_fields(result.x[-1] if result.x else resume.x,
-                            result=Result.from_dynamic(problem, result) if result.x else None)
+    x_last = result.x[-1] if result.x else resume.x
+    # every output step is in the journal (a resumed run's result holds only its own)
+    meta = problem_meta(problem)
+    meta.update(stats=dynamic_stats(result), probes=problem.probe_values(x_last),
+                energies=problem.energies(x_last))
+    writer.write_results(meta, histories(probe_history(result.probes), result.energy
+                                         if problem.scene.output.energy else {}))
     if problem.scene.output.plots:
         from .plots import history_plots
 

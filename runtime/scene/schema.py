@@ -288,12 +288,12 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
                    "when t_end is not a multiple of dt)"),
     "dynamic.rho_inf": ("number", "", "generalized-α spectral radius at infinity, in [0, 1] "
                         "(1: no numerical damping)"),
-    "dynamic.output_every": ("integer", "", "record probes, energies and fields every n-th "
-                             "step (and the last)"),
+    "dynamic.output_every": ("integer", "", "record probes, energies and the result files' "
+                             "steps every n-th step (and t = 0 and the last)"),
     "dynamic.newton": ("string", "", "as static.newton"),
     "output.energy": ("boolean", "", "report the energies (kinetic, gravity, elastic, "
                       "electric, total) in summary.json and energy.png"),
-    "output.fields": ("boolean", "", "write fields.npz, fields.vtu and the step files"),
+    "output.fields": ("boolean", "", "write results.xdmf and results.h5 (every step)"),
     "output.plots": ("boolean", "", "write the PNG figures"),
     "modal.modes": ("integer", "", "how many modes to compute, the lowest (or those "
                     "nearest modal.shift)"),

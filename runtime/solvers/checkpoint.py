@@ -31,7 +31,7 @@ __all__ = ["CHECKPOINT_NAME", "Checkpoint", "CheckpointError", "checkpoint_inter
            "read_checkpoint", "scene_fingerprint", "verify_steps", "write_checkpoint"]
 
 CHECKPOINT_NAME = "checkpoint.npz"
-FORMAT = 2  # 2: a checksum of its own and of the step files it keeps
+FORMAT = 3  # 3: the step files are the output steps (from t = 0), with checksums
 #: at most about this many checkpoints per run (the history inside grows with the run)
 MAX_CHECKPOINTS = 200
 
@@ -59,7 +59,8 @@ class Checkpoint:
     history: dict[str, Any] = field(default_factory=dict)
     scene: str = ""  # the scene fingerprint (canonical JSON)
     backend: str = ""
-    #: sha256 of each step file written before this checkpoint (steps/step_XXXXX.npz)
+    #: sha256 of each output step's file written before this checkpoint (from t = 0,
+    #: steps/step_XXXXX.npz): one per recorded output time, history["t"]
     step_sha256: list[str] = field(default_factory=list)
 
     @property
@@ -147,9 +148,11 @@ def verify_steps(out_dir: Path | str, ck: Checkpoint) -> None:
     from ..io.output import file_sha256
 
     steps = Path(out_dir) / "steps"
-    if len(ck.step_sha256) != ck.step:
+    outputs = len(ck.history.get("t", []))
+    if len(ck.step_sha256) != outputs:
         raise CheckpointError(f"--resume {out_dir}: the checkpoint records "
-                              f"{len(ck.step_sha256)} step files, not {ck.step}")
+                              f"{len(ck.step_sha256)} step files, not {outputs} (its output "
+                              "steps)")
     for i, expected in enumerate(ck.step_sha256):
         path = steps / f"step_{i:05d}.npz"
         try:

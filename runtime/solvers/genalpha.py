@@ -437,7 +437,8 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     time and the check. Only a study of the integrator itself turns them off.
 
     ``x0``/``v0`` are full-length initial states (default: the reference configuration at
-    rest). Every finished step of the nominal grid is passed to ``on_step``; every
+    rest). The consistent start (index 0) and every finished step of the nominal grid are
+    passed to ``on_step``; every
     ``output_every``-th (and the last) is recorded in the result. Raises SolveError when a
     step fails after MAX_CUTS halvings (``error.result`` holds the result so far).
     """
@@ -511,6 +512,8 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
             fail("dynamic start (t = 0 s)", f"consistent initial state failed: {exc}", exc)
         audit.start(state[0], state[1], state[4], 0.0)
         record(0.0, state)
+        if on_step is not None:  # the consistent start: the first output step (index 0)
+            on_step(DynamicStep(0, 0.0, state[0], state[1], state[4], 0, 0, state[2], state[3]))
 
     def checkpoint(k: int, t: float) -> None:
         x, v, vdot, a, lam = state
