@@ -142,7 +142,8 @@ RUN_FILES = (
      "steps; with about = \"static\" in modal and harmonic analyses, that state"),
     ("contours.png", "static: in-plane displacement, potential and u_z over the deformed "
      "plate"),
-    ("probes.png, energy.png", "dynamic: probe histories; energies with output.energy"),
+    ("probes.png, energy.png, terminals.png", "dynamic: probe histories; energies with "
+     "output.energy; with [[electrode]]s each terminal's V(t) and power P(t)"),
     ("shapes.png", "static in several load steps, bending on: the centre line at each step"),
     ("steps/step_*.npz, checkpoint.npz", "while a run goes, and after it failed or was "
      "interrupted: each finished step as it finishes, and (dynamic) the state to --resume "

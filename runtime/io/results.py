@@ -490,7 +490,7 @@ class Result:
     # ------------------------------------------------------------------ display
     def __repr__(self) -> str:
         lines = [f"Result(scene {self.scene.name!r}, {self.scene.analysis}, "
-                 f"{self.n_nodes} nodes, backend {self.backend or '?'})"]
+                 f"{self.n_nodes} nodes, {self.n_steps} step(s), backend {self.backend or '?'})"]
         lines.append("  effects:  " + ", ".join(self.effects))
         lines.append("  unknowns: " + ", ".join(f"{k} {v}" for k, v in self.unknowns.items()))
         stats = self.stats
