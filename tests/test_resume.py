@@ -230,3 +230,37 @@ def test_nan_for_good_stops_with_clean_error(scene_file: Path, tmp_path: Path, m
     for path in (tmp_path / "nan" / "steps").glob("step_*.npz"):
         with np.load(path) as data:
             assert np.all(np.isfinite(data["x"]))
+
+
+def test_resumed_wired_run_reports_every_output_step(tmp_path: Path, monkeypatch):
+    """A bimorph driven by a source (test_electrodes), interrupted and resumed: the terminal
+    histories and the result files span every output step from t = 0, as the uninterrupted
+    run's do (the resumed solve holds only its own states; the journal holds them all)."""
+    from test_electrodes import bimorph
+
+    from piezoancf.scene.schema import load_scene_dict
+
+    data = bimorph(parallel=False)
+    data.update(analysis="dynamic", output={"plots": False},
+                dynamic={"t_end": 0.01, "dt": 5e-4, "rho_inf": 1.0, "output_every": 2})
+    scene = load_scene_dict(data)
+    calls = {"n": 0}
+    original = Problem.residual_and_jacobian
+
+    def interrupt_later(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 25:
+            raise KeyboardInterrupt
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(Problem, "residual_and_jacobian", interrupt_later)
+    with pytest.raises(SolveError, match="interrupted"):
+        run_scene(scene, tmp_path / "part")
+    monkeypatch.undo()
+    assert 0 < read_checkpoint(tmp_path / "part").step < 20
+    resumed = run_scene(scene, tmp_path / "part", resume=True)
+    full = run_scene(scene, tmp_path / "full")
+    assert len(resumed["terminals"]["t"]) == 11
+    assert resumed["terminals"] == full["terminals"]
+    a, b = pz.Result.load(tmp_path / "part"), pz.Result.load(tmp_path / "full")
+    assert a.n_steps == 11 and np.array_equal(a.states, b.states)
