@@ -258,6 +258,8 @@ def test_resumed_wired_run_reports_every_output_step(tmp_path: Path, monkeypatch
         run_scene(scene, tmp_path / "part")
     monkeypatch.undo()
     assert 0 < read_checkpoint(tmp_path / "part").step < 20
+    with pytest.raises(pz.SceneError, match="--resume"):  # it stopped at once: no results yet
+        pz.Result.load(tmp_path / "part")
     resumed = run_scene(scene, tmp_path / "part", resume=True)
     full = run_scene(scene, tmp_path / "full")
     assert len(resumed["terminals"]["t"]) == 11

@@ -138,8 +138,8 @@ RUN_FILES = (
      "(dynamic): displacement, potential, the derived fields (membrane strain, curvature, "
      "membrane forces, bending moments, each layer's electric field, displacement and "
      "charge density) for ParaView, and the states, histories and scene for "
-     "pz.Result.load(folder) (docs/outputs.md); also a failed or interrupted run's finished "
-     "steps; with about = \"static\" in modal and harmonic analyses, that state"),
+     "pz.Result.load(folder) (docs/outputs.md); also a failed run's finished steps (and an "
+     "interrupted static run's); with about = \"static\" in modal and harmonic analyses, that state"),
     ("contours.png", "static: in-plane displacement, potential and u_z over the deformed "
      "plate"),
     ("probes.png, energy.png, terminals.png", "dynamic: probe histories; energies with "

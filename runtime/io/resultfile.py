@@ -34,7 +34,7 @@ from .output import json_default, os_error
 FORMAT = "piezoancf-result-2"
 GROUP = "piezoancf"
 
-#: nodal fields in the XDMF file besides the derived ones: name -> (what, unit)
+#: the unit of each nodal field of the XDMF file (a layer's ``<name>_<layer>`` as ``<name>``)
 UNITS = {
     "displacement": "m", "potential": "V", "membrane_strain": "1", "curvature": "1/m",
     "membrane_force": "N/m", "bending_moment": "N m/m", "electric_field": "V/m",

@@ -444,6 +444,10 @@ class Result:
         path = Path(path)
         if path.is_dir():
             if not (path / f"{RUN_STEM}.h5").is_file():
+                if (path / "checkpoint.npz").is_file():
+                    raise SceneError(str(path), "the dynamic run there was interrupted (its "
+                                     "finished steps are in steps/): continue it with "
+                                     f"piezoancf run SCENE --resume {path}")
                 raise SceneError(str(path), f"the folder has no {RUN_STEM}.h5 (what a "
                                  "piezoancf run writes, unless output.fields = false)",
                                  "a run's output folder or a file written by Result.save")

@@ -213,11 +213,14 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
 
 
 def _keep_finished(writer: ResultWriter, problem: Problem, exc: BaseException) -> None:
-    """A failed or interrupted run's finished steps as result files too (the journal stays
-    for --resume); a failure to write them does not hide why the run stopped."""
+    """A failed run's finished steps as result files too (the journal stays); a failure to
+    write them, or a Ctrl-C meanwhile, does not hide why the run stopped. An interrupted
+    dynamic run keeps its journal only (it stops at once; --resume continues it)."""
+    if isinstance(exc, RunInterrupted) and problem.scene.analysis == "dynamic":
+        return
     meta = problem_meta(problem)
     meta["stats"] = {"converged": False, "message": str(exc)}
-    with contextlib.suppress(OutputError, OSError, KeyboardInterrupt), deferred_interrupts():
+    with contextlib.suppress(OutputError, OSError, KeyboardInterrupt):
         writer.write_results(meta, {})
 
 
