@@ -228,9 +228,17 @@ def test_repeated_runs_into_one_folder(tmp_path_factory, runs):
         if code in (0, 3, 130):
             summary = json.loads((out / "summary.json").read_text())
             assert summary["status"] == {0: "finished", 3: "failed", 130: "interrupted"}[code]
-            steps = summary["solver"].get("steps", summary["solver"].get("load_steps"))
-            kept = len(list((out / "steps").glob("step_*.npz")))
-            assert kept == steps, (kept, summary["solver"])  # no step of an older run
+            # a dynamic run's journal and result files start at t = 0
+            steps = summary["solver"]["steps"] + 1 if "steps" in summary["solver"] \
+                else summary["solver"]["load_steps"]
+            if code in (3, 130):  # the journal stays; no step of an older run in it
+                kept = len(list((out / "steps").glob("step_*.npz")))
+                assert kept == steps, (kept, summary["solver"])
+            else:
+                assert not (out / "steps").exists()
+            if code == 0 or (code == 3 and steps):  # the result files: this run's steps
+                result = pz.Result.load(out)
+                assert result.n_steps == steps and result.scene.name == scene
             assert summary["scene"] == scene
             previous = summary["status"]
         assert not list(out.glob("**/*.tmp")) if out.exists() else True
@@ -252,7 +260,7 @@ def test_concurrent_runs_into_one_folder(tmp_path):
     assert codes in ([0, 0], [0, cli.EXIT_OUTPUT]), results
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "finished"
-    assert len(list((out / "steps").glob("*.npz"))) == 30
+    assert pz.Result.load(out).n_steps == 31 and not (out / "steps").exists()
     assert not list(out.glob("**/*.tmp"))
 
 
