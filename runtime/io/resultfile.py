@@ -185,23 +185,28 @@ def read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     return meta, arrays
 
 
-class _TimeSeriesWriter:
+def _TimeSeriesWriter(path: Path) -> Any:  # noqa: N802 (a class made on first use)
     """meshio's XDMF time-series writer with its HDF5 file next to the XDMF file (meshio
-    5.3 puts it in the working directory)."""
+    5.3 puts it in the working directory) and each array written through h5py's low-level
+    calls (the high-level ones take about 3 times as long per small array, and a run writes
+    one per field and step)."""
+    import h5py
+    from meshio.xdmf import TimeSeriesWriter
 
-    def __init__(self, path: Path) -> None:
-        from meshio.xdmf import TimeSeriesWriter
+    class Writer(TimeSeriesWriter):  # type: ignore[misc]
+        def __enter__(self) -> Any:
+            self.h5_filename = str(Path(self.filename).with_suffix(".h5"))
+            self.h5_file = h5py.File(self.h5_filename, "w")
+            return self
 
-        self._writer = TimeSeriesWriter(path)
-        self.path = path
+        def numpy_to_xml_string(self, data: np.ndarray) -> str:
+            name = f"data{self.data_counter}"
+            self.data_counter += 1
+            data = np.ascontiguousarray(data)
+            dataset = h5py.h5d.create(self.h5_file.id, name.encode(),
+                                      h5py.h5t.py_create(data.dtype),
+                                      h5py.h5s.create_simple(data.shape))
+            dataset.write(h5py.h5s.ALL, h5py.h5s.ALL, data)
+            return os.path.basename(self.h5_filename) + ":/" + name
 
-    def __enter__(self) -> Any:
-        import h5py
-
-        writer = self._writer
-        writer.h5_filename = str(self.path.with_suffix(".h5"))
-        writer.h5_file = h5py.File(writer.h5_filename, "w")
-        return writer
-
-    def __exit__(self, *exc: object) -> None:
-        self._writer.__exit__(*exc)
+    return Writer(path)
