@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,6 +35,9 @@ from ..errors import SceneError
 from ..generated import shape
 from ..scene.materials import OrthotropicMaterial
 from ..scene.schema import Scene
+
+if TYPE_CHECKING:
+    from ..fem.mesh import PlateMesh
 
 __all__ = ["Kinematics", "LayerLaw", "SectionLaw", "at_points", "curvature", "locate",
            "membrane_strain", "nodal_fields", "section_law"]
@@ -72,7 +76,7 @@ def section_law(scene: Scene) -> SectionLaw:
     if section.single is not None:
         m = section.single
         c = m.plane_stress_stiffness()
-        layers = ()
+        layers: tuple[LayerLaw, ...] = ()
         if m.is_piezoelectric:
             layers = (LayerLaw(section.piezo[0].name, np.array([m.e31, m.e32, 0.0]), 0.0, h,
                                m.chi33_bar, 1, h, False),)
@@ -102,7 +106,7 @@ class Kinematics:
     phi: dict[str, np.ndarray]
 
 
-def locate(mesh, x: np.ndarray, y: np.ndarray, key: str = "point"
+def locate(mesh: PlateMesh, x: np.ndarray, y: np.ndarray, key: str = "point"
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(element, xi, eta) of reference points (arrays); a point off the plate is an error."""
     x, y = np.asarray(x, dtype=float).ravel(), np.asarray(y, dtype=float).ravel()
@@ -119,7 +123,7 @@ def locate(mesh, x: np.ndarray, y: np.ndarray, key: str = "point"
     return lookup[i, j], x / mesh.dx - i, y / mesh.dy - j
 
 
-def at_points(mesh, q: np.ndarray, phis: dict[str, np.ndarray], element: np.ndarray,
+def at_points(mesh: PlateMesh, q: np.ndarray, phis: dict[str, np.ndarray], element: np.ndarray,
               xi: np.ndarray, eta: np.ndarray, table: np.ndarray | None = None) -> Kinematics:
     """Interpolate the nodal q (n_nodes, 9: r, r_x, r_y) and each layer's (φ, φ_x, φ_y)
     at points (element, xi, eta), with the shape functions' derivatives (``table``: their
@@ -184,7 +188,7 @@ def quantities(law: SectionLaw, k: Kinematics) -> dict[str, np.ndarray]:
 
 
 @lru_cache(maxsize=8)
-def _corners(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _corners(mesh: PlateMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Every element's corners: element, node, the shape table there, each node's count
     (the same for every step of a run)."""
     elements = np.repeat(np.arange(mesh.n_elements), 4)
@@ -194,7 +198,7 @@ def _corners(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     return elements, corners, table, np.bincount(corners, minlength=mesh.n_nodes).astype(float)
 
 
-def nodal_fields(mesh, law: SectionLaw, q: np.ndarray, phis: dict[str, np.ndarray]
+def nodal_fields(mesh: PlateMesh, law: SectionLaw, q: np.ndarray, phis: dict[str, np.ndarray]
                  ) -> dict[str, np.ndarray]:
     """The derived quantities at the nodes: each element's corner values, averaged over the
     elements that share the node."""
