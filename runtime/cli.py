@@ -111,7 +111,9 @@ def run_report(summary: dict[str, Any], out: Path) -> str:
     if summary.get("warnings"):  # each one is on stderr already
         lines.append(f"{len(summary['warnings'])} physical-validity warning(s) (stderr, "
                      "summary.json warnings)")
-    lines.append(f"results: {out}/ (summary.json; piezoancf run --json prints it)")
+    files = "summary.json, results.xdmf for ParaView" if (Path(out) / "results.xdmf").exists() \
+        else "summary.json"
+    lines.append(f"results: {out}/ ({files}; piezoancf run --json prints the summary)")
     return "\n".join(lines)
 
 
