@@ -101,8 +101,8 @@ def test_bimorph_against_beam_theory(tmp_path):
     charge density is χ̄33 φ_k/h_k − ē31 ε(z̄_k) at the layer's mid-height strain
     ε(z̄_k) = −z̄_k κ, z̄ = ∓H/4 (the closed form's own state, not the solver's)."""
     volts = 10.0
-    problem = Problem(load_scene_dict(bimorph(volts)))
-    result = Result.from_static(problem, solve_static(problem))
+    run_scene(load_scene_dict(bimorph(volts)), tmp_path / "run")  # the run's files, read back
+    result = pz.Result.load(tmp_path / "run")
     xs, ys = np.meshgrid(np.linspace(0.0, 0.1, 7), np.linspace(0.0, 0.005, 3))
     kappa = result.curvature(xs, ys)
     exact = -3 * D31 * volts / H**2
@@ -126,6 +126,9 @@ def test_bimorph_against_beam_theory(tmp_path):
                                atol=1e-20)
     with pytest.raises(pz.SceneError, match="layer"):
         result.charge_density(0.0, 0.0, layer="middle")
-    # the plot: a PNG of the deformed plate coloured by the curvature
+    # plots of the deformed plate: the run's (u_z, it bends out of its plane) and the
+    # result's, coloured by the curvature
+    png = b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "run" / "deformed.png").read_bytes()[:8] == png
     path = result.plot(tmp_path / "kappa.png", "curvature", component=0)
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert path.read_bytes()[:8] == png

@@ -145,6 +145,7 @@ RUN_FILES = (
     ("probes.png, energy.png, terminals.png", "dynamic: probe histories; energies with "
      "output.energy; with [[electrode]]s each terminal's V(t) and power P(t)"),
     ("shapes.png", "static in several load steps, bending on: the centre line at each step"),
+    ("deformed.png", "static, out of the plane: the deformed plate in 3-D coloured by u_z"),
     ("steps/step_*.npz, checkpoint.npz", "while a run goes, and after it failed or was "
      "interrupted: each finished step as it finishes, and (dynamic) the state to --resume "
      "from; removed when the run finishes"),

@@ -36,6 +36,7 @@ RESULT_STEM = "results"
 #: files and folders a run writes into its output folder (a new run moves them out first;
 #: fields.*, series* and fields_last_converged.* are what earlier versions wrote)
 RUN_FILES = ("summary.json", "results.xdmf", "results.h5", "contours.png", "shapes.png",
+             "deformed.png",
              "probes.png", "energy.png", "terminals.png", "steps", "checkpoint.npz",
              # modal and harmonic analyses
              "modes.npz", "modes", "modes_short.pvd", "modes_open.pvd",

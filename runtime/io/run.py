@@ -210,6 +210,9 @@ def _run_static(problem: Problem, writer: ResultWriter, summary: dict[str, Any],
         if len(result.steps) > 1 and not problem.plan.in_plane:
             plot_files(shape_plot, problem, [(s.factor, s.x) for s in result.steps],
                        writer.out_dir, problem.scene.name)
+        if np.any(done.displacements[:, 2] != 0.0):  # out of its plane: u_z drawn in 3-D
+            plot_files(lambda out, _: done.plot(out / "deformed.png", "displacement", 2),
+                       writer.out_dir, problem.scene.name)
 
 
 def _keep_finished(writer: ResultWriter, problem: Problem, exc: BaseException) -> None:
