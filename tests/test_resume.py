@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import piezoancf as pz
 from piezoancf.errors import SolveError
 from piezoancf.fem.assembly import Problem
 from piezoancf.io.run import run_scene
@@ -105,17 +106,17 @@ def test_sigterm_then_resume_is_bit_for_bit(scene_file: Path, tmp_path: Path):
     full = tmp_path / "full"
     run_scene(load_scene_file(scene_file), full)  # uninterrupted, same (default) backend
 
-    a, b = np.load(part / "fields.npz"), np.load(full / "fields.npz")
-    assert np.array_equal(a["state"], b["state"])  # bit for bit
+    a, b = pz.Result.load(part), pz.Result.load(full)
+    assert np.array_equal(a.states, b.states)  # every output step, bit for bit
+    assert np.array_equal(a.labels, b.labels) and a.n_steps == 151  # t = 0 and 150 steps
     sa = json.loads((part / "summary.json").read_text())
     sb = json.loads((full / "summary.json").read_text())
     assert sa["solver"]["converged"] and sa["solver"]["steps"] == 300
     assert sa["resumed_from"]["step"] == ck.step
     assert sa["probes"] == sb["probes"] and sa["energy"] == sb["energy"]
     assert sa["solver"]["newton_iterations"] == sb["solver"]["newton_iterations"]
-    assert len(list((part / "steps").glob("step_*.npz"))) == 300
-    last = np.load(part / "steps" / "step_00299.npz")
-    assert np.array_equal(last["x"], b["state"])
+    # finished: the journal and the checkpoint are gone, the result files hold it all
+    assert not (part / "steps").exists() and not (part / "checkpoint.npz").exists()
 
 
 def test_resume_refuses_another_scene(scene_file: Path, tmp_path: Path):
@@ -175,6 +176,8 @@ def test_static_interrupt_keeps_finished_load_steps(tmp_path: Path, monkeypatch)
     assert len(steps) == done
     for path in steps:
         assert np.all(np.isfinite(np.load(path)["x"]))
+    result = pz.Result.load(tmp_path / "static")  # the finished load steps, as results
+    assert result.n_steps == done and result.load_factors[-1] == done / 8
 
 
 def _poison(monkeypatch, bad_calls):
@@ -227,3 +230,39 @@ def test_nan_for_good_stops_with_clean_error(scene_file: Path, tmp_path: Path, m
     for path in (tmp_path / "nan" / "steps").glob("step_*.npz"):
         with np.load(path) as data:
             assert np.all(np.isfinite(data["x"]))
+
+
+def test_resumed_wired_run_reports_every_output_step(tmp_path: Path, monkeypatch):
+    """A bimorph driven by a source (test_electrodes), interrupted and resumed: the terminal
+    histories and the result files span every output step from t = 0, as the uninterrupted
+    run's do (the resumed solve holds only its own states; the journal holds them all)."""
+    from test_electrodes import bimorph
+
+    from piezoancf.scene.schema import load_scene_dict
+
+    data = bimorph(parallel=False)
+    data.update(analysis="dynamic", output={"plots": False},
+                dynamic={"t_end": 0.01, "dt": 5e-4, "rho_inf": 1.0, "output_every": 2})
+    scene = load_scene_dict(data)
+    calls = {"n": 0}
+    original = Problem.residual_and_jacobian
+
+    def interrupt_later(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 25:
+            raise KeyboardInterrupt
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(Problem, "residual_and_jacobian", interrupt_later)
+    with pytest.raises(SolveError, match="interrupted"):
+        run_scene(scene, tmp_path / "part")
+    monkeypatch.undo()
+    assert 0 < read_checkpoint(tmp_path / "part").step < 20
+    with pytest.raises(pz.SceneError, match="--resume"):  # it stopped at once: no results yet
+        pz.Result.load(tmp_path / "part")
+    resumed = run_scene(scene, tmp_path / "part", resume=True)
+    full = run_scene(scene, tmp_path / "full")
+    assert len(resumed["terminals"]["t"]) == 11
+    assert resumed["terminals"] == full["terminals"]
+    a, b = pz.Result.load(tmp_path / "part"), pz.Result.load(tmp_path / "full")
+    assert a.n_steps == 11 and np.array_equal(a.states, b.states)
