@@ -124,7 +124,9 @@ def n_elements(scene) -> int:
 
 
 @pytest.mark.filterwarnings("error::RuntimeWarning")  # an overflow or NaN in set-up is a bug
-@settings(max_examples=10000, deadline=None, derandomize=True,
+# 5000 mutations (derandomized: the same ones every run) keep this test near 30 s (alone; about
+# 50 s beside another worker), within the suite's 15 minutes; every packaged scene is a base
+@settings(max_examples=5000, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(mutated_scenes())
 def test_mutated_scenes_are_accepted_or_rejected_cleanly(doc):
