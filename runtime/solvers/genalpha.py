@@ -245,6 +245,13 @@ class _Step:
         self.row, self.col = _scaling(p, bp) if integ.scaled else (
             np.ones(p.n_unknowns), np.ones(p.n_unknowns))
         self.extra_k = bp * p.mass_full
+        # the Jacobian's terms that are constant over the step, added once per evaluation:
+        # ∂(C v)/∂q = γ' C through the Newmark relation, the resistors' −k Aᵀ A/R
+        extra = [gp * integ.damping] if integ.damping is not None else []
+        if circuit is not None and integ.circuit is not None and \
+                integ.circuit.laplacian is not None:
+            extra.append(-circuit[2] * integ.circuit.laplacian)
+        self.extra_jac = sum(extra[1:], extra[0]).tocsr() if extra else None
         self.x, self.v, self.lam = x, v, lam
         self.vdot = np.zeros(p.n_full)
         self._accepted = (x, v, self.vdot, lam)
@@ -254,18 +261,15 @@ class _Step:
                                               want_k=want_jacobian, extra_k=self.extra_k,
                                               extra_f=self.integ.M @ self.vdot)
         damping = self.integ.damping
-        if damping is not None:  # C v, and ∂(C v)/∂q = γ' C through the Newmark relation
+        if damping is not None:  # C v
             r = r + damping @ self.integ.unknowns(self.v)
-            if jac is not None:
-                jac = (jac + self.gp * damping).tocsr()
-                jac.sort_indices()
         circuit = self.integ.circuit
         if circuit is not None and self.circuit is not None:  # resistors, initial charges
             c, base, k = self.circuit
             r = r + self.integ.unknowns(circuit.force(self.x, c, base, k))
-            if jac is not None and circuit.laplacian is not None:
-                jac = (jac - k * circuit.laplacian).tocsr()
-                jac.sort_indices()
+        if jac is not None and self.extra_jac is not None:
+            jac = (jac + self.extra_jac).tocsr()
+            jac.sort_indices()
         if jac is not None and self.integ.scaled:  # in place: S J S on the CSR data
             jac.data *= np.repeat(self.row, np.diff(jac.indptr)) * self.col[jac.indices]
         return self.row * r, jac
