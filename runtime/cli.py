@@ -290,11 +290,17 @@ def _explain_linearised(problem) -> list[str]:
             lines.append("  coupling k_eff² = (f_oc² − f_sc²)/f_oc² per mode, modes paired "
                          "by order")
     else:
+        from .solvers.harmonic import PROJECTED_TOL
+
         h = scene.harmonic
         d = scene.damping
         f = h.frequencies
         lines.append(f"harmonic: (−ω²M + iωC + K) X = F at {len(f)} frequencies "
-                     f"({f[0]:g} to {f[-1]:g} Hz), one complex sparse factorization each")
+                     f"({f[0]:g} to {f[-1]:g} Hz), " + (
+                         "one complex sparse factorization each" if h.method == "direct" else
+                         "each projected onto the solutions found so far and kept when its "
+                         f"backward error is ≤ {PROJECTED_TOL:g}, else factorized (method = "
+                         "\"reduced\")"))
         lines.append("  excitation: " + ", ".join(f"load.{i} ({scene.loads[i].kind})"
                                                   for i in excite) +
                      ", each value an amplitude (phase 0); the response is linear in them")

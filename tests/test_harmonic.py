@@ -193,6 +193,80 @@ def test_bench_records():
     """The bench's modal and harmonic cases run (timings are reported, not asserted)."""
     from piezoancf.tools.bench import linearised_records
 
-    records = linearised_records(mesh=2, modes=2, repeats=1, verbose=False)
+    records = linearised_records(mesh=2, modes=2, repeats=1, verbose=False, sweep=5)
     assert {r["case"] for r in records} == {"linearise", "short", "open", "harmonic_set_up",
-                                            "harmonic_first", "harmonic_frequency"}
+                                            "harmonic_first", "harmonic_frequency",
+                                            "sweep_reduced", "sweep_direct"}
+    direct = next(r for r in records if r["case"] == "sweep_direct")
+    assert direct["factorized"] == 5 and direct["projected"] == 0
+
+
+def test_reduced_sweep_equals_a_factorization_per_frequency():
+    """The reduced sweep (each frequency projected onto the solutions found so far and kept
+    when its backward error is ≤ 1e-12, else factorized) against method = "direct" (a
+    factorization per frequency): a strip swept through its first three modes, and the
+    harvester with its resistor (the (i/ω)G admittance) through its first; the responses
+    agree to 1e-7 relative at every frequency, and the sweep factorized far fewer times
+    than it has frequencies (the mechanism works, it is not the direct path in disguise)."""
+    from piezoancf.scene.schema import HarmonicSettings, load_scene_file
+
+    cases = [(Problem(load_scene_dict(strip("harmonic", harmonic={"frequencies": [1.0]},
+                                            damping={"alpha": 1.0, "beta": 1e-5}))),
+              np.linspace(2.0, 400.0, 60)),
+             (Problem(load_scene_file("harvester-bimorph", ["analysis=\"harmonic\"",
+                                                           "plate.mesh=[4, 1]"])),
+              np.linspace(60.0, 180.0, 60))]
+    for problem, freqs in cases:
+        out = {}
+        for method in ("reduced", "direct"):
+            out[method] = solve_harmonic(problem, HarmonicSettings(
+                frequencies=tuple(freqs), method=method))
+        reduced, direct = out["reduced"], out["direct"]
+        assert direct.counts == {"factorized": freqs.size, "projected": 0}
+        assert reduced.counts["factorized"] < freqs.size // 4, reduced.counts
+        assert reduced.counts["factorized"] + reduced.counts["projected"] == freqs.size
+        diff = np.linalg.norm(reduced.response - direct.response, axis=1)
+        assert np.all(diff <= 1e-7 * np.linalg.norm(direct.response, axis=1))
+
+
+def test_taylor_terms_of_the_response_in_frequency():
+    """The reduced sweep grows its basis by the response's Taylor coefficients in ω (from
+    dˡA/dωˡ of K + iωC − ω²M + (i/ω)G). Independent route: the direct solve at ω + δ; the
+    truncated series Σ_{j<4} y_j δʲ must miss it by O(δ⁴): halving δ divides the gap by
+    about 16. The harvester with its resistor, so the G term's derivatives count."""
+    from piezoancf.scene.schema import load_scene_file
+    from piezoancf.solvers.harmonic import harmonic_matrices
+
+    problem = Problem(load_scene_file("harvester-bimorph", ["analysis=\"harmonic\"",
+                                                           "plate.mesh=[4, 1]"]))
+    lin = linearise(problem, "reference")
+    matrices = harmonic_matrices(problem, lin, problem.scene.damping)
+    rhs, _ = excitation(problem, lin, tuple(range(len(problem.scene.loads))))
+    b = (matrices.scale * rhs).astype(complex)
+    omega = 2 * np.pi * 100.0
+    y, inverse = matrices.direct(omega, b)
+    terms = matrices.taylor_terms(omega, y, inverse, 4)
+    gaps = []
+    for delta in (2 * np.pi * 2.0, 2 * np.pi * 1.0):
+        exact, _ = matrices.direct(omega + delta, b)
+        series = sum(t * delta**j for j, t in enumerate(terms))
+        gaps.append(np.linalg.norm(series - exact) / np.linalg.norm(exact))
+    assert gaps[0] < 1e-3
+    assert 12.0 < gaps[0] / gaps[1] < 20.0, gaps
+
+
+def test_lightly_damped_resonance_is_solved():
+    """At the first natural frequency with ζ1 = 1e-4 the response is 50× the 1 % case's:
+    peak · 2ζ / static = 0.9707 (the first Euler–Bernoulli mode's share of the static tip
+    deflection, as above). The solve is accepted by its backward error, not by a residual
+    relative to the force alone, which round-off of eps ‖A‖ ‖X‖ exceeds at such a peak."""
+    zeta = 1e-4
+    area, inertia = B * H, B * H**3 / 12
+    omega1 = 1.8751**2 / L**2 * math.sqrt(E * inertia / (RHO * area))
+    for method in ("direct", "reduced"):
+        scene = strip("harmonic", harmonic={"frequencies": [omega1 / (2 * math.pi)],
+                                            "method": method},
+                      damping={"beta": 2 * zeta / omega1})
+        peak = abs(solve_harmonic(Problem(load_scene_dict(scene))).probes["tip"]["uz"][0])
+        static = 1e-6 * L**3 / (3 * E * inertia)
+        assert peak * 2 * zeta / static == pytest.approx(3 * 4 / 1.8751**4, rel=2e-3)

@@ -444,10 +444,12 @@ def scaling_records(meshes: tuple[int, ...] = (4, 8, 16, 32, 64),
 
 
 def linearised_records(mesh: int = 32, modes: int = 10, repeats: int = 2,
-                       verbose: bool = True) -> list[dict[str, Any]]:
-    """Modal (``modes`` lowest, short and open circuit) and one harmonic frequency of the
+                       verbose: bool = True, sweep: int = 60) -> list[dict[str, Any]]:
+    """Modal (``modes`` lowest, short and open circuit) and harmonic frequencies of the
     coupled PVDF plate clamped on one edge, ``mesh``×``mesh``: the wall time of each part
-    (best of ``repeats``), the linearisation (one Jacobian) apart."""
+    (best of ``repeats``), the linearisation (one Jacobian) apart; and the time per
+    frequency of a ``sweep``-frequency sweep over 10–200 Hz by each harmonic method (one
+    run each, in the same process)."""
     from ..fem.assembly import Problem
     from ..scene.schema import ModalSettings, load_scene_dict
     from ..solvers.harmonic import excitation, harmonic_matrices
@@ -480,18 +482,34 @@ def linearised_records(mesh: int = 32, modes: int = 10, repeats: int = 2,
             start = time.perf_counter()
             matrices.solve(2 * np.pi * f, rhs)
             best[case] = min(best.get(case, np.inf), time.perf_counter() - start)
-    counts = problem.unknown_counts()
+    # a sweep through the plate's modes (the first near 17 Hz), both methods, once
+    counts: dict[str, dict[str, int]] = {}
+    for method in ("reduced", "direct"):
+        solver = matrices.sweep(rhs, method)
+        start = time.perf_counter()
+        for f in np.linspace(10.0, 200.0, sweep):
+            solver.solve(2 * np.pi * f)
+        best[f"sweep_{method}"] = (time.perf_counter() - start) / sweep
+        counts[method] = dict(solver.counts)
+    unknowns = problem.unknown_counts()
     for what, seconds in best.items():
-        records.append({"case": what, "mesh": mesh, "modes": modes, **counts,
+        method = what.removeprefix("sweep_")
+        extra = {"frequencies": sweep, **counts[method]} if method in counts else {}
+        records.append({"case": what, "mesh": mesh, "modes": modes, **unknowns, **extra,
                         "seconds": seconds})
     if verbose:
-        print(f"modal / harmonic, coupled PVDF plate {mesh}×{mesh} ({counts['mechanical']} "
-              f"mechanical + {counts['electrical']} electric unknowns), best of {repeats}:")
+        print(f"modal / harmonic, coupled PVDF plate {mesh}×{mesh} ({unknowns['mechanical']} "
+              f"mechanical + {unknowns['electrical']} electric unknowns), best of {repeats}:")
         names = {"linearise": "Jacobian and mass matrix", "short": f"modal, {modes} modes, "
                  "short circuit", "open": f"modal, {modes} modes, open circuit",
                  "harmonic_set_up": "harmonic set-up (pattern, damping, excitation)",
                  "harmonic_first": "harmonic, first frequency (+ the solver's analysis)",
-                 "harmonic_frequency": "harmonic, each further frequency"}
+                 "harmonic_frequency": "harmonic, each further frequency",
+                 "sweep_reduced": f"sweep 10–200 Hz ({sweep} f), reduced, per frequency",
+                 "sweep_direct": f"sweep 10–200 Hz ({sweep} f), direct, per frequency"}
         for r in records:
-            print(f"  {names[r['case']]:<52} {r['seconds']:8.3f} s")
+            factorized = f"  ({r['factorized']} factorizations)" if "factorized" in r else ""
+            print(f"  {names[r['case']]:<52} {r['seconds']:8.3f} s{factorized}")
+        print(f"  the reduced sweep is {best['sweep_direct'] / best['sweep_reduced']:.1f}× "
+              "faster per frequency than a factorization each (same run)")
     return records

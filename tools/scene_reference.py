@@ -223,6 +223,7 @@ def allowed(key: str) -> str:
         "output.energy": "`true`, `false`", "output.fields": "`true`, `false`",
         "output.plots": "`true`, `false`",
         "modal.modes": "1 to 500", "modal.circuit": code(sc.MODAL_CIRCUITS),
+        "harmonic.method": code(sc.HARMONIC_METHODS),
         "modal.about": code(sc.ABOUT_STATES), "modal.shift": ">= 0",
         "harmonic.frequencies": "> 0", "harmonic.about": code(sc.ABOUT_STATES),
         "harmonic.excite": "indices of [[load]]",
@@ -257,7 +258,8 @@ def missing_docs() -> list[str]:
     choices = {"analysis": sc.ANALYSES, "fix": tuple(sc.FIX_PRESETS),
                "joint.kind": sc.JOINT_KINDS, "load.kind": tuple(sc.LOAD_KEYS),
                "probe.quantities": sc.PROBE_QUANTITIES, "newton": sc.NEWTON_VARIANTS,
-               "modal.circuit": sc.MODAL_CIRCUITS, "about": sc.ABOUT_STATES}
+               "modal.circuit": sc.MODAL_CIRCUITS, "about": sc.ABOUT_STATES,
+               "harmonic.method": sc.HARMONIC_METHODS}
     for name, values in choices.items():
         described = set(sc.CHOICE_DOCS.get(name, {}))
         problems += [f"{name} = {v!r}" for v in sorted(set(values) ^ described)]
@@ -432,7 +434,8 @@ def reference() -> str:
         if prefix == "harmonic.":
             out += ["A harmonic analysis (`analysis = \"harmonic\"`, this section required): "
                     "the exciting loads' values are the amplitudes (phase 0) of sinusoidal "
-                    "loads; the response is linear in them.", ""]
+                    "loads; the response is linear in them. `method`:", ""]
+            out += choice_table("harmonic.method") + [""]
         if prefix == "damping.":
             out += ["Used by harmonic analyses; modal damping ratio "
                     "ζ = α/(2ω) + βω/2.", ""]

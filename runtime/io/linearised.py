@@ -122,7 +122,8 @@ def run_harmonic(problem: Problem, writer: ResultWriter, summary: dict[str, Any]
     summary["frequency_response"] = result.summary()
     summary["solver"] = {"about": result.about, "excite": list(result.excite),
                          "frequencies": int(result.frequencies.size), "converged": True,
-                         "linear_solver": result.backend,
+                         "linear_solver": result.backend, "method": result.method,
+                         **result.counts,
                          "seconds": {k: round(v, 6) for k, v in result.seconds.items()},
                          **_static_solver(result.linearisation)}
     summary["kernel_seconds"] = _kernel_time(problem)

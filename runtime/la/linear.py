@@ -139,39 +139,46 @@ def pardiso_available() -> bool:
 
 
 # ---------------------------------------------------------------- one BLAS thread
-def _openblas_threads() -> tuple[Any, Any] | None:
-    """scipy's bundled OpenBLAS (set/get number of threads), or None."""
-    root = Path(scipy.__file__).resolve().parent.parent / "scipy.libs"
-    for path in glob.glob(str(root / "libscipy_openblas*.so*")):
-        try:
-            lib = ctypes.CDLL(path)
-            return lib.scipy_openblas_set_num_threads, lib.scipy_openblas_get_num_threads
-        except (OSError, AttributeError):
-            continue
-    return None
+def _openblas_threads() -> list[tuple[Any, Any]]:
+    """(set, get) the number of threads of each bundled OpenBLAS: scipy's and numpy's (two
+    libraries, each with its own threads)."""
+    found = []
+    for module, names in ((scipy, ("scipy_openblas_set_num_threads",
+                                   "scipy_openblas_get_num_threads")),
+                          (np, ("scipy_openblas_set_num_threads64_",
+                                "scipy_openblas_get_num_threads64_"))):
+        root = Path(module.__file__).resolve().parent.parent / f"{module.__name__}.libs"
+        for path in glob.glob(str(root / "libscipy_openblas*.so*")):
+            try:
+                lib = ctypes.CDLL(path)
+                found.append((getattr(lib, names[0]), getattr(lib, names[1])))
+                break
+            except (OSError, AttributeError):
+                continue
+    return found
 
 
-_BLAS_THREADS: tuple[Any, Any] | None | bool = False  # False: not looked up yet
+_BLAS_THREADS: list[tuple[Any, Any]] | None = None  # None: not looked up yet
 
 
 @contextlib.contextmanager
-def _one_blas_thread() -> Iterator[None]:
-    """The banded factorization on one OpenBLAS thread: its blocks (≤ the bandwidth) are
-    too small to share, and two threads on this 2-core machine under load measured 3-4×
-    slower (16×16: 14 ms against 3.6 ms; once 290 ms at 8×8)."""
+def one_blas_thread() -> Iterator[None]:
+    """Dense work on one OpenBLAS thread: the banded factorization's blocks (≤ the
+    bandwidth) and the reduced sweep's tall-skinny products are too small to share, and two
+    spin-waiting threads on this 2-core machine under load measured 3-4× slower (16×16 band:
+    14 ms against 3.6 ms; once 290 ms at 8×8; a 12837×25 complex product 8 against 0.4 ms)."""
     global _BLAS_THREADS
-    if _BLAS_THREADS is False:
+    if _BLAS_THREADS is None:
         _BLAS_THREADS = _openblas_threads()
-    if not _BLAS_THREADS:
-        yield
-        return
-    set_threads, get_threads = _BLAS_THREADS  # type: ignore[misc]
-    before = get_threads()
-    set_threads(1)
+    before = [get() for _, get in _BLAS_THREADS]
+    for set_threads, _ in _BLAS_THREADS:
+        set_threads(1)
     try:
         yield
     finally:
-        set_threads(before)
+        for (set_threads, _), n in zip(_BLAS_THREADS, before, strict=True):
+            set_threads(n)
+
 
 
 # ---------------------------------------------------------------- factorizations
@@ -276,7 +283,7 @@ class BandedFactorization(BorderedFactorization):
         super().__init__(order, border, c, scale, matrix)
 
     def _a_solve(self, b: np.ndarray) -> np.ndarray:
-        with _one_blas_thread():
+        with one_blas_thread():
             x, info = lapack.dpbtrs(self.chol, b, lower=1)
         if info != 0:
             raise SingularMatrix(f"LAPACK dpbtrs: info {info}")
@@ -656,7 +663,7 @@ class LinearSolver:
             c = np.zeros((border.size, n_a))
             c.reshape(-1)[plan.c_dst] = upper[plan.c_src]
         try:
-            with _one_blas_thread():
+            with one_blas_thread():
                 chol, info = lapack.dpbtrf(ab, lower=1, overwrite_ab=1)
             if info != 0 or np.min(chol[0]) ** 2 < PIVOT_FLOOR:
                 raise _NotPositive(f"dpbtrf info {info}")

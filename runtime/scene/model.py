@@ -737,11 +737,13 @@ class Model:
     def solve_harmonic(self, frequencies: Sequence[float] | Mapping[str, Any] | None = None,
                        about: str | None = None, excite: Sequence[int] | None = None,
                        alpha: float | None = None, beta: float | None = None,
-                       backend: str | None = None) -> HarmonicResult:
+                       backend: str | None = None, method: str | None = None
+                       ) -> HarmonicResult:
         """Steady response to the loads as sinusoidal amplitudes (``[harmonic]``,
         ``[damping]``; arguments override them): ``frequencies`` in Hz, a list or
         ``{"start": .., "stop": .., "count": ..}``; ``excite``: the driving loads' indices
-        (default all); ``alpha``, ``beta``: Rayleigh damping. The result holds
+        (default all); ``alpha``, ``beta``: Rayleigh damping; ``method``: "reduced"
+        (default) or "direct" (``[harmonic] method``). The result holds
         ``frequencies``, ``probes[name][quantity]`` (complex amplitudes) and ``response``
         (the complex state increments, one row per frequency)."""
         from ..fem.assembly import Problem
@@ -761,7 +763,8 @@ class Model:
         scene = model._linearised_scene("harmonic", "harmonic", {
             "frequencies": dict(frequencies) if isinstance(frequencies, Mapping) else
             (list(frequencies) if frequencies is not None else None),
-            "about": about, "excite": list(excite) if excite is not None else None})
+            "about": about, "excite": list(excite) if excite is not None else None,
+            "method": method})
         return solve_harmonic(Problem(scene, backend), scene.harmonic, scene.damping)
 
     def __repr__(self) -> str:

@@ -156,7 +156,9 @@ OUTPUT_KEYS = ("energy", "fields", "plots")
 MODAL_KEYS = ("modes", "circuit", "about", "shift")
 MODAL_CIRCUITS = ("short", "open", "both", "as-wired")
 ABOUT_STATES = ("reference", "static")
-HARMONIC_KEYS = ("frequencies", "about", "excite")
+HARMONIC_KEYS = ("frequencies", "about", "excite", "method")
+#: how a harmonic analysis solves its frequencies (solvers/harmonic.py)
+HARMONIC_METHODS = ("reduced", "direct")
 DAMPING_KEYS = ("alpha", "beta")
 QUADRATURE_RANGE = (2, 7)
 MAX_ELEMENTS = 1_000_000  # 1000×1000: the element Jacobians alone already need ~18 GB
@@ -318,6 +320,8 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
     "harmonic.excite": ("array of integers", "", "the loads (indices into [[load]]) that "
                         "drive the response with their value as amplitude; default all. "
                         "With about = \"static\" the other loads make the static state"),
+    "harmonic.method": ("string", "", "how the frequencies are solved (default "
+                        "\"reduced\")"),
     "damping.alpha": ("number", "1/s", "mass-proportional Rayleigh coefficient α (C = α M + "
                       "β K0)"),
     "damping.beta": ("number", "s", "stiffness-proportional Rayleigh coefficient β (K0: the "
@@ -342,6 +346,10 @@ CHOICE_DOCS: dict[str, dict[str, str]] = {
                       "as-wired": "the scene's own circuit: grounds, sources, capacitors "
                                   "and floating electrodes as wired (real modes; refused with "
                                   "a resistor, whose modes are complex: see harmonic)"},
+    "harmonic.method": {"reduced": "each frequency solved in the span of the solutions "
+                                   "found so far, kept when its backward error is ≤ "
+                                   "1e-12; factorized (and added to the span) where not",
+                        "direct": "one complex factorization per frequency"},
     "about": {"reference": "the unloaded reference state",
               "static": "the static solution of the scene's static loads (prestress, "
                         "large deformation)"},
@@ -630,6 +638,7 @@ class HarmonicSettings:
     frequencies: tuple[float, ...]
     about: str = "reference"
     excite: tuple[int, ...] | None = None
+    method: str = "reduced"
 
 
 @dataclass(frozen=True)
@@ -1452,7 +1461,10 @@ def _harmonic(value: Any, n_loads: int) -> HarmonicSettings:
         raise SceneError("harmonic.excite", "about = 'static' needs the loads that make the "
                          "static state: list in excite only the loads that drive the response",
                          "a list of some of the load indices")
-    return HarmonicSettings(frequencies=frequencies, about=about, excite=excite)
+    method = _choice(table.get("method", "reduced"), "harmonic.method", HARMONIC_METHODS,
+                     "method")
+    return HarmonicSettings(frequencies=frequencies, about=about, excite=excite,
+                            method=method)
 
 
 def _damping(value: Any) -> DampingSettings:

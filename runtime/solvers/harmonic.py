@@ -13,9 +13,11 @@ forces, charges; a conservative edge moment's force is proportional to it) and i
 potentials (the energy is at most quadratic in them, with a constant φφ block), so a
 voltage load, which prescribes potentials X_p, adds exactly ``−K_free,p X_p``.
 
-One complex sparse factorization per frequency (SuperLU on the problem's fill-reducing
-ordering): the union pattern of K, M and C, its permutation and the matrices' positions in
-it are made once, so each frequency only combines three data arrays and factorizes.
+The union pattern of K, M, C and the resistors' G, its permutation and the matrices'
+positions in it are made once, so a frequency combines four data arrays. ``method =
+"direct"`` factorizes each frequency; ``"reduced"`` (:class:`ReducedSweep`) first tries the
+span of the solutions found so far and factorizes only where that answer's backward error
+is too large.
 """
 
 from __future__ import annotations
@@ -30,14 +32,21 @@ import scipy.sparse.linalg as spla
 
 from ..errors import SolveError
 from ..fem.assembly import Problem
-from ..la.linear import SingularMatrix, _Pardiso, pardiso_available
+from ..la.linear import SingularMatrix, _Pardiso, one_blas_thread, pardiso_available
 from ..scene.schema import DampingSettings, HarmonicSettings
 from .linearised import Linearisation, linearise
 
 __all__ = ["HarmonicResult", "harmonic_matrices", "solve_harmonic"]
 
-#: relative residual a complex solve must reach (scaled system), else the frequency fails
+#: backward error a direct complex solve must reach, ‖r‖ ≤ tol (‖A‖ ‖X‖ + ‖F‖) in the
+#: scaled system and max-norms, else the frequency fails. Normwise, not relative to ‖F‖
+#: alone: near a resonance ‖X‖ is large and round-off in A X is of size eps ‖A‖ ‖X‖
 RESIDUAL_TOL = 1e-8
+#: iterative refinement steps a direct solve may take to reach RESIDUAL_TOL
+REFINEMENTS = 3
+#: the backward error a projected solution (the reduced sweep) must reach to be accepted:
+#: stricter than a direct solve's bound, a direct solve reaches about 1e-16
+PROJECTED_TOL = 1e-12
 PARDISO_COMPLEX_SYMMETRIC = 6  # PARDISO's mtype for a complex symmetric matrix
 
 
@@ -58,6 +67,10 @@ class HarmonicResult:
     power: dict[str, np.ndarray] = field(default_factory=dict)
     seconds: dict[str, float] = field(default_factory=dict)
     backend: str = "superlu"
+    #: "reduced" or "direct" (``[harmonic] method``) and how many frequencies were
+    #: factorized and how many projected onto the basis of earlier solutions
+    method: str = "reduced"
+    counts: dict[str, int] = field(default_factory=dict)
 
     @property
     def about(self) -> str:
@@ -106,12 +119,13 @@ def _union(*matrices: sps.csr_matrix) -> tuple[sps.csr_matrix, list[np.ndarray]]
 
 
 class HarmonicMatrices:
-    """``A(ω) = K + iωC − ω²M`` on one pattern, scaled once; ``solve(ω, F)``.
+    """``A(ω) = K + iωC − ω²M + (i/ω)G`` on one pattern, scaled once; ``solve(ω, F)``
+    factorizes A(ω) (direct), ``sweep(F)`` solves many frequencies from a reduced basis.
 
     With PARDISO (pypardiso installed) its complex symmetric mode on the upper triangle:
     the analysis (ordering, symbolic factorization) on the first frequency, a numeric
-    factorization per frequency (32×32 coupled plate: about 0.15 s against 1.9 s for
-    SuperLU). Without it, SuperLU on the problem's nested-dissection ordering."""
+    factorization per frequency. Without it, SuperLU on the problem's nested-dissection
+    ordering."""
 
     def __init__(self, stiffness: sps.csr_matrix, mass: sps.csr_matrix,
                  damping: sps.csr_matrix, ordering: np.ndarray | None,
@@ -121,99 +135,298 @@ class HarmonicMatrices:
         n = stiffness.shape[0]
         g = conductance if conductance is not None else sps.csr_matrix((n, n))
         # every diagonal entry in the pattern (PARDISO needs them, the multipliers' are 0)
-        pattern, (self.k, self.m, self.c, self.g, _) = _union(
+        pattern, (k, m, c, g_, _) = _union(
             stiffness, mass, damping, g, sps.identity(n, format="csr"))
         self.n = n
         self.perm = np.arange(n) if ordering is None else np.asarray(ordering)
         # the symmetric scaling of the Newton solves (1/sqrt|K_ii|; a multiplier row by its
         # partner column): mechanical ≈ E h and electric ≈ χ/h entries to one size, so the
-        # pivots SuperLU compares are comparable
+        # pivots compared and the residual measured are comparable
         diag = np.abs(stiffness.diagonal())
         scale = np.ones(n)
         scale[diag > 0] = 1.0 / np.sqrt(diag[diag > 0])
         rows = np.repeat(np.arange(n), np.diff(pattern.indptr))
         for i in np.flatnonzero(diag == 0):
             lo, hi = pattern.indptr[i], pattern.indptr[i + 1]
-            partner = np.max(np.abs(self.k[lo:hi]) * scale[pattern.indices[lo:hi]], initial=0.0)
+            partner = np.max(np.abs(k[lo:hi]) * scale[pattern.indices[lo:hi]], initial=0.0)
             if partner > 0:
                 scale[i] = 1.0 / partner
         self.scale = scale
         weight = scale[rows] * scale[pattern.indices]
-        self.k, self.m, self.c = self.k * weight, self.m * weight, self.c * weight
-        self.g = self.g * weight
-        # the permuted CSC matrix's data positions in the pattern, once
-        tagged = sps.csr_matrix((np.arange(1, pattern.nnz + 1, dtype=float), pattern.indices,
-                                 pattern.indptr), shape=(n, n))
-        permuted = tagged[self.perm][:, self.perm].tocsc()
-        self.source = permuted.data.astype(np.int64) - 1
-        self.indices, self.indptr = permuted.indices, permuted.indptr
+        self.k, self.m, self.c, self.g = k * weight, m * weight, c * weight, g_ * weight
         self.pattern = pattern
+        # the real scaled matrices that are not zero, for products with vectors
+        self.parts = {name: sps.csr_matrix((data, pattern.indices, pattern.indptr),
+                                           shape=(n, n))
+                      for name, data in (("k", self.k), ("m", self.m), ("c", self.c),
+                                         ("g", self.g)) if np.any(data)}
+        #: each part's max-norm (largest absolute row sum)
+        self.norms = {name: float(np.max(abs(a) @ np.ones(n), initial=0.0))
+                      for name, a in self.parts.items()}
         self.backend = "pardiso_complex" if pardiso_available() else "superlu"
         if self.backend == "pardiso_complex":
             upper = np.flatnonzero(pattern.indices >= rows)
-            self.upper = upper
             counts = np.bincount(rows[upper], minlength=n)
             self.upper_indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
             self.upper_indices = pattern.indices[upper].astype(np.int32)
+            self.upper_parts = [a[upper] for a in (self.k, self.m, self.c, self.g)]
+            self._diagonal = np.flatnonzero(pattern.indices[upper] == rows[upper])
             self._pardiso = _Pardiso(PARDISO_COMPLEX_SYMMETRIC, n)
+        else:  # the permuted CSC matrix's data positions in the pattern, once
+            tagged = sps.csr_matrix((np.arange(1, pattern.nnz + 1, dtype=float),
+                                     pattern.indices, pattern.indptr), shape=(n, n))
+            permuted = tagged[self.perm][:, self.perm].tocsc()
+            self.source = permuted.data.astype(np.int64) - 1
+            self.indices, self.indptr = permuted.indices, permuted.indptr
 
     def matrix(self, omega: float) -> sps.csr_matrix:
         """A(ω), unscaled, on the union pattern (for checks)."""
-        data = self._data(omega) / \
+        data = _combine((self.k, self.m, self.c, self.g), omega) / \
             (self.scale[np.repeat(np.arange(self.n), np.diff(self.pattern.indptr))] *
              self.scale[self.pattern.indices])
         return sps.csr_matrix((data, self.pattern.indices, self.pattern.indptr),
                               shape=(self.n, self.n))
 
-    def _data(self, omega: float) -> np.ndarray:
-        data = self.k + 1j * omega * self.c - omega**2 * self.m
-        if omega > 0.0:
-            data = data + (1j / omega) * self.g
-        return data
-
     def solve(self, omega: float, rhs: np.ndarray) -> np.ndarray:
-        data = self._data(omega)
-        if self.backend == "pardiso_complex":
-            return self._pardiso_solve(omega, data, rhs)
-        a = sps.csc_matrix((data[self.source], self.indices, self.indptr), shape=(self.n,) * 2)
-        b = (self.scale * rhs)[self.perm]
-        try:
-            # complex symmetric (not Hermitian): diagonal pivots unless tiny keep the ordering
-            lu = spla.splu(a, permc_spec="NATURAL", diag_pivot_thresh=0.01,
-                           options={"SymmetricMode": True})
-        except RuntimeError as exc:
-            raise SolveError(f"harmonic response at {omega / (2 * np.pi):.6g} Hz",
-                             f"the dynamic stiffness is singular ({exc}): an undamped "
-                             "resonance; add [damping] or move the frequency") from exc
-        y = lu.solve(b.astype(complex))
-        err = np.linalg.norm(a @ y - b)
-        if not np.all(np.isfinite(y)) or err > RESIDUAL_TOL * max(np.linalg.norm(b), 1e-300):
-            raise SolveError(f"harmonic response at {omega / (2 * np.pi):.6g} Hz",
-                             "the complex solve is inaccurate (an undamped resonance?); add "
-                             "[damping] or move the frequency")
-        x = np.empty(self.n, dtype=complex)
-        x[self.perm] = y
-        return self.scale * x
+        """X with A(ω) X = rhs (unscaled), by one factorization of A(ω)."""
+        return self.scale * self.direct(omega, (self.scale * rhs).astype(complex))[0]
 
+    def sweep(self, rhs: np.ndarray, method: str = "reduced") -> ReducedSweep:
+        """Solutions of A(ω) X = rhs at many frequencies (see :class:`ReducedSweep`);
+        ``method = "direct"``: a factorization at every frequency."""
+        return ReducedSweep(self, rhs, reduce=method == "reduced")
 
-    def _pardiso_solve(self, omega: float, data: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    def direct(self, omega: float, b: np.ndarray
+               ) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
+        """The scaled solution of A(ω) y = b and a solver ``(v) -> A(ω)⁻¹ v`` with the same
+        factorization (valid until the next one)."""
         where = f"harmonic response at {omega / (2 * np.pi):.6g} Hz"
-        upper = sps.csr_matrix((data[self.upper], self.upper_indices, self.upper_indptr),
+        singular = ("the dynamic stiffness is singular ({}): an undamped resonance; add "
+                    "[damping] or move the frequency")
+        if self.backend == "pardiso_complex":
+            upper = sps.csr_matrix((_combine(self.upper_parts, omega), self.upper_indices,
+                                    self.upper_indptr), shape=(self.n,) * 2)
+            try:
+                self._pardiso.factorize(upper)
+            except SingularMatrix as exc:
+                raise SolveError(where, singular.format(exc)) from exc
+            diagonal = upper.data[self._diagonal]
+
+            def inverse(v: np.ndarray) -> np.ndarray:
+                return self._pardiso.solve(upper, v)
+
+            def apply(v: np.ndarray) -> np.ndarray:  # A v from the upper triangle
+                return upper @ v + upper.T @ v - diagonal * v
+        else:
+            data = _combine((self.k, self.m, self.c, self.g), omega)
+            a = sps.csc_matrix((data[self.source], self.indices, self.indptr),
                                shape=(self.n,) * 2)
-        b = (self.scale * rhs).astype(complex)
+            try:
+                # complex symmetric (not Hermitian): diagonal pivots unless tiny keep the
+                # ordering
+                lu = spla.splu(a, permc_spec="NATURAL", diag_pivot_thresh=0.01,
+                               options={"SymmetricMode": True})
+            except RuntimeError as exc:
+                raise SolveError(where, singular.format(exc)) from exc
+
+            def inverse(v: np.ndarray) -> np.ndarray:
+                out = np.empty(self.n, dtype=complex)
+                out[self.perm] = lu.solve(v[self.perm])
+                return out
+
+            def apply(v: np.ndarray) -> np.ndarray:
+                return self.apply(omega, v)
+        y = inverse(b)
+        residual = apply(y) - b
+        # a perturbed or unlucky pivot shows in the residual: refine, one solve a step
+        for _ in range(REFINEMENTS):
+            if self.backward_error(omega, y, residual, b) <= RESIDUAL_TOL:
+                break
+            y = y - inverse(residual)
+            residual = apply(y) - b
+        if not self.backward_error(omega, y, residual, b) <= RESIDUAL_TOL:
+            raise SolveError(where, "the complex solve is inaccurate (an undamped "
+                             "resonance?); add [damping] or move the frequency")
+        return y, inverse
+
+    def backward_error(self, omega: float, y: np.ndarray, residual: np.ndarray,
+                       b: np.ndarray) -> float:
+        """‖r‖ / (‖A(ω)‖ ‖y‖ + ‖b‖) in max-norms (‖A(ω)‖ bounded by its parts' norms):
+        how far A and b would have to move for y to be exact; inf when y is not finite."""
+        if not np.all(np.isfinite(y)):
+            return np.inf
+        norm_a = sum(abs(w) * self.norms[name] for name, w in self.weights(omega).items())
+        scale = norm_a * np.max(np.abs(y), initial=0.0) + np.max(np.abs(b), initial=0.0)
+        return float(np.max(np.abs(residual), initial=0.0) / max(scale, 1e-300))
+
+    def weights(self, omega: float) -> dict[str, complex]:
+        """A(ω) = Σ weight · part over the parts K, M, C, G that are not zero."""
+        w = {"k": 1.0, "m": -omega**2, "c": 1j * omega,
+             "g": 1j / omega if omega > 0.0 else 0.0}
+        return {name: w[name] for name in self.parts}
+
+    def apply(self, omega: float, y: np.ndarray) -> np.ndarray:
+        """A(ω) y in the scaled system."""
+        return sum(w * _times(self.parts[name], y) for name, w in self.weights(omega).items())
+
+    def taylor_terms(self, omega: float, y: np.ndarray,
+                     inverse: Callable[[np.ndarray], np.ndarray], count: int
+                     ) -> list[np.ndarray]:
+        """The first ``count`` Taylor coefficients y_j of the solution y(ω + δ) = Σ y_j δʲ,
+        from y_0 = y: Σ_{l≤j} A_l y_{j−l} = 0 gives y_j = −A⁻¹ Σ_{l=1..j} A_l y_{j−l}
+        (``inverse``: A(ω)⁻¹ with the factorization at ω)."""
+        terms = [y]
+        for j in range(1, count):
+            rhs = sum(self.taylor_product(l, omega, terms[j - l]) for l in range(1, j + 1))
+            terms.append(-inverse(np.asarray(rhs)))
+        return terms[:count]
+
+    def taylor_product(self, order: int, omega: float, y: np.ndarray) -> np.ndarray:
+        """A_l y with A_l = (1/l!) dˡA/dωˡ at ω (scaled): A_1 = iC − 2ωM − (i/ω²)G,
+        A_2 = −M + (i/ω³)G, A_l = i(−1)ˡ ω^−(l+1) G for l ≥ 3."""
+        weights = {"c": 1j if order == 1 else 0.0,
+                   "m": -2.0 * omega if order == 1 else -1.0 if order == 2 else 0.0,
+                   "g": 1j * (-1.0) ** order / omega ** (order + 1)}
+        out = np.zeros(self.n, dtype=complex)
+        for name, w in weights.items():
+            if w and name in self.parts:
+                out += w * _times(self.parts[name], y)
+        return out
+
+
+def _times(matrix: sps.csr_matrix, v: np.ndarray) -> np.ndarray:
+    """A real sparse matrix times a complex vector, part by part (scipy would convert the
+    matrix to complex at every product)."""
+    return matrix @ v.real + 1j * (matrix @ v.imag)
+
+
+def _combine(parts: list[np.ndarray] | tuple[np.ndarray, ...], omega: float) -> np.ndarray:
+    """The data of K + iωC − ω²M + (i/ω)G from the four data arrays (real and imaginary
+    parts written directly: no complex temporaries)."""
+    k, m, c, g = parts
+    out = np.empty(k.size, dtype=complex)
+    out.real = k - omega**2 * m
+    imag = omega * c
+    if omega > 0.0:
+        imag += g / omega
+    out.imag = imag
+    return out
+
+
+class ReducedSweep:
+    """Solutions of ``A(ω) y = b`` (scaled) at the frequencies of one sweep.
+
+    Where the solutions found so far span the answer, a frequency costs a small dense solve:
+    the Galerkin projection onto the orthonormal basis V of earlier solutions, ``(Vᴴ A(ω) V)
+    c = Vᴴ b``, ``y = V c``, accepted when its residual ``A(ω) V c − b`` (from the kept
+    products K V, C V, M V, G V, so exact, not estimated) gives a backward error within
+    PROJECTED_TOL. Elsewhere the frequency is factorized (the direct
+    solution, exact) and the basis grows by that solution and its first ``MOMENTS − 1``
+    derivatives in ω (each one more solve with the same factorization): the response near
+    that frequency. A sweep through a band needs about one basis vector per mode in it, so
+    the factorizations stop once the band's modes are in the basis."""
+
+    #: the solution and its derivatives in ω added per factorization
+    MOMENTS = 4
+    #: at most this many complex numbers in the basis and its products (16 bytes each)
+    MEMORY = 6e6
+
+    def __init__(self, matrices: HarmonicMatrices, rhs: np.ndarray, reduce: bool = True) -> None:
+        self.a = matrices
+        self.b = (matrices.scale * rhs).astype(complex)
+        self.reduce = reduce
+        n = matrices.n
+        self.capacity = int(min(self.MEMORY // ((1 + len(matrices.parts)) * n), n))
+        self.size = 0
+        self.basis = np.zeros((n, 0), dtype=complex, order="F")
+        self.products = {name: np.zeros((n, 0), dtype=complex, order="F")
+                         for name in matrices.parts}
+        self.projected = {name: np.zeros((0, 0), dtype=complex) for name in matrices.parts}
+        self.projected_b = np.zeros(0, dtype=complex)
+        #: how each frequency was solved: factorized or projected (counts)
+        self.counts = {"factorized": 0, "projected": 0}
+
+    def solve(self, omega: float) -> np.ndarray:
+        """X at ω (unscaled)."""
+        with one_blas_thread():
+            return self._solve(omega)
+
+    def _solve(self, omega: float) -> np.ndarray:
+        if self.reduce and self.size:
+            y = self._projected(omega)
+            if y is not None:
+                self.counts["projected"] += 1
+                return self.a.scale * y
+        y, inverse = self.a.direct(omega, self.b)
+        self.counts["factorized"] += 1
+        if self.reduce:
+            self._grow(omega, y, inverse)
+        return self.a.scale * y
+
+    def _projected(self, omega: float) -> np.ndarray | None:
+        k = self.size
+        weights = self.a.weights(omega)
+        reduced = sum(w * self.projected[name] for name, w in weights.items())
         try:
-            self._pardiso.factorize(upper)
-            y = self._pardiso.solve(upper, b)
-        except SingularMatrix as exc:
-            raise SolveError(where, f"the dynamic stiffness is singular ({exc}): an undamped "
-                             "resonance; add [damping] or move the frequency") from exc
-        a = sps.csr_matrix((data, self.pattern.indices, self.pattern.indptr),
-                           shape=(self.n,) * 2)
-        err = np.linalg.norm(a @ y - b)
-        if not np.all(np.isfinite(y)) or err > RESIDUAL_TOL * max(np.linalg.norm(b), 1e-300):
-            raise SolveError(where, "the complex solve is inaccurate (an undamped resonance?); "
-                             "add [damping] or move the frequency")
-        return self.scale * y
+            c = np.linalg.solve(reduced, self.projected_b)
+        except np.linalg.LinAlgError:
+            return None
+        residual = sum(w * (self.products[name][:, :k] @ c)
+                       for name, w in weights.items()) - self.b
+        y = self.basis[:, :k] @ c
+        if not self.a.backward_error(omega, y, residual, self.b) <= PROJECTED_TOL:
+            return None
+        return y
+
+    def _grow(self, omega: float, y: np.ndarray,
+              inverse: Callable[[np.ndarray], np.ndarray]) -> None:
+        room = self.capacity - self.size
+        for v in self.a.taylor_terms(omega, y, inverse, min(self.MOMENTS, room)):
+            if self.size >= self.capacity:
+                return
+            self._add(v)
+
+    def _add(self, v: np.ndarray) -> None:
+        """Orthonormalise v against the basis (classical Gram–Schmidt, twice) and append it
+        with its products and the projected matrices' new row and column; a v already in
+        the span (to 1e-12) is dropped."""
+        k = self.size
+        basis = self.basis[:, :k]  # columns contiguous (Fortran order): no copies
+        before = np.linalg.norm(v)
+        for _ in range(2):
+            v = v - basis @ _adjoint_times(basis, v)
+        after = np.linalg.norm(v)
+        if not after > 1e-12 * before:
+            return
+        v = v / after
+        if k == self.basis.shape[1]:  # room for more columns: double
+            grow = max(2 * k, 8)
+            self.basis = _widen(self.basis, grow)
+            self.products = {name: _widen(a, grow) for name, a in self.products.items()}
+        self.basis[:, k] = v
+        for name, matrix in self.a.parts.items():
+            product = _times(matrix, v)
+            self.products[name][:, k] = product
+            # Vᴴ P V is Hermitian (P real symmetric): the new row is the column's conjugate
+            column = _adjoint_times(self.basis[:, :k + 1], product)
+            new = np.empty((k + 1, k + 1), dtype=complex)
+            new[:k, :k] = self.projected[name]
+            new[:, k] = column
+            new[k, :k] = column[:k].conj()
+            self.projected[name] = new
+        self.projected_b = np.append(self.projected_b, np.vdot(v, self.b))
+        self.size = k + 1
+
+
+def _adjoint_times(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """aᴴ v without forming aᴴ."""
+    return (a.T @ v.conj()).conj()
+
+
+def _widen(a: np.ndarray, columns: int) -> np.ndarray:
+    out = np.zeros((a.shape[0], columns), dtype=a.dtype, order="F")
+    out[:, :a.shape[1]] = a
+    return out
 
 
 def reference_stiffness(problem: Problem, lin: Linearisation) -> sps.csr_matrix:
@@ -312,15 +525,17 @@ def solve_harmonic(problem: Problem, settings: HarmonicSettings | None = None,
     start = time.perf_counter()
     freqs = np.asarray(settings.frequencies, dtype=float)
     response = np.empty((freqs.size, problem.n_full), dtype=complex)
+    sweep = matrices.sweep(rhs, settings.method)
     for i, f in enumerate(freqs):
-        x = matrices.solve(2.0 * np.pi * f, rhs)
+        x = sweep.solve(2.0 * np.pi * f)
         response[i] = lin.full(x) + prescribed
         if on_frequency is not None:
             on_frequency(i, float(f), response[i])
     seconds["solve"] = time.perf_counter() - start
     seconds["per_frequency"] = seconds["solve"] / max(freqs.size, 1)
     result = HarmonicResult(problem, lin, freqs, tuple(excite), response, seconds=seconds,
-                            backend=matrices.backend)
+                            backend=matrices.backend, method=settings.method,
+                            counts=dict(sweep.counts))
     result.probes = probe_amplitudes(problem, response)
     if problem.wiring is not None:  # a floating electrode's voltage: a sensor's output
         result.terminals = {c.name: response[:, problem.dofs.global_dof(c.unknown)].copy()
