@@ -265,3 +265,29 @@ def test_pardiso_cholesky_with_joint_multipliers_matches_spsolve() -> None:
     x = solver.solve(shifted, rhs, problem.ordering)
     assert solver.backend == "pardiso"
     assert rel(x, reference(shifted, rhs)) < 1e-10
+
+
+@pytest.mark.skipif(not pardiso_available(), reason="pypardiso is not installed")
+def test_pardiso_indefinite_with_joint_multipliers_matches_spsolve() -> None:
+    """The coupled PVDF pendulum's dynamic matrix (paper-4.4 at 4×4: electric unknowns make
+    it indefinite, three multipliers): PARDISO's indefinite mode on the block without the
+    multipliers, the multipliers through the Schur complement (positive: the mechanical
+    block of A⁻¹ is positive). Independent route: spsolve; and PARDISO on the whole matrix
+    (the path it replaces), whose multipliers' zero pivots it perturbs and refines."""
+    from piezoancf.scene.schema import load_scene_file
+
+    problem = Problem(load_scene_file("paper-4.4", ["plate.mesh=[4, 4]"]))
+    _, _, _, beta = alpha_parameters(1.0)
+    scales = problem.load_scales(0.0, 0.0)
+    x = problem.prescribed(problem.reference_state(), scales)
+    jac = iteration_matrix(problem, x, np.zeros(problem.n_mult), scales,
+                           1.0 / (beta * 1e-3 ** 2)).tocsr()
+    rhs = np.cos(np.arange(jac.shape[0]))
+    solver = LinearSolver(choice="auto")
+    x = solver.solve(jac, rhs, problem.ordering)
+    assert solver.backend == "pardiso_bordered" and problem.n_mult == 3
+    assert rel(x, reference(jac, rhs)) < 1e-10
+    whole = LinearSolver(choice="pardiso")
+    whole._pardiso_bordered = lambda *args: None  # type: ignore[method-assign]
+    assert rel(whole.solve(jac, rhs, problem.ordering), x) < 1e-10
+    assert whole.backend == "pardiso"

@@ -14,9 +14,11 @@ column), so the mechanical (≈ E h) and electric (≈ χ/h) entries have one si
   unknowns) instead of the banded one; ``pardiso_spd_bordered`` the same for A with a few
   multipliers, through the Schur complement as ``bordered``.
 - ``pardiso``: the rest (indefinite: electric unknowns, many multipliers) when
-  ``pypardiso`` is installed (symmetric indefinite mode, at every size). Both PARDISO
-  modes read the upper triangle and keep their analysis (ordering, symbolic
-  factorization) per sparsity pattern.
+  ``pypardiso`` is installed (symmetric indefinite mode, at every size);
+  ``pardiso_bordered`` the same for an indefinite A with a few multipliers, through the
+  Schur complement (on the whole matrix the multipliers' zero pivots would be perturbed
+  and every solve refined). The PARDISO modes read the upper triangle and keep their
+  analysis (ordering, symbolic factorization) per sparsity pattern.
 - ``superlu``: scipy's splu in symmetric mode on the mesh's nested-dissection ordering
   (the indefinite matrices without ``pypardiso``, and unsymmetric ones).
 
@@ -437,9 +439,10 @@ def _border_maps(rows: np.ndarray, cols: np.ndarray, where: np.ndarray,
 
 @dataclass
 class _BlockPlan:
-    """The positive block A of [A Cᵀ; C 0] for PARDISO: its unknowns ``order`` (ascending),
-    its upper triangle taken from the matrix's (positions ``src`` in pattern.upper; CSR
-    ``indices``, ``indptr`` in A's numbering), C's maps, and the handle analysed on A."""
+    """The block A of [A Cᵀ; C 0] for PARDISO: its unknowns ``order`` (ascending), its
+    upper triangle taken from the matrix's (positions ``src`` in pattern.upper; CSR
+    ``indices``, ``indptr`` in A's numbering), C's maps, and the handles analysed on A (by
+    PARDISO mtype: Cholesky, or indefinite for a coupled A)."""
 
     order: np.ndarray
     src: np.ndarray
@@ -448,7 +451,9 @@ class _BlockPlan:
     c_src: np.ndarray
     c_dst: np.ndarray
     zero_block: np.ndarray
-    handle: _Pardiso | None = None
+    handles: dict[int, _Pardiso] = field(default_factory=dict)
+    #: the indefinite bordered path met a Schur complement that is not positive: not again
+    indefinite_refused: bool = False
 
 
 def _block_plan(pattern: _Pattern, border: np.ndarray) -> _BlockPlan:
@@ -622,10 +627,18 @@ class LinearSolver:
             and border.size < values.size
         self._skip_cholesky = max(self._skip_cholesky - 1, 0)
         if positive and border.size <= MAX_BORDER and pardiso_cholesky:
-            factorization = self._pardiso_cholesky(jac, pattern, border, upper, scale)
+            factorization = self._pardiso_bordered(jac, pattern, border, upper, scale,
+                                                   PARDISO_SPD)
         if positive and border.size <= MAX_BORDER and factorization is None and \
                 self._skip_cholesky == 0 and self.choice in ("auto", "banded"):
             factorization = self._cholesky(jac, pattern, border, upper, scale)
+        # an indefinite matrix with a few multipliers: PARDISO on the block without them
+        # and the multipliers through the Schur complement. On the whole matrix the
+        # multipliers' zero pivots are perturbed (1e-8) and every solve then pays two
+        # refinement steps (paper-4.4: 1.3 ms a solve against 0.1 ms)
+        if symmetric and factorization is None and pardiso and 0 < border.size <= MAX_BORDER:
+            factorization = self._pardiso_bordered(jac, pattern, border, upper, scale,
+                                                   PARDISO_INDEFINITE)
         if symmetric and factorization is None and pardiso:
             factorization = self._pardiso_factorize(jac, pattern, upper, scale,
                                                     PARDISO_INDEFINITE)
@@ -672,29 +685,45 @@ class LinearSolver:
             self._rejected()
             return None
 
-    def _pardiso_cholesky(self, jac: sps.csr_matrix, pattern: _Pattern, border: np.ndarray,
-                          upper: np.ndarray, scale: np.ndarray) -> Factorization | None:
-        """PARDISO's Cholesky of the matrix, or with a few multipliers (rows ``border``,
-        zero diagonal) of its positive block A, the bordered system through the Schur
-        complement; None when it does not apply or finds the matrix not positive."""
+    def _pardiso_bordered(self, jac: sps.csr_matrix, pattern: _Pattern, border: np.ndarray,
+                          upper: np.ndarray, scale: np.ndarray, mtype: int
+                          ) -> Factorization | None:
+        """PARDISO (``mtype``: Cholesky or indefinite) of the matrix, or with a few
+        multipliers (rows ``border``, zero diagonal) of its block A, the bordered system
+        through the Schur complement S = C A⁻¹ Cᵀ; None when it does not apply, the
+        Cholesky finds A not positive or S is not positive (an indefinite A whose
+        multipliers act on unknowns the inverse does not keep positive: the positions of a
+        coupled plate are, the mechanical block of A⁻¹ being the inverse of K_uu stiffened
+        by the electric Schur complement)."""
         if border.size == 0:
-            return self._pardiso_factorize(jac, pattern, upper, scale, PARDISO_SPD)
+            return self._pardiso_factorize(jac, pattern, upper, scale, mtype)
         key = border.tobytes()
         plan = pattern.blocks.get(key)
         if plan is None:
             plan = pattern.blocks[key] = _block_plan(pattern, border)
         if plan.zero_block.size and np.any(upper[plan.zero_block] != 0.0):
             return None  # a multiplier-multiplier block: not [A Cᵀ; C 0]
+        if mtype == PARDISO_INDEFINITE and plan.indefinite_refused:
+            return None
         n_a = plan.order.size
         a_upper = sps.csr_matrix((upper[plan.src], plan.indices, plan.indptr), shape=(n_a, n_a))
         c = np.zeros((border.size, n_a))
         c.reshape(-1)[plan.c_dst] = upper[plan.c_src]
-        if plan.handle is None:
-            plan.handle = _Pardiso(PARDISO_SPD, n_a)
+        handle = plan.handles.get(mtype)
+        if handle is None:
+            handle = plan.handles[mtype] = _Pardiso(mtype, n_a)
         try:
-            return PardisoFactorization(plan.handle, a_upper, plan.order, border, c, scale, jac)
+            return PardisoFactorization(handle, a_upper, plan.order, border, c, scale, jac)
         except _NotPositive:
-            self._rejected()
+            if mtype == PARDISO_SPD:
+                self._rejected()
+            else:
+                plan.indefinite_refused = True
+            return None
+        except SingularMatrix:
+            if mtype == PARDISO_SPD:
+                raise
+            plan.indefinite_refused = True  # A alone singular: the whole matrix may not be
             return None
 
     def _pardiso_factorize(self, jac: sps.csr_matrix, pattern: _Pattern, upper: np.ndarray,
