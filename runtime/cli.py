@@ -332,7 +332,11 @@ def _explain_wiring(problem) -> dict[str, list[dict]]:
     if wiring is None:
         return {"conductors": [], "ties": []}
     units = {"resistor": "Ω", "capacitor": "F"}
-    static = problem.scene.analysis == "static"
+
+    def volts(element) -> str:
+        return (f"{element.value:g} V" if element.amplitude is None else
+                f"{element.amplitude:g} V sin(2π {element.frequency:g} Hz t)")
+
     conductors = []
     for k, c in enumerate(wiring.conductors):
         element = problem.scene.circuits[c.circuit] if c.circuit is not None else None
@@ -342,16 +346,22 @@ def _explain_wiring(problem) -> dict[str, list[dict]]:
             f"{units[br.kind]} (circuit.{br.index}) to "
             + ("ground" if br.b is None else
                wiring.conductors[br.b if br.a == k else br.a].name) for br in branches)
-        source = ""
-        if element is not None and element.kind == "voltage":
-            source = (f"{element.value:g} V" if element.amplitude is None else
-                      f"{element.amplitude:g} V sin(2π {element.frequency:g} Hz t)")
-        held = (passive or "floating (zero net charge)" if element is None else
-                "grounded (0 V)" if element.kind == "ground" else
-                f"a voltage source, {source} against ground")
-        shorted = static and any(br.kind == "resistor" and br.b is None for br in branches)
-        unknown = ("held at 0 V (a resistor carries no current in statics)" if shorted
-                   and element is None else "its potential an unknown" if element is None
+        sources = [f"held at {volts(problem.scene.circuits[s.index])} against "
+                   f"{wiring.conductors[s.b].name} by circuit.{s.index}"
+                   for s in wiring.between if s.a == k]
+        sources += [f"{wiring.conductors[s.a].name} held against it by circuit.{s.index}"
+                    for s in wiring.between if s.b == k]
+        own = [] if element is None else [
+            "grounded (0 V)" if element.kind == "ground" else
+            f"a voltage source, {volts(element)} against ground"]
+        extra = [passive] if passive and element is None else []
+        held = "; ".join(own + sources + extra) or "floating (zero net charge)"
+        following = wiring.against.get(c.unknown)
+        unknown = (f"its potential follows {following[0].partition(':')[2]}'s (tied)"
+                   if following is not None else
+                   "held at 0 V (a resistor carries no current in statics)"
+                   if element is None and c.unknown in wiring.prescribed else
+                   "its potential an unknown" if element is None
                    else "its potential prescribed")
         conductors.append({"name": c.name, "electrodes": list(c.electrodes), "held": held,
                            "unknown": unknown})

@@ -12,10 +12,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from piezoancf.errors import SceneError
+from piezoancf.errors import SceneError, SolveError
 from piezoancf.fem.assembly import Problem
+from piezoancf.fem.constraints import Constraints
 from piezoancf.scene.materials import get_material
-from piezoancf.scene.schema import HarmonicSettings, load_scene_dict, load_scene_file
+from piezoancf.scene.schema import HarmonicSettings, ModalSettings, load_scene_dict, load_scene_file
 from piezoancf.solvers.genalpha import solve_dynamic
 from piezoancf.solvers.harmonic import solve_harmonic
 from piezoancf.solvers.modal import solve_modal
@@ -337,17 +338,114 @@ def test_a_resumed_run_with_a_resistor_is_bit_for_bit():
     assert np.array_equal(again.x[-1], whole.x[-1])
 
 
-def test_a_sine_source_drives_the_bimorph_and_its_work_is_booked():
-    """A 10 V sine source at the short-circuit resonance, ρ∞ = 1, no damping: the motion
-    grows (its elastic energy over the last period is 10× that of the first) and every step passes the
-    energy audit, which holds only if the source's work ∫ V dQ is booked."""
+def _driven_bimorph(circuit: list[dict], t_end: float = 0.02) -> Problem:
+    """The harvester (2×1) at rest, no load and no damping, driven by ``circuit``; ρ∞ = 1."""
     data = _as_dict(load_scene_file("harvester-bimorph", ["plate.mesh=[2, 1]"]))
-    data["circuit"] = [data["circuit"][0], {"kind": "voltage", "between": ["top", "ground"],
-                                            "amplitude": 10.0, "frequency": 114.3}]
+    data["circuit"] = circuit
     data.update(load=[], output={"energy": True},
-                dynamic={"t_end": 0.02, "dt": 1.25e-4, "rho_inf": 1.0})
+                dynamic={"t_end": t_end, "dt": 1.25e-4, "rho_inf": 1.0})
     for key in ("harmonic", "damping"):
         data.pop(key)
-    result = solve_dynamic(Problem(load_scene_dict(data)), progress=False)
+    return Problem(load_scene_dict(data))
+
+
+SINE = {"amplitude": 10.0, "frequency": 114.3}
+
+
+def test_a_sine_source_drives_the_bimorph_and_its_work_is_booked(monkeypatch):
+    """A 10 V sine source at the short-circuit resonance, ρ∞ = 1, no damping: the motion
+    grows (its elastic energy over the last period is 10× that of the first) and every step
+    passes the energy audit, which fails when the source's work ∫ V dQ is not booked (its
+    reaction taken as 0)."""
+    circuit = [{"kind": "ground", "between": ["bottom"]},
+               {"kind": "voltage", "between": ["top", "ground"], **SINE}]
+    result = solve_dynamic(_driven_bimorph(circuit), progress=False)
     elastic = np.array(result.energy["elastic"])
     assert result.converged and elastic[-40:].max() > 10 * elastic[:20].max() > 0
+    monkeypatch.setattr(Constraints, "reduced_force", lambda self, force, dofs:
+                        np.zeros(len(dofs)))
+    with pytest.raises(SolveError, match="energy audit"):
+        solve_dynamic(_driven_bimorph(circuit), progress=False)
+
+
+def test_a_sine_source_between_electrodes_is_booked_by_the_energy_audit(monkeypatch):
+    """The same 10 V sine between the outer electrodes, the shim grounded: top and bottom
+    float together (top = bottom + V). The motion grows as with the source to ground, the
+    charges of the floating pair cancel at every output step (charge conservation), and
+    every step passes the energy audit, which fails when the source's work (through its
+    offset, ``Constraints.offset_forces``) is not booked."""
+    circuit = [{"kind": "ground", "between": ["shim"]},
+               {"kind": "voltage", "between": ["top", "bottom"], **SINE}]
+    problem = _driven_bimorph(circuit)
+    result = solve_dynamic(problem, progress=False)
+    elastic = np.array(result.energy["elastic"])
+    assert result.converged and elastic[-40:].max() > 10 * elastic[:20].max() > 0
+    charges = [problem.terminals(x, problem.load_scales(1.0, t))
+               for t, x in zip(result.t, result.x, strict=True)]
+    q_top = np.array([c["top"]["Q"] for c in charges])
+    q_bottom = np.array([c["bottom"]["Q"] for c in charges])
+    volts = np.array([c["top"]["V"] - c["bottom"]["V"] for c in charges])
+    np.testing.assert_allclose(volts, 10.0 * np.sin(2 * np.pi * 114.3 * np.array(result.t)),
+                               rtol=0, atol=1e-12)
+    assert np.max(np.abs(q_top + q_bottom)) < 1e-9 * np.max(np.abs(q_top))
+    monkeypatch.setattr(Constraints, "offset_forces", lambda self, force:
+                        np.zeros(len(self.offset_keys)))
+    with pytest.raises(SolveError, match="energy audit"):
+        solve_dynamic(_driven_bimorph(circuit), progress=False)
+
+
+def test_a_resistor_on_a_conductor_a_source_holds_reaches_its_master():
+    """A resistor from the top electrode to ground, the source between top and bottom:
+    written as top = bottom + V (the resistor on the conductor that follows: its current
+    reaches the bottom's row through the ties) and as bottom = top − V (the resistor on the
+    unknown itself), the same circuit. Independent route: the two runs agree (to the Newton
+    tolerance) and each passes the energy audit with the resistor's heat."""
+    runs = []
+    for between, amplitude in ((["top", "bottom"], 10.0), (["bottom", "top"], -10.0)):
+        problem = _driven_bimorph([
+            {"kind": "ground", "between": ["shim"]},
+            {"kind": "voltage", "between": between, "amplitude": amplitude,
+             "frequency": 114.3},
+            {"kind": "resistor", "between": ["top", "ground"], "value": 3e4}], t_end=0.01)
+        result = solve_dynamic(problem, progress=False)
+        assert result.converged and result.energy["dissipated"][-1] > 0
+        runs.append(np.array(result.x))
+    top = problem.dofs.global_dof("P:top")
+    assert np.max(np.abs(runs[0] - runs[1])) < 1e-9 * np.max(np.abs(runs[1][:, top]))
+
+
+def test_a_source_between_electrodes_is_a_short_for_small_signals():
+    """Modes and frequency response: a source between the outer electrodes holds their
+    difference, so for small signals they are one conductor. Independent route: the
+    parallel-poled harvester with one electrode on both outer faces (faces = [0, 3]), a
+    load capacitor (modes as wired and open) or resistor (harmonic, base excitation) from
+    top to ground: the same frequencies, voltages, tip and power (1e-9)."""
+    def scene(analysis: str, joined: bool, element: dict) -> Problem:
+        data = _as_dict(load_scene_file("harvester-bimorph", [
+            "plate.mesh=[2, 1]", f"analysis=\"{analysis}\"", "modal.modes=2"]))
+        data["layer"][2]["poling"] = "up"
+        circuit = [{"kind": "ground", "between": ["shim"]},
+                   {**element, "between": ["top", "ground"]}]
+        if joined:
+            data["electrode"] = [{"name": "top", "faces": [0, 3]},
+                                 {"name": "shim", "faces": [1, 2]}]
+        else:
+            circuit.append({"kind": "voltage", "between": ["top", "bottom"], "value": 3.0})
+        data["circuit"] = circuit
+        return Problem(load_scene_dict(data))
+
+    capacitor = {"kind": "capacitor", "value": 3e-8}
+    for condition in ("open", "as-wired"):
+        wired, joined = (solve_modal(scene("modal", j, capacitor), ModalSettings(
+            modes=2, circuit=condition)).frequencies[condition] for j in (False, True))
+        np.testing.assert_allclose(wired, joined, rtol=1e-9)
+    resistor = {"kind": "resistor", "value": 3e4}
+    freqs = HarmonicSettings(frequencies=(100.0, 114.3, 120.0))
+    wired, joined = (solve_harmonic(scene("harmonic", j, resistor), freqs)
+                     for j in (False, True))
+    assert np.min(np.abs(joined.terminals["top"])) > 0.1
+    for a, b in ((wired.terminals["top"], joined.terminals["top"]),
+                 (wired.terminals["bottom"], joined.terminals["top"]),
+                 (wired.probes["tip"]["uz"], joined.probes["tip"]["uz"]),
+                 (wired.power["top"], joined.power["top"])):
+        np.testing.assert_allclose(a, b, rtol=1e-9)

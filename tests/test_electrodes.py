@@ -181,8 +181,8 @@ def _bad(**changes):
                    {"kind": "resistor", "between": ["top", "nope"], "value": 1e5}]),
      "circuit.1.between", "not an electrode"),
     (_bad(circuit=[{"kind": "ground", "between": ["bottom"]},
-                   {"kind": "voltage", "between": ["top", "bottom"], "value": 1.0}]),
-     "circuit.1.between", "not modelled"),
+                   {"kind": "ground", "between": ["top", "bottom"]}]),
+     "circuit.1.between", "would join"),
     (_bad(circuit=[{"kind": "ground", "between": ["bottom"]},
                    {"kind": "ground", "between": ["top"], "value": 1.0}]),
      "circuit.1.value", "has no value"),
@@ -196,6 +196,110 @@ def _bad(**changes):
      "electrodes cover both faces"),
 ])
 def test_bad_wiring_is_named(data, key, words):
+    with pytest.raises(SceneError) as err:
+        Problem(load_scene_dict(data))
+    assert err.value.key == key
+    assert words in str(err.value)
+
+
+SERIES = [{"kind": "ground", "between": ["bottom"]},
+          {"kind": "voltage", "between": ["top", "ground"], "value": 1.0}]
+
+
+def test_a_source_between_electrodes_is_the_source_to_ground_it_amounts_to():
+    """Independent route: the same potentials held against ground. One layer, bottom
+    grounded, 1 V from bottom to top: the state of the top held at 1 V against ground (to
+    1e-12), and the same charges. Written the other way round (the top grounded, −1 V from
+    top to bottom) the layer sees the same difference: the same deformation and layer
+    potential, both terminals 1 V lower."""
+    wired = [{"kind": "ground", "between": ["bottom"]},
+             {"kind": "voltage", "between": ["top", "bottom"], "value": 1.0}]
+    reverse = [{"kind": "ground", "between": ["top"]},
+               {"kind": "voltage", "between": ["bottom", "top"], "value": -1.0}]
+    _, x, terms = solve(patch(circuit=wired))
+    _, x_ground, ground = solve(patch(circuit=SERIES))
+    problem, x_rev, rev = solve(patch(circuit=reverse))
+    assert np.max(np.abs(x - x_ground)) <= 1e-12 * np.max(np.abs(x_ground))
+    for name in ("top", "bottom"):
+        assert terms[name]["V"] == ground[name]["V"]
+        assert terms[name]["Q"] == pytest.approx(ground[name]["Q"], rel=1e-12)
+        assert rev[name]["V"] == pytest.approx(ground[name]["V"] - 1.0, abs=1e-15)
+        assert rev[name]["Q"] == pytest.approx(ground[name]["Q"], rel=1e-9)
+    n = problem.dofs.nodal_size  # positions and the layer's potential difference
+    assert np.max(np.abs(x_rev[:n] - x_ground[:n])) <= 1e-9 * np.max(np.abs(x_ground[:n]))
+
+
+def test_a_series_bimorph_driven_across_its_outer_electrodes():
+    """The series bimorph of ``bimorph``, 1 V from bottom to top, the middle floating: with
+    the bottom grounded it is the scene that holds the top at 1 V against ground (state to
+    1e-12). With the middle grounded instead, top and bottom float together: each layer
+    sees V/2 (bottom at −V/2, top at +V/2, by the stack's symmetry), so the deformation and
+    the charges are the grounded scene's (1e-9), and the two ends' charges cancel (charge
+    conservation of the floating pair: Q_top + Q_bottom = 0)."""
+    source = {"kind": "voltage", "between": ["top", "bottom"], "value": 1.0}
+    _, x_ground, ground = solve(bimorph(parallel=False))
+    _, x, terms = solve({**bimorph(parallel=False),
+                         "circuit": [{"kind": "ground", "between": ["bottom"]}, source]})
+    assert np.max(np.abs(x - x_ground)) <= 1e-12 * np.max(np.abs(x_ground))
+    problem, x_mid, mid = solve({**bimorph(parallel=False),
+                                 "circuit": [{"kind": "ground", "between": ["middle"]}, source]})
+    assert mid["bottom"]["V"] == pytest.approx(-0.5, rel=1e-9)
+    assert mid["top"]["V"] - mid["bottom"]["V"] == pytest.approx(1.0, rel=1e-14)
+    tip, tip_ground = (problem.probe_values(y)["tip"]["uz"] for y in (x_mid, x_ground))
+    assert tip == pytest.approx(tip_ground, rel=1e-9)
+    scale = abs(ground["top"]["Q"])
+    assert abs(mid["top"]["Q"] + mid["bottom"]["Q"]) < 1e-9 * scale
+    for name in ("top", "bottom"):
+        assert mid[name]["Q"] == pytest.approx(ground[name]["Q"], rel=1e-9)
+
+
+def test_chained_sources_add_their_voltages():
+    """Two sources in a chain, bottom → middle 0.3 V and middle → top 0.7 V, the bottom
+    grounded: the same state as the middle and the top held at 0.3 V and 1 V against
+    ground (closed form: the voltages add along the chain; 1e-12)."""
+    chain = [{"kind": "ground", "between": ["bottom"]},
+             {"kind": "voltage", "between": ["middle", "bottom"], "value": 0.3},
+             {"kind": "voltage", "between": ["top", "middle"], "value": 0.7}]
+    held = [{"kind": "ground", "between": ["bottom"]},
+            {"kind": "voltage", "between": ["middle"], "value": 0.3},
+            {"kind": "voltage", "between": ["top"], "value": 1.0}]
+    _, x, terms = solve({**bimorph(parallel=False), "circuit": chain})
+    _, x_held, _ = solve({**bimorph(parallel=False), "circuit": held})
+    assert terms["top"]["V"] == pytest.approx(1.0, rel=1e-15)
+    assert np.max(np.abs(x - x_held)) <= 1e-12 * np.max(np.abs(x_held))
+
+
+@pytest.mark.parametrize(("circuit", "key", "words"), [
+    ([{"kind": "ground", "between": ["bottom"]},
+      {"kind": "voltage", "between": ["top", "ground"], "value": 1.0},
+      {"kind": "voltage", "between": ["top", "bottom"], "value": 1.0}],
+     "circuit.2.between", "closes a loop of voltage sources and grounds with circuit.0, "
+     "circuit.1"),
+    ([{"kind": "ground", "between": ["bottom"]},
+      {"kind": "voltage", "between": ["top", "middle"], "value": 1.0},
+      {"kind": "voltage", "between": ["middle", "bottom"], "value": 1.0},
+      {"kind": "voltage", "between": ["bottom", "top"], "value": 1.0}],
+     "circuit.3.between", "closes a loop of voltage sources and grounds with circuit.1, "
+     "circuit.2"),
+    ([{"kind": "ground", "between": ["bottom"]},
+      {"kind": "voltage", "between": ["left", "right"], "value": 1.0}],
+     "circuit.1.between", "are one conductor"),
+    ([{"kind": "voltage", "between": ["top", "bottom"], "value": 1.0}], "circuit",
+     "a voltage source between electrodes sets a difference"),
+    ([{"kind": "voltage", "between": ["top", "bottom"], "value": 1.0},
+      {"kind": "resistor", "between": ["top", "ground"], "value": 1e3},
+      {"kind": "resistor", "between": ["bottom", "ground"], "value": 1e3}],
+     "circuit.2.between", "a divider"),
+])
+def test_bad_sources_between_electrodes_are_named(circuit, key, words):
+    """A loop of sources (through the ground or not), a source on one conductor, a group
+    that sources join with nothing to ground, and in statics two resistors that would
+    share a source's current: each one error naming the key."""
+    data = {**bimorph(parallel=False), "circuit": circuit}
+    data["electrode"] = [*data["electrode"][:2], {"name": "left", "faces": [2],
+                                                  "region": {"x": [0.0, 0.06]}},
+                         {"name": "right", "faces": [2], "region": {"x": [0.04, 0.1]}}] \
+        if "left" in str(circuit) else data["electrode"]
     with pytest.raises(SceneError) as err:
         Problem(load_scene_dict(data))
     assert err.value.key == key

@@ -155,6 +155,7 @@ class Problem:
         self.dofs = DofMap(mesh.n_nodes, mesh.elements, ("mechanical", *self.elec_fields),
                            globals_)
         self.global_sources: dict[str, str] = {}
+        self.held_against: dict = {}
         if self.wiring is not None:
             from .electrodes import wire
 
@@ -162,6 +163,7 @@ class Problem:
             ties = (*ties, *self.wiring.ties)
             prescribed_globals = {**self.wiring.prescribed, **(prescribed_globals or {})}
             self.global_sources = dict(self.wiring.sources)
+            self.held_against = dict(self.wiring.against)
         self.ndpn = self.dofs.per_node
         # before any big array: the element unknowns are the nodes' per-node coordinates
         check_memory(mesh.n_elements, catalog.NODES_PER_ELEMENT * self.ndpn)
@@ -307,7 +309,7 @@ class Problem:
         test)."""
         c = self.constraints = Constraints(self.scene, self.mesh, self.dofs, self.plan.in_plane,
                                            self.reference_state(), ties, prescribed_globals,
-                                           self.global_sources)
+                                           self.global_sources, self.held_against)
         self.fixed, self.free, self.full_to_free = c.fixed, c.free, c.full_to_free
         self.voltage_dofs = c.voltage_dofs
         self.joint_dofs, self.joint_targets, self.n_mult = c.joint_dofs, c.joint_targets, c.n_mult
@@ -329,25 +331,43 @@ class Problem:
         self._increment_scale: np.ndarray | None = None  # increment_converged's, made once
 
     def _setup_circuit(self) -> None:
-        """The resistors and capacitors (``circuits.Network``; None without them) and the
-        capacitors' constant matrix over the Newton unknowns."""
+        """The resistors and capacitors (``circuits.Network``; None without them), the
+        capacitors' constant matrix over the Newton unknowns, and the free unknowns the
+        branches reach (``circuit_dofs``)."""
         self.network: Network | None = None
         self._capacitor_k: sps.csr_matrix | None = None
         self._last_circuit_force = np.zeros(self.n_full)
+        #: the full coordinates of the free unknowns whose rows the branches touch: the
+        #: conductors they connect or, for a conductor a source holds against another,
+        #: the one it follows (its charge moves through them)
+        self.circuit_dofs = np.zeros(0, dtype=int)
         if self.wiring is None or not self.wiring.branches:
             return
         self.network = Network(self.wiring, self.dofs, self.n_full)
+        reached = (self.network.incidence @ self.constraints.full_reduction()).tocsr()
+        self.circuit_dofs = self.free[np.unique(reached.indices)]
         if self.network.has_capacitors:
             self._capacitor_k = self.to_unknowns(self.network.capacitor_matrix)
 
     def to_unknowns(self, matrix: sps.spmatrix) -> sps.csr_matrix:
-        """A matrix over the full coordinates restricted to the Newton unknowns (the free
-        coordinates, then the multipliers), for terms on unknowns no tie depends on (the
-        conductors' potentials)."""
-        pick = sps.csr_matrix((np.ones(self.free.size), (np.arange(self.free.size), self.free)),
-                              shape=(self.n_unknowns, self.n_full))
-        out = (pick @ matrix @ pick.T).tocsr()
+        """A matrix over the full coordinates on the Newton unknowns (the free coordinates,
+        then the multipliers): Tᵀ A T with T the full reduction (``Constraints``), so
+        terms on a tied coordinate (a conductor a source holds against another) reach its
+        master."""
+        t = self.constraints.full_reduction()
+        out = (t.T @ matrix @ t).tocsr()
+        if self.n_mult:
+            out = sps.block_diag([out, sps.csr_matrix((self.n_mult, self.n_mult))],
+                                 format="csr")
         out.sort_indices()
+        return out
+
+    def reduce(self, full: np.ndarray) -> np.ndarray:
+        """A force over the full coordinates on the Newton unknowns, Tᵀ f (0 on the
+        multipliers): the tied coordinates' entries onto their masters."""
+        out = np.concatenate([full[self.free], np.zeros(self.n_mult)])
+        if self._n_tied:
+            out[:self.free.size] += self._tied_to_free @ full[self.constraints.dependent]
         return out
 
     @cached_property

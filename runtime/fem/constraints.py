@@ -10,6 +10,11 @@
   at 0. A tied coordinate is no unknown; a master is one (or is prescribed: a grounded
   conductor). The reduced system is ``Tᵀ R`` and ``Tᵀ K T`` (``reduction``), and the
   reaction of a prescribed master (a conductor's charge) is its row of ``Tᵀ R``.
+- **Held against** another global unknown: ``x[g] = x[m] + Σ c_k s_k(t)`` (a conductor a
+  voltage source holds against another, s_k the sources' current values). The tie layer
+  has no chains, so every tie term on g is substituted: ``(g, w)`` becomes ``(m, w)`` and
+  an offset ``w Σ c_k s_k``. T keeps its form (an offset is constant for increments). The
+  charge of g and m stays that of the ties as given (``master_forces``).
 - **Joints** hold a node's position by Lagrange multipliers (rows after the free unknowns).
 
 Every coordinate of the state is one of: prescribed (fixed), tied (dependent) or free.
@@ -31,6 +36,19 @@ from .supports import COORDINATES, held_coordinates
 
 #: a node's position coordinates (what a joint holds)
 POSITION = ("ux", "uy", "uz")
+#: a held global's offset: ((load-scale key, coefficient), ...)
+Offsets = tuple[tuple[str, float], ...]
+
+
+def _matrix(entries: list[tuple[np.ndarray, np.ndarray, np.ndarray]], n_rows: int,
+            n_cols: int) -> sps.csr_matrix:
+    """A CSR matrix from (rows, columns, values) blocks."""
+    if entries:
+        r, c, w = (np.concatenate(a) for a in zip(*entries, strict=True))
+    else:
+        r = c = np.zeros(0, dtype=int)
+        w = np.zeros(0)
+    return sps.csr_matrix((w, (r, c)), shape=(n_rows, n_cols))
 
 
 @dataclass(frozen=True)
@@ -50,9 +68,12 @@ class Constraints:
     def __init__(self, scene: Scene, mesh: PlateMesh, dofs: DofMap, in_plane: bool,
                  reference: np.ndarray, ties: tuple[Tie, ...] = (),
                  prescribed_globals: dict[str, float] | None = None,
-                 global_sources: dict[str, str] | None = None) -> None:
+                 global_sources: dict[str, str] | None = None,
+                 held_against: dict[str, tuple[str, Offsets]] | None = None) -> None:
         """``global_sources``: global unknowns prescribed by a source, global name -> the
-        key of its current value in the load scales (e.g. "circuit.1")."""
+        key of its current value in the load scales (e.g. "circuit.1"). ``held_against``:
+        global unknowns that follow another, name -> (the other's name, offsets ((scale
+        key, coefficient), ...)): ``x[name] = x[other] + Σ coefficient · scales[key]``."""
         self.scene, self.mesh, self.dofs = scene, mesh, dofs
         self.fixed = self._supports(in_plane)
         #: per voltage load: its index, the φ it prescribes and their slopes (held at 0)
@@ -63,9 +84,13 @@ class Constraints:
         self.global_sources = {dofs.global_dof(n): k for n, k in (global_sources or {}).items()}
         self.fixed[list(self.global_values)] = True
         self.fixed[list(self.global_sources)] = True
-        self.dependent, self._tie_matrix = self._ties(ties)
+        self.dependent, self._tie_matrix, self._charge_matrix_t, self._offsets = \
+            self._ties(ties, held_against or {})
         self._tie_matrix_t = self._tie_matrix.T.tocsr()
+        #: the offsets' scale keys, in the order of ``offset_forces``
+        self.offset_keys = tuple(self._offsets)
         self.free = np.flatnonzero(~self.fixed & ~self.is_dependent)
+        self._tie_free = self._tie_matrix[:, self.free].tocsr()  # the masters that are unknowns
         self.full_to_free = np.full(dofs.size, -1)
         self.full_to_free[self.free] = np.arange(self.free.size)
         self.joint_dofs, self.joint_targets = self._joints(in_plane, reference)
@@ -90,22 +115,46 @@ class Constraints:
             x[dof] = scales.get(key, 0.0)
         if self.has_ties:
             x[self.dependent] = self._tie_matrix @ x
+            for key, offset in self._offsets.items():
+                x[self.dependent] += scales.get(key, 0.0) * offset
         return x
 
     def reduction(self) -> sps.csr_matrix:
         """T: the increments of the free unknowns -> those of [free, tied] coordinates (in
         that order), so the reduced system is Tᵀ R and Tᵀ K T."""
         n_free = self.free.size
-        tied = self._tie_matrix[:, self.free]  # the masters that are unknowns
-        return sps.vstack([sps.identity(n_free, format="csr"), tied], format="csr")
+        return sps.vstack([sps.identity(n_free, format="csr"), self._tie_free], format="csr")
+
+    def full_reduction(self) -> sps.csr_matrix:
+        """T over the full coordinates (n_full × n_free): the increment of every coordinate
+        (0 where prescribed) for increments of the free unknowns."""
+        n_free = self.free.size
+        pick = sps.csr_matrix((np.ones(n_free), (self.free, np.arange(n_free))),
+                              shape=(self.dofs.size, n_free))
+        if not self.has_ties:
+            return pick
+        tied = self._tie_free.tocoo()
+        return (pick + sps.csr_matrix((tied.data, (self.dependent[tied.row], tied.col)),
+                                      shape=pick.shape)).tocsr()
 
     def master_forces(self, full_force: np.ndarray) -> np.ndarray:
-        """Generalized force on every global unknown, in the DofMap's order (its row of
-        Tᵀ R): its own entry plus the weighted entries of the coordinates tied to it."""
+        """Generalized force on every global unknown, in the DofMap's order: its own entry
+        plus the weighted entries of the coordinates tied to it by the ties as given (a
+        conductor held against another keeps its own: its charge is −∂Π/∂P of its own
+        potential, not of its master's)."""
         out = full_force[self.dofs.nodal_size:].copy()
-        if self.has_ties:
-            out += (self._tie_matrix_t @ full_force[self.dependent])[self.dofs.nodal_size:]
+        if self._charge_matrix_t is not None:
+            rows, matrix_t = self._charge_matrix_t
+            out += (matrix_t @ full_force[rows])[self.dofs.nodal_size:]
         return out
+
+    def offset_forces(self, full_force: np.ndarray) -> np.ndarray:
+        """Per offset key (``offset_keys``): ∂Π/∂s_k, the force that does work when the
+        source's value s_k changes (−the charge of the conductors it holds, weighted)."""
+        if not self._offsets:
+            return np.zeros(0)
+        f = full_force[self.dependent]
+        return np.array([float(offset @ f) for offset in self._offsets.values()])
 
     def reduced_force(self, full_force: np.ndarray, dofs: np.ndarray) -> np.ndarray:
         """The generalized force on coordinates ``dofs`` that no tie depends on: their own
@@ -134,11 +183,14 @@ class Constraints:
         return np.zeros(self.n_mult)
 
     def expand(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """``x`` moved by the increment ``d`` of the unknowns (free unknowns first; the
+        """``x`` (a state whose prescribed and tied coordinates are applied, or zeros: an
+        increment) moved by the increment ``d`` of the unknowns (free unknowns first; the
         multipliers' part of ``d`` is ignored), tied coordinates following: a new state."""
         x = x.copy()
+        if self._offsets:  # keep x's offsets (``apply``): move the tied ones by W d
+            x[self.dependent] += self._tie_free @ d[:self.free.size]
         x[self.free] += d[:self.free.size]
-        if self.has_ties:
+        if self.has_ties and not self._offsets:
             x[self.dependent] = self._tie_matrix @ x
         return x
 
@@ -188,8 +240,17 @@ class Constraints:
         mask[self.dependent] = True
         return mask
 
-    def _ties(self, ties: tuple[Tie, ...]) -> tuple[np.ndarray, sps.csr_matrix]:
-        """The tied coordinates and the matrix W (n_tied × n_full) with x[tied] = W x."""
+    def _ties(self, ties: tuple[Tie, ...], held_against: dict[str, tuple[str, Offsets]]
+              ) -> tuple[np.ndarray, sps.csr_matrix, tuple[np.ndarray, sps.csr_matrix] | None,
+                         dict[str, np.ndarray]]:
+        """The tied coordinates, the matrix W (n_tied × n_full) and the offsets (scale key
+        -> vector over the tied coordinates) with ``x[tied] = W x + Σ s_k offset_k``; and
+        the ties as given (their coordinates and transposed matrix) for the charges.
+
+        The ties as given name any global unknown; a global held against another is a
+        tied row ``x[g] = x[m]`` of its own, and every column on g is moved onto m
+        (W = W_given P, P the identity with column g moved to m), its weight times g's
+        offsets becoming the row's offset."""
         rows: list[np.ndarray] = []
         entries: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         seen = np.zeros(self.dofs.size, dtype=bool)
@@ -207,13 +268,30 @@ class Constraints:
                 entries.append((local, np.full(coords.size, master), np.full(coords.size, weight)))
             rows.append(coords)
             n += coords.size
-        dependent = np.concatenate(rows) if rows else np.zeros(0, dtype=int)
-        if entries:
-            r, c, w = (np.concatenate(a) for a in zip(*entries, strict=True))
-        else:
-            r = c = np.zeros(0, dtype=int)
-            w = np.zeros(0)
-        return dependent, sps.csr_matrix((w, (r, c)), shape=(n, self.dofs.size))
+        given = _matrix(entries, n, self.dofs.size)
+        charges = (np.concatenate(rows), given.T.tocsr()) if rows else None
+        if not held_against:
+            dependent = np.concatenate(rows) if rows else np.zeros(0, dtype=int)
+            return dependent, given, charges, {}
+        held = {self.dofs.global_dof(g): (self.dofs.global_dof(m), offsets)
+                for g, (m, offsets) in held_against.items()}
+        if any(m in held for m, _ in held.values()) or np.any(self.fixed[list(held)]):
+            raise SceneError("tie", "a global unknown held against one that is held against "
+                             "another, or prescribed too", "one level of holding")
+        own = np.fromiter(held, dtype=int)
+        rows.append(own)
+        entries = [(np.arange(own.size), own, np.ones(own.size))]
+        w_given = sps.vstack([given, _matrix(entries, own.size, self.dofs.size)], format="csr")
+        columns = np.arange(self.dofs.size)
+        columns[own] = [held[g][0] for g in own]
+        move = sps.csr_matrix((np.ones(columns.size), (np.arange(columns.size), columns)),
+                              shape=(self.dofs.size,) * 2)
+        offsets: dict[str, np.ndarray] = {}
+        on_held = w_given[:, own].toarray()  # (n_tied, n_held): each row's weight on g
+        for i, g in enumerate(own):
+            for key, coefficient in held[g][1]:
+                offsets[key] = offsets.get(key, 0.0) + coefficient * on_held[:, i]
+        return np.concatenate(rows), (w_given @ move).tocsr(), charges, offsets
 
     def _electrodes(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """A voltage load prescribes φ = V and φ_x = φ_y = 0 on its elements' nodes."""

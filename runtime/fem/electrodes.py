@@ -13,6 +13,13 @@ against ground) or is a free unknown: floating (its charge ``Q = −∂Π/∂P``
 connected through passive branches (resistors, capacitors: :mod:`.circuits`) to ground or
 to other conductors. In statics a resistor carries no current, so a resistor to ground
 holds its conductor at 0 V (a short). The charge of a held conductor is its reaction.
+
+A voltage source between two electrodes holds ``P_a = P_b + V(t)``. Sources join
+conductors into groups that are trees (a loop of sources and grounds is refused); each
+group has a root, its conductor held against ground if one is, else one that is no
+source's ``a``, and every other conductor of the group follows the root:
+``P_c = P_root + Σ ±V_j`` along the sources between them (``Wiring.against``, a tie with
+an offset: ``constraints.Constraints``).
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ import numpy as np
 from ..errors import SceneError
 from ..physics.section import Section
 from ..scene.schema import Scene
-from .constraints import Tie
+from .constraints import Offsets, Tie
 from .dofs import DofMap, field_components
 from .mesh import PlateMesh
 
@@ -60,6 +67,16 @@ class Branch:
 
 
 @dataclass(frozen=True)
+class Source:
+    """A voltage source ``circuit.index`` between conductors ``a`` and ``b`` (indices):
+    ``P_a = P_b + V(t)``."""
+
+    index: int
+    a: int
+    b: int
+
+
+@dataclass(frozen=True)
 class Wiring:
     """A scene's conductors and what they add to the Problem: global unknowns, ties,
     prescribed values and the scale key of each source."""
@@ -73,6 +90,11 @@ class Wiring:
     sources: dict[str, str] = field(default_factory=dict)
     #: the resistors and capacitors
     branches: tuple[Branch, ...] = ()
+    #: the voltage sources between two conductors
+    between: tuple[Source, ...] = ()
+    #: global name -> (the global it follows, its offsets ((scale key, ±1), ...)):
+    #: a conductor that sources hold against its group's root
+    against: dict[str, tuple[str, Offsets]] = field(default_factory=dict)
 
     def globals_(self, field: str) -> tuple[tuple[str, str], ...]:
         return tuple((c.unknown, field) for c in self.conductors)
@@ -126,11 +148,16 @@ def conductors(scene: Scene, mesh: PlateMesh) -> Wiring:
 
 
 def _held(scene: Scene, wiring: Wiring) -> Wiring:
-    """The circuit elements that hold conductors (ground, a voltage against ground) and the
-    passive branches (resistors, capacitors) between conductors or to ground."""
+    """The circuit elements that hold conductors (ground, a voltage against ground), the
+    voltage sources between two conductors and the passive branches (resistors,
+    capacitors) between conductors or to ground. The grounds and sources may form no
+    loop (the voltage around it would be prescribed twice)."""
     by_electrode = {name: k for k, c in enumerate(wiring.conductors) for name in c.electrodes}
     held: dict[int, int] = {}
     branches: list[Branch] = []
+    between: list[Source] = []
+    ground = len(wiring.conductors)  # the ground's node in the graph of sources
+    edges: list[tuple[int, int, int]] = []  # (node, node, element) of grounds and sources
     for j, element in enumerate(scene.circuits):
         key = f"circuit.{j}"
         ends = [n for n in element.between if n != GROUND]
@@ -141,30 +168,62 @@ def _held(scene: Scene, wiring: Wiring) -> Wiring:
         if not ends:
             raise SceneError(f"{key}.between", "both ends are the ground",
                              "an electrode and \"ground\", or two electrodes")
+        a = by_electrode[ends[0]]
+        b = by_electrode[ends[1]] if len(ends) == 2 else None
+        if a == b:
+            raise SceneError(f"{key}.between", f"{ends[0]!r} and {ends[1]!r} are one "
+                             "conductor (their electrodes touch): the element is shorted",
+                             "electrodes of two conductors")
         if element.is_passive:
-            a = by_electrode[ends[0]]
-            b = by_electrode[ends[1]] if len(ends) == 2 else None
-            if a == b:
-                raise SceneError(f"{key}.between", f"{ends[0]!r} and {ends[1]!r} are one "
-                                 "conductor (their electrodes touch): the element is shorted",
-                                 "electrodes of two conductors")
             assert element.value is not None
             branches.append(Branch(j, element.kind, element.value, a, b,
                                    element.initial_voltage))
             continue
-        if len(ends) != 1:
-            raise SceneError(f"{key}.between", f"{_kind(element.kind)} between two electrodes "
-                             "is not modelled yet: connect one end to ground",
+        if b is not None and element.kind != "voltage":
+            raise SceneError(f"{key}.between", "a ground between two electrodes would join "
+                             "their conductors, which is not modelled",
                              "[electrode] or [electrode, \"ground\"]")
-        k = by_electrode[ends[0]]
-        if k in held:
-            raise SceneError(f"{key}.between", f"conductor {wiring.conductors[k].name!r} "
-                             f"(electrodes {', '.join(wiring.conductors[k].electrodes)}) is "
-                             f"already held by circuit.{held[k]}", "one element per conductor")
-        held[k] = j
+        if b is None and a in held:
+            raise SceneError(f"{key}.between", f"conductor {wiring.conductors[a].name!r} "
+                             f"(electrodes {', '.join(wiring.conductors[a].electrodes)}) is "
+                             f"already held by circuit.{held[a]}", "one element per conductor")
+        u, v = a, ground if b is None else b
+        loop = _path(edges, u, v)
+        if loop is not None:
+            raise SceneError(f"{key}.between", f"{_kind(element.kind)} closes a loop of "
+                             "voltage sources and grounds with "
+                             + ", ".join(f"circuit.{i}" for i in loop)
+                             + ": the voltage around it would be prescribed twice",
+                             "sources and grounds that form no loop")
+        edges.append((u, v, j))
+        if b is None:
+            held[a] = j
+        else:
+            between.append(Source(j, a, b))
     conductors_ = tuple(Conductor(c.name, c.electrodes, held.get(k))
                         for k, c in enumerate(wiring.conductors))
-    return Wiring(conductors_, wiring.cover, branches=tuple(branches))
+    return Wiring(conductors_, wiring.cover, branches=tuple(branches), between=tuple(between))
+
+
+def _path(edges: list[tuple[int, int, int]], start: int, end: int) -> list[int] | None:
+    """The elements along the path from node ``start`` to ``end`` over ``edges`` (a
+    forest), or None when they are not connected."""
+    came: dict[int, tuple[int, int] | None] = {start: None}
+    todo = [start]
+    while todo:
+        node = todo.pop()
+        for u, v, j in edges:
+            for here, there in ((u, v), (v, u)):
+                if here == node and there not in came:
+                    came[there] = (node, j)
+                    todo.append(there)
+    if end not in came:
+        return None
+    path, node = [], end
+    while came[node] is not None:
+        node, j = came[node]  # type: ignore[misc]
+        path.append(j)
+    return sorted(path)
 
 
 def _kind(kind: str) -> str:
@@ -195,10 +254,10 @@ def wire(scene: Scene, mesh: PlateMesh, dofs: DofMap, section: Section,
                 links[pair[1]].add(pair[0])
     _check_conflicts(scene, mesh, section, tied_nodes)
     grounded = {br.a for br in wiring.branches if br.b is None}
-    for br in wiring.branches:
-        if br.b is not None:
-            links[br.a].add(br.b)
-            links[br.b].add(br.a)
+    for a, b in [(br.a, br.b) for br in wiring.branches if br.b is not None] + \
+            [(s.a, s.b) for s in wiring.between]:
+        links[a].add(b)
+        links[b].add(a)
     _check_determined(scene, wiring, links, ties, grounded)
     prescribed: dict[str, float] = {}
     sources: dict[str, str] = {}
@@ -210,6 +269,7 @@ def wire(scene: Scene, mesh: PlateMesh, dofs: DofMap, section: Section,
             prescribed[c.unknown] = 0.0
         else:
             sources[c.unknown] = f"circuit.{c.circuit}"
+    shorts: dict[int, int] = {}  # conductor -> the resistor to ground that shorts it
     if scene.analysis == "static":  # no current at equilibrium: a resistor is a short
         for br in wiring.branches:
             if br.kind != "resistor":
@@ -220,11 +280,67 @@ def wire(scene: Scene, mesh: PlateMesh, dofs: DofMap, section: Section,
                                  "conductors, which is not modelled",
                                  "a resistor to ground, or analysis = \"dynamic\" or "
                                  "\"harmonic\"")
-            c = wiring.conductors[br.a]
-            if c.circuit is None:
-                prescribed[c.unknown] = 0.0
+            shorts.setdefault(br.a, br.index)
+    against = _against(wiring, shorts, prescribed)
     return Wiring(wiring.conductors, wiring.cover, tuple(ties), prescribed, sources,
-                  wiring.branches)
+                  wiring.branches, wiring.between, against)
+
+
+def _against(wiring: Wiring, shorts: dict[int, int],
+             prescribed: dict[str, float]) -> dict[str, tuple[str, Offsets]]:
+    """Each group of conductors the sources between electrodes join (a tree): its root
+    and, for every other conductor, its offset from the root, ``P_c = P_root + Σ ±V_j``.
+    The root is the group's conductor held against ground if there is one; else one a
+    static run's resistor shorts (held at 0 V: added to ``prescribed``); else the first
+    that is no source's ``a`` (so a lone source's ``a`` follows its ``b``)."""
+    conductors = wiring.conductors
+    neighbours: list[list[tuple[int, int, float]]] = [[] for _ in conductors]
+    for s in wiring.between:  # (the other end, the source, P_other − P_here in V_j)
+        neighbours[s.b].append((s.a, s.index, 1.0))
+        neighbours[s.a].append((s.b, s.index, -1.0))
+    is_a = {s.a for s in wiring.between}
+    against: dict[str, tuple[str, Offsets]] = {}
+    done: set[int] = set()
+    for start in range(len(conductors)):
+        if start in done:
+            continue
+        group, todo = {start}, [start]
+        while todo:
+            for other, _, _ in neighbours[todo.pop()]:
+                if other not in group:
+                    group.add(other)
+                    todo.append(other)
+        done |= group
+        held = [k for k in sorted(group) if conductors[k].circuit is not None]
+        shorted = [k for k in sorted(group) if k in shorts]
+        if held:  # a source to ground drives the resistors' current: no short
+            root = held[0]
+        elif shorted:
+            if len(shorted) > 1:
+                names = ", ".join(conductors[k].name for k in shorted)
+                raise SceneError(f"circuit.{max(shorts[k] for k in shorted)}.between", "in a static run a "
+                                 f"resistor is a short; resistors to ground from {names}, "
+                                 "which voltage sources join, would share the sources' "
+                                 "current (a divider), which is not modelled",
+                                 "one resistor to ground per group of conductors that "
+                                 "sources join, or analysis = \"dynamic\" or \"harmonic\"")
+            root = shorted[0]
+            prescribed[conductors[root].unknown] = 0.0
+        else:
+            root = min(k for k in group if k not in is_a)
+        offsets: dict[int, dict[str, float]] = {root: {}}
+        todo = [root]
+        while todo:
+            k = todo.pop()
+            for other, j, sign in neighbours[k]:
+                if other not in offsets:
+                    key = f"circuit.{j}"
+                    offsets[other] = {**offsets[k], key: offsets[k].get(key, 0.0) + sign}
+                    todo.append(other)
+        for k in sorted(group - {root}):
+            against[conductors[k].unknown] = (conductors[root].unknown,
+                                              tuple(offsets[k].items()))
+    return against
 
 
 def _check_conflicts(scene: Scene, mesh: PlateMesh, section: Section,
@@ -278,8 +394,11 @@ def _check_determined(scene: Scene, wiring: Wiring, links: list[set[int]],
         seen |= group
         if all(wiring.conductors[j].circuit is None and j not in grounded for j in group):
             names = ", ".join(wiring.conductors[j].name for j in sorted(group))
+            sourced = " and a voltage source between electrodes sets a difference" \
+                if any(s.a in group for s in wiring.between) else ""
             raise SceneError("circuit", f"the conductors {names} all float: their common "
-                             "potential has no equation (a layer feels only differences)",
+                             "potential has no equation (a layer feels only differences"
+                             f"{sourced})",
                              f"a [[circuit]] kind = \"ground\" between [\"{wiring.conductors[start].name}\"]")
 
 

@@ -517,10 +517,11 @@ class Model:
     def add_circuit(self, kind: str, between: Sequence[str], value: float | None = None, *,
                     amplitude: float | None = None, frequency: float | None = None,
                     phase: float | None = None, initial_voltage: float | None = None) -> None:
-        """A circuit element ``between`` an electrode and ``"ground"`` (or, a resistor or
-        capacitor, two electrodes): ``"ground"``; a ``"voltage"`` source of ``value`` volts
-        (static runs grow it over the load steps) or a sine of ``amplitude``, ``frequency``
-        (Hz), ``phase`` (rad); a ``"resistor"`` of ``value`` Ω (a short in statics); a
+        """A circuit element ``between`` an electrode and ``"ground"`` (or, all but a ground,
+        two electrodes): ``"ground"``; a ``"voltage"`` source of ``value`` volts (static
+        runs grow it over the load steps) or a sine of ``amplitude``, ``frequency`` (Hz),
+        ``phase`` (rad), between electrodes a and b ``P_a = P_b + V``; a ``"resistor"`` of
+        ``value`` Ω (a short in statics); a
         ``"capacitor"`` of ``value`` F. ``initial_voltage``: a resistor's or capacitor's
         conductor potential at t = 0 (default 0, uncharged)."""
         item: dict[str, Any] = {"kind": kind, "between": list(between)}

@@ -240,9 +240,11 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
                 "charge)"),
     "circuit[].kind": ("string", "", "the circuit element"),
     "circuit[].between": ("array of strings", "", "one electrode, or an electrode and "
-                          "\"ground\"; a resistor or capacitor also two electrodes"),
+                          "\"ground\"; a voltage source, resistor or capacitor also two "
+                          "electrodes [a, b] (a source: P_a = P_b + V)"),
     "circuit[].value": ("number", "V, Ω or F", "a voltage source's potential against ground "
-                        "(static runs grow it over the load steps), a resistor's resistance "
+                        "or against its second electrode (static runs grow it over the "
+                        "load steps), a resistor's resistance "
                         "(Ω, > 0), a capacitor's capacitance (F, > 0)"),
     "circuit[].amplitude": ("number", "V", "a sine voltage source V(t) = amplitude sin(2π "
                             "frequency t + phase) (dynamic runs; instead of value)"),
@@ -369,7 +371,8 @@ CHOICE_DOCS: dict[str, dict[str, str]] = {
                          "phi": "potential difference top − bottom, V (of the only "
                                 "piezoelectric layer; a stack's layers: phi:<layer>)"},
     "circuit.kind": {"ground": "the conductor at 0 V",
-                     "voltage": "the conductor at value V (or a sine) against ground",
+                     "voltage": "the conductor at value V (or a sine) against ground, or "
+                                "against the second electrode of between",
                      "resistor": "value Ω between its ends: a short in statics, current "
                                  "(V/R) in dynamic and harmonic runs",
                      "capacitor": "value F between its ends (charge C V; uncharged at the "
@@ -542,10 +545,11 @@ class Electrode:
 
 @dataclass(frozen=True)
 class Circuit:
-    """A circuit element ``between`` an electrode and ground (or two electrodes, passive
-    elements): ``ground`` (P = 0), a ``voltage`` source (P = value, V, or a sine of
-    ``amplitude``, ``frequency``, ``phase``), a ``resistor`` (value Ω) or a ``capacitor``
-    (value F). ``initial_voltage``: a passive element's conductor potential at t = 0."""
+    """A circuit element ``between`` an electrode and ground (or two electrodes, all but
+    ``ground``): ``ground`` (P = 0), a ``voltage`` source (P = value, V, or a sine of
+    ``amplitude``, ``frequency``, ``phase``; between electrodes a and b, P_a = P_b + V), a
+    ``resistor`` (value Ω) or a ``capacitor`` (value F). ``initial_voltage``: a passive
+    element's conductor potential at t = 0."""
 
     kind: str
     between: tuple[str, ...]
@@ -1248,7 +1252,9 @@ def _circuits(value: Any, electrodes: tuple[Electrode, ...], analysis: str
         kind = _choice(_require(table, "kind", key, ", ".join(CIRCUIT_KINDS)), f"{key}.kind",
                        CIRCUIT_KINDS, "circuit element")
         allowed = ("[electrode, \"ground\"] or [electrode, electrode]"
-                   if kind in PASSIVE_CIRCUITS else "[electrode] or [electrode, \"ground\"]")
+                   if kind in PASSIVE_CIRCUITS else
+                   "[electrode], [electrode, \"ground\"] or [electrode, electrode]"
+                   if kind == "voltage" else "[electrode] or [electrode, \"ground\"]")
         raw = _require(table, "between", key, allowed)
         if not isinstance(raw, (list, tuple)) or not 1 <= len(raw) <= 2 or \
                 not all(isinstance(n, str) for n in raw) or len(set(raw)) != len(raw):

@@ -360,14 +360,16 @@ class EnergyAudit:
         self.d_min = 0.0
         self.reaction: np.ndarray | None = None  # ∂Π/∂φ at the electrodes, last state
         # the potentials whose force ∂Π/∂φ does work: the electrodes a load or a source
-        # holds, and the conductors a circuit branch touches (their charge moves)
+        # holds, and the free conductors a circuit branch reaches (their charge moves)
         booked = [d for _, d, _ in problem.voltage_dofs]
         booked.append(np.fromiter(problem.constraints.global_sources, dtype=int))
-        if problem.network is not None:
-            touched = problem.network.conductor_dofs
-            booked.append(touched[problem.full_to_free[touched] >= 0])
+        booked.append(problem.circuit_dofs)
         self.voltage_dofs = np.unique(np.concatenate(booked)) if booked else \
             np.zeros(0, dtype=int)
+        # and the sources between electrodes: ∂Π/∂V_j (the charge the source moves,
+        # ``Constraints.offset_forces``) times the change of V_j
+        self.offset_keys = problem.constraints.offset_keys
+        self.offset_reaction: np.ndarray | None = None
         #: the energy the resistors and the damping have taken out (J), booked per step
         self.dissipated = 0.0
         self.varying = [i for i, load in enumerate(problem.scene.loads)
@@ -379,7 +381,9 @@ class EnergyAudit:
         return {"e0": self.e0, "work": self.work, "work_abs": self.work_abs,
                 "scale": self.scale, "d_min": self.d_min, "dissipated": self.dissipated,
                 "v_prev": None if self._v_prev is None else self._v_prev.tolist(),
-                "reaction": None if self.reaction is None else self.reaction.tolist()}
+                "reaction": None if self.reaction is None else self.reaction.tolist(),
+                "offset_reaction": None if self.offset_reaction is None
+                else self.offset_reaction.tolist()}
 
     def restore(self, data: dict) -> None:
         self.e0 = data.get("e0")
@@ -390,6 +394,8 @@ class EnergyAudit:
         self._v_prev = None if v_prev is None else np.asarray(v_prev, dtype=float)
         r = data.get("reaction")
         self.reaction = None if r is None else np.asarray(r, dtype=float)
+        r = data.get("offset_reaction")
+        self.offset_reaction = None if r is None else np.asarray(r, dtype=float)
 
     def parts_at(self, x: np.ndarray, v: np.ndarray, t: float) -> dict[str, float]:
         """``parts`` of the state at ``t``, reused when the audit has just evaluated them
@@ -427,6 +433,9 @@ class EnergyAudit:
         self._v_prev = v.copy()
         if self.voltage_dofs.size:
             self.reaction = self._reaction(x, lam, t)
+        if self.offset_keys:
+            self.p.residual_and_jacobian(x, lam, self.p.load_scales(1.0, t), want_k=False)
+            self.offset_reaction = self.p.constraints.offset_forces(self.p._last_full_force)
 
     def _rate(self, v: np.ndarray) -> float:
         """The damping's dissipation rate vᵀ C v (W)."""
@@ -452,6 +461,16 @@ class EnergyAudit:
             dphi = x[self.voltage_dofs] - x_prev[self.voltage_dofs]
             dw += 0.5 * float((self.reaction + reaction) @ dphi)
             self.reaction = reaction
+        if self.offset_keys:
+            if forces is None:
+                p.residual_and_jacobian(x, lam, p.load_scales(1.0, t), want_k=False)
+                forces = p._last_full_force
+            reaction = p.constraints.offset_forces(forces)
+            assert self.offset_reaction is not None
+            s0, s1 = p.load_scales(1.0, t_prev), p.load_scales(1.0, t)
+            dv = np.array([s1[k] - s0[k] for k in self.offset_keys])
+            dw += 0.5 * float((self.offset_reaction + reaction) @ dv)
+            self.offset_reaction = reaction
         if self.damping is not None:
             v_prev = self._v_prev if self._v_prev is not None else v
             loss = self._rate(0.5 * (v + v_prev)) * (t - t_prev)

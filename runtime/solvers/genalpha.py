@@ -182,7 +182,9 @@ class CircuitStep:
     ``−A_Rᵀ s + Q(0)`` and the Newton matrix ``−k A_Rᵀ A_R/R``, no new unknowns.
 
     The state is one flat array: s, ṡ, a (per resistor) and the initial charges Q(0) of the
-    conductors the branches touch (their potentials at t = 0 are given, not solved)."""
+    free unknowns the branches reach (``Problem.circuit_dofs``: the conductors they touch
+    or, for one a source holds against another, the one it follows; their potentials at
+    t = 0 are given, not solved)."""
 
     def __init__(self, problem: Problem, alpha_m: float, alpha_f: float, gamma: float) -> None:
         net = problem.network
@@ -190,7 +192,7 @@ class CircuitStep:
         self.p, self.net = problem, net
         self.alpha_m, self.alpha_f, self.gamma = alpha_m, alpha_f, gamma
         self.n_r = net.resistors.size
-        self.dofs = net.conductor_dofs  # full coordinates
+        self.dofs = problem.circuit_dofs  # full coordinates
         self.laplacian = problem.to_unknowns(net.resistor_laplacian) if self.n_r else None
 
     def unpack(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -198,7 +200,8 @@ class CircuitStep:
         return c[:n], c[n:2 * n], c[2 * n:3 * n], c[3 * n:]
 
     def start(self, x: np.ndarray, full_force: np.ndarray) -> np.ndarray:
-        """s = 0, ṡ = a = v/R, and Q(0) = −∂Π/∂P at the given initial potentials."""
+        """s = 0, ṡ = a = v/R, and Q(0) = −∂Π/∂P at the given initial potentials (the row
+        of Tᵀ R: a conductor with those that sources hold against it)."""
         sdot = self.net.resistor_currents(x)
         charge = -self.p.constraints.reduced_force(full_force, self.dofs)
         return np.concatenate([np.zeros(self.n_r), sdot, sdot, charge])
@@ -212,7 +215,8 @@ class CircuitStep:
         return base, h * g * (1.0 - af) / (1.0 - am), a_pred
 
     def force(self, x: np.ndarray, c: np.ndarray, base: np.ndarray, k: float) -> np.ndarray:
-        """The circuit's terms of the conductors' rows over the full coordinates."""
+        """The circuit's terms of the conductors' rows over the full coordinates (onto the
+        Newton unknowns by ``Problem.reduce``)."""
         out = np.zeros(self.p.n_full)
         out[self.dofs] = self.unpack(c)[3]
         if self.n_r:
@@ -266,7 +270,7 @@ class _Step:
         circuit = self.integ.circuit
         if circuit is not None and self.circuit is not None:  # resistors, initial charges
             c, base, k = self.circuit
-            r = r + self.integ.unknowns(circuit.force(self.x, c, base, k))
+            r = r + self.p.reduce(circuit.force(self.x, c, base, k))
         if jac is not None and self.extra_jac is not None:
             jac = (jac + self.extra_jac).tocsr()
             jac.sort_indices()
@@ -516,6 +520,14 @@ def _energies(problem: Problem, parts: dict[str, float],
     return out
 
 
+def _set_potential(problem: Problem, x: np.ndarray, name: str, value: float) -> None:
+    """Give global ``name`` the potential ``value`` at t = 0 in ``x``: itself, or the
+    conductor it follows when a source holds it against another (P = P_root + V(0))."""
+    root, offsets = problem.held_against.get(name, (name, ()))
+    scales = problem.load_scales(1.0, 0.0)
+    x[problem.dofs.global_dof(root)] = value - sum(c * scales[k] for k, c in offsets)
+
+
 def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
                   on_step: Callable[[DynamicStep], None] | None = None, progress: bool = True,
                   x0: np.ndarray | None = None, v0: np.ndarray | None = None,
@@ -565,8 +577,8 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     if x0 is None and problem.network is not None:  # a charged element's conductor
         for branch in problem.network.branches:
             if branch.initial_voltage is not None:
-                x_init[problem.dofs.global_dof(problem.wiring.conductors[branch.a].unknown)] = \
-                    branch.initial_voltage
+                _set_potential(problem, x_init, problem.wiring.conductors[branch.a].unknown,
+                               branch.initial_voltage)
     if resume is not None:
         x_init = resume.x_init.copy()
     v_init = np.zeros(problem.n_full) if v0 is None else np.asarray(v0, dtype=float).copy()
