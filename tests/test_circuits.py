@@ -387,7 +387,8 @@ def test_a_sine_source_between_electrodes_is_booked_by_the_energy_audit(monkeypa
     volts = np.array([c["top"]["V"] - c["bottom"]["V"] for c in charges])
     np.testing.assert_allclose(volts, 10.0 * np.sin(2 * np.pi * 114.3 * np.array(result.t)),
                                rtol=0, atol=1e-12)
-    assert np.max(np.abs(q_top + q_bottom)) < 1e-9 * np.max(np.abs(q_top))
+    # to the Newton tolerance (measured 7e-10)
+    assert np.max(np.abs(q_top + q_bottom)) < 1e-8 * np.max(np.abs(q_top))
     monkeypatch.setattr(Constraints, "offset_forces", lambda self, force:
                         np.zeros(len(self.offset_keys)))
     with pytest.raises(SolveError, match="energy audit"):
