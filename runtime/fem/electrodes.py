@@ -208,7 +208,7 @@ def _held(scene: Scene, wiring: Wiring) -> Wiring:
 def _path(edges: list[tuple[int, int, int]], start: int, end: int) -> list[int] | None:
     """The elements along the path from node ``start`` to ``end`` over ``edges`` (a
     forest), or None when they are not connected."""
-    came: dict[int, tuple[int, int] | None] = {start: None}
+    came: dict[int, tuple[int, int]] = {start: (start, -1)}  # node -> (previous, element)
     todo = [start]
     while todo:
         node = todo.pop()
@@ -220,8 +220,8 @@ def _path(edges: list[tuple[int, int, int]], start: int, end: int) -> list[int] 
     if end not in came:
         return None
     path, node = [], end
-    while came[node] is not None:
-        node, j = came[node]  # type: ignore[misc]
+    while node != start:
+        node, j = came[node]
         path.append(j)
     return sorted(path)
 
@@ -254,10 +254,10 @@ def wire(scene: Scene, mesh: PlateMesh, dofs: DofMap, section: Section,
                 links[pair[1]].add(pair[0])
     _check_conflicts(scene, mesh, section, tied_nodes)
     grounded = {br.a for br in wiring.branches if br.b is None}
-    for a, b in [(br.a, br.b) for br in wiring.branches if br.b is not None] + \
+    for u, v in [(br.a, br.b) for br in wiring.branches if br.b is not None] + \
             [(s.a, s.b) for s in wiring.between]:
-        links[a].add(b)
-        links[b].add(a)
+        links[u].add(v)
+        links[v].add(u)
     _check_determined(scene, wiring, links, ties, grounded)
     prescribed: dict[str, float] = {}
     sources: dict[str, str] = {}
@@ -318,7 +318,8 @@ def _against(wiring: Wiring, shorts: dict[int, int],
         elif shorted:
             if len(shorted) > 1:
                 names = ", ".join(conductors[k].name for k in shorted)
-                raise SceneError(f"circuit.{max(shorts[k] for k in shorted)}.between", "in a static run a "
+                last = max(shorts[k] for k in shorted)
+                raise SceneError(f"circuit.{last}.between", "in a static run a "
                                  f"resistor is a short; resistors to ground from {names}, "
                                  "which voltage sources join, would share the sources' "
                                  "current (a divider), which is not modelled",

@@ -327,7 +327,9 @@ class EnergyAudit:
     the gradient of (every active kernel's energy: membrane, bending, piezoelectric and
     dielectric enthalpy, edge moments; and every dead load's ``s(t) f·(x − x0)``, gravity
     included). Along the exact motion ``dE/dt = ∂Π/∂φ·φ̇`` at the prescribed (electrode)
-    potentials ``+ ∂Π/∂t`` (loads that vary in time): that is the external work ``W``,
+    potentials and the free ones a circuit branch reaches, ``+ ∂Π/∂V·V̇`` for each source
+    between two electrodes (its offset, ``Constraints.offset_forces``) ``+ ∂Π/∂t`` (loads
+    that vary in time): that is the external work ``W``,
     booked by the trapezoidal rule. ``D = E − E0 − W`` is then the energy the integrator
     made or lost:
 
