@@ -291,7 +291,9 @@ class Constraints:
         for i, g in enumerate(own):
             for key, coefficient in held[g][1]:
                 offsets[key] = offsets.get(key, 0.0) + coefficient * on_held[:, i]
-        return np.concatenate(rows), (w_given @ move).tocsr(), charges, offsets
+        moved = (w_given @ move).tocsr()
+        moved.eliminate_zeros()  # a layer between a and b: its weights on b cancel
+        return np.concatenate(rows), moved, charges, offsets
 
     def _electrodes(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """A voltage load prescribes φ = V and φ_x = φ_y = 0 on its elements' nodes."""
