@@ -259,7 +259,8 @@ def _explain_linearised(problem) -> list[str]:
     settings = scene.modal if scene.analysis == "modal" else scene.harmonic
     about = settings.about
     loads = range(len(scene.loads))
-    excite = tuple(loads) if scene.harmonic is None or scene.harmonic.excite is None \
+    sources = tuple(f"circuit.{j}" for j, c in enumerate(scene.circuits) if c.kind == "voltage")
+    excite = (*loads, *sources) if scene.harmonic is None or scene.harmonic.excite is None \
         else scene.harmonic.excite
     static = [i for i in loads if scene.analysis == "modal" or i not in excite]
     if about == "static":
@@ -301,8 +302,9 @@ def _explain_linearised(problem) -> list[str]:
                          "each projected onto the solutions found so far and kept when its "
                          f"backward error is ≤ {PROJECTED_TOL:g}, else factorized (method = "
                          "\"reduced\")"))
-        lines.append("  excitation: " + ", ".join(f"load.{i} ({scene.loads[i].kind})"
-                                                  for i in excite) +
+        lines.append("  excitation: " + ", ".join(
+            f"load.{i} ({scene.loads[i].kind})" if isinstance(i, int) else
+            f"{i} (voltage source)" for i in excite) +
                      ", each value an amplitude (phase 0); the response is linear in them")
         lines.append("  damping: " + (f"Rayleigh C = {d.alpha:g} M + {d.beta:g} K0 (K0: the "
                                       "mechanical stiffness at the reference, potentials "

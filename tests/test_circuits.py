@@ -419,8 +419,8 @@ def test_a_source_between_electrodes_is_a_short_for_small_signals():
     """Modes and frequency response: a source between the outer electrodes holds their
     difference, so for small signals they are one conductor. Independent route: the
     parallel-poled harvester with one electrode on both outer faces (faces = [0, 3]), a
-    load capacitor (modes as wired and open) or resistor (harmonic, base excitation) from
-    top to ground: the same frequencies, voltages, tip and power (1e-9)."""
+    load capacitor (modes as wired and open) or resistor (harmonic, excited by the base
+    alone) from top to ground: the same frequencies, voltages, tip and power (1e-9)."""
     def scene(analysis: str, joined: bool, element: dict) -> Problem:
         data = _as_dict(load_scene_file("harvester-bimorph", [
             "plate.mesh=[2, 1]", f"analysis=\"{analysis}\"", "modal.modes=2"]))
@@ -441,7 +441,8 @@ def test_a_source_between_electrodes_is_a_short_for_small_signals():
             modes=2, circuit=condition)).frequencies[condition] for j in (False, True))
         np.testing.assert_allclose(wired, joined, rtol=1e-9)
     resistor = {"kind": "resistor", "value": 3e4}
-    freqs = HarmonicSettings(frequencies=(100.0, 114.3, 120.0))
+    # the base excitation alone (load 0): the source, held at its 3 V, does not move
+    freqs = HarmonicSettings(frequencies=(100.0, 114.3, 120.0), excite=(0,))
     wired, joined = (solve_harmonic(scene("harmonic", j, resistor), freqs)
                      for j in (False, True))
     assert np.min(np.abs(joined.terminals["top"])) > 0.1
@@ -450,3 +451,50 @@ def test_a_source_between_electrodes_is_a_short_for_small_signals():
                  (wired.probes["tip"]["uz"], joined.probes["tip"]["uz"]),
                  (wired.power["top"], joined.power["top"])):
         np.testing.assert_allclose(a, b, rtol=1e-9)
+
+
+def actuator(analysis: str, circuits: list[dict], **extra) -> Problem:
+    """The harvester's series bimorph as an actuator: no base motion, driven through its
+    electrodes by ``circuits``; 4×1 mesh."""
+    data = _as_dict(load_scene_file("harvester-bimorph", ["plate.mesh=[4, 1]"]))
+    data.pop("load")
+    data.update({"analysis": analysis, "circuit": circuits, **extra})
+    if analysis == "static":
+        for key in ("harmonic", "modal", "dynamic", "damping"):
+            data.pop(key, None)
+    return Problem(load_scene_dict(data))
+
+
+def test_a_voltage_source_drives_a_harmonic_response():
+    """A source excites a harmonic analysis like a load: its value is the amplitude (phase
+    0), a sine's amplitude · e^{i(phase − π/2)}. Independent routes: far below the first
+    mode (0.01 Hz) the tip amplitude of 1 V to ground on the top electrode is the static
+    solver's tip under the same source (Newton on the equilibrium, bottom grounded, shim
+    floating), in phase but for the damping's loss angle ωβ; a sine of 2 V at phase 0.3 is 2 e^{i(0.3 − π/2)} times the
+    constant source's response at every frequency; the same 1 V between top and bottom
+    (bottom grounded) is the source to ground; and excite naming a ground is refused."""
+    ground = {"kind": "ground", "between": ["bottom"]}
+    one_volt = {"kind": "voltage", "between": ["top"], "value": 1.0}
+    problem = actuator("static", [ground, one_volt])
+    tip_static = problem.probe_values(solve_static(problem).steps[-1].x)["tip"]["uz"]
+    assert abs(tip_static) > 1e-7  # d31-driven bending: micrometres per volt
+    freqs = (0.01, 60.0, 114.0, 200.0)
+    settings = HarmonicSettings(frequencies=freqs)
+    constant = solve_harmonic(actuator("harmonic", [ground, one_volt]), settings)
+    uz = constant.probes["tip"]["uz"]
+    assert uz[0].real == pytest.approx(tip_static, rel=1e-6)
+    # in phase but for the Rayleigh loss angle: X = F/(K (1 + iωβ)) at low frequency
+    beta = load_scene_file("harvester-bimorph").damping.beta
+    assert uz[0].imag == pytest.approx(-2 * np.pi * 0.01 * beta * uz[0].real, rel=1e-3)
+    np.testing.assert_allclose(constant.terminals["top"], 1.0, rtol=1e-12)
+    sine = {"kind": "voltage", "between": ["top"], "amplitude": 2.0, "frequency": 100.0,
+            "phase": 0.3}
+    driven = solve_harmonic(actuator("harmonic", [ground, sine]), settings)
+    np.testing.assert_allclose(driven.probes["tip"]["uz"],
+                               2.0 * np.exp(1j * (0.3 - np.pi / 2)) * uz, rtol=1e-9)
+    between = {"kind": "voltage", "between": ["top", "bottom"], "value": 1.0}
+    across = solve_harmonic(actuator("harmonic", [ground, between]), settings)
+    np.testing.assert_allclose(across.probes["tip"]["uz"], uz, rtol=1e-9)
+    with pytest.raises(SceneError, match="harmonic.excite"):
+        actuator("harmonic", [ground, one_volt],
+                 harmonic={"frequencies": [10.0], "excite": ["circuit.0"]})  # a ground

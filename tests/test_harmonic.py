@@ -270,3 +270,19 @@ def test_lightly_damped_resonance_is_solved():
         peak = abs(solve_harmonic(Problem(load_scene_dict(scene))).probes["tip"]["uz"][0])
         static = 1e-6 * L**3 / (3 * E * inertia)
         assert peak * 2 * zeta / static == pytest.approx(3 * 4 / 1.8751**4, rel=2e-3)
+
+
+def test_excite_names_loads_and_voltage_sources():
+    """[harmonic] excite takes load indices and "circuit.j" of voltage sources; anything
+    else is one error naming the key."""
+    base = strip("harmonic", harmonic={"frequencies": [5.0]})
+    base["material"] = "pvdf"
+    base["electrode"] = [{"name": "top", "faces": [1]}, {"name": "bottom", "faces": [0]}]
+    base["circuit"] = [{"kind": "ground", "between": ["bottom"]},
+                       {"kind": "voltage", "between": ["top"], "value": 1.0}]
+    ok = load_scene_dict({**base, "harmonic": {"frequencies": [5.0],
+                                               "excite": [0, "circuit.1"]}})
+    assert ok.harmonic.excite == (0, "circuit.1")
+    for bad in (["circuit.0"], ["circuit.7"], [0, 0], ["circuit.1", "circuit.1"], [3]):
+        with pytest.raises(SceneError, match="harmonic.excite"):
+            load_scene_dict({**base, "harmonic": {"frequencies": [5.0], "excite": bad}})

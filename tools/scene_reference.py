@@ -51,7 +51,7 @@ OTHER_DEFAULTS = {
     "electrode[].region": '"all"',
     "plate.thickness": "the sum of the layers (with [[layer]])",
     "modal.shift": "the lowest modes",
-    "harmonic.excite": "all loads",
+    "harmonic.excite": "all loads and voltage sources",
 }
 
 #: each section: its title, the dotted prefix of its keys in KEY_DOCS, the keys the parser
@@ -226,7 +226,7 @@ def allowed(key: str) -> str:
         "harmonic.method": code(sc.HARMONIC_METHODS),
         "modal.about": code(sc.ABOUT_STATES), "modal.shift": ">= 0",
         "harmonic.frequencies": "> 0", "harmonic.about": code(sc.ABOUT_STATES),
-        "harmonic.excite": "indices of [[load]]",
+        "harmonic.excite": "indices of [[load]], \"circuit.j\" of a voltage source",
         "damping.alpha": ">= 0", "damping.beta": ">= 0",
     }
     return choices.get(key, "")

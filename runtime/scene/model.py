@@ -736,15 +736,16 @@ class Model:
         return solve_modal(Problem(scene, backend), scene.modal)
 
     def solve_harmonic(self, frequencies: Sequence[float] | Mapping[str, Any] | None = None,
-                       about: str | None = None, excite: Sequence[int] | None = None,
+                       about: str | None = None, excite: Sequence[int | str] | None = None,
                        alpha: float | None = None, beta: float | None = None,
                        backend: str | None = None, method: str | None = None
                        ) -> HarmonicResult:
         """Steady response to the loads as sinusoidal amplitudes (``[harmonic]``,
         ``[damping]``; arguments override them): ``frequencies`` in Hz, a list or
         ``{"start": .., "stop": .., "count": ..}``; ``excite``: the driving loads' indices
-        (default all); ``alpha``, ``beta``: Rayleigh damping; ``method``: "reduced"
-        (default) or "direct" (``[harmonic] method``). The result holds
+        and voltage sources ("circuit.j") (default all); ``alpha``, ``beta``: Rayleigh
+        damping; ``method``: "reduced" (default) or "direct" (``[harmonic] method``). The
+        result holds
         ``frequencies``, ``probes[name][quantity]`` (complex amplitudes) and ``response``
         (the complex state increments, one row per frequency)."""
         from ..fem.assembly import Problem

@@ -319,9 +319,10 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
     "harmonic.frequencies": ("array of numbers or table", "Hz", "the frequencies: a list, "
                              "or { start, stop, count } evenly spaced, both ends included"),
     "harmonic.about": ("string", "", "as modal.about"),
-    "harmonic.excite": ("array of integers", "", "the loads (indices into [[load]]) that "
-                        "drive the response with their value as amplitude; default all. "
-                        "With about = \"static\" the other loads make the static state"),
+    "harmonic.excite": ("array of integers and strings", "", "the loads (indices into "
+                        "[[load]]) and voltage sources (\"circuit.j\") that drive the "
+                        "response with their value as amplitude; default all. With about = "
+                        "\"static\" the others make the static state"),
     "harmonic.method": ("string", "", "how the frequencies are solved (default "
                         "\"reduced\")"),
     "damping.alpha": ("number", "1/s", "mass-proportional Rayleigh coefficient α (C = α M + "
@@ -641,7 +642,8 @@ class HarmonicSettings:
 
     frequencies: tuple[float, ...]
     about: str = "reference"
-    excite: tuple[int, ...] | None = None
+    #: load indices and "circuit.j" of voltage sources (None: all of both)
+    excite: tuple[int | str, ...] | None = None
     method: str = "reduced"
 
 
@@ -1442,31 +1444,48 @@ def _frequencies(value: Any) -> tuple[float, ...]:
     return tuple(_positive(f, key, "Hz") for f in value)
 
 
-def _harmonic(value: Any, n_loads: int) -> HarmonicSettings:
+def _harmonic(value: Any, n_loads: int, sources: tuple[int, ...] = ()) -> HarmonicSettings:
+    """``sources``: the indices of the ``voltage`` [[circuit]] elements, which may excite
+    (named ``"circuit.j"`` in ``excite``) like loads."""
     table = _table(value, "harmonic", "a [harmonic] table")
     _check_keys(table, HARMONIC_KEYS, "harmonic")
     frequencies = _frequencies(_require(table, "frequencies", "harmonic",
                                         "a list of numbers > 0 Hz, or { start, stop, count }"))
     about = _about(table, "harmonic.about")
-    excite: tuple[int, ...] | None = None
-    allowed = f"a non-empty list of load indices 0..{n_loads - 1}" if n_loads else \
-        "no loads in the scene: add a [[load]] to excite"
+    names = tuple(f"circuit.{j}" for j in sources)
+    excite: tuple[int | str, ...] | None = None
+    parts = ([f"load indices 0..{n_loads - 1}"] if n_loads else []) + \
+        ([", ".join(f'"{n}"' for n in names) + " (voltage sources)"] if names else [])
+    allowed = "a non-empty list of " + " and ".join(parts) if parts else \
+        "nothing in the scene to excite: add a [[load]] or a voltage [[circuit]]"
     if "excite" in table:
         raw = table["excite"]
         if not isinstance(raw, (list, tuple)) or not raw:
             raise SceneError("harmonic.excite", f"expected a non-empty list, got "
                              f"{_describe(raw)}", allowed)
-        excite = tuple(_int(i, "harmonic.excite", 0, max(n_loads - 1, 0)) for i in raw)
-        if n_loads == 0 or len(set(excite)) != len(excite):
-            raise SceneError("harmonic.excite", f"excite = {_show(raw)} names a load twice "
-                             "or a load that does not exist", allowed)
-    if n_loads == 0:
-        raise SceneError("load", "a harmonic analysis needs a [[load]]: its value is the "
-                         "amplitude of the excitation", "a force, charge or voltage load")
-    if about == "static" and (excite is None or len(excite) == n_loads):
+        items: list[int | str] = []
+        for item in raw:
+            if isinstance(item, str):
+                if item not in names:
+                    raise SceneError("harmonic.excite", f"{item!r} is not a voltage source "
+                                     "of the scene", allowed)
+                items.append(item)
+            else:
+                items.append(_int(item, "harmonic.excite", 0, max(n_loads - 1, 0)))
+                if n_loads == 0:
+                    raise SceneError("harmonic.excite", "the scene has no [[load]]", allowed)
+        excite = tuple(items)
+        if len(set(excite)) != len(excite):
+            raise SceneError("harmonic.excite", f"excite = {_show(raw)} names a load or "
+                             "source twice", allowed)
+    if n_loads == 0 and not names:
+        raise SceneError("load", "a harmonic analysis needs a [[load]] or a voltage "
+                         "[[circuit]]: its value is the amplitude of the excitation",
+                         "a force, charge or voltage load, or a voltage source")
+    if about == "static" and (excite is None or len(excite) == n_loads + len(names)):
         raise SceneError("harmonic.excite", "about = 'static' needs the loads that make the "
-                         "static state: list in excite only the loads that drive the response",
-                         "a list of some of the load indices")
+                         "static state: list in excite only the loads and sources that drive "
+                         "the response", "a list of some of the load indices and sources")
     method = _choice(table.get("method", "reduced"), "harmonic.method", HARMONIC_METHODS,
                      "method")
     return HarmonicSettings(frequencies=frequencies, about=about, excite=excite,
@@ -1567,7 +1586,9 @@ def load_scene_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
                              "density of every material", "density > 0 kg/m^3")
     output = _output(data.get("output", {}))
     modal = _modal(data["modal"]) if "modal" in data else None
-    harmonic = _harmonic(data["harmonic"], len(loads)) if "harmonic" in data else None
+    sources = tuple(j for j, c in enumerate(circuits) if c.kind == "voltage")
+    harmonic = _harmonic(data["harmonic"], len(loads), sources) if "harmonic" in data \
+        else None
     damping = _damping(data["damping"]) if "damping" in data else None
     if analysis in LINEARISED:
         if not body.has_density:

@@ -58,7 +58,7 @@ class HarmonicResult:
     problem: Problem
     linearisation: Linearisation
     frequencies: np.ndarray
-    excite: tuple[int, ...]
+    excite: tuple[int | str, ...]
     response: np.ndarray
     probes: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     #: each conductor's complex potential amplitude (V), by its first electrode's name
@@ -456,22 +456,24 @@ def harmonic_matrices(problem: Problem, lin: Linearisation,
                             conductance)
 
 
-def excitation(problem: Problem, lin: Linearisation, excite: tuple[int, ...]
+def excitation(problem: Problem, lin: Linearisation, excite: tuple[int | str, ...]
                ) -> tuple[np.ndarray, np.ndarray]:
     """(F over the Newton unknowns, X_p over the full coordinates): the right-hand side of
-    the exciting loads, and the potentials their electrodes prescribe, as complex
-    amplitudes of ``Re(F e^{iωt})``: a load's ``value`` with phase 0, a sine
-    ``amplitude · sin(ωt + phase)`` as ``amplitude · e^{i(phase − π/2)}``. Each load's part
-    is the residual's change when it alone is switched on at x*."""
+    the exciting loads (indices) and voltage sources ("circuit.j"), and the potentials they
+    prescribe, as complex amplitudes of ``Re(F e^{iωt})``: a load's or source's ``value``
+    with phase 0, a sine ``amplitude · sin(ωt + phase)`` as ``amplitude ·
+    e^{i(phase − π/2)}``. Each one's part is the residual's change when it alone is switched
+    on at x* (a source: its conductor, or the difference it holds, moves by its voltage)."""
     r0, _ = problem.residual_and_jacobian(lin.x, lin.lam, lin.scales, want_k=False)
     rhs = np.zeros(r0.size, dtype=complex)
     prescribed = np.zeros(problem.n_full, dtype=complex)
     for i in excite:
-        load = problem.scene.loads[i]
+        item = problem.scene.loads[i] if isinstance(i, int) else \
+            problem.scene.circuits[int(i.partition(".")[2])]
         on = dict(lin.scales)
-        if load.amplitude is not None:
-            on[i] = load.amplitude
-            phasor = np.exp(1j * ((load.phase or 0.0) - 0.5 * np.pi))
+        if item.amplitude is not None:
+            on[i] = item.amplitude
+            phasor = np.exp(1j * ((item.phase or 0.0) - 0.5 * np.pi))
         else:
             on[i] = problem.load_scales(1.0)[i]
             phasor = 1.0
@@ -515,9 +517,12 @@ def solve_harmonic(problem: Problem, settings: HarmonicSettings | None = None,
         raise SolveError("harmonic set-up", "the scene has no [harmonic] section")
     damping = damping if damping is not None else problem.scene.damping
     loads = tuple(range(len(problem.scene.loads)))
-    excite = settings.excite if settings.excite is not None else loads
+    sources = tuple(f"circuit.{j}" for j, c in enumerate(problem.scene.circuits)
+                    if c.kind == "voltage")
+    excite = settings.excite if settings.excite is not None else loads + sources
     static = tuple(i for i in loads if i not in excite)
-    lin = linearise(problem, settings.about, static)
+    lin = linearise(problem, settings.about, static,
+                    quiet_sources=[s for s in sources if s in excite])
     start = time.perf_counter()
     matrices = harmonic_matrices(problem, lin, damping)
     rhs, prescribed = excitation(problem, lin, excite)

@@ -68,10 +68,11 @@ def free_mass(problem: Problem) -> sps.csr_matrix:
     return m
 
 
-def linearise(problem: Problem, about: str, static_loads: Collection[int] | None = None
-              ) -> Linearisation:
+def linearise(problem: Problem, about: str, static_loads: Collection[int] | None = None,
+              quiet_sources: Collection[str] = ()) -> Linearisation:
     """K and M about the reference or (``about = "static"``) about the static solution of
-    the loads ``static_loads`` (default: all of the scene's loads)."""
+    the loads ``static_loads`` (default: all of the scene's loads) and of the voltage
+    sources except ``quiet_sources`` ("circuit.j", held at 0 V there: they excite)."""
     start = time.perf_counter()
     loads = range(len(problem.scene.loads))
     applied = set(loads if static_loads is None else static_loads)
@@ -84,9 +85,10 @@ def linearise(problem: Problem, about: str, static_loads: Collection[int] | None
                              "resistor is not modelled (the resistor's short at equilibrium "
                              "would need another set of held potentials)",
                              "about = \"reference\", or the resistor left out")
-        static = solve_static(problem, only=applied)
+        static = solve_static(problem, only=applied, quiet_sources=quiet_sources)
         x, lam = static.steps[-1].x, static.steps[-1].lam
         scales = problem.load_scales(1.0, only=applied)
+        scales.update({key: 0.0 for key in quiet_sources})
     else:
         scales = {i: 0.0 for i in loads}
         x = problem.prescribed(problem.reference_state(), scales)

@@ -103,10 +103,12 @@ def _missing_bending(problem: Problem) -> str:
 
 def solve_static(problem: Problem, settings: StaticSettings | None = None,
                  on_step: Callable[[StaticStep], None] | None = None,
-                 only: Collection[int] | None = None) -> StaticResult:
+                 only: Collection[int] | None = None,
+                 quiet_sources: Collection[str] = ()) -> StaticResult:
     """Load-stepped Newton; every converged step is passed to ``on_step`` as it finishes.
     ``only``: the indices of the loads applied (default all; the others stay at 0, e.g. the
-    excitation of a harmonic analysis about a static state)."""
+    excitation of a harmonic analysis about a static state); ``quiet_sources``: voltage
+    sources ("circuit.j") held at 0 V instead of their value (likewise)."""
     settings = settings or problem.scene.static
     applied = set(range(len(problem.scene.loads)) if only is None else only)
     steps = max([settings.steps] + [load.steps or 1 for i, load in
@@ -136,6 +138,7 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
     while factor < 1.0 - 1e-12:
         target = min(1.0, factor + increment)
         scales = problem.load_scales(target, only=applied)
+        scales.update({key: 0.0 for key in quiet_sources})
         try:
             system = Equilibrium(problem, x, lam, scales, settings.tolerance)
             outcome = newton(system, options, linear, stats, reuse, trace)
