@@ -141,10 +141,11 @@ def pardiso_available() -> bool:
 
 
 # ---------------------------------------------------------------- one BLAS thread
-def _openblas_threads() -> list[tuple[Any, Any]]:
-    """(set, get) the number of threads of each bundled OpenBLAS: scipy's and numpy's (two
-    libraries, each with its own threads)."""
-    found = []
+def _openblas_threads() -> dict[str, tuple[Any, Any]]:
+    """(set, get) the number of threads of each bundled OpenBLAS, by the package that
+    bundles it: scipy's (scipy.linalg, LAPACK) and numpy's (numpy.linalg, ``@``): two
+    libraries, each with its own threads."""
+    found = {}
     for module, names in ((scipy, ("scipy_openblas_set_num_threads",
                                    "scipy_openblas_get_num_threads")),
                           (np, ("scipy_openblas_set_num_threads64_",
@@ -153,34 +154,35 @@ def _openblas_threads() -> list[tuple[Any, Any]]:
         for path in glob.glob(str(root / "libscipy_openblas*.so*")):
             try:
                 lib = ctypes.CDLL(path)
-                found.append((getattr(lib, names[0]), getattr(lib, names[1])))
+                found[module.__name__] = (getattr(lib, names[0]), getattr(lib, names[1]))
                 break
             except (OSError, AttributeError):
                 continue
     return found
 
 
-_BLAS_THREADS: list[tuple[Any, Any]] | None = None  # None: not looked up yet
+_BLAS_THREADS: dict[str, tuple[Any, Any]] | None = None  # None: not looked up yet
 
 
 @contextlib.contextmanager
-def one_blas_thread() -> Iterator[None]:
-    """Dense work on one OpenBLAS thread: the banded factorization's blocks (≤ the
-    bandwidth) and the reduced sweep's tall-skinny products are too small to share, and two
-    spin-waiting threads on this 2-core machine under load measured 3-4× slower (16×16 band:
-    14 ms against 3.6 ms; once 290 ms at 8×8; a 12837×25 complex product 8 against 0.4 ms)."""
+def one_blas_thread(*packages: str) -> Iterator[None]:
+    """Dense work on one OpenBLAS thread, in the libraries of ``packages`` ("scipy" when
+    none is named; "numpy"): the banded factorization's blocks (≤ the bandwidth) and the
+    reduced sweep's tall-skinny products are too small to share, and two spin-waiting
+    threads on this 2-core machine under load measured 3-4× slower (16×16 band: 14 ms
+    against 3.6 ms; once 290 ms at 8×8; a 12837×25 complex product 8 against 0.4 ms)."""
     global _BLAS_THREADS
     if _BLAS_THREADS is None:
         _BLAS_THREADS = _openblas_threads()
-    before = [get() for _, get in _BLAS_THREADS]
-    for set_threads, _ in _BLAS_THREADS:
+    libraries = [_BLAS_THREADS[p] for p in packages or ("scipy",) if p in _BLAS_THREADS]
+    before = [get() for _, get in libraries]
+    for set_threads, _ in libraries:
         set_threads(1)
     try:
         yield
     finally:
-        for (set_threads, _), n in zip(_BLAS_THREADS, before, strict=True):
+        for (set_threads, _), n in zip(libraries, before, strict=True):
             set_threads(n)
-
 
 
 # ---------------------------------------------------------------- factorizations

@@ -348,7 +348,7 @@ class ReducedSweep:
 
     def solve(self, omega: float) -> np.ndarray:
         """X at ω (unscaled)."""
-        with one_blas_thread():
+        with one_blas_thread("numpy"):
             return self._solve(omega)
 
     def _solve(self, omega: float) -> np.ndarray:
