@@ -256,7 +256,7 @@ def test_taylor_terms_of_the_response_in_frequency():
 
 
 def test_lightly_damped_resonance_is_solved():
-    """At the first natural frequency with ζ1 = 1e-4 the response is 50× the 1 % case's:
+    """At the first natural frequency with ζ1 = 1e-4 the response is 100× the 1 % case's:
     peak · 2ζ / static = 0.9707 (the first Euler–Bernoulli mode's share of the static tip
     deflection, as above). The solve is accepted by its backward error, not by a residual
     relative to the force alone, which round-off of eps ‖A‖ ‖X‖ exceeds at such a peak."""

@@ -320,11 +320,11 @@ class ReducedSweep:
     the Galerkin projection onto the orthonormal basis V of earlier solutions, ``(Vᴴ A(ω) V)
     c = Vᴴ b``, ``y = V c``, accepted when its residual ``A(ω) V c − b`` (from the kept
     products K V, C V, M V, G V, so exact, not estimated) gives a backward error within
-    PROJECTED_TOL. Elsewhere the frequency is factorized (the direct
-    solution, exact) and the basis grows by that solution and its first ``MOMENTS − 1``
-    derivatives in ω (each one more solve with the same factorization): the response near
-    that frequency. A sweep through a band needs about one basis vector per mode in it, so
-    the factorizations stop once the band's modes are in the basis."""
+    PROJECTED_TOL. Elsewhere the frequency is factorized (the direct solution) and the
+    basis grows by that solution and its first ``MOMENTS − 1`` Taylor coefficients in ω
+    (each one more solve with the same factorization): the response near that frequency.
+    A sweep through a band needs about one basis vector per mode in it, so the
+    factorizations stop once the band's modes are in the basis."""
 
     #: the solution and its derivatives in ω added per factorization
     MOMENTS = 4
@@ -399,8 +399,8 @@ class ReducedSweep:
         if not after > 1e-12 * before:
             return
         v = v / after
-        if k == self.basis.shape[1]:  # room for more columns: double
-            grow = max(2 * k, 8)
+        if k == self.basis.shape[1]:  # room for more columns: double, up to the capacity
+            grow = min(max(2 * k, 8), self.capacity)
             self.basis = _widen(self.basis, grow)
             self.products = {name: _widen(a, grow) for name, a in self.products.items()}
         self.basis[:, k] = v
