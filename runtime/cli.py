@@ -259,8 +259,7 @@ def _explain_linearised(problem) -> list[str]:
     settings = scene.modal if scene.analysis == "modal" else scene.harmonic
     about = settings.about
     loads = range(len(scene.loads))
-    sources = tuple(f"circuit.{j}" for j, c in enumerate(scene.circuits) if c.kind == "voltage")
-    excite = (*loads, *sources) if scene.harmonic is None or scene.harmonic.excite is None \
+    excite = (*loads, *scene.voltage_sources) if scene.harmonic is None or scene.harmonic.excite is None \
         else scene.harmonic.excite
     static = [i for i in loads if scene.analysis == "modal" or i not in excite]
     if about == "static":

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from interrupts import ctrl_c_at
 
 import piezoancf as pz
 from piezoancf.errors import SolveError
@@ -138,21 +139,10 @@ def test_resume_refuses_another_scene(scene_file: Path, tmp_path: Path):
     assert res.returncode == 2 and "checkpoint.npz" in res.stderr
 
 
-def test_keyboard_interrupt_writes_where_it_stopped(scene_file: Path, tmp_path: Path,
-                                                    monkeypatch):
+def test_keyboard_interrupt_writes_where_it_stopped(scene_file: Path, tmp_path: Path):
     """Ctrl-C (KeyboardInterrupt) inside the solver: summary.json says where and why."""
     scene = load_scene_file(scene_file, ["dynamic.t_end=0.03"])
-    calls = {"n": 0}
-    original = Problem.residual_and_jacobian
-
-    def interrupt_later(self, *args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == 40:
-            raise KeyboardInterrupt
-        return original(self, *args, **kwargs)
-
-    monkeypatch.setattr(Problem, "residual_and_jacobian", interrupt_later)
-    with pytest.raises(SolveError, match="interrupted at t = "):
+    with ctrl_c_at(40), pytest.raises(SolveError, match="interrupted at t = "):
         run_scene(scene, tmp_path / "ctrl-c")
     summary = json.loads((tmp_path / "ctrl-c" / "summary.json").read_text())
     assert summary["solver"]["converged"] is False
@@ -160,19 +150,9 @@ def test_keyboard_interrupt_writes_where_it_stopped(scene_file: Path, tmp_path: 
     assert summary["solver"]["steps"] >= 1
 
 
-def test_static_interrupt_keeps_finished_load_steps(tmp_path: Path, monkeypatch):
+def test_static_interrupt_keeps_finished_load_steps(tmp_path: Path):
     scene = load_scene_file("hard-rollup", ["static.steps=8", "load.0.moment=0.2"])
-    calls = {"n": 0}
-    original = Problem.residual_and_jacobian
-
-    def interrupt_later(self, *args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == 30:
-            raise KeyboardInterrupt
-        return original(self, *args, **kwargs)
-
-    monkeypatch.setattr(Problem, "residual_and_jacobian", interrupt_later)
-    with pytest.raises(SolveError, match="interrupted at load factor"):
+    with ctrl_c_at(30), pytest.raises(SolveError, match="interrupted at load factor"):
         run_scene(scene, tmp_path / "static")
     summary = json.loads((tmp_path / "static" / "summary.json").read_text())
     assert summary["solver"]["converged"] is False
@@ -238,7 +218,7 @@ def test_nan_for_good_stops_with_clean_error(scene_file: Path, tmp_path: Path, m
             assert np.all(np.isfinite(data["x"]))
 
 
-def test_resumed_wired_run_reports_every_output_step(tmp_path: Path, monkeypatch):
+def test_resumed_wired_run_reports_every_output_step(tmp_path: Path):
     """A bimorph driven by a source (test_electrodes), interrupted and resumed: the terminal
     histories and the result files span every output step from t = 0, as the uninterrupted
     run's do (the resumed solve holds only its own states; the journal holds them all)."""
@@ -250,19 +230,8 @@ def test_resumed_wired_run_reports_every_output_step(tmp_path: Path, monkeypatch
     data.update(analysis="dynamic", output={"plots": False},
                 dynamic={"t_end": 0.01, "dt": 5e-4, "rho_inf": 1.0, "output_every": 2})
     scene = load_scene_dict(data)
-    calls = {"n": 0}
-    original = Problem.residual_and_jacobian
-
-    def interrupt_later(self, *args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == 25:
-            raise KeyboardInterrupt
-        return original(self, *args, **kwargs)
-
-    monkeypatch.setattr(Problem, "residual_and_jacobian", interrupt_later)
-    with pytest.raises(SolveError, match="interrupted"):
+    with ctrl_c_at(25), pytest.raises(SolveError, match="interrupted"):
         run_scene(scene, tmp_path / "part")
-    monkeypatch.undo()
     assert 0 < read_checkpoint(tmp_path / "part").step < 20
     with pytest.raises(pz.SceneError, match="--resume"):  # it stopped at once: no results yet
         pz.Result.load(tmp_path / "part")

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from interrupts import ctrl_c_at
 
 import piezoancf as pz
 from piezoancf import cli
@@ -165,21 +166,11 @@ def test_second_writer_is_refused(tmp_path, capsys):
     assert not (out / "summary.json").exists()
 
 
-def test_interrupted_run_is_kept_unless_resume_or_overwrite(tmp_path, capsys, monkeypatch):
+def test_interrupted_run_is_kept_unless_resume_or_overwrite(tmp_path, capsys):
     out = tmp_path / "int"
     args = ["paper-4.4", *[a for o in PENDULUM + ["dynamic.t_end=0.004"] for a in ("--set", o)]]
-    calls = {"n": 0}
-    original = Problem.residual_and_jacobian
-
-    def interrupt_later(self, *a, **kw):
-        calls["n"] += 1
-        if calls["n"] == 12:
-            raise KeyboardInterrupt
-        return original(self, *a, **kw)
-
-    monkeypatch.setattr(Problem, "residual_and_jacobian", interrupt_later)
-    code, _ = run(capsys, *args, "--out", str(out))
-    monkeypatch.undo()
+    with ctrl_c_at(12):
+        code, _ = run(capsys, *args, "--out", str(out))
     assert code == cli.EXIT_INTERRUPTED and summary(out)["status"] == "interrupted"
     steps = sorted(p.name for p in (out / "steps").glob("*.npz"))
     assert steps and (out / "checkpoint.npz").exists()
@@ -289,21 +280,8 @@ def interrupted(tmp_path_factory) -> tuple[Path, list[str]]:
                                                      "dynamic.output_every=2"])
     from piezoancf.io.run import run_scene
 
-    calls = {"n": 0}
-    original = Problem.residual_and_jacobian
-
-    def interrupt_later(self, *a, **kw):
-        calls["n"] += 1
-        if calls["n"] == 16:
-            raise KeyboardInterrupt
-        return original(self, *a, **kw)
-
-    Problem.residual_and_jacobian = interrupt_later  # type: ignore[method-assign]
-    try:
-        with pytest.raises(SolveError):
-            run_scene(scene, out)
-    finally:
-        Problem.residual_and_jacobian = original  # type: ignore[method-assign]
+    with ctrl_c_at(16), pytest.raises(SolveError):
+        run_scene(scene, out)
     assert (out / "checkpoint.npz").exists()
     return out, args
 

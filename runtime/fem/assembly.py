@@ -16,6 +16,7 @@ from __future__ import annotations
 import os
 import time
 from collections import defaultdict
+from collections.abc import Collection
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -584,10 +585,10 @@ class Problem:
         return self.constraints.apply(x, scales)
 
     def load_scales(self, factor: float, t: float | None = None,
-                    only: set[int] | None = None) -> dict:
+                    only: set[int] | None = None, quiet: Collection[str] = ()) -> dict:
         """Each load's current value: factor × value (statics), or its sine at time t; the
-        circuits' sources under "circuit.j". ``only``: the loads applied (the others at 0;
-        the sources always apply)."""
+        circuits' sources under "circuit.j". ``only``: the loads applied (the others at 0);
+        ``quiet``: the sources held at 0 V (the others always apply)."""
         scales: dict = {}
         for i, load in enumerate(self.scene.loads):
             if only is not None and i not in only:
@@ -603,7 +604,8 @@ class Problem:
             scales[i] = factor * base
         for j, element in enumerate(self.scene.circuits):  # voltage sources: like loads
             if element.kind == "voltage":
-                scales[f"circuit.{j}"] = factor * element.voltage(t)
+                key = f"circuit.{j}"
+                scales[key] = 0.0 if key in quiet else factor * element.voltage(t)
         return scales
 
     def element_arrays(self, x: np.ndarray, want_k: bool = True,

@@ -691,6 +691,12 @@ class Scene:
         [[layer]])."""
         return tuple(layer.name for layer in self.layers if layer.is_piezoelectric)
 
+    @property
+    def voltage_sources(self) -> tuple[str, ...]:
+        """The voltage sources' load-scale keys ("circuit.j"), which excite a harmonic
+        analysis like loads."""
+        return tuple(f"circuit.{j}" for j, c in enumerate(self.circuits) if c.kind == "voltage")
+
 
 def potential_layers(material: Material | None, layers: Sequence[Layer]) -> tuple[str, ...]:
     """The potential fields a plate has: ("",) for one piezoelectric [material], the

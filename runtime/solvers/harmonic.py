@@ -517,8 +517,7 @@ def solve_harmonic(problem: Problem, settings: HarmonicSettings | None = None,
         raise SolveError("harmonic set-up", "the scene has no [harmonic] section")
     damping = damping if damping is not None else problem.scene.damping
     loads = tuple(range(len(problem.scene.loads)))
-    sources = tuple(f"circuit.{j}" for j, c in enumerate(problem.scene.circuits)
-                    if c.kind == "voltage")
+    sources = problem.scene.voltage_sources
     excite = settings.excite if settings.excite is not None else loads + sources
     static = tuple(i for i in loads if i not in excite)
     lin = linearise(problem, settings.about, static,

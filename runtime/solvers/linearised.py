@@ -87,8 +87,7 @@ def linearise(problem: Problem, about: str, static_loads: Collection[int] | None
                              "about = \"reference\", or the resistor left out")
         static = solve_static(problem, only=applied, quiet_sources=quiet_sources)
         x, lam = static.steps[-1].x, static.steps[-1].lam
-        scales = problem.load_scales(1.0, only=applied)
-        scales.update({key: 0.0 for key in quiet_sources})
+        scales = problem.load_scales(1.0, only=applied, quiet=quiet_sources)
     else:
         scales = {i: 0.0 for i in loads}
         x = problem.prescribed(problem.reference_state(), scales)

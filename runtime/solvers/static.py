@@ -137,8 +137,7 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
     step_no = 0
     while factor < 1.0 - 1e-12:
         target = min(1.0, factor + increment)
-        scales = problem.load_scales(target, only=applied)
-        scales.update({key: 0.0 for key in quiet_sources})
+        scales = problem.load_scales(target, only=applied, quiet=quiet_sources)
         try:
             system = Equilibrium(problem, x, lam, scales, settings.tolerance)
             outcome = newton(system, options, linear, stats, reuse, trace)
