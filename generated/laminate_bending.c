@@ -689,6 +689,23 @@ int pz_laminate_bending_element(int n_elem, int n_qp, const double *restrict tab
 {
     (void)eE;
     int bad = n_elem; /* the first element with a non-finite result */
+    /* The shape-function rows each quantity reads, point by point, interleaved by lane
+     * (tl[batch][quantity][k][lane]) and the weights by lane, zero past the last point:
+     * the gather g = B e and the force Bᵀ dW then run across the LANES points of a batch
+     * (one vector FMA per shape function and component) instead of along a stride-3 row
+     * of e (gathered loads: half the residual's time at 5×5 points). */
+    const int n_batch = (n_qp + LANES - 1) / LANES;
+    double tlm[n_batch][NM][12][LANES];
+    double wl[n_batch][LANES];
+    for (int b = 0; b < n_batch; ++b)
+        for (int lane = 0; lane < LANES; ++lane) {
+            const int q = LANES * b + lane;
+            /* lanes past the last point repeat it (finite values, weight 0) */
+            const double *tq = tab + 72 * (ptrdiff_t)(q < n_qp ? q : n_qp - 1);
+            wl[b][lane] = q < n_qp ? wq[q] : 0.0;
+            for (int a = 0; a < NM; ++a)
+                for (int k = 0; k < 12; ++k) tlm[b][a][k][lane] = tq[12 * mech_row[a] + k];
+        }
     /* elements write only their own slots: with -fopenmp (PIEZOANCF_OPENMP=1) they are
      * shared out among threads with no races */
 #ifdef _OPENMP
@@ -699,7 +716,9 @@ int pz_laminate_bending_element(int n_elem, int n_qp, const double *restrict tab
         double we = 0.0;
         double fe[NDOF];
         double *ke = K ? K + (ptrdiff_t)NDOF * NDOF * e : NULL;
-        for (int i = 0; i < NDOF; ++i) fe[i] = 0.0;
+        double fl[NDOF][LANES];
+        for (int i = 0; i < NDOF; ++i)
+            for (int lane = 0; lane < LANES; ++lane) fl[i][lane] = 0.0;
         /* K_PP blocks of the 6 component pairs c <= d, [k][m] over the shape functions */
         static const int pair[3][3] = { {0, 1, 2}, {1, 3, 4}, {2, 4, 5} };
         double kpp[6][12][12];
@@ -709,33 +728,34 @@ int pz_laminate_bending_element(int n_elem, int n_qp, const double *restrict tab
             double v[NV][LANES], w[LANES], dw[NV][LANES], h[NV * NV][LANES];
             /* the batch's shape-function rows and H D products, for the K_PP update below */
             double dTb[LANES * NM][12], g3b[6][LANES * NM][12];
-            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities; lanes past the
-             * last point repeat it (finite values whose results are not used) */
-            for (int lane = 0; lane < LANES; ++lane) {
-                const double *tq = tab + 72 * (ptrdiff_t)(q0 + (lane < nl ? lane : nl - 1));
-                for (int a = 0; a < NM; ++a) {
-                    const double *da = tq + 12 * mech_row[a];
-                    for (int c = 0; c < 3; ++c) {
-                        double s = 0.0;
-                        for (int k = 0; k < 12; ++k) s += da[k] * xp[3 * k + c];
-                        v[3 * a + c][lane] = s;
-                    }
+            /* gather: g = B e, with B = D ⊗ I3 for the mechanical quantities, across lanes */
+            const int batch = q0 / LANES;
+            for (int a = 0; a < NM; ++a)
+                for (int c = 0; c < 3; ++c) {
+                    double s[LANES] = {0.0};
+                    for (int k = 0; k < 12; ++k)
+                        for (int lane = 0; lane < LANES; ++lane)
+                            s[lane] += tlm[batch][a][k][lane] * xp[3 * k + c];
+                    for (int lane = 0; lane < LANES; ++lane) v[3 * a + c][lane] = s[lane];
                 }
-            }
             if (ke) points_wgh(v, param, w, dw, h);
             else if (f) points_wg(v, param, w, dw);
             else points_w(v, param, w);
+            for (int lane = 0; lane < LANES; ++lane) we += wl[batch][lane] * w[lane];
+            /* f += w Bᵀ dW, across lanes (fl: per lane, summed once per element) */
+            if (f || ke) {
+                double wdw[NV][LANES];
+                for (int a = 0; a < NV; ++a)
+                    for (int lane = 0; lane < LANES; ++lane) wdw[a][lane] = wl[batch][lane] * dw[a][lane];
+                for (int a = 0; a < NM; ++a)
+                    for (int k = 0; k < 12; ++k)
+                        for (int c = 0; c < 3; ++c)
+                            for (int lane = 0; lane < LANES; ++lane)
+                                fl[3 * k + c][lane] += tlm[batch][a][k][lane] * wdw[3 * a + c][lane];
+            }
             for (int lane = 0; lane < nl; ++lane) {
                 const double *tq = tab + 72 * (ptrdiff_t)(q0 + lane);
                 const double wt = wq[q0 + lane];
-                we += wt * w[lane];
-                if (!f && !ke) continue;
-                /* f += w Bᵀ dW */
-                for (int a = 0; a < NM; ++a) {
-                    const double *da = tq + 12 * mech_row[a];
-                    for (int k = 0; k < 12; ++k)
-                        for (int c = 0; c < 3; ++c) fe[3 * k + c] += wt * da[k] * dw[3 * a + c][lane];
-                }
                 if (!ke) continue;
                 /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
                  * blocks whose innermost index runs over the 12 shape functions (contiguous, so
@@ -1043,6 +1063,11 @@ int pz_laminate_bending_element(int n_elem, int n_qp, const double *restrict tab
                             ke[(ptrdiff_t)(3 * k + c) * NDOF + 3 * m + d] =
                                 c < d || (c == d && k <= m) ? kpp[pair[c][d]][k][m]
                                                             : kpp[pair[d][c]][m][k];
+        }
+        for (int i = 0; i < NDOF; ++i) {
+            double sum = 0.0;
+            for (int lane = 0; lane < LANES; ++lane) sum += fl[i][lane];
+            fe[i] = sum;
         }
         /* any NaN or Inf turns the check into NaN (x * 0 is NaN only for non-finite x) */
         double check = we;
