@@ -114,6 +114,32 @@ def test_c_backend_equals_python_backend(effect, state):
         np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
 
 
+@pytest.mark.parametrize("order", [1, 2, 3, 4, 6])
+def test_c_backend_equals_python_backend_for_every_batch_of_points(order):
+    """The C kernels run the Gauss points 4 at a time, the last batch padded with weight
+    0: 1, 4, 9, 16 and 36 points give every remainder (5×5 is the test above). The numpy
+    kernels (another template, no batches) are the reference; force alone and with the
+    Jacobian, as the residual and the refresh call them."""
+    if not have_c():
+        pytest.skip("C kernels not built")
+    c = load_backend("c")
+    rule = area_rule(order, L, W_)
+    ep, ee = states()["random"]
+    for effect in AREA_EFFECTS + [e for e in EFFECTS if EFFECT_INFO[e].fused]:
+        info = EFFECT_INFO[effect]
+        args = (rule.tab, rule.wq, np.array(PARAMS[effect]), ep if info.mech else None,
+                ee if info.elec else None, True)
+        for want_k in (False, True):
+            got = c[effect].element(*args, want_k)
+            ref = PY[effect].element(*args, want_k)
+            for a, b in zip(got, ref, strict=True):
+                if b is None:
+                    assert a is None
+                    continue
+                np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max(),
+                                           err_msg=f"{effect}, {order}×{order} points")
+
+
 @pytest.mark.parametrize("effect", EFFECTS)
 def test_point_derivatives_equal_casadi_automatic_differentiation(effect):
     casadi_route = pytest.importorskip("piezoancf.codegen.casadi_route")

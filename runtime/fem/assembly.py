@@ -677,11 +677,12 @@ class Problem:
 
     def residual_and_jacobian(self, x: np.ndarray, lam: np.ndarray, scales: dict[int, float],
                               want_k: bool = True, extra_k: np.ndarray | None = None,
-                              extra_f: np.ndarray | None = None):
+                              inertia: np.ndarray | None = None):
         """R over the free unknowns and multiplier rows; K as CSR (None if not wanted).
 
-        ``extra_k`` (on every element's e_P, e.g. β' M) and ``extra_f`` (full vector,
-        e.g. M a) let the dynamic solver add inertia through the same scatter.
+        ``extra_k`` (on every element's e_P, e.g. β' M) and ``inertia`` (a full-length
+        v̇: adds M v̇ element by element, the element mass on e_P) let the dynamic solver add
+        inertia through the same scatter.
         """
         data = None
         if want_k:
@@ -699,6 +700,8 @@ class Problem:
                 self.backend.scatter_upper(self._scatter, k_c, data, elements=chunk)
         else:
             f_el, _ = self.element_arrays(x, False)
+        if inertia is not None:  # f_el may be a kernel's buffer: it is consumed below
+            f_el[:, :self.n_mech] += inertia[self.mech_dofs] @ self.mass_full
         for em, plan in zip(self.edge_moments, self._edge_plans, strict=True):
             scale = scales[em.load_index]
             kernel = self.backend["edge_moment"]
@@ -712,8 +715,6 @@ class Problem:
         full = np.bincount(self.elem_dofs.ravel(), weights=f_el.ravel(), minlength=self.n_full)
         for i, vec in self.load_vectors.items():
             full += scales[i] * vec
-        if extra_f is not None:
-            full += extra_f
         if self._capacitor_k is not None:  # the circuit's capacitors (circuits.py)
             assert self.network is not None
             self._last_circuit_force = self.network.capacitor_force(x)
@@ -778,13 +779,20 @@ class Problem:
             return {}
         return {p.name: self.dofs.nodal(x, p.field) for p in self.section.piezo}
 
+    @cached_property
+    def _probe_sites(self) -> list[tuple[int, float, float]]:
+        """Each probe's element and local coordinates (located once: a dynamic run reads
+        its probes at every output step)."""
+        return [self.mesh.locate(*probe.at, key=f"probe {probe.name}")
+                for probe in self.scene.probes]
+
     def probe_values(self, x: np.ndarray) -> dict[str, dict[str, float]]:
         q, _ = self.nodal(x)
         potentials = self.layer_potentials(x)
         ref = self._reference_nodal
         out = {}
-        for i, probe in enumerate(self.scene.probes):
-            elem, xi, eta = self.mesh.locate(*probe.at, key=f"probe {probe.name}")
+        for i, (probe, (elem, xi, eta)) in enumerate(zip(self.scene.probes, self._probe_sites,
+                                                          strict=True)):
             r = self.mesh.evaluate(q, elem, xi, eta)
             r0 = self.mesh.evaluate(ref, elem, xi, eta)
             values = {}

@@ -204,7 +204,7 @@ class Factorization:
         b = self.scale * rhs
         with np.errstate(all="ignore"):
             y = self._solve_scaled(b)
-        if not np.all(np.isfinite(y)):
+        if not np.isfinite(y).all():
             raise SingularMatrix("the factorization produced non-finite values")
         if not self.checked:
             # a numerically singular matrix solves to garbage: check the scaled residual of
@@ -336,20 +336,51 @@ class _Pardiso:
             self.solver.set_iparm(number, value)
         self.generation = 0
         self._analysed = False
+        self._pattern: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def _one_based(self, a: sps.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+        """``a``'s index arrays as PARDISO reads them (int32, 1-based), made once per
+        pattern: the handle's matrices share their index arrays (a per-call conversion, as
+        pypardiso's own call makes, was a fifth of a solve at 591 unknowns)."""
+        if self._pattern is None or self._pattern[0] is not a.indices:
+            self._pattern = (a.indices, (a.indptr + 1).astype(np.int32),
+                             (a.indices + 1).astype(np.int32))
+        return self._pattern[1], self._pattern[2]
 
     def _call(self, phase: int, a: sps.csr_matrix, b: np.ndarray) -> np.ndarray:
-        self.solver.set_phase(phase)
+        """One call of MKL's ``pardiso`` (its documented interface, through pypardiso's
+        handle, parameters and library) in the given phase; returns the solution. The data
+        pointers are typed double, as the library's prototype says; complex data passes
+        the same way."""
+        solver = self.solver
+        ia, ja = self._one_based(a)
+        if np.iscomplexobj(b) and not np.iscomplexobj(a.data):
+            raise TypeError("a real PARDISO factorization solves real right-hand sides")
+        b = np.asfortranarray(b, dtype=a.dtype)  # real, or complex (harmonic.py)
+        x = np.zeros_like(b)
+        error = ctypes.c_int32(0)
+        int_p, double_p = ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_double)
         # one MKL thread, as for the banded Cholesky (two spin-waiting threads on the shared
         # 2-core machine measured 160 ms against 10 ms at 16×16)
-        threads = self.solver.libmkl.MKL_Set_Num_Threads_Local(1)
+        threads = solver.libmkl.MKL_Set_Num_Threads_Local(1)
         try:
-            return self.solver._call_pardiso(a, b)
-        except _pypardiso().pardiso_wrapper.PyPardisoError as exc:
-            if self.mtype == PARDISO_SPD and exc.value == PARDISO_NOT_POSITIVE:
-                raise _NotPositive(f"PARDISO Cholesky: error {exc.value}") from exc
-            raise SingularMatrix(f"PARDISO: {exc}") from exc
+            solver._mkl_pardiso(
+                solver.pt.ctypes.data_as(ctypes.POINTER(solver._pt_type[0])),
+                ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(1)),  # maxfct, mnum
+                ctypes.byref(ctypes.c_int32(self.mtype)), ctypes.byref(ctypes.c_int32(phase)),
+                ctypes.byref(ctypes.c_int32(a.shape[0])), a.data.ctypes.data_as(double_p),
+                ia.ctypes.data_as(int_p), ja.ctypes.data_as(int_p),
+                solver.perm.ctypes.data_as(int_p),
+                ctypes.byref(ctypes.c_int32(1 if b.ndim == 1 else b.shape[1])),  # nrhs
+                solver.iparm.ctypes.data_as(int_p), ctypes.byref(ctypes.c_int32(0)),  # msglvl
+                b.ctypes.data_as(double_p), x.ctypes.data_as(double_p), ctypes.byref(error))
         finally:
-            self.solver.libmkl.MKL_Set_Num_Threads_Local(threads)
+            solver.libmkl.MKL_Set_Num_Threads_Local(threads)
+        if error.value == 0:
+            return np.ascontiguousarray(x)
+        if self.mtype == PARDISO_SPD and error.value == PARDISO_NOT_POSITIVE:
+            raise _NotPositive(f"PARDISO Cholesky: error {error.value}")
+        raise SingularMatrix(f"PARDISO: error {error.value}")
 
     def factorize(self, a: sps.csr_matrix) -> int:
         dummy = np.zeros(a.shape[0])
@@ -359,7 +390,7 @@ class _Pardiso:
         return self.generation
 
     def solve(self, a: sps.csr_matrix, b: np.ndarray) -> np.ndarray:
-        return self._call(33, a, np.asfortranarray(b))
+        return self._call(33, a, b)
 
     def __del__(self) -> None:
         with contextlib.suppress(Exception):

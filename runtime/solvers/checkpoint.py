@@ -33,8 +33,11 @@ __all__ = ["CHECKPOINT_NAME", "Checkpoint", "CheckpointError", "checkpoint_inter
 
 CHECKPOINT_NAME = "checkpoint.npz"
 FORMAT = 4  # 3: the circuit state; 4: the step files are the output steps (from t = 0)
-#: at most about this many checkpoints per run (the history inside grows with the run)
-MAX_CHECKPOINTS = 200
+#: at most about this many checkpoints per run: each writes the history so far (it grows
+#: with the run) and drops modified Newton's factorization (a resumed run starts without
+#: one); an interruption loses at most ~1/50 of the run. At 200, on paper-4.4 (1000 steps),
+#: the checkpoints' JSON alone took 3 s of the run
+MAX_CHECKPOINTS = 50
 
 _ARRAYS = ("x", "v", "vdot", "a", "lam", "x_init", "circuit")
 

@@ -263,7 +263,7 @@ class _Step:
     def evaluate(self, want_jacobian: bool):
         r, jac = self.p.residual_and_jacobian(self.x, self.lam, self.scales,
                                               want_k=want_jacobian, extra_k=self.extra_k,
-                                              extra_f=self.integ.M @ self.vdot)
+                                              inertia=self.vdot)
         damping = self.integ.damping
         if damping is not None:  # C v
             r = r + damping @ self.integ.unknowns(self.v)
@@ -275,14 +275,14 @@ class _Step:
             jac = (jac + self.extra_jac).tocsr()
             jac.sort_indices()
         if jac is not None and self.integ.scaled:  # in place: S J S on the CSR data
-            jac.data *= np.repeat(self.row, np.diff(jac.indptr)) * self.col[jac.indices]
+            jac.data *= self.integ.entry_scaling(jac, self.bp, self.row, self.col)
         return self.row * r, jac
 
     def move(self, y: np.ndarray, alpha: float) -> None:
         x0, v0, vdot0, lam0 = self._accepted
         d = alpha * (self.col * y)
         self.x = self.p.constraints.expand(x0, d)
-        dq = d[:self.p.free.size][self.integ.differential_local]
+        dq = d[self.integ.differential_index]
         mf = self.integ.differential
         self.v, self.vdot = v0.copy(), vdot0.copy()
         self.v[mf] += self.gp * dq
@@ -291,9 +291,6 @@ class _Step:
 
     def accept(self) -> None:
         self._accepted = (self.x, self.v, self.vdot, self.lam)
-
-    def converged(self, y: np.ndarray) -> bool:
-        return self.p.increment_converged(self.col * y, self.x, self.integ.tol, self.lam)
 
     def increment_scales(self) -> np.ndarray:
         return self.p.increment_scales(self.x, self.lam) / self.col
@@ -310,6 +307,7 @@ class _Integrator:
         #: its rule weighs (measured in the first step unless given: a resumed run's are the
         #: interrupted run's, so it decides the same)
         self.reuse = Reuse(costs)
+        self._entry_scaling: tuple[float, np.ndarray, np.ndarray] | None = None
         self.fresh_steps_left = 0  # steps that start with a fresh factorization
         self.kept_h: float | None = None
         self.p = problem
@@ -329,6 +327,7 @@ class _Integrator:
         if np.any(order == 1):  # pragma: no cover - no field of order 1 in the catalog yet
             raise SolveError("dynamic set-up", "first-order unknowns are not integrated yet")
         self.differential_local = order == 2
+        self.differential_index = np.flatnonzero(self.differential_local)
         self.differential = p.free[self.differential_local]  # full indices
         #: Rayleigh damping C = α M + β K0 over the Newton unknowns (None without it)
         self.damping = rayleigh_damping(problem)
@@ -336,6 +335,18 @@ class _Integrator:
         #: resistors and capacitors (None without them)
         self.circuit = (CircuitStep(p, self.alpha_m, self.alpha_f, self.gamma)
                         if p.network is not None else None)
+
+    def entry_scaling(self, jac: sps.csr_matrix, bp: float, row: np.ndarray,
+                      col: np.ndarray) -> np.ndarray:
+        """The factor of each CSR entry of ``jac`` in S J S (``_scaling`` at β' = ``bp``),
+        kept while the step size and the pattern's index arrays stay (the Problem builds
+        every Jacobian on the same ones; making it was a quarter of an assembly of K on
+        paper-4.4)."""
+        kept = self._entry_scaling
+        if kept is None or kept[0] != bp or kept[1] is not jac.indices:
+            factor = np.repeat(row, np.diff(jac.indptr)) * col[jac.indices]
+            kept = self._entry_scaling = (bp, jac.indices, factor)
+        return kept[2]
 
     def unknowns(self, full: np.ndarray) -> np.ndarray:
         """A full-length vector (a velocity) on the Newton unknowns, 0 on the multipliers."""

@@ -26,15 +26,16 @@ cost per solve: a solve starts with a fresh factorization when the last one cost
 the mean per solve since the kept factorization was made, its making included. "full"
 refactorizes every iteration.
 
-**Stopping test**: every increment per field in its physical units below the tolerance
-(``NewtonSystem.converged``). The error estimate from the contraction rate, θ/(1 − θ)|d|
-(Hairer & Wanner), is not used: with θ from two increments it misjudged slow components
-(a floating conductor's charge, a tiny vibration's energy) by up to ten times, for 8 %
-fewer iterations on the 4×4 pendulum.
+**Stopping test**: every increment per field in its physical units
+(``NewtonSystem.increment_scales`` at the point it leads to) below the tolerance. The
+error estimate from the contraction rate, θ/(1 − θ)|d| (Hairer & Wanner), is not used:
+with θ from two increments it misjudged slow components (a floating conductor's charge, a
+tiny vibration's energy) by up to ten times, for 8 % fewer iterations on the 4×4 pendulum.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -78,9 +79,8 @@ class NewtonSystem(Protocol):
 
     ``evaluate`` works at the current iterate, ``move`` sets the iterate to the last
     accepted one plus ``alpha·d`` (``d`` in scaled unknowns), ``accept`` makes the current
-    iterate the accepted one, ``converged`` judges an increment per field in physical
-    units at the current iterate, and ``increment_scales`` gives those units for ``d`` (the line
-    search's norm).
+    iterate the accepted one, and ``increment_scales`` gives the fields' physical units for
+    ``d`` at the current iterate (the stopping test's and the line search's measure).
     """
 
     ordering: np.ndarray | None
@@ -90,8 +90,6 @@ class NewtonSystem(Protocol):
     def move(self, d: np.ndarray, alpha: float) -> None: ...
 
     def accept(self) -> None: ...
-
-    def converged(self, d: np.ndarray) -> bool: ...
 
     def increment_scales(self) -> np.ndarray: ...
 
@@ -203,19 +201,22 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
         if modified:
             reuse.refreshed(factorization)
     d = _solve(linear, factorization, -r)
-    norm0 = np.inf
+    tol = options.tolerance
+    norm = norm0 = _norm(factorization.scale * r)  # the scaled residual at the iterate
+    units = system.increment_scales()  # the fields' units at the iterate
+    size: float | None = None  # |d| in those units, when already known
     sizes: list[float] = []  # the increments' sizes, in the fields' units
     used = 0  # iterations with the current factorization
     q_prev = np.inf  # the last increment's largest share of the tolerance (same factorization)
     for it in range(1, options.max_iterations + 1):
-        norm = float(np.linalg.norm(factorization.scale * r))
-        norm0 = norm if it == 1 else norm0
-        units = system.increment_scales()
-        q = float(np.max(np.abs(d) / units, initial=0.0)) / options.tolerance
+        q = float((np.abs(d) / units).max(initial=0.0)) / tol
         rate = q / q_prev if used else np.inf  # contraction of this factorization's iteration
         used += 1
         system.move(d, 1.0)
-        if system.converged(d):
+        # converged: every increment below the tolerance in its field's units (NaN compares
+        # False: a non-finite increment never is), judged at the point it leads to
+        trial_units = system.increment_scales()
+        if bool((np.abs(d) <= tol * trial_units).all()):
             system.accept()
             stats.iterations += 1
             _trace(trace, it, norm, 1.0)
@@ -223,23 +224,27 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
                 reuse.solved(factorization, used)
             return NewtonOutcome(it)
         refresh = not modified or _refresh_pays(q, rate, reuse.costs, it, options)
-        sizes.append(float(np.linalg.norm(d / units)))
+        sizes.append(_norm(d / units) if size is None else size)
         reference = max(sizes[-MONOTONICITY_WINDOW:])
         try:
-            alpha, r, factorization, d, fresh = _line_search(
-                system, d, units, reference, factorization, refresh, not fresh, linear, stats)
+            alpha, r, factorization, d, fresh, size = _line_search(
+                system, d, units, trial_units, reference, factorization, refresh, not fresh,
+                linear, stats)
+            units = trial_units if alpha == 1.0 else system.increment_scales()
             if not (fresh or modified):  # full Newton after a shortened step
                 system.accept()
                 r, jac = _evaluate(system, True, stats)
                 factorization, fresh = _factorize(linear, jac, system.ordering), True
-                d = _solve(linear, factorization, -r)
+                d, size = _solve(linear, factorization, -r), None
         except _StaleDirection:
-            # back to the accepted point, with a fresh Jacobian there (a full Newton step)
+            # back to the accepted point (its units stay), with a fresh Jacobian there (a
+            # full Newton step)
             system.move(d, 0.0)
             r, jac = _evaluate(system, True, stats)
             factorization = _factorize(linear, jac, system.ordering)
             fresh = True
-            d = _solve(linear, factorization, -r)
+            d, size = _solve(linear, factorization, -r), None
+            norm = _norm(factorization.scale * r)
             sizes.pop()
             used, q_prev = 0, np.inf
             if modified:
@@ -254,15 +259,20 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
         system.accept()
         stats.iterations += 1
         _trace(trace, it, norm, alpha)
+        norm = _norm(factorization.scale * r)
         # or the scaled residual fell by the tolerance from the solve's start (the increments
         # of a weakly driven potential can sit at round-off above tol·|φ|)
-        if alpha == 1.0 and it >= 2 and \
-                float(np.linalg.norm(factorization.scale * r)) <= options.tolerance * norm0:
+        if alpha == 1.0 and it >= 2 and norm <= tol * norm0:
             if modified:
                 reuse.solved(factorization, used)
             return NewtonOutcome(it)
     raise NewtonFailed(f"no convergence in {options.max_iterations} Newton iterations "
                        f"(scaled residual {norm:.3e}, started at {norm0:.3e})")
+
+
+def _norm(v: np.ndarray) -> float:
+    """The 2-norm (numpy's own for a vector, without its argument handling)."""
+    return math.sqrt(float(v @ v))
 
 
 def _refresh_pays(q: float, rate: float, costs: NewtonCosts | None, it: int,
@@ -302,24 +312,27 @@ def measure_costs(system: NewtonSystem, repeats: int = COST_REPEATS) -> NewtonCo
         r, jac = _evaluate(system, True, stats)
         factorization = _factorize(linear, jac, system.ordering)
         refresh = min(refresh, time.perf_counter() - start)
+        _solve(linear, factorization, -r)  # a factorization's first solve checks itself
         start = time.perf_counter()
         r, _ = _evaluate(system, False, stats)
         residual = min(residual, time.perf_counter() - start)
         start = time.perf_counter()
-        _solve(linear, factorization, -r)
+        _solve(linear, factorization, -r)  # as a kept factorization's iteration solves
         solve = min(solve, time.perf_counter() - start)
     costs = _MEASURED[key] = NewtonCosts(residual + solve, max(refresh - residual, 0.0))
     return costs
 
 
-def _line_search(system: NewtonSystem, d: np.ndarray, units: np.ndarray, reference: float,
-                 factorization: Factorization, refresh: bool, stale: bool,
-                 linear: LinearSolver, stats: NewtonStats
-                 ) -> tuple[float, np.ndarray, Factorization, np.ndarray, bool]:
+def _line_search(system: NewtonSystem, d: np.ndarray, units: np.ndarray,
+                 trial_units: np.ndarray, reference: float, factorization: Factorization,
+                 refresh: bool, stale: bool, linear: LinearSolver, stats: NewtonStats
+                 ) -> tuple[float, np.ndarray, Factorization, np.ndarray, bool, float | None]:
     """Backtrack from the full step (already moved to) until the next Newton increment at
-    the trial point, in the fields' ``units``, is no larger than ``reference`` (the
-    largest of the last few increments); returns α and the residual, factorization and
-    increment at the accepted trial, and whether that factorization is the trial's own.
+    the trial point, in the fields' units (``trial_units`` at the full step, the current
+    point's ``units`` for shorter ones), is no larger than ``reference`` (the largest of the
+    last few increments); returns α and the residual, factorization and increment at the
+    accepted trial, whether that factorization is the trial's own, and the increment's size
+    in the trial's units (None after a shorter step).
     ``stale``: ``d`` came from a factorization of another point (modified Newton); when
     even the trial's own Jacobian rejects it, :class:`_StaleDirection` asks for a fresh
     Newton step instead of a shorter stale one.
@@ -333,24 +346,26 @@ def _line_search(system: NewtonSystem, d: np.ndarray, units: np.ndarray, referen
         r, jac = _evaluate(system, refresh, stats)
         trial = _factorize(linear, jac, system.ordering) if refresh else factorization
         d_next = _solve(linear, trial, -r)
-        if not refresh and np.linalg.norm(d_next / units) > reference:
+        size = _norm(d_next / trial_units)
+        if not refresh and size > reference:
             # the kept factorization no longer contracts here: a fresh one, same trial
             refresh = True
             r, jac = _evaluate(system, True, stats)
             trial = _factorize(linear, jac, system.ordering)
             d_next = _solve(linear, trial, -r)
+            size = _norm(d_next / trial_units)
     except NewtonFailed as exc:
         why = str(exc)
     else:
-        if np.linalg.norm(d_next / units) <= reference:
-            return 1.0, r, trial, d_next, refresh
+        if size <= reference:
+            return 1.0, r, trial, d_next, refresh, size
         why = "the Newton increment grew at every trial step"
     if stale:  # not a Newton direction here: no shorter step along it helps
         raise _StaleDirection
     # shorter steps, each judged by the simplified correction with this point's own
     # factorization (Deuflhard's restricted monotonicity test): a residual and a
     # back-substitution per trial, no assembly of K
-    size = float(np.linalg.norm(d / units))
+    size = _norm(d / units)
     alpha = 1.0
     for _ in range(MAX_BACKTRACKS):
         stats.backtracks += 1
@@ -362,8 +377,8 @@ def _line_search(system: NewtonSystem, d: np.ndarray, units: np.ndarray, referen
         except NewtonFailed as exc:
             why = str(exc)
             continue
-        if np.linalg.norm(d_bar / units) <= (1.0 - 0.25 * alpha) * size:
-            return alpha, r, factorization, d_bar, False
+        if _norm(d_bar / units) <= (1.0 - 0.25 * alpha) * size:
+            return alpha, r, factorization, d_bar, False, None
         why = "the Newton increment grew at every trial step"
     raise NewtonFailed(f"the line search found no acceptable step down to {alpha:.3g} of "
                        f"the Newton step ({why})")
@@ -378,7 +393,7 @@ def _evaluate(system: NewtonSystem, want_jacobian: bool,
         raise NewtonFailed(f"kernel error: {exc}") from exc
     finally:
         stats.assembly_seconds += time.perf_counter() - start
-    if not np.all(np.isfinite(r)):
+    if not np.isfinite(r).all():
         raise NewtonFailed("non-finite residual")
     return r, jac
 
@@ -402,9 +417,7 @@ def _solve(linear: LinearSolver, factorization: Factorization, rhs: np.ndarray) 
         raise NewtonFailed(f"singular Newton matrix: {exc}") from exc
     finally:
         linear.seconds += time.perf_counter() - start
-    if not np.all(np.isfinite(d)):
-        raise NewtonFailed("non-finite Newton increment")
-    return d
+    return d  # finite: Factorization.solve checks
 
 
 def _trace(trace: Callable[[int, float, float], None] | None, it: int, norm: float,

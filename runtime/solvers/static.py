@@ -58,8 +58,8 @@ class Equilibrium:
     multipliers, as a :class:`~piezoancf.solvers.newton.NewtonSystem`."""
 
     def __init__(self, problem: Problem, x: np.ndarray, lam: np.ndarray,
-                 scales: dict[int, float], tolerance: float) -> None:
-        self.problem, self.scales, self.tolerance = problem, scales, tolerance
+                 scales: dict[int, float]) -> None:
+        self.problem, self.scales = problem, scales
         self.ordering = problem.ordering
         self.x = problem.prescribed(x.copy(), scales)
         self.lam = lam.copy()
@@ -76,9 +76,6 @@ class Equilibrium:
 
     def accept(self) -> None:
         self._accepted = (self.x, self.lam)
-
-    def converged(self, d: np.ndarray) -> bool:
-        return self.problem.increment_converged(d, self.x, self.tolerance, self.lam)
 
     def increment_scales(self) -> np.ndarray:
         return self.problem.increment_scales(self.x, self.lam)
@@ -139,7 +136,7 @@ def solve_static(problem: Problem, settings: StaticSettings | None = None,
         target = min(1.0, factor + increment)
         scales = problem.load_scales(target, only=applied, quiet=quiet_sources)
         try:
-            system = Equilibrium(problem, x, lam, scales, settings.tolerance)
+            system = Equilibrium(problem, x, lam, scales)
             outcome = newton(system, options, linear, stats, reuse, trace)
             x_new, lam_new, its = system.x, system.lam, outcome.iterations
             # a converged but collapsed or folded plate is not a result: cut the increment
