@@ -5,7 +5,9 @@ the integrator's own error."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from piezoancf.errors import SceneError
 from piezoancf.fem.assembly import Problem
 from piezoancf.scene.schema import DynamicSettings, load_scene_dict
 from piezoancf.solvers import newton
@@ -15,14 +17,19 @@ from piezoancf.solvers.newton import NewtonCosts, NewtonOptions, Reuse, _refresh
 SIZE = 0.3
 
 
-def pendulum() -> Problem:
-    """A 2×2 PVDF plate on a spherical joint under gravity (electric unknowns, a multiplier)."""
-    return Problem(load_scene_dict({
+def pendulum_scene(**dynamic: float) -> dict:
+    """A 2×2 PVDF plate on a spherical joint under gravity (electric unknowns, a multiplier);
+    ``dynamic``: [dynamic] keys over the defaults."""
+    return {
         "analysis": "dynamic", "material": "pvdf",
         "plate": {"length": SIZE, "width": SIZE, "thickness": 1e-3, "mesh": [2, 2]},
         "joint": [{"kind": "spherical", "at": {"x": 0.0, "y": 0.0}}],
         "load": [{"kind": "gravity", "g": [0.0, 0.0, -9.81]}],
-        "dynamic": {"t_end": 0.05, "dt": 1e-3, "rho_inf": 0.9}}))
+        "dynamic": {"t_end": 0.05, "dt": 1e-3, "rho_inf": 0.9, **dynamic}}
+
+
+def pendulum(**dynamic: float) -> Problem:
+    return Problem(load_scene_dict(pendulum_scene(**dynamic)))
 
 
 def test_renewal_rule_refreshes_after_a_solve_dearer_than_the_cycle_mean() -> None:
@@ -102,3 +109,27 @@ def test_costs_are_measured_once_per_run(monkeypatch) -> None:
     res = solve_dynamic(pendulum(), progress=False, newton="modified")
     assert res.converged and len(calls) == 1
     assert res.newton_costs is not None and res.newton_costs.refresh > 0.0
+
+
+def test_dynamic_tolerance_sets_how_far_the_answer_may_be_from_the_discrete_one() -> None:
+    """``dynamic.tolerance`` reaches each step's Newton: at 1e-6 the answer is further from
+    the discrete solution (full Newton at the default 1e-10, whose error after its last
+    increment is of the order of that increment squared) than at 1e-10, and still closer
+    than the integrator's own error (the discrete solutions at dt and dt/2). A bad value is
+    one error naming the key."""
+    problem = pendulum()
+
+    def corner(p: Problem, **options) -> np.ndarray:
+        return p.nodal(solve_dynamic(p, progress=False, **options).x[-1])[0][-1, :3]
+
+    exact = corner(problem, newton="full")
+    integrator_error = np.max(np.abs(corner(pendulum(dt=5e-4), newton="full") - exact))
+    errors = {}
+    for tol in (1e-6, 1e-10):
+        loose = pendulum(tolerance=tol)
+        assert loose.scene.dynamic.tolerance == tol
+        errors[tol] = np.max(np.abs(corner(loose) - exact))
+    # measured 3.9e-14 and 5.8e-10 m against 2.7e-6 m
+    assert errors[1e-10] < errors[1e-6] < integrator_error, (errors, integrator_error)
+    with pytest.raises(SceneError, match="dynamic.tolerance"):
+        load_scene_dict(pendulum_scene(tolerance=0.0))

@@ -219,7 +219,7 @@ def allowed(key: str) -> str:
         "static.steps": ">= 1", "static.tolerance": "> 0", "static.max_iterations": ">= 1",
         "static.newton": code(sc.NEWTON_VARIANTS), "dynamic.newton": code(sc.NEWTON_VARIANTS),
         "dynamic.t_end": "> 0", "dynamic.dt": "> 0", "dynamic.rho_inf": "0 to 1",
-        "dynamic.output_every": ">= 1",
+        "dynamic.output_every": ">= 1", "dynamic.tolerance": "> 0",
         "output.energy": "`true`, `false`", "output.fields": "`true`, `false`",
         "output.plots": "`true`, `false`",
         "modal.modes": "1 to 500", "modal.circuit": code(sc.MODAL_CIRCUITS),

@@ -162,6 +162,8 @@ def _openblas_threads() -> dict[str, tuple[Any, Any]]:
 
 
 _BLAS_THREADS: dict[str, tuple[Any, Any]] | None = None  # None: not looked up yet
+#: the packages whose OpenBLAS an enclosing ``one_blas_thread`` already holds at one thread
+_HELD: dict[str, int] = {}
 
 
 @contextlib.contextmanager
@@ -170,17 +172,27 @@ def one_blas_thread(*packages: str) -> Iterator[None]:
     none is named; "numpy"): the banded factorization's blocks (≤ the bandwidth) and the
     reduced sweep's tall-skinny products are too small to share, and two spin-waiting
     threads on this 2-core machine under load measured 3-4× slower (16×16 band: 14 ms
-    against 3.6 ms; once 290 ms at 8×8; a 12837×25 complex product 8 against 0.4 ms)."""
+    against 3.6 ms; once 290 ms at 8×8; a 12837×25 complex product 8 against 0.4 ms).
+    Nested inside one for the same packages it does nothing (a dynamic run holds one
+    around its steps, so its thousands of solves do not switch the library each time)."""
     global _BLAS_THREADS
+    names = packages or ("scipy",)
+    if all(_HELD.get(name, 0) for name in names):
+        yield
+        return
     if _BLAS_THREADS is None:
         _BLAS_THREADS = _openblas_threads()
-    libraries = [_BLAS_THREADS[p] for p in packages or ("scipy",) if p in _BLAS_THREADS]
+    libraries = [_BLAS_THREADS[p] for p in names if p in _BLAS_THREADS]
     before = [get() for _, get in libraries]
     for set_threads, _ in libraries:
         set_threads(1)
+    for name in names:
+        _HELD[name] = _HELD.get(name, 0) + 1
     try:
         yield
     finally:
+        for name in names:
+            _HELD[name] -= 1
         for (set_threads, _), n in zip(libraries, before, strict=True):
             set_threads(n)
 

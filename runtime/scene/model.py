@@ -584,10 +584,16 @@ class Model:
         self._commit({"static": table}, need_plate=False)
 
     def set_dynamic(self, t_end: float, dt: float, rho_inf: float = 0.8,
-                    output_every: int = 1) -> None:
-        """Dynamic settings (``[dynamic]``) used by :meth:`to_scene` for a dynamic model."""
-        self._commit({"dynamic": {"t_end": t_end, "dt": dt, "rho_inf": rho_inf,
-                                  "output_every": output_every}}, need_plate=False)
+                    output_every: int = 1, newton: str | None = None,
+                    tolerance: float | None = None) -> None:
+        """Dynamic settings (``[dynamic]``) used by :meth:`to_scene` for a dynamic model;
+        ``newton`` and ``tolerance`` left out are the scene defaults ("modified", 1e-10)."""
+        table: dict[str, Any] = {"t_end": t_end, "dt": dt, "rho_inf": rho_inf,
+                                 "output_every": output_every}
+        for key, value in (("newton", newton), ("tolerance", tolerance)):
+            if value is not None:
+                table[key] = value
+        self._commit({"dynamic": table}, need_plate=False)
 
     def set_output(self, energy: bool | None = None, fields: bool | None = None,
                    plots: bool | None = None) -> None:

@@ -150,7 +150,7 @@ BC_KEYS = ("at", "fix")
 JOINT_KEYS = ("kind", "at", "position")
 PROBE_KEYS = ("name", "at", "quantities")
 STATIC_KEYS = ("steps", "tolerance", "max_iterations", "newton")
-DYNAMIC_KEYS = ("t_end", "dt", "rho_inf", "output_every", "newton")
+DYNAMIC_KEYS = ("t_end", "dt", "rho_inf", "output_every", "newton", "tolerance")
 NEWTON_VARIANTS = ("modified", "full")
 OUTPUT_KEYS = ("energy", "fields", "plots")
 MODAL_KEYS = ("modes", "circuit", "about", "shift")
@@ -306,6 +306,8 @@ KEY_DOCS: dict[str, tuple[str, str, str]] = {
     "dynamic.output_every": ("integer", "", "record probes, energies and the result files' "
                              "steps every n-th step (and t = 0 and the last)"),
     "dynamic.newton": ("string", "", "as static.newton"),
+    "dynamic.tolerance": ("number", "", "as static.tolerance, for each time step's Newton "
+                          "solve"),
     "output.energy": ("boolean", "", "report the energies (kinetic, gravity, elastic, "
                       "electric, total) in summary.json and energy.png"),
     "output.fields": ("boolean", "", "write results.xdmf and results.h5 (every step)"),
@@ -606,6 +608,7 @@ class DynamicSettings:
     rho_inf: float = 0.8
     output_every: int = 1
     newton: str = "modified"  # "modified": keep or refresh the factorization by cost
+    tolerance: float = 1e-10  # Newton's, on the increments per field in its own scale
 
     @property
     def n_steps(self) -> int:
@@ -1400,8 +1403,9 @@ def _dynamic(value: Any) -> DynamicSettings:
     output_every = _int(table.get("output_every", 1), "dynamic.output_every", 1)
     newton = _choice(table.get("newton", "modified"), "dynamic.newton", NEWTON_VARIANTS,
                      "Newton variant")
+    tolerance = _positive(table.get("tolerance", 1e-10), "dynamic.tolerance")
     return DynamicSettings(t_end=t_end, dt=dt, rho_inf=rho_inf, output_every=output_every,
-                           newton=newton)
+                           newton=newton, tolerance=tolerance)
 
 
 def _output(value: Any) -> OutputSettings:

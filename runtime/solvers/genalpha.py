@@ -12,6 +12,7 @@ grid; after ``MAX_CUTS`` halvings a :class:`SolveError` names the time and the r
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import sys
 import time
@@ -24,6 +25,7 @@ import scipy.sparse as sps
 from ..errors import SolveError
 from ..fem.assembly import ELASTIC_EFFECTS, Problem
 from ..fem.kernels import KernelError
+from ..la.linear import one_blas_thread
 from ..scene.schema import NEWTON_VARIANTS, DynamicSettings
 from .checkpoint import Checkpoint
 from .checks import EnergyAudit, OutOfPlaneStability, buckling_message, dynamic_state_problem, gauss_normals
@@ -542,7 +544,7 @@ def _set_potential(problem: Problem, x: np.ndarray, name: str, value: float) -> 
 def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
                   on_step: Callable[[DynamicStep], None] | None = None, progress: bool = True,
                   x0: np.ndarray | None = None, v0: np.ndarray | None = None,
-                  tolerance: float = TOLERANCE, max_iterations: int = MAX_ITERATIONS,
+                  tolerance: float | None = None, max_iterations: int = MAX_ITERATIONS,
                   scaled: bool = True, resume: Checkpoint | None = None,
                   on_checkpoint: Callable[[Checkpoint], None] | None = None,
                   checkpoint_every: int = 0, newton: str | None = None,
@@ -574,8 +576,9 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     if settings is None:
         raise SolveError("dynamic set-up", "no [dynamic] settings (t_end, dt)")
     result = DynamicResult(rho_inf=settings.rho_inf, dt=settings.dt)
-    integ = _Integrator(problem, settings.rho_inf, tolerance, max_iterations, result, scaled,
-                        newton or settings.newton)
+    integ = _Integrator(problem, settings.rho_inf,
+                        settings.tolerance if tolerance is None else tolerance,
+                        max_iterations, result, scaled, newton or settings.newton)
     # the in-plane model checks its state for out-of-plane stability at every output step,
     # not every step: the check costs about two assemblies, more than a modified-Newton step
     # that keeps its factorization (paper-4.3 at 12×12, output every step: 2.4× the run
@@ -671,6 +674,9 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
                    file=sys.stderr, leave=False,
                    disable=not (sys.stderr.isatty() or "ipykernel" in sys.modules))
     normals = (gauss_normals(problem, state[0]),) * 2 if checks else None
+    # the steps' banded solves on one BLAS thread, set once (one_blas_thread)
+    held = contextlib.ExitStack()
+    held.enter_context(one_blas_thread())
     try:
         t = settings.step_time(k_start)
         for k in range(k_start + 1, n_steps + 1):
@@ -727,6 +733,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
             if bar is not None:
                 bar.update(1)
     finally:
+        held.close()
         if bar is not None:
             bar.close()
     result.converged = True
