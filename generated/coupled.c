@@ -796,10 +796,8 @@ int pz_coupled_element(int n_elem, int n_qp, const double *restrict tab, const d
                         for (int lane = 0; lane < LANES; ++lane)
                             fl[NP + k][lane] += tle[batch][b][k][lane] * wdw[3 * NM + b][lane];
             }
-            for (int lane = 0; lane < nl; ++lane) {
-                const double *tq = tab + 72 * (ptrdiff_t)(q0 + lane);
-                const double wt = wq[q0 + lane];
-                if (!ke) continue;
+            for (int lane = 0; ke && lane < nl; ++lane) {
+                const double wt = wl[batch][lane];
                 /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
                  * blocks whose innermost index runs over the 12 shape functions (contiguous, so
                  * the compiler vectorizes it); written into K once per element, below. The
@@ -807,7 +805,7 @@ int pz_coupled_element(int n_elem, int n_qp, const double *restrict tab, const d
                 double dT[NM][12], dTw[NM][12]; /* dT[a][k] = D_a[k] */
                 for (int a = 0; a < NM; ++a)
                     for (int k = 0; k < 12; ++k) {
-                        dT[a][k] = tq[12 * mech_row[a] + k];
+                        dT[a][k] = tlm[batch][a][k][lane];
                         dTw[a][k] = wt * dT[a][k];
                         dTb[NM * lane + a][k] = dT[a][k];
                     }
@@ -875,7 +873,7 @@ int pz_coupled_element(int n_elem, int n_qp, const double *restrict tab, const d
                     g3b[5][NM * lane + 4][k] = h[50][lane] * dTw[0][k] + h[104][lane] * dTw[1][k] + h[266][lane] * dTw[4][k];
                 double eT[NE][12]; /* eT[b][m] = E_b[m] */
                 for (int b = 0; b < NE; ++b)
-                    for (int m = 0; m < 12; ++m) eT[b][m] = tq[12 * elec_row[b] + m];
+                    for (int m = 0; m < 12; ++m) eT[b][m] = tle[batch][b][m][lane];
                 /* kpe[c][k][m] += w sum_{a,b} D_a[k] H[3a+c][3NM+b] E_b[m], nonzero terms only */
                 {
                     double ge[3][NE][12];

@@ -338,10 +338,8 @@ int pz_edge_moment_element(int n_elem, int n_qp, const double *restrict tab, con
                             for (int lane = 0; lane < LANES; ++lane)
                                 fl[3 * k + c][lane] += tlm[batch][a][k][lane] * wdw[3 * a + c][lane];
             }
-            for (int lane = 0; lane < nl; ++lane) {
-                const double *tq = tab + 72 * (ptrdiff_t)(q0 + lane);
-                const double wt = wq[q0 + lane];
-                if (!ke) continue;
+            for (int lane = 0; ke && lane < nl; ++lane) {
+                const double wt = wl[batch][lane];
                 /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
                  * blocks whose innermost index runs over the 12 shape functions (contiguous, so
                  * the compiler vectorizes it); written into K once per element, below. The
@@ -349,7 +347,7 @@ int pz_edge_moment_element(int n_elem, int n_qp, const double *restrict tab, con
                 double dT[NM][12], dTw[NM][12]; /* dT[a][k] = D_a[k] */
                 for (int a = 0; a < NM; ++a)
                     for (int k = 0; k < 12; ++k) {
-                        dT[a][k] = tq[12 * mech_row[a] + k];
+                        dT[a][k] = tlm[batch][a][k][lane];
                         dTw[a][k] = wt * dT[a][k];
                         dTb[NM * lane + a][k] = dT[a][k];
                     }

@@ -204,17 +204,15 @@ int pz_laminate_dielectric_element(int n_elem, int n_qp, const double *restrict 
                         for (int lane = 0; lane < LANES; ++lane)
                             fl[NP + k][lane] += tle[batch][b][k][lane] * wdw[3 * NM + b][lane];
             }
-            for (int lane = 0; lane < nl; ++lane) {
-                const double *tq = tab + 72 * (ptrdiff_t)(q0 + lane);
-                const double wt = wq[q0 + lane];
-                if (!ke) continue;
+            for (int lane = 0; ke && lane < nl; ++lane) {
+                const double wt = wl[batch][lane];
                 /* K += w Bᵀ H B with B = D ⊗ I3, accumulated over the points in transposed
                  * blocks whose innermost index runs over the 12 shape functions (contiguous, so
                  * the compiler vectorizes it); written into K once per element, below. The
                  * weight rides on the left factor (dTw, eTw). */
                 double eT[NE][12]; /* eT[b][m] = E_b[m] */
                 for (int b = 0; b < NE; ++b)
-                    for (int m = 0; m < 12; ++m) eT[b][m] = tq[12 * elec_row[b] + m];
+                    for (int m = 0; m < 12; ++m) eT[b][m] = tle[batch][b][m][lane];
                 /* kee[k][m] += w sum_{b,c} E_c[k] H[3NM+c][3NM+b] E_b[m], nonzero terms only */
                 {
                     double eTw[NE][12], be[NE][12];

@@ -38,7 +38,6 @@ __all__ = ["DynamicResult", "DynamicStep", "alpha_parameters", "beta_prime", "it
            "mass_matrix", "solve_dynamic"]
 
 MAX_ITERATIONS = 20
-TOLERANCE = 1e-10
 FRESH_STEPS_AFTER_STALL = 20  # steps that start with a fresh factorization after a stall
 PROGRESS_MIN_STEPS = 200
 
