@@ -77,6 +77,75 @@ def test_scatter_matches_a_dense_element_by_element_assembly(make, monkeypatch) 
     assert np.max(np.abs(data - jac.data)) <= 1e-13 * scale
 
 
+@pytest.mark.parametrize("make", [coupled_problem, joint_problem])
+def test_force_gather_matches_an_element_by_element_sum(make) -> None:
+    """The full force vector from element forces (and the inertia M v̇_e on each element's
+    mechanical coordinates) against a loop over elements with np.add.at, on the backend in
+    use (C when built) and on the numpy route."""
+    problem = make()
+    rng = np.random.default_rng(11)
+    ne, nd = problem.elem_dofs.shape
+    f = rng.standard_normal((ne, nd))
+    vdot = rng.standard_normal(problem.n_full)
+    mass = problem._mass_matrix()  # the plate's element mass (also where inertia is off)
+    expected = {False: np.zeros(problem.n_full), True: np.zeros(problem.n_full)}
+    for e in range(ne):
+        dofs = problem.elem_dofs[e]
+        np.add.at(expected[False], dofs, f[e])
+        inertia = np.zeros(nd)
+        inertia[:problem.n_mech] = mass @ vdot[dofs[:problem.n_mech]]
+        np.add.at(expected[True], dofs, f[e] + inertia)
+    before = f.copy()
+    for backend in (problem.backend, Backend("python", "test")):
+        for with_inertia in (False, True):
+            got = backend.element_forces(problem._elem_dofs32, f, problem.n_full, mass,
+                                         vdot if with_inertia else None)
+            scale = np.max(np.abs(expected[with_inertia]))
+            assert np.max(np.abs(got - expected[with_inertia])) <= 1e-13 * scale
+        assert np.array_equal(f, before)  # the element forces are left as they are
+
+
+def test_kinetic_energy_element_by_element_is_the_global_mass_form() -> None:
+    """½ vᵀ M v from the element masses (what the energy audit evaluates every step)
+    against the assembled sparse mass matrix, for a random velocity on a plate on a joint."""
+    from piezoancf.solvers.genalpha import mass_matrix
+
+    problem = joint_problem()
+    v = np.random.default_rng(4).standard_normal(problem.n_full)
+    expected = 0.5 * float(v @ (mass_matrix(problem) @ v))
+    assert problem.kinetic_energy(v) == pytest.approx(expected, rel=1e-13)
+
+
+def test_increment_size_in_c_and_numpy(monkeypatch) -> None:
+    """Newton's increment measures (largest share, 2-norm in the fields' units, all below
+    the tolerance) from the C helper and from numpy, against their definitions."""
+    from piezoancf.solvers import newton
+
+    rng = np.random.default_rng(2)
+    units = rng.uniform(0.1, 2.0, 50)
+    d = 1e-9 * rng.standard_normal(50)
+    tol = float(np.max(np.abs(d) / units)) * 1.0000001  # every increment just below
+    cases = [(d, True)]
+    over = d.copy()
+    over[17] = 2 * tol * units[17]  # one increment above
+    cases.append((over, False))
+    nan = d.copy()
+    nan[3] = np.nan  # a NaN is never below
+    cases.append((nan, False))
+    routes = [True, False] if newton.c_helpers() is not None else [False]
+    for use_c in routes:
+        if not use_c:
+            monkeypatch.setattr(newton, "c_helpers", lambda: None)
+        for inc, below in cases:
+            largest, norm, ok = newton.increment_size(inc, units, tol)
+            assert ok is below
+            if np.all(np.isfinite(inc)):
+                assert largest == pytest.approx(np.max(np.abs(inc) / units), rel=1e-15)
+                assert norm == pytest.approx(np.linalg.norm(inc / units), rel=1e-14)
+    if len(routes) == 1:
+        pytest.skip("the C kernels are not built: the numpy route only")
+
+
 # measured max |fd − exact|: coupled 3.5e-10 (round-off, ~10× margin), edge moment 2.0e-7
 # (truncation of the strip's stretch, ~3×)
 @pytest.mark.parametrize("make, bound", [(coupled_problem, 3.5e-9), (edge_moment_problem, 6e-7)])

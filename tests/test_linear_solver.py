@@ -223,11 +223,11 @@ def test_scaled_upper_triangle_in_c_and_numpy(monkeypatch: pytest.MonkeyPatch) -
     upper = linear._upper_maps(jac, pattern)
     scale = np.linspace(0.5, 2.0, jac.shape[0])
     expected = sps.triu(sps.diags(scale) @ jac @ sps.diags(scale)).toarray()
-    c_route = kernels._c_helpers() is not None
+    c_route = kernels.c_helpers() is not None
     routes = [False, True] if c_route else [False]
     for use_c in routes:
         if not use_c:
-            monkeypatch.setattr(kernels, "_c_helpers", lambda: None)
+            monkeypatch.setattr(kernels, "c_helpers", lambda: None)
         else:
             monkeypatch.undo()
         values, asym = kernels.scale_upper(jac, upper, scale, pattern.transpose)
@@ -243,6 +243,41 @@ def test_scaled_upper_triangle_in_c_and_numpy(monkeypatch: pytest.MonkeyPatch) -
         assert kernels.scale_upper(bumped, upper, scale, None)[1] == 0.0
     if not c_route:
         pytest.skip("the C kernels are not built: numpy route only")
+
+
+@pytest.mark.parametrize("bordered", [False, True], ids=["banded", "bordered"])
+def test_band_solve_in_c_and_through_lapack(monkeypatch: pytest.MonkeyPatch,
+                                            bordered: bool) -> None:
+    """A banded (8×8 clamped plate) and a bordered (4×4 pendulum, three multipliers)
+    factorization solve several right-hand sides by the C helper's one call and by dpbtrs
+    and numpy: each against spsolve on the scaled matrix, and the two routes agree to
+    round-off. A non-finite right-hand side is a SingularMatrix on both."""
+    from piezoancf.fem import kernels
+
+    if bordered:
+        problem, jac, _ = pendulum_matrix(4)
+    else:
+        problem = plate_problem(8)
+        jac, _ = static_matrix(problem)
+    n = jac.shape[0]
+    rhs = [np.cos(np.arange(n)), np.sin(0.37 * np.arange(n)), np.ones(n)]
+    routes = [True, False] if kernels.c_helpers() is not None else [False]
+    answers = []
+    for use_c in routes:
+        if not use_c:
+            monkeypatch.setattr(kernels, "c_helpers", lambda: None)
+        f = LinearSolver(choice="banded").factorize(jac, problem.ordering)
+        assert f.backend == ("bordered" if bordered else "banded")
+        assert (getattr(f, "_c_solve", None) is not None) == use_c
+        answers.append([f.solve(b) for b in rhs])
+        for b, x in zip(rhs, answers[-1], strict=True):
+            assert rel(x, reference(jac, b)) < 1e-10
+        with pytest.raises(SingularMatrix):
+            f.solve(np.full(n, np.nan))
+    if len(answers) == 1:
+        pytest.skip("the C kernels are not built: the LAPACK route only")
+    for x_c, x_lapack in zip(*answers, strict=True):
+        assert rel(x_c, x_lapack) < 1e-13
 
 
 @pytest.mark.skipif(not pardiso_available(), reason="pypardiso is not installed")

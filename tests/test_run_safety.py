@@ -31,7 +31,7 @@ from piezoancf.io.output import RunFolder
 from piezoancf.scene.schema import load_scene_file
 from piezoancf.solvers import newton
 from piezoancf.solvers.checks import ENERGY_GROWTH_TOLERANCE, EnergyAudit
-from piezoancf.solvers.genalpha import mass_matrix, solve_dynamic
+from piezoancf.solvers.genalpha import solve_dynamic
 from piezoancf.solvers.newton import NewtonCosts
 
 PENDULUM = ["plate.mesh=[3,3]", "output.plots=false"]
@@ -133,7 +133,7 @@ def test_energy_audit_books_the_work_of_a_voltage_source():
     booking the same run would violate it."""
     problem = Problem(load_scene_file("paper-4.3", ["plate.mesh=[3,3]", "dynamic.t_end=0.025"]))
     res = solve_dynamic(problem, progress=False, checks=False)
-    audit = EnergyAudit(problem, mass_matrix(problem), problem.reference_state(), 1.0)
+    audit = EnergyAudit(problem, problem.reference_state(), 1.0)
     audit.start(res.x[0], res.v[0], res.lam[0], res.t[0])
     worst = 0.0
     for k in range(1, len(res.t)):

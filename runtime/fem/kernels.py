@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 
 GENERATED_DIR = Path(catalog.__file__).resolve().parent
 BACKENDS = ("c", "python")
+MAX_ELEMENT_MASS = 64  # the C force gather's bound on the element mass (36 for the plate)
 
 
 class KernelError(PiezoError):
@@ -229,6 +230,31 @@ class Backend:
         keep = index >= 0
         out += np.bincount(index[keep], weights=upper[keep], minlength=out.size)
 
+    def element_forces(self, dofs: np.ndarray, f: np.ndarray, n_full: int,
+                       mass: np.ndarray | None = None,
+                       vdot: np.ndarray | None = None) -> np.ndarray:
+        """The full force vector (``n_full``) of the element forces ``f`` (n, nd) at their
+        coordinates ``dofs`` (n, nd; int32), with the inertia ``mass`` @ v̇_e (the element
+        mass on the first mass.shape[0] of each element's coordinates, ``vdot`` full-length)
+        added when ``vdot`` is given. ``f`` is left as it is."""
+        n_mass = 0 if vdot is None or mass is None else mass.shape[0]
+        if self._c is not None and n_mass <= MAX_ELEMENT_MASS:
+            ffi, lib = self._c
+            out = np.empty(n_full)
+            lib.pz_element_forces(f.shape[0], f.shape[1], ffi.from_buffer("int[]", dofs),
+                                  ffi.from_buffer("double[]", _as_c_array(f)), n_mass,
+                                  ffi.from_buffer("double[]", _as_c_array(mass))
+                                  if n_mass else ffi.NULL,
+                                  ffi.from_buffer("double[]", _as_c_array(vdot))
+                                  if n_mass else ffi.NULL,
+                                  n_full, ffi.from_buffer("double[]", out))
+            return out
+        if n_mass:
+            assert mass is not None and vdot is not None
+            f = f.copy()
+            f[:, :n_mass] += vdot[dofs[:, :n_mass]] @ mass
+        return np.bincount(dofs.ravel(), weights=f.ravel(), minlength=n_full)
+
     def copy_entries(self, dst: np.ndarray, src: np.ndarray, out: np.ndarray) -> None:
         """out[dst] = out[src] (int32 positions)."""
         if self._c is not None:
@@ -259,7 +285,7 @@ def scale_upper(matrix: sps.csr_matrix, upper: tuple[np.ndarray, np.ndarray, np.
     of each entry's mirror in A; 0.0 when None). int32 index arrays; in C when the kernels
     are built, else numpy."""
     src, indices, indptr = upper
-    c = _c_helpers()
+    c = c_helpers()
     if c is None:
         stored = src >= 0
         a = np.where(stored, matrix.data[src], 0.0)
@@ -285,7 +311,7 @@ def scale_upper(matrix: sps.csr_matrix, upper: tuple[np.ndarray, np.ndarray, np.
     return out, float(asym)
 
 
-def _c_helpers() -> tuple[Any, Any] | None:
+def c_helpers() -> tuple[Any, Any] | None:
     """The C extension's (ffi, lib) when it is built and current, else None."""
     try:
         return load_backend(None)._c

@@ -35,7 +35,7 @@ import glob
 import os
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,6 +48,7 @@ import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
 
 from ..errors import SceneError
+from ..fem import kernels
 from ..fem.kernels import scale_upper
 
 SOLVER_ENV = "PIEZOANCF_SOLVER"
@@ -218,17 +219,23 @@ class Factorization:
             y = self._solve_scaled(b)
         if not np.isfinite(y).all():
             raise SingularMatrix("the factorization produced non-finite values")
+        x = self.scale * y
         if not self.checked:
-            # a numerically singular matrix solves to garbage: check the scaled residual of
-            # the first solve (modified Newton solves with one factorization many times; a
-            # matrix-vector product each was 8 % of a 4×4 pendulum's run)
-            err = float(np.linalg.norm(self.scale * (self.matrix @ (self.scale * y)) - b))
-            size = max(float(np.linalg.norm(b)), 1e-300)
-            if err > 1e-6 * size:
-                raise SingularMatrix(f"the linear solve is inaccurate (relative residual "
-                                     f"{err / size:.1e})")
-            self.checked = True
-        return self.scale * y
+            self._check(rhs, x)
+        return x
+
+    def _check(self, rhs: np.ndarray, x: np.ndarray) -> None:
+        """A numerically singular matrix solves to garbage: the scaled residual of the
+        first solve ``x`` of ``rhs`` must be small (modified Newton solves with one
+        factorization many times; a matrix-vector product each was 8 % of a 4×4
+        pendulum's run)."""
+        b = self.scale * rhs
+        err = float(np.linalg.norm(self.scale * (self.matrix @ x) - b))
+        size = max(float(np.linalg.norm(b)), 1e-300)
+        if err > 1e-6 * size:
+            raise SingularMatrix(f"the linear solve is inaccurate (relative residual "
+                                 f"{err / size:.1e})")
+        self.checked = True
 
 
 class SuperLUFactorization(Factorization):
@@ -290,13 +297,24 @@ class BorderedFactorization(Factorization):
 
 
 class BandedFactorization(BorderedFactorization):
-    """LAPACK's banded Cholesky of A (band storage, in band order ``order``)."""
+    """LAPACK's banded Cholesky of A (band storage, in band order ``order``). Its solves
+    run in one C call (``pz_bordered_band_solve``: scaling, both substitutions, the
+    multipliers) when the C helpers are built, else through dpbtrs and numpy."""
 
     def __init__(self, chol: np.ndarray, order: np.ndarray, border: np.ndarray,
                  c: np.ndarray | None, scale: np.ndarray, matrix: sps.csr_matrix) -> None:
-        self.chol = chol
+        self.chol = np.asfortranarray(chol)
         self.backend = "bordered" if border.size else "banded"
         super().__init__(order, border, c, scale, matrix)
+        self._c_solve = _c_band_solve(self)
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        if self._c_solve is None:
+            return super().solve(rhs)
+        x = self._c_solve(rhs)
+        if not self.checked:
+            self._check(rhs, x)
+        return x
 
     def _a_solve(self, b: np.ndarray) -> np.ndarray:
         with one_blas_thread():
@@ -304,6 +322,41 @@ class BandedFactorization(BorderedFactorization):
         if info != 0:
             raise SingularMatrix(f"LAPACK dpbtrs: info {info}")
         return x
+
+
+def _c_band_solve(f: BandedFactorization) -> Callable[[np.ndarray], np.ndarray] | None:
+    """``f``'s solve as one call into the C helpers (None when they are not built): its
+    arrays are laid out and their pointers taken once, a solve passes only rhs and y."""
+    helpers = kernels.c_helpers()
+    if helpers is None:
+        return None
+    ffi, lib = helpers
+    n = f.scale.size
+    assert f.order is not None
+    m = f.border.size
+    arrays = {"chol": f.chol.T,  # Fortran (kd + 1, n_a): column j contiguous
+              "order": f.order.astype(np.int32), "border": f.border.astype(np.int32),
+              "c": np.ascontiguousarray(f.c if m else np.zeros((0, f.order.size))),
+              "xct": np.ascontiguousarray(f.x_c.T if m else np.zeros((0, f.order.size))),
+              "s_inv": np.ascontiguousarray(f.s_inv if m else np.zeros((0, 0))),
+              "scale": np.ascontiguousarray(f.scale, dtype=np.float64),
+              "work": np.empty(f.order.size + 2 * m)}
+    ptr = {k: ffi.from_buffer("int[]" if a.dtype == np.int32 else "double[]", a)
+           for k, a in arrays.items()}
+    n_a, kd = f.order.size, f.chol.shape[0] - 1
+    call, double = lib.pz_bordered_band_solve, ffi.from_buffer
+
+    def solve(rhs: np.ndarray) -> np.ndarray:
+        b = np.ascontiguousarray(rhs, dtype=np.float64)
+        y = np.empty(n)
+        if call(n_a, kd, ptr["chol"], ptr["order"], m, ptr["border"], ptr["c"], ptr["xct"],
+                ptr["s_inv"], ptr["scale"], double("double[]", b), ptr["work"],
+                double("double[]", y)):
+            raise SingularMatrix("the factorization produced non-finite values")
+        return y
+
+    solve.arrays = arrays  # type: ignore[attr-defined]  # kept alive with the pointers
+    return solve
 
 
 class PardisoFactorization(BorderedFactorization):

@@ -343,13 +343,13 @@ class EnergyAudit:
     booked in absolute value, and ``energy_floor``. ``tol`` is ENERGY_GROWTH_TOLERANCE.
     """
 
-    def __init__(self, problem: Problem, mass, x0: np.ndarray, rho_inf: float,
+    def __init__(self, problem: Problem, x0: np.ndarray, rho_inf: float,
                  tol: float = ENERGY_GROWTH_TOLERANCE, damping=None) -> None:
         """``damping``: Rayleigh's C over the Newton unknowns; its dissipation is booked as
         negative work, h v̄ᵀ C v̄ with the step's mean velocity v̄ (the balance of the
         trapezoidal rule, generalized-α at ρ∞ = 1; with ρ∞ < 1 the scheme only removes
         more)."""
-        self.p, self.M, self.x0 = problem, mass, x0
+        self.p, self.x0 = problem, x0
         self.damping = damping
         self._v_prev: np.ndarray | None = None  # the velocity of the last booked state
         self.dissipative = rho_inf < 1.0
@@ -409,7 +409,7 @@ class EnergyAudit:
     def parts(self, x: np.ndarray, v: np.ndarray, t: float) -> dict[str, float]:
         """T and each part of Π at (x, v, t)."""
         p = self.p
-        parts: dict[str, float] = {"kinetic": 0.5 * float(v @ (self.M @ v))}
+        parts: dict[str, float] = {"kinetic": p.kinetic_energy(v)}
         p.element_arrays(x, want_k=False, energies=parts)
         if p.network is not None and p.network.has_capacitors:
             parts["capacitors"] = p.network.capacitor_enthalpy(x)

@@ -598,7 +598,7 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
     want_energy = problem.scene.output.energy
     dt = settings.dt
     n_steps = settings.n_steps
-    audit = EnergyAudit(problem, integ.M, x_init, settings.rho_inf, damping=integ.damping)
+    audit = EnergyAudit(problem, x_init, settings.rho_inf, damping=integ.damping)
     lossy = integ.damping is not None or (problem.network is not None and
                                           problem.network.has_resistors)
 

@@ -44,7 +44,7 @@ from typing import Protocol
 import numpy as np
 import scipy.sparse as sps
 
-from ..fem.kernels import KernelError
+from ..fem.kernels import KernelError, c_helpers
 from ..la.linear import Factorization, LinearSolver, SingularMatrix, solver_choice
 
 #: halvings of a load increment or a time step before a solve gives up (statics, dynamics);
@@ -209,14 +209,15 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
     used = 0  # iterations with the current factorization
     q_prev = np.inf  # the last increment's largest share of the tolerance (same factorization)
     for it in range(1, options.max_iterations + 1):
-        q = float((np.abs(d) / units).max(initial=0.0)) / tol
+        largest, in_units, _ = increment_size(d, units, tol)
+        q = largest / tol
         rate = q / q_prev if used else np.inf  # contraction of this factorization's iteration
         used += 1
         system.move(d, 1.0)
         # converged: every increment below the tolerance in its field's units (NaN compares
         # False: a non-finite increment never is), judged at the point it leads to
         trial_units = system.increment_scales()
-        if bool((np.abs(d) <= tol * trial_units).all()):
+        if increment_size(d, trial_units, tol)[2]:
             system.accept()
             stats.iterations += 1
             _trace(trace, it, norm, 1.0)
@@ -224,7 +225,7 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
                 reuse.solved(factorization, used)
             return NewtonOutcome(it)
         refresh = not modified or _refresh_pays(q, rate, reuse.costs, it, options)
-        sizes.append(_norm(d / units) if size is None else size)
+        sizes.append(in_units if size is None else size)
         reference = max(sizes[-MONOTONICITY_WINDOW:])
         try:
             alpha, r, factorization, d, fresh, size = _line_search(
@@ -273,6 +274,25 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
 def _norm(v: np.ndarray) -> float:
     """The 2-norm (numpy's own for a vector, without its argument handling)."""
     return math.sqrt(float(v @ v))
+
+
+def increment_size(d: np.ndarray, units: np.ndarray,
+                   tol: float = 0.0) -> tuple[float, float, bool]:
+    """The increment ``d`` in its fields' ``units``: the largest |d_i| / units_i, the
+    2-norm of d / units, and whether every |d_i| <= tol units_i (a NaN never is). One call
+    into the C helpers when they are built (five numpy passes otherwise)."""
+    helpers = c_helpers()
+    if helpers is not None and d.dtype == units.dtype == np.float64 and \
+            d.flags.c_contiguous and units.flags.c_contiguous:
+        ffi, lib = helpers
+        out = np.empty(2)
+        below = lib.pz_increment_size(d.size, ffi.from_buffer("double[]", d),
+                                      ffi.from_buffer("double[]", units), tol,
+                                      ffi.from_buffer("double[]", out))
+        return float(out[0]), float(out[1]), bool(below)
+    scaled = np.abs(d) / units
+    return (float(scaled.max(initial=0.0)), _norm(scaled),
+            bool((np.abs(d) <= tol * units).all()))
 
 
 def _refresh_pays(q: float, rate: float, costs: NewtonCosts | None, it: int,
@@ -355,14 +375,14 @@ def _line_search(system: NewtonSystem, d: np.ndarray, units: np.ndarray,
         r, jac = _evaluate(system, refresh, stats)
         trial = _factorize(linear, jac, system.ordering) if refresh else factorization
         d_next = _solve(linear, trial, -r)
-        size = _norm(d_next / trial_units)
+        size = increment_size(d_next, trial_units)[1]
         if not refresh and size > reference:
             # the kept factorization no longer contracts here: a fresh one, same trial
             refresh = True
             r, jac = _evaluate(system, True, stats)
             trial = _factorize(linear, jac, system.ordering)
             d_next = _solve(linear, trial, -r)
-            size = _norm(d_next / trial_units)
+            size = increment_size(d_next, trial_units)[1]
     except NewtonFailed as exc:
         why = str(exc)
     else:
