@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
+import shlex
 import shutil
 import subprocess
 import sys
+import tempfile
+import time
+from pathlib import Path
 
 import pytest
 
@@ -28,15 +33,33 @@ def test_manifest_detects_an_edit(tmp_path, monkeypatch):
     assert kernels.check_generated_files() == ["membrane.c"]
 
 
-def _start_regeneration() -> subprocess.Popen | None:
-    """The regeneration check as a subprocess, started when the suite is collected: it is
-    the suite's longest test (minutes of SymPy), so it runs beside the others on a second
-    core, and its test, which waits for it, runs last (tests/conftest.py)."""
+def _regeneration_dir() -> Path:
+    """Where the regeneration check writes its output, shared by the workers of one run
+    (pytest-xdist's run id; the process id without xdist)."""
+    run = os.environ.get("PYTEST_XDIST_TESTRUNUID") or f"pid{os.getpid()}"
+    return Path(tempfile.gettempdir()) / f"piezoancf-regeneration-{run}"
+
+
+def _start_regeneration() -> Path | None:
+    """The regeneration check as a background process, started once per test run when the
+    suite is collected (by the first worker to collect: each of pytest-xdist's workers
+    imports this module, and a second regeneration is minutes of SymPy for nothing). It is
+    the suite's longest test, so it runs beside the others, and its test, which waits for
+    its exit code file, runs last (tests/conftest.py) on whichever worker."""
     if importlib.util.find_spec("sympy") is None or importlib.util.find_spec("casadi") is None:
         return None
-    return subprocess.Popen([sys.executable, "-m", "piezoancf.codegen", "--check"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={"PYTHONHASHSEED": "123", "PATH": "/usr/bin:/bin"})
+    folder = _regeneration_dir()
+    try:
+        folder.mkdir()  # atomic: exactly one worker starts it
+    except FileExistsError:
+        return folder
+    command = (f"{shlex.quote(sys.executable)} -m piezoancf.codegen --check "
+               f"> {shlex.quote(str(folder / 'out'))} 2> {shlex.quote(str(folder / 'err'))}; "
+               f"echo $? > {shlex.quote(str(folder / 'rc.tmp'))} && "
+               f"mv {shlex.quote(str(folder / 'rc.tmp'))} {shlex.quote(str(folder / 'rc'))}")
+    subprocess.Popen(["/bin/sh", "-c", command], stdin=subprocess.DEVNULL,
+                     env={"PYTHONHASHSEED": "123", "PATH": "/usr/bin:/bin"})
+    return folder
 
 
 _REGENERATION = _start_regeneration()
@@ -48,8 +71,13 @@ def test_generated_is_current_against_codegen():
     the output does not depend on set ordering."""
     if _REGENERATION is None:
         pytest.skip("the codegen extra (sympy, casadi) is not installed")
-    _, stderr = _REGENERATION.communicate(timeout=1800)
-    assert _REGENERATION.returncode == 0, stderr
+    rc = _REGENERATION / "rc"
+    deadline = time.monotonic() + 1800
+    while not rc.exists():
+        assert time.monotonic() < deadline, "the regeneration check did not finish in 30 min"
+        time.sleep(1.0)
+    stderr = (_REGENERATION / "err").read_text()
+    assert int(rc.read_text()) == 0, stderr
 
 
 def test_generated_files_carry_no_paths_dates_or_hosts():
