@@ -76,8 +76,9 @@ def test_generated_is_current_against_codegen():
     while not rc.exists():
         assert time.monotonic() < deadline, "the regeneration check did not finish in 30 min"
         time.sleep(1.0)
-    stderr = (_REGENERATION / "err").read_text()
-    assert int(rc.read_text()) == 0, stderr
+    code, stderr = int(rc.read_text()), (_REGENERATION / "err").read_text()
+    shutil.rmtree(_REGENERATION, ignore_errors=True)  # read: nothing else waits for it
+    assert code == 0, stderr
 
 
 def test_generated_files_carry_no_paths_dates_or_hosts():
