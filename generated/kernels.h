@@ -21,7 +21,7 @@
 #define PIEZOANCF_KERNELS_H
 
 #define PZ_ABI_VERSION 2
-#define PZ_SIGNATURE "e9b5fd8ce7628fc8"
+#define PZ_SIGNATURE "b184a0dd2fabc736"
 
 /* membrane: 6 point variables, 3 parameters, 36 element unknowns */
 #define PZ_MEMBRANE_NV 6

@@ -20,6 +20,7 @@
  * coordinates dofs[n_elem][nd] (out zeroed first), each element's first n_mass entries with
  * its inertia M v̇_e added: mass[n_mass][n_mass] (symmetric) times vdot at the element's
  * first n_mass coordinates (vdot NULL: no inertia). In one pass what numpy did in five.
+ * Returns 1, out untouched, for an element mass other than the plate's 36×36.
  *
  * pz_increment_size: the Newton increment d[n] in its fields' units[n]: out[0] =
  * max |d_i| / units_i, out[1] = the 2-norm of d / units; returns 1 when every
@@ -38,8 +39,7 @@
 
 #include "kernels.h"
 
-#define PZ_MAX_ELEMENT_DOFS 64 /* the element mass's size bound */
-#define PZ_ELEMENT_MASS 36    /* the plate's element mass: its mechanical unknowns */
+#define PZ_ELEMENT_MASS 36 /* the plate's element mass: its mechanical unknowns */
 
 int pz_scatter_upper(long long n_elem, int nd, int n_pairs, const int *local, const int *map,
                      const double *values, double *out)
@@ -60,42 +60,28 @@ int pz_copy_entries(long long n, const int *dst, const int *src, double *out)
     return 0;
 }
 
-/* fa += M ve for the plate's element mass (36×36): with the size known the sums
- * stay in vector registers (2.8× the loop over a size given at run time) */
-static void add_element_inertia(const double *mass, const double *ve, double *fa)
-{
-    double acc[PZ_ELEMENT_MASS];
-    for (int c = 0; c < PZ_ELEMENT_MASS; ++c) acc[c] = fa[c];
-    for (int b = 0; b < PZ_ELEMENT_MASS; ++b) {  /* M symmetric: row b is column b */
-        const double *row = mass + b * PZ_ELEMENT_MASS;
-        const double vb = ve[b];
-        for (int c = 0; c < PZ_ELEMENT_MASS; ++c) acc[c] += row[c] * vb;
-    }
-    for (int c = 0; c < PZ_ELEMENT_MASS; ++c) fa[c] = acc[c];
-}
-
 int pz_element_forces(long long n_elem, int nd, const int *dofs, const double *f, int n_mass,
                       const double *mass, const double *vdot, long long n_full, double *out)
 {
-    double fa[PZ_MAX_ELEMENT_DOFS], ve[PZ_MAX_ELEMENT_DOFS];
-    if (n_mass > PZ_MAX_ELEMENT_DOFS) return 1;
+    if (vdot != NULL && (n_mass != PZ_ELEMENT_MASS || nd < PZ_ELEMENT_MASS)) return 1;
     for (long long i = 0; i < n_full; ++i) out[i] = 0.0;
     for (long long e = 0; e < n_elem; ++e) {
         const int *de = dofs + e * nd;
         const double *fe = f + e * nd;
         int a = 0;
         if (vdot != NULL) {
-            for (int c = 0; c < n_mass; ++c) {
-                fa[c] = fe[c];
-                ve[c] = vdot[de[c]];
+            /* f_e + M v̇_e, M symmetric: row b is column b. With the size known at compile
+             * time the sums stay in vector registers (2.8× a loop over a run-time size) */
+            double acc[PZ_ELEMENT_MASS], ve[PZ_ELEMENT_MASS];
+            for (int c = 0; c < PZ_ELEMENT_MASS; ++c) {
+                acc[c] = fe[c];
+                ve[c] = vdot[de[c]];  /* gathered first: 3× faster than inside the product */
             }
-            if (n_mass == PZ_ELEMENT_MASS) {
-                add_element_inertia(mass, ve, fa);
-            } else {
-                for (int b = 0; b < n_mass; ++b)
-                    for (int c = 0; c < n_mass; ++c) fa[c] += mass[(size_t)b * n_mass + c] * ve[b];
+            for (int b = 0; b < PZ_ELEMENT_MASS; ++b) {
+                const double *row = mass + b * PZ_ELEMENT_MASS;
+                for (int c = 0; c < PZ_ELEMENT_MASS; ++c) acc[c] += row[c] * ve[b];
             }
-            for (; a < n_mass; ++a) out[de[a]] += fa[a];
+            for (; a < PZ_ELEMENT_MASS; ++a) out[de[a]] += acc[a];
         }
         for (; a < nd; ++a) out[de[a]] += fe[a];
     }

@@ -330,7 +330,7 @@ class Problem:
                 slopes[self.dofs.dofs(np.arange(self.mesh.n_nodes),
                                       catalog.ALONG[direction][value])] = True
         self.free_is_slope = slopes[self.free]
-        self._increment_scale: np.ndarray | None = None  # increment_converged's, made once
+        self._increment_scale: np.ndarray | None = None  # increment_scales', made once
 
     def _setup_circuit(self) -> None:
         """The resistors and capacitors (``circuits.Network``; None without them), the

@@ -27,7 +27,6 @@ if TYPE_CHECKING:
 
 GENERATED_DIR = Path(catalog.__file__).resolve().parent
 BACKENDS = ("c", "python")
-MAX_ELEMENT_MASS = 64  # the C force gather's bound on the element mass (36 for the plate)
 
 
 class KernelError(PiezoError):
@@ -238,17 +237,17 @@ class Backend:
         mass on the first mass.shape[0] of each element's coordinates, ``vdot`` full-length)
         added when ``vdot`` is given. ``f`` is left as it is."""
         n_mass = 0 if vdot is None or mass is None else mass.shape[0]
-        if self._c is not None and n_mass <= MAX_ELEMENT_MASS:
+        if self._c is not None:
             ffi, lib = self._c
             out = np.empty(n_full)
-            lib.pz_element_forces(f.shape[0], f.shape[1], ffi.from_buffer("int[]", dofs),
-                                  ffi.from_buffer("double[]", _as_c_array(f)), n_mass,
-                                  ffi.from_buffer("double[]", _as_c_array(mass))
-                                  if n_mass else ffi.NULL,
-                                  ffi.from_buffer("double[]", _as_c_array(vdot))
-                                  if n_mass else ffi.NULL,
-                                  n_full, ffi.from_buffer("double[]", out))
-            return out
+            status = lib.pz_element_forces(
+                f.shape[0], f.shape[1], ffi.from_buffer("int[]", dofs),
+                ffi.from_buffer("double[]", _as_c_array(f)), n_mass,
+                ffi.from_buffer("double[]", _as_c_array(mass)) if n_mass else ffi.NULL,
+                ffi.from_buffer("double[]", _as_c_array(vdot)) if n_mass else ffi.NULL,
+                n_full, ffi.from_buffer("double[]", out))
+            if status == 0:  # else an element mass the helper is not built for: numpy's
+                return out
         if n_mass:
             assert mass is not None and vdot is not None
             f = f.copy()
