@@ -4,7 +4,7 @@ Catalogue of the generated effect kernels, read by the runtime (both backends).
 """
 
 ABI_VERSION = 2
-SIGNATURE = "b184a0dd2fabc736"
+SIGNATURE = "ddfabdd2c35f050e"
 
 #: nodes of an element, and shape functions (per node: the value and ∂/∂x, ∂/∂y)
 NODES_PER_ELEMENT = 4

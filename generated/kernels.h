@@ -21,7 +21,7 @@
 #define PIEZOANCF_KERNELS_H
 
 #define PZ_ABI_VERSION 2
-#define PZ_SIGNATURE "b184a0dd2fabc736"
+#define PZ_SIGNATURE "ddfabdd2c35f050e"
 
 /* membrane: 6 point variables, 3 parameters, 36 element unknowns */
 #define PZ_MEMBRANE_NV 6
@@ -112,7 +112,9 @@ int pz_copy_entries(long long n, const int *dst, const int *src, double *out);
 double pz_scale_upper(int n, const int *indptr, const int *indices, const int *src, const double *data, const double *scale, const int *transpose, double *out);
 int pz_element_forces(long long n_elem, int nd, const int *dofs, const double *f, int n_mass, const double *mass, const double *vdot, long long n_full, double *out);
 int pz_increment_size(int n, const double *d, const double *units, double tol, double *out);
-int pz_bordered_band_solve(int n_a, int kd, const double *chol, const int *order, int m, const int *border, const double *c, const double *xct, const double *s_inv, const double *scale, const double *rhs, double *work, double *y);
+int pz_band_ldlt(int n, int kd, double *ab, double *sign, double floor, double *growth);
+int pz_band_signed_solve(int n, int kd, const double *chol, const double *sign, int nrhs, double *b);
+int pz_bordered_band_solve(int n_a, int kd, const double *chol, const double *sign, const int *order, int m, const int *border, const double *c, const double *xct, const double *s_inv, const double *scale, const double *rhs, double *work, double *y);
 int pz_membrane_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
 int pz_membrane_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
 int pz_bending_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);

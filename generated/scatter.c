@@ -32,7 +32,23 @@
  * in band order, border[m] the multipliers (m = 0: none), c[m][n_a] the rows C,
  * xct[m][n_a] the columns of A⁻¹ Cᵀ and s_inv[m][m] the inverse Schur complement
  * (C A⁻¹ Cᵀ)⁻¹. work holds n_a + 2 m doubles. Returns 0, or 1 when y is not finite.
- * (In one call what numpy and dpbtrs did in ten, 0.11 against 0.03 ms at 4×4.)
+ * (In one call what numpy and dpbtrs did in ten, 0.11 against 0.03 ms at 4×4.) With sign
+ * not NULL, A = G diag(sign) Gᵀ is pz_band_ldlt's factor (chol = G) instead.
+ *
+ * pz_band_ldlt: the pivot-free factorization A = G diag(sign) Gᵀ of a symmetric banded
+ * quasi-definite A (a positive definite and a negative definite block, in any order:
+ * the mechanical and electric unknowns of a coupled Newton matrix), in place on its lower
+ * band ab (dpbtrf's storage, half-band kd): G = L |D|^½ with L unit lower triangular, so
+ * G's storage is a Cholesky factor's and its diagonal is sqrt|d_j|. sign[j] = ±1 is the
+ * sign of A's own diagonal entry j; a quasi-definite matrix keeps every pivot's sign
+ * (Vanderbei 1995), so a pivot whose sign flipped, or |d_j| < floor, shows a matrix that
+ * is not (or numerically singular): returns j + 1 for the first such j, else 0.
+ * growth[n] receives each row's sum of G_ik² over k, the diagonal of |L||D||L|ᵀ, which
+ * bounds the factorization's backward error (|ΔA| ≲ n ε |L||D||L|ᵀ, Higham §10.4): near
+ * |a_ii| for a stable one, large where no pivoting let an entry grow.
+ *
+ * pz_band_signed_solve: b <- (G diag(sign) Gᵀ)⁻¹ b for nrhs right-hand sides, each a
+ * contiguous row of b[nrhs][n] (sign NULL: the Cholesky factor's L Lᵀ).
  */
 #include <math.h>
 #include <stddef.h>
@@ -128,8 +144,9 @@ double pz_scale_upper(int n, const int *indptr, const int *indices, const int *s
     return asymmetry;
 }
 
-/* x <- (L Lᵀ)⁻¹ x for the lower band factor L (dpbtrf storage, half-band kd) */
-static void band_substitute(int n, int kd, const double *chol, double *x)
+/* x <- (L diag(sign) Lᵀ)⁻¹ x for the lower band factor L (dpbtrf storage, half-band kd;
+ * sign NULL: all +1, a Cholesky factor) */
+static void band_substitute(int n, int kd, const double *chol, const double *sign, double *x)
 {
     const int ld = kd + 1;
     for (int j = 0; j < n; ++j) {  /* L u = b, column by column */
@@ -140,6 +157,8 @@ static void band_substitute(int n, int kd, const double *chol, double *x)
         x[j] = u;
         for (int i = 1; i <= len; ++i) xj[i] -= col[i] * u;
     }
+    if (sign != NULL)
+        for (int j = 0; j < n; ++j) x[j] *= sign[j];
     for (int j = n - 1; j >= 0; --j) {  /* Lᵀ z = u, a dot product with each column */
         const double *col = chol + (size_t)j * ld;
         const int len = (n - 1 - j < kd) ? n - 1 - j : kd;
@@ -155,16 +174,78 @@ static void band_substitute(int n, int kd, const double *chol, double *x)
     }
 }
 
-int pz_bordered_band_solve(int n_a, int kd, const double *chol, const int *order, int m,
-                           const int *border, const double *c, const double *xct,
-                           const double *s_inv, const double *scale, const double *rhs,
-                           double *work, double *y)
+/* pz_band_ldlt's column j: its pivot and the scaling of its entries; 0 or j + 1 */
+static int ldlt_column(int n, int kd, double *ab, const double *sign, double floor,
+                       double *growth, int j)
+{
+    double *col = ab + (size_t)j * (kd + 1);
+    const double d = col[0];
+    if (!(d * sign[j] >= floor)) return j + 1;  /* a flipped sign, tiny, or NaN */
+    const double g = sqrt(fabs(d));
+    const double to_g = sign[j] / g;  /* G = L sqrt|d| = A_j / (sign_j sqrt|d|) */
+    const int len = (n - 1 - j < kd) ? n - 1 - j : kd;
+    col[0] = g;
+    growth[j] += g * g;
+    for (int i = 1; i <= len; ++i) {
+        col[i] *= to_g;
+        growth[j + i] += col[i] * col[i];
+    }
+    return 0;
+}
+
+int pz_band_ldlt(int n, int kd, double *ab, double *sign, double floor, double *growth)
+{
+    const int ld = kd + 1;
+    for (int j = 0; j < n; ++j) {
+        sign[j] = (ab[(size_t)j * ld] < 0.0) ? -1.0 : 1.0;
+        growth[j] = 0.0;
+    }
+    /* two columns at a time: the trailing band is read and written once per pair (a
+     * fifth faster than one column at a time at n = 588, kd = 107) */
+    int j = 0;
+    for (; j + 1 < n; j += 2) {
+        const double *c0 = ab + (size_t)j * ld;
+        double *c1 = ab + (size_t)(j + 1) * ld;
+        int bad = ldlt_column(n, kd, ab, sign, floor, growth, j);
+        if (bad) return bad;
+        const int len0 = (n - 1 - j < kd) ? n - 1 - j : kd;  /* column j: rows to j + len0 */
+        const double g10 = sign[j] * c0[1];
+        for (int i = 0; i < len0; ++i) c1[i] -= g10 * c0[1 + i];
+        bad = ldlt_column(n, kd, ab, sign, floor, growth, j + 1);
+        if (bad) return bad;
+        const int len1 = (n - 2 - j < kd) ? n - 2 - j : kd;  /* column j+1: to j+1 + len1 */
+        /* column k = j + l takes G[k + i][j] = c0[l + i] (rows to j + len0) and
+         * G[k + i][j + 1] = c1[l - 1 + i] (rows to j + 1 + len1) */
+        for (int l = 2; l <= len1 + 1; ++l) {
+            double *ck = ab + (size_t)(j + l) * ld;
+            const double a0 = (l <= len0) ? sign[j] * c0[l] : 0.0;
+            const double a1 = sign[j + 1] * c1[l - 1];
+            const double *p0 = c0 + l, *p1 = c1 + l - 1;
+            int i = 0;
+            for (; i <= len0 - l; ++i) ck[i] -= a0 * p0[i] + a1 * p1[i];
+            for (; i <= len1 + 1 - l; ++i) ck[i] -= a1 * p1[i];
+        }
+    }
+    return (j < n) ? ldlt_column(n, kd, ab, sign, floor, growth, j) : 0;
+}
+
+int pz_band_signed_solve(int n, int kd, const double *chol, const double *sign, int nrhs,
+                         double *b)
+{
+    for (int r = 0; r < nrhs; ++r) band_substitute(n, kd, chol, sign, b + (size_t)r * n);
+    return 0;
+}
+
+int pz_bordered_band_solve(int n_a, int kd, const double *chol, const double *sign,
+                           const int *order, int m, const int *border, const double *c,
+                           const double *xct, const double *s_inv, const double *scale,
+                           const double *rhs, double *work, double *y)
 {
     double *u = work;        /* A's unknowns, in band order */
     double *t = work + n_a;  /* C A⁻¹ b_A - b_C */
     double *lam = t + m;     /* the multipliers */
     for (int i = 0; i < n_a; ++i) u[i] = scale[order[i]] * rhs[order[i]];
-    band_substitute(n_a, kd, chol, u);
+    band_substitute(n_a, kd, chol, sign, u);
     for (int k = 0; k < m; ++k) {
         const double *ck = c + (size_t)k * n_a;
         double s = 0.0;

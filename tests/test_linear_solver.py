@@ -88,12 +88,118 @@ def test_bordered_path_on_a_pendulum_matches_spsolve() -> None:
     assert superlu.backend == "superlu"
 
 
-def test_electric_matrix_stays_on_superlu() -> None:
+def coupled_dynamic_matrix(n: int) -> tuple[Problem, sps.csr_matrix, np.ndarray]:
+    """The coupled PVDF pendulum's dynamic Newton matrix (paper-4.4 at n×n, h = 1 ms):
+    electric unknowns (negative diagonal) and the joint's three multipliers."""
+    problem = Problem(load_scene_file("paper-4.4", [f"plate.mesh=[{n}, {n}]"]))
+    _, _, _, beta = alpha_parameters(1.0)
+    scales = problem.load_scales(0.0, 0.0)
+    x = problem.prescribed(problem.reference_state(), scales)
+    jac = iteration_matrix(problem, x, np.zeros(problem.n_mult), scales,
+                           1.0 / (beta * 1e-3 ** 2)).tocsr()
+    return problem, jac, np.cos(np.arange(jac.shape[0]))
+
+
+def test_electric_matrix_without_the_c_helpers_goes_to_superlu(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without the C helpers there is no quasi-definite LDLᵀ: a forced banded choice
+    takes the coupled (indefinite) matrix to SuperLU."""
+    from piezoancf.fem import kernels
+
+    monkeypatch.setattr(kernels, "c_helpers", lambda: None)
     problem = Problem(load_scene_file("paper-4.1", ["plate.mesh=[4,4]"]))
     jac, rhs = static_matrix(problem)
-    solver = LinearSolver(choice="banded")  # forced, but the matrix is indefinite
+    solver = LinearSolver(choice="banded")
     x = solver.solve(jac, rhs, problem.ordering)
     assert solver.backend == "superlu"
+    assert rel(x, reference(jac, rhs)) < 1e-10
+
+
+def c_helpers_or_skip() -> tuple:
+    from piezoancf.fem import kernels
+
+    helpers = kernels.c_helpers()
+    if helpers is None:
+        pytest.skip("the C helpers are not built: no quasi-definite LDLᵀ")
+    return helpers
+
+
+def test_quasi_definite_ldlt_reproduces_the_band_matrix() -> None:
+    """pz_band_ldlt on a coupled static matrix's scaled band (paper-4.1 at 3×3): the factor
+    G and the signs give back the matrix, G diag(sign) Gᵀ = A to round-off (a dense product,
+    independent of the factorization), the signs are those of A's diagonal (the
+    mechanical unknowns +1, the electric −1), and every solve of the factorization matches
+    spsolve."""
+    ffi, lib = c_helpers_or_skip()
+    problem = Problem(load_scene_file("paper-4.1", ["plate.mesh=[3,3]"]))
+    jac, rhs = static_matrix(problem)
+    solver = LinearSolver(choice="banded")
+    f = solver.factorize(jac, problem.ordering)
+    assert f.backend == "banded_ldlt"
+    x = f.solve(rhs)
+    assert rel(x, reference(jac, rhs)) < 1e-10
+    # A in band order, scaled, dense; and G from the factor's band storage
+    order, scale = f.order, f.scale
+    a = (sps.diags(scale) @ jac @ sps.diags(scale)).toarray()[np.ix_(order, order)]
+    n, ld = order.size, f.chol.shape[0]
+    g = np.zeros((n, n))
+    for j in range(n):
+        rows = np.arange(j, min(n, j + ld))
+        g[rows, j] = f.chol[rows - j, j]
+    assert np.array_equal(f.sign, np.where(np.diag(a) < 0, -1.0, 1.0))
+    assert 0 < np.count_nonzero(f.sign < 0) < n
+    assert np.max(np.abs(g @ np.diag(f.sign) @ g.T - a)) < 1e-12 * np.max(np.abs(a))
+    # the same factorization, one C call for several right-hand sides at once
+    b = np.stack([np.cos(np.arange(n)), np.sin(0.3 * np.arange(n))], axis=1)
+    assert np.max(np.abs(a @ f._a_solve(b) - b)) < 1e-10
+
+
+@pytest.mark.parametrize("choice", ["auto", "banded"])
+def test_coupled_dynamic_matrix_takes_the_bordered_ldlt(choice: str) -> None:
+    """paper-4.4's dynamic matrix (4×4, 6×6): the quasi-definite LDLᵀ of the block without
+    the multipliers and the multipliers through the Schur complement, against spsolve;
+    PARDISO's pivoting indefinite mode (when installed) gives the same answer."""
+    c_helpers_or_skip()
+    for n in (4, 6):
+        problem, jac, rhs = coupled_dynamic_matrix(n)
+        solver = LinearSolver(choice=choice)
+        x = solver.solve(jac, rhs, problem.ordering)
+        assert solver.backend == "bordered_ldlt" and problem.n_mult == 3
+        assert rel(x, reference(jac, rhs)) < 1e-10
+        for b in (np.sin(0.37 * np.arange(rhs.size)), np.ones(rhs.size)):
+            assert rel(solver.last.solve(b), reference(jac, b)) < 1e-10
+        with pytest.raises(SingularMatrix):
+            solver.last.solve(np.full(rhs.size, np.nan))
+        if pardiso_available():
+            pardiso = LinearSolver(choice="pardiso")
+            assert rel(pardiso.solve(jac, rhs, problem.ordering), x) < 1e-10
+            assert pardiso.backend == "pardiso_bordered"
+
+
+def test_a_coupled_matrix_that_is_not_quasi_definite_is_refused() -> None:
+    """A coupled static matrix whose mechanical block is made indefinite (K_uu − 0.05
+    diag(K_uu): its positive diagonal stays, but a pivot turns negative): the LDLᵀ sees the
+    flipped sign and refuses it, PARDISO's pivoting mode (or SuperLU) solves it; the next
+    RETRY_AFTER factorizations skip the LDLᵀ, then it takes the coupled matrix again."""
+    c_helpers_or_skip()
+    problem = Problem(load_scene_file("paper-4.1", ["plate.mesh=[4,4]"]))
+    jac, rhs = static_matrix(problem)
+    d = jac.diagonal()
+    shifted = jac.copy()  # the same sparsity pattern: the retry rule is kept per pattern
+    rows = np.repeat(np.arange(d.size), np.diff(jac.indptr))
+    on_diagonal = (rows == jac.indices) & (jac.data > 0)
+    shifted.data[on_diagonal] *= 0.95
+    assert np.all(shifted.diagonal()[d > 0] > 0)
+    solver = LinearSolver(choice="auto")
+    x = solver.solve(shifted, rhs, problem.ordering)
+    pivoting = "pardiso" if pardiso_available() else "superlu"
+    assert solver.backend == pivoting
+    assert rel(x, reference(shifted, rhs)) < 1e-10
+    for _ in range(RETRY_AFTER):
+        solver.factorize(jac, problem.ordering)
+        assert solver.backend == pivoting
+    x = solver.solve(jac, rhs, problem.ordering)
+    assert solver.backend == "banded_ldlt"
     assert rel(x, reference(jac, rhs)) < 1e-10
 
 
@@ -309,16 +415,8 @@ def test_pardiso_indefinite_with_joint_multipliers_matches_spsolve() -> None:
     multipliers, the multipliers through the Schur complement (positive: the mechanical
     block of A⁻¹ is positive). Independent route: spsolve; and PARDISO on the whole matrix
     (the path it replaces), whose multipliers' zero pivots it perturbs and refines."""
-    from piezoancf.scene.schema import load_scene_file
-
-    problem = Problem(load_scene_file("paper-4.4", ["plate.mesh=[4, 4]"]))
-    _, _, _, beta = alpha_parameters(1.0)
-    scales = problem.load_scales(0.0, 0.0)
-    x = problem.prescribed(problem.reference_state(), scales)
-    jac = iteration_matrix(problem, x, np.zeros(problem.n_mult), scales,
-                           1.0 / (beta * 1e-3 ** 2)).tocsr()
-    rhs = np.cos(np.arange(jac.shape[0]))
-    solver = LinearSolver(choice="auto")
+    problem, jac, rhs = coupled_dynamic_matrix(4)
+    solver = LinearSolver(choice="pardiso")
     x = solver.solve(jac, rhs, problem.ordering)
     assert solver.backend == "pardiso_bordered" and problem.n_mult == 3
     assert rel(x, reference(jac, rhs)) < 1e-10
@@ -326,3 +424,17 @@ def test_pardiso_indefinite_with_joint_multipliers_matches_spsolve() -> None:
     whole._pardiso_bordered = lambda *args: None  # type: ignore[method-assign]
     assert rel(whole.solve(jac, rhs, problem.ordering), x) < 1e-10
     assert whole.backend == "pardiso"
+
+
+def test_jacobians_on_the_same_index_arrays_are_recognised() -> None:
+    """scipy's CSR constructor hands back a new view of the index arrays it is given: two
+    matrices built on the same arrays still count as one pattern (``same_array``), a copy
+    of the arrays does not (its memory differs), nor does a shorter view."""
+    problem = plate_problem(2)
+    jac, _ = static_matrix(problem)
+    indices, indptr = jac.indices, jac.indptr
+    a = sps.csr_matrix((jac.data.copy(), indices, indptr), shape=jac.shape)
+    b = sps.csr_matrix((jac.data.copy(), indices, indptr), shape=jac.shape)
+    assert linear.same_array(a.indices, b.indices) and linear.same_array(a.indptr, b.indptr)
+    assert not linear.same_array(a.indices, indices.copy())
+    assert not linear.same_array(a.indices[:-1], b.indices)

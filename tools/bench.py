@@ -311,6 +311,8 @@ def solver_records(min_time: float = 0.3, verbose: bool = True) -> list[dict[str
     cases += [("pendulum, dynamic, joint", 32, _pendulum(32))]
     cases += [("paper-4.1, coupled", n, load_scene_file("paper-4.1", [f"plate.mesh=[{n},{n}]"]))
               for n in (16, 40)]
+    cases += [("paper-4.4, coupled, dynamic", n,
+               load_scene_file("paper-4.4", [f"plate.mesh=[{n},{n}]"])) for n in (6, 12, 24)]
     choices = ["auto", "banded", "superlu"] + (["pardiso"] if pardiso_available() else [])
     records = []
     for name, n, scene in cases:
@@ -328,14 +330,18 @@ def solver_records(min_time: float = 0.3, verbose: bool = True) -> list[dict[str
             solver = LinearSolver(choice=choice)
             seconds = best_time(lambda s=solver, j=jac, r=r, o=problem.ordering:
                                 s.solve(j, -r, o), min_time, 3)
+            # a kept factorization's solve alone (modified Newton's iteration)
+            solve = best_time(lambda f=solver.last, r=r: f.solve(-r), min_time, 3)
             records.append({"matrix": name, "mesh": n, "unknowns": problem.n_unknowns,
                             "asked": choice, "backend": solver.backend,
-                            "ms": seconds * 1e3})
+                            "ms": seconds * 1e3, "solve_ms": solve * 1e3})
     if verbose:
-        print(f"{'matrix':<26} {'mesh':>6} {'unknowns':>9} {'asked':>8} {'used':>21} {'ms':>8}")
+        print(f"{'matrix':<28} {'mesh':>6} {'unknowns':>9} {'asked':>8} {'used':>21} {'ms':>8} "
+              f"{'solve ms':>9}")
         for rec in records:
-            print(f"{rec['matrix']:<26} {rec['mesh']:>3}×{rec['mesh']:<2} {rec['unknowns']:>9} "
-                  f"{rec['asked']:>8} {rec['backend']:>21} {rec['ms']:>8.2f}")
+            print(f"{rec['matrix']:<28} {rec['mesh']:>3}×{rec['mesh']:<2} {rec['unknowns']:>9} "
+                  f"{rec['asked']:>8} {rec['backend']:>21} {rec['ms']:>8.2f} "
+                  f"{rec['solve_ms']:>9.3f}")
     return records
 
 

@@ -13,6 +13,15 @@ column), so the mechanical (≈ E h) and electric (≈ χ/h) entries have one si
   degree: about half the banded flops on a square plate, and faster from about a thousand
   unknowns) instead of the banded one; ``pardiso_spd_bordered`` the same for A with a few
   multipliers, through the Schur complement as ``bordered``.
+- ``banded_ldlt``: symmetric with positive and negative diagonal entries (a coupled
+  Newton matrix: the mechanical block positive, the electric block negative definite, a
+  quasi-definite matrix), no multipliers: the pivot-free banded LDLᵀ in C
+  (``pz_band_ldlt``) on the same band order. A quasi-definite matrix keeps every pivot's
+  sign, so a flipped one (a mechanical block that is not positive definite: buckling, a
+  modal shift past an eigenvalue) or a factor whose entries grew (backward error) sends
+  the matrix on to a pivoting path; ``bordered_ldlt`` the same with a few multipliers,
+  through the Schur complement as ``bordered``. Up to LDLT_MAX_WORK when PARDISO is
+  there (BANDED_MAX_WORK otherwise).
 - ``pardiso``: the rest (indefinite: electric unknowns, many multipliers) when
   ``pypardiso`` is installed (symmetric indefinite mode, at every size);
   ``pardiso_bordered`` the same for an indefinite A with a few multipliers, through the
@@ -20,10 +29,12 @@ column), so the mechanical (≈ E h) and electric (≈ χ/h) entries have one si
   and every solve refined). The PARDISO modes read the upper triangle and keep their
   analysis (ordering, symbolic factorization) per sparsity pattern.
 - ``superlu``: scipy's splu in symmetric mode on the mesh's nested-dissection ordering
-  (the indefinite matrices without ``pypardiso``, and unsymmetric ones).
+  (the indefinite matrices that are not quasi-definite without ``pypardiso``, those
+  beyond the LDLᵀ's work limit, and unsymmetric ones).
 
-A matrix a Cholesky rejects (not positive definite, or a pivot so small the matrix is
-numerically singular) is factorized by PARDISO's indefinite mode or SuperLU instead.
+A matrix a Cholesky or the LDLᵀ rejects (not positive or quasi-definite, or a pivot so
+small the matrix is numerically singular) is factorized by PARDISO's indefinite mode or
+SuperLU instead.
 PIEZOANCF_SOLVER forces a choice (auto, superlu, banded, pardiso).
 """
 
@@ -84,6 +95,17 @@ PARDISO_AMD_MAX = 10000
 # sparsity patterns (and their band plans, SuperLU maps) kept for reuse, most recent last:
 # the band plan of a 16×16 plate costs about one factorization
 PATTERN_CACHE_SIZE = 4
+# The quasi-definite banded LDLᵀ (pz_band_ldlt, n b² flops) against PARDISO's indefinite
+# mode on coupled matrices (`piezoancf bench solvers`, docs/performance.md): its solve is
+# 2–3× faster at every size measured, its factorization as fast or faster up to n b² ≈ 1e8
+# (paper-4.4 6×6 at 6.9e6: 4.4 against 4.9 ms; 12×12 at 6.6e7: 18.6–25 against 21 ms;
+# paper-4.1 16×16 at 7.6e7: 24 against 17 ms) and 2–3× slower beyond (24×24, 40×40)
+LDLT_MAX_WORK = 1e8
+# The LDLᵀ's backward error is ≲ n ε max_i (|L||D||L|ᵀ)_ii on the unit-diagonal scaled
+# matrix (Higham, Accuracy and Stability §10.4): a factor whose rows grew beyond this is
+# refused. Measured on the coupled Newton matrices (paper-4.1, paper-4.4, 6×6 and 12×12):
+# at most 1.022
+LDLT_MAX_GROWTH = 1e3
 
 
 class SingularMatrix(Exception):
@@ -334,6 +356,7 @@ def _c_band_solve(f: BandedFactorization) -> Callable[[np.ndarray], np.ndarray] 
     n = f.scale.size
     assert f.order is not None
     m = f.border.size
+    sign = getattr(f, "sign", None)  # a quasi-definite factor's signs (None: a Cholesky's)
     arrays = {"chol": f.chol.T,  # Fortran (kd + 1, n_a): column j contiguous
               "order": f.order.astype(np.int32), "border": f.border.astype(np.int32),
               "c": np.ascontiguousarray(f.c if m else np.zeros((0, f.order.size))),
@@ -341,15 +364,19 @@ def _c_band_solve(f: BandedFactorization) -> Callable[[np.ndarray], np.ndarray] 
               "s_inv": np.ascontiguousarray(f.s_inv if m else np.zeros((0, 0))),
               "scale": np.ascontiguousarray(f.scale, dtype=np.float64),
               "work": np.empty(f.order.size + 2 * m)}
+    if sign is not None:
+        arrays["sign"] = sign
     ptr = {k: ffi.from_buffer("int[]" if a.dtype == np.int32 else "double[]", a)
            for k, a in arrays.items()}
+    sign_ptr = ptr.get("sign", ffi.NULL)
     n_a, kd = f.order.size, f.chol.shape[0] - 1
     call, double = lib.pz_bordered_band_solve, ffi.from_buffer
 
     def solve(rhs: np.ndarray) -> np.ndarray:
         b = np.ascontiguousarray(rhs, dtype=np.float64)
         y = np.empty(n)
-        if call(n_a, kd, ptr["chol"], ptr["order"], m, ptr["border"], ptr["c"], ptr["xct"],
+        if call(n_a, kd, ptr["chol"], sign_ptr, ptr["order"], m, ptr["border"], ptr["c"],
+                ptr["xct"],
                 ptr["s_inv"], ptr["scale"], double("double[]", b), ptr["work"],
                 double("double[]", y)):
             raise SingularMatrix("the factorization produced non-finite values")
@@ -357,6 +384,31 @@ def _c_band_solve(f: BandedFactorization) -> Callable[[np.ndarray], np.ndarray] 
 
     solve.arrays = arrays  # type: ignore[attr-defined]  # kept alive with the pointers
     return solve
+
+
+class QuasiDefiniteFactorization(BandedFactorization):
+    """The pivot-free banded LDLᵀ of a quasi-definite A (``pz_band_ldlt``: A = G diag(sign)
+    Gᵀ, G in a Cholesky factor's storage), the coupled Newton matrix's mechanical block
+    positive and its electric block negative definite; with multipliers through the Schur
+    complement as ``bordered``. Needs the C helpers."""
+
+    def __init__(self, g: np.ndarray, sign: np.ndarray, order: np.ndarray, border: np.ndarray,
+                 c: np.ndarray | None, scale: np.ndarray, matrix: sps.csr_matrix) -> None:
+        self.sign = sign
+        super().__init__(g, order, border, c, scale, matrix)
+        self.backend = "bordered_ldlt" if border.size else "banded_ldlt"
+
+    def _a_solve(self, b: np.ndarray) -> np.ndarray:
+        helpers = kernels.c_helpers()
+        assert helpers is not None  # the factorization was made by them
+        ffi, lib = helpers
+        rows = np.array(b.T, dtype=np.float64, order="C")  # a copy: solved in place
+        lib.pz_band_signed_solve(self.chol.shape[1], self.chol.shape[0] - 1,
+                                 ffi.from_buffer("double[]", self.chol.T),
+                                 ffi.from_buffer("double[]", self.sign),
+                                 1 if b.ndim == 1 else b.shape[1],
+                                 ffi.from_buffer("double[]", rows))
+        return rows.T
 
 
 class PardisoFactorization(BorderedFactorization):
@@ -466,6 +518,16 @@ class _NotPositive(Exception):
     """The Cholesky path cannot take this matrix (SuperLU/PARDISO will)."""
 
 
+def same_array(a: np.ndarray, b: np.ndarray) -> bool:
+    """``a`` is ``b``, or a view of the same memory with the same size and type: scipy's
+    CSR constructor hands back a new view of the index arrays it was given (it trims them to
+    nnz), so identity alone misses a Jacobian built on the Problem's own arrays. ``b`` is
+    the kept one: while it is referenced its memory is not reused, so a match is the same
+    array (the Problem never writes to its index arrays)."""
+    return a is b or (a.size == b.size and a.dtype == b.dtype and
+                      a.ctypes.data == b.ctypes.data and a.strides == b.strides)
+
+
 # ---------------------------------------------------------------- per-pattern data
 @dataclass
 class _BandPlan:
@@ -479,6 +541,8 @@ class _BandPlan:
     c_src: np.ndarray
     c_dst: np.ndarray  # flat positions in the (m, nA) C
     zero_block: np.ndarray  # upper-triangle positions of the multiplier-multiplier block
+    #: the quasi-definite LDLᵀ met a Schur complement of the multipliers that is not positive
+    ldlt_refused: bool = False
 
 
 def _bandwidth(rows: np.ndarray, cols: np.ndarray, pos: np.ndarray) -> int:
@@ -660,9 +724,10 @@ class LinearSolver:
     backend: str = ""  # the backend of the last factorization
     backend_counts: dict[str, int] = field(default_factory=dict)
     _key: tuple | None = None
-    _same: tuple = ()  # the index arrays of the last pattern (kept: compared by identity)
+    _same: tuple = ()  # the index arrays of the last pattern (kept: compared by same_array)
     _pattern: _Pattern | None = None
     _skip_cholesky: int = 0  # factorizations left before a Cholesky is tried again
+    _skip_ldlt: int = 0  # the same for the quasi-definite LDLᵀ
 
     def __post_init__(self) -> None:
         self.choice = solver_choice(self.choice)
@@ -672,7 +737,7 @@ class LinearSolver:
         # pattern, without hashing them (1 ms at 32×32)
         same = (jac.indptr, jac.indices, perm)
         if self._pattern is not None and len(self._same) == 3 and \
-                all(a is b for a, b in zip(same, self._same, strict=True)):
+                all(same_array(a, b) for a, b in zip(same, self._same, strict=True)):
             return self._pattern
         key = (jac.shape, jac.nnz, jac.indptr.tobytes(), jac.indices.tobytes(), perm.tobytes())
         self._same = same
@@ -684,7 +749,7 @@ class LinearSolver:
                 _PATTERNS.pop(next(iter(_PATTERNS)))
             self._pattern = pattern
             self._key = key
-            self._skip_cholesky = 0
+            self._skip_cholesky = self._skip_ldlt = 0
         return self._pattern
 
     def factorize(self, jac: sps.csr_matrix, ordering: np.ndarray | None = None) -> Factorization:
@@ -734,6 +799,13 @@ class LinearSolver:
         # and the multipliers through the Schur complement. On the whole matrix the
         # multipliers' zero pivots are perturbed (1e-8) and every solve then pays two
         # refinement steps (paper-4.4: 1.3 ms a solve against 0.1 ms)
+        # a coupled matrix (positive mechanical and negative electric diagonal entries):
+        # the pivot-free banded LDLᵀ of a quasi-definite matrix, or PARDISO's pivoting one
+        mixed = symmetric and np.any(values < 0.0) and np.any(values > 0.0)
+        skip_ldlt, self._skip_ldlt = self._skip_ldlt, max(self._skip_ldlt - 1, 0)
+        if mixed and factorization is None and skip_ldlt == 0 and \
+                border.size <= MAX_BORDER and self.choice in ("auto", "banded"):
+            factorization = self._quasi_definite(jac, pattern, border, upper, scale)
         if symmetric and factorization is None and pardiso and 0 < border.size <= MAX_BORDER:
             factorization = self._pardiso_bordered(jac, pattern, border, upper, scale,
                                                    PARDISO_INDEFINITE)
@@ -758,21 +830,10 @@ class LinearSolver:
         """The banded or bordered Cholesky of the symmetric matrix with a positive
         diagonal and at most MAX_BORDER multipliers (rows ``border``; ``upper``: its scaled
         upper triangle), or None when it does not apply."""
-        key = border.tobytes()
-        plan = pattern.bands.get(key)
-        if plan is None:
-            plan = pattern.bands[key] = _band_plan(jac, pattern, border)
-        n_a = plan.order.size
-        if self.choice == "auto" and n_a * (plan.bandwidth + 1) ** 2 > BANDED_MAX_WORK:
+        bands = self._band_arrays(jac, pattern, border, upper, BANDED_MAX_WORK)
+        if bands is None:
             return None
-        if plan.zero_block.size and np.any(upper[plan.zero_block] != 0.0):
-            return None  # a multiplier-multiplier block: not [A Cᵀ; C 0]
-        ab = np.zeros((plan.bandwidth + 1, n_a), order="F")
-        ab.T.reshape(-1)[plan.band_dst] = upper[plan.band_src]
-        c = None
-        if border.size:
-            c = np.zeros((border.size, n_a))
-            c.reshape(-1)[plan.c_dst] = upper[plan.c_src]
+        plan, ab, c = bands
         try:
             with one_blas_thread():
                 chol, info = lapack.dpbtrf(ab, lower=1, overwrite_ab=1)
@@ -782,6 +843,64 @@ class LinearSolver:
         except _NotPositive:
             self._rejected()
             return None
+
+    def _quasi_definite(self, jac: sps.csr_matrix, pattern: _Pattern, border: np.ndarray,
+                        upper: np.ndarray, scale: np.ndarray) -> Factorization | None:
+        """The banded LDLᵀ without pivoting of a symmetric matrix with positive and
+        negative diagonal entries (``pz_band_ldlt``), bordered by at most MAX_BORDER
+        multipliers; None when it does not apply: no C helpers, a band beyond
+        LDLT_MAX_WORK (with PARDISO; else BANDED_MAX_WORK), a pivot whose sign flipped (the
+        matrix is not quasi-definite: a mechanical block that is not positive definite),
+        entries that grew beyond LDLT_MAX_GROWTH (the factorization would not be backward
+        stable) or a Schur complement of the multipliers that is not positive."""
+        helpers = kernels.c_helpers()
+        if helpers is None:
+            return None
+        limit = LDLT_MAX_WORK if pardiso_available() and self.choice == "auto" \
+            else BANDED_MAX_WORK
+        bands = self._band_arrays(jac, pattern, border, upper, limit)
+        if bands is None or bands[0].ldlt_refused:
+            return None
+        plan, ab, c = bands
+        ffi, lib = helpers
+        g = np.ascontiguousarray(ab.T)  # column j of the band contiguous: Fortran ab
+        sign, growth = np.empty(plan.order.size), np.empty(plan.order.size)
+        failed = lib.pz_band_ldlt(plan.order.size, plan.bandwidth,
+                                  ffi.from_buffer("double[]", g),
+                                  ffi.from_buffer("double[]", sign), PIVOT_FLOOR,
+                                  ffi.from_buffer("double[]", growth))
+        if failed or not np.max(growth) <= LDLT_MAX_GROWTH:
+            self._skip_ldlt = RETRY_AFTER
+            return None
+        try:
+            return QuasiDefiniteFactorization(g.T, sign, plan.order, border, c, scale, jac)
+        except _NotPositive:  # the multipliers' Schur complement: not again on this plan
+            plan.ldlt_refused = True
+            return None
+
+    def _band_arrays(self, jac: sps.csr_matrix, pattern: _Pattern, border: np.ndarray,
+                     upper: np.ndarray, max_work: float
+                     ) -> tuple[_BandPlan, np.ndarray, np.ndarray | None] | None:
+        """The band plan of A (the matrix without the multiplier rows ``border``), A's
+        lower band (Fortran, dpbtrf's storage) and the multiplier rows C from the scaled
+        upper triangle ``upper``; None when the matrix is not [A Cᵀ; C 0] or, choosing
+        automatically, A's band costs more than ``max_work`` flops (n b²)."""
+        key = border.tobytes()
+        plan = pattern.bands.get(key)
+        if plan is None:
+            plan = pattern.bands[key] = _band_plan(jac, pattern, border)
+        n_a = plan.order.size
+        if self.choice == "auto" and n_a * (plan.bandwidth + 1) ** 2 > max_work:
+            return None
+        if plan.zero_block.size and np.any(upper[plan.zero_block] != 0.0):
+            return None  # a multiplier-multiplier block: not [A Cᵀ; C 0]
+        ab = np.zeros((plan.bandwidth + 1, n_a), order="F")
+        ab.T.reshape(-1)[plan.band_dst] = upper[plan.band_src]
+        c = None
+        if border.size:
+            c = np.zeros((border.size, n_a))
+            c.reshape(-1)[plan.c_dst] = upper[plan.c_src]
+        return plan, ab, c
 
     def _pardiso_bordered(self, jac: sps.csr_matrix, pattern: _Pattern, border: np.ndarray,
                           upper: np.ndarray, scale: np.ndarray, mtype: int

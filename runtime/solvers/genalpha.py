@@ -25,7 +25,7 @@ import scipy.sparse as sps
 from ..errors import SolveError
 from ..fem.assembly import ELASTIC_EFFECTS, Problem
 from ..fem.kernels import KernelError
-from ..la.linear import one_blas_thread
+from ..la.linear import one_blas_thread, same_array
 from ..scene.schema import NEWTON_VARIANTS, DynamicSettings
 from .checkpoint import Checkpoint
 from .checks import EnergyAudit, OutOfPlaneStability, buckling_message, dynamic_state_problem, gauss_normals
@@ -344,7 +344,7 @@ class _Integrator:
         every Jacobian on the same ones; making it was a quarter of an assembly of K on
         paper-4.4)."""
         kept = self._entry_scaling
-        if kept is None or kept[0] != bp or kept[1] is not jac.indices:
+        if kept is None or kept[0] != bp or not same_array(jac.indices, kept[1]):
             factor = np.repeat(row, np.diff(jac.indptr)) * col[jac.indices]
             kept = self._entry_scaling = (bp, jac.indices, factor)
         return kept[2]
