@@ -1,4 +1,5 @@
-"""The dynamic iteration's C helpers (the bordered band solve, the element forces with the
+"""The dynamic iteration's C helpers (the residual in one call, the move to a new iterate
+with its units and the stopping test, the bordered band solve, the element forces with the
 inertia, Newton's increment measures) against their numpy routes, on the peer pendulum
 (bench/peers), runs interleaved in one process so the machine's drift falls on both:
 

@@ -22,6 +22,25 @@
  * first n_mass coordinates (vdot NULL: no inertia). In one pass what numpy did in five.
  * Returns 1, out untouched, for an element mass other than the plate's 36×36.
  *
+ * pz_residual: the residual of a Problem whose one kernel covers every element unknown, in
+ * one call: e_P and e_E gathered from x[n_full] at the element coordinates dofs[n_elem][nd]
+ * (the first n_p mechanical, the rest the potentials: eP[n_elem][n_p], eE[n_elem][nd - n_p]
+ * are work arrays), the kernel (its forces into f[n_elem][nd], energies into W[n_elem]),
+ * the forces summed into full[n_full] with the inertia M v̇_e as pz_element_forces does
+ * (vdot NULL: none), load[n_full] added (NULL: none), the multipliers lam[n_mult] at their
+ * coordinates joint_dofs, and r[n_free + n_mult] = (full at the free coordinates, then the
+ * joints' x[joint_dofs] - joint_targets). Returns the kernel's status (0: done), or -1 when
+ * the element mass is not the plate's (nothing summed).
+ *
+ * pz_newmark_move: a dynamic Newton iterate moved to the accepted one plus alpha times the
+ * scaled increment y: with di = alpha (col_i y_i) for the free unknown i at coordinate
+ * free[i], x = x0 + di (all coordinates copied from x0 first, v and v̇ too) and, where
+ * differential[i], v += gp di and v̇ += bp di (the Newmark relations); lam = lam0 + di for
+ * the multipliers. Also the fields' units at the new iterate, in the scaled unknowns:
+ * units_i = base_i / col_i, the free potentials elec[n_elec] at max(max |φ|, phi_floor),
+ * the multipliers at max(max |λ|, force_scale). Returns 1 when every |y_i| <= tol units_i
+ * (Newton's stopping test at the new iterate; a NaN never passes), else 0.
+ *
  * pz_increment_size: the Newton increment d[n] in its fields' units[n]: out[0] =
  * max |d_i| / units_i, out[1] = the 2-norm of d / units; returns 1 when every
  * |d_i| <= tol units_i (a NaN never is), else 0.
@@ -102,6 +121,76 @@ int pz_element_forces(long long n_elem, int nd, const int *dofs, const double *f
         for (; a < nd; ++a) out[de[a]] += fe[a];
     }
     return 0;
+}
+
+int pz_residual(pz_element_kernel kernel, long long n_elem, int n_qp, const double *tab,
+                const double *wq, const double *param, int nd, int n_p, const int *dofs,
+                const double *x, double *eP, double *eE, double *W, double *f, int n_mass,
+                const double *mass, const double *vdot, const double *load, long long n_full,
+                double *full, int n_free, const int *free, int n_mult, const int *joint_dofs,
+                const double *joint_targets, const double *lam, double *r)
+{
+    const int n_e = nd - n_p;
+    for (long long e = 0; e < n_elem; ++e) {
+        const int *de = dofs + e * nd;
+        double *pe = eP + e * n_p;
+        for (int a = 0; a < n_p; ++a) pe[a] = x[de[a]];
+        double *ee = eE + e * n_e;
+        for (int b = 0; b < n_e; ++b) ee[b] = x[de[n_p + b]];
+    }
+    const int status = kernel((int)n_elem, n_qp, tab, wq, param, eP, n_e ? eE : NULL, W, f,
+                              NULL);
+    if (status) return status;
+    if (pz_element_forces(n_elem, nd, dofs, f, n_mass, mass, vdot, n_full, full)) return -1;
+    if (load != NULL)
+        for (long long i = 0; i < n_full; ++i) full[i] += load[i];
+    for (int k = 0; k < n_mult; ++k) full[joint_dofs[k]] += lam[k];
+    for (int i = 0; i < n_free; ++i) r[i] = full[free[i]];
+    for (int k = 0; k < n_mult; ++k) r[n_free + k] = x[joint_dofs[k]] - joint_targets[k];
+    return 0;
+}
+
+int pz_newmark_move(int n_free, int n_mult, const int *free, const double *col,
+                    const double *y, double alpha, const unsigned char *differential,
+                    double gp, double bp, long long n_full, const double *x0,
+                    const double *v0, const double *vdot0, const double *lam0, double *x,
+                    double *v, double *vdot, double *lam, const double *base, int n_elec,
+                    const int *elec, double phi_floor, double force_scale, double *units,
+                    double tol)
+{
+    for (long long i = 0; i < n_full; ++i) {
+        x[i] = x0[i];
+        v[i] = v0[i];
+        vdot[i] = vdot0[i];
+    }
+    for (int i = 0; i < n_free; ++i) {
+        const double di = alpha * (col[i] * y[i]);
+        const int c = free[i];
+        x[c] += di;
+        if (differential[i]) {
+            v[c] += gp * di;
+            vdot[c] += bp * di;
+        }
+        units[i] = base[i] / col[i];
+    }
+    double lam_unit = force_scale;
+    for (int k = 0; k < n_mult; ++k) {
+        lam[k] = lam0[k] + alpha * (col[n_free + k] * y[n_free + k]);
+        const double a = fabs(lam[k]);
+        lam_unit = (a > lam_unit) ? a : lam_unit;
+    }
+    for (int k = 0; k < n_mult; ++k) units[n_free + k] = lam_unit / col[n_free + k];
+    if (n_elec) {
+        double phi = phi_floor;
+        for (int e = 0; e < n_elec; ++e) {
+            const double a = fabs(x[free[elec[e]]]);
+            phi = (a > phi) ? a : phi;
+        }
+        for (int e = 0; e < n_elec; ++e) units[elec[e]] = phi / col[elec[e]];
+    }
+    int below = 1;
+    for (int i = 0; i < n_free + n_mult; ++i) below &= (fabs(y[i]) <= tol * units[i]);
+    return below;
 }
 
 int pz_increment_size(int n, const double *d, const double *units, double tol, double *out)

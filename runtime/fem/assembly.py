@@ -16,7 +16,7 @@ from __future__ import annotations
 import os
 import time
 from collections import defaultdict
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -32,7 +32,16 @@ from ..scene.schema import Load, Scene
 from .circuits import Network
 from .constraints import Constraints, Tie
 from .dofs import DofMap
-from .kernels import EFFECT_INFO, LAMINATE_INFO, Backend, EffectInfo, ScatterPlan, load_backend
+from .kernels import (
+    EFFECT_INFO,
+    LAMINATE_INFO,
+    Backend,
+    CKernel,
+    EffectInfo,
+    KernelError,
+    ScatterPlan,
+    load_backend,
+)
 from .mesh import PlateMesh
 from .quadrature import area_rule, edge_rule
 
@@ -196,6 +205,7 @@ class Problem:
         self._setup_pattern()
         self.mass_full = self._mass_matrix() if "inertia" in self.plan.effects else None
         self._reference_nodal = self.mesh.reference_coordinates()
+        self._fast_residual = self._make_fast_residual()
 
     # ------------------------------------------------------------------ set-up
     def _kernel_params(self) -> dict[str, np.ndarray]:
@@ -676,6 +686,80 @@ class Problem:
             self._kernel_buffers[key] = out
         return out
 
+    def _make_fast_residual(self) -> Callable[..., np.ndarray | None] | None:
+        """The residual without the Jacobian as one call into the C helpers
+        (``pz_residual``: the gather, the kernel, the forces with the inertia, the loads and
+        the multipliers), for a Problem whose assembly is one C kernel over every element
+        unknown and nothing else element by element (edge moments, capacitors, ties); None
+        otherwise. The call returns R, or None when the helper cannot take the state (an
+        element mass it is not built for: the general route then)."""
+        from . import kernels  # looked up here: a benchmark may switch the helpers off
+
+        helpers = kernels.c_helpers() if self.backend._c is not None else None
+        if helpers is None or len(self.assembly_calls) != 1 or self.edge_moments or \
+                self._capacitor_k is not None or self._n_tied:
+            return None
+        call = self.assembly_calls[0]
+        kernel = self.backend[call.kernel]
+        if not isinstance(kernel, CKernel) or not call.info.mech or \
+                call.info.ndof != self.nd or tuple(call.fields) != tuple(self.elec_fields):
+            return None
+        ffi, lib = helpers
+        ne, nd, n_p = self.mesh.n_elements, self.nd, self.n_mech
+        work = {"tab": np.ascontiguousarray(self.rule.tab, dtype=np.float64),
+                "wq": np.ascontiguousarray(self.rule.wq, dtype=np.float64),
+                "param": np.ascontiguousarray(call.params, dtype=np.float64),
+                "eP": np.empty((ne, n_p)), "eE": np.empty((ne, max(nd - n_p, 1))),
+                "W": np.empty(ne), "f": np.empty((ne, nd)),
+                "dofs": self._elem_dofs32, "free": self.free.astype(np.int32),
+                "joint_dofs": np.asarray(self.joint_dofs, dtype=np.int32),
+                "joint_targets": np.ascontiguousarray(self.joint_targets, dtype=np.float64)}
+        mass = None if self.mass_full is None else np.ascontiguousarray(self.mass_full)
+        if mass is not None:
+            work["mass"] = mass
+        ptr = {k: ffi.from_buffer("int[]" if a.dtype == np.int32 else "double[]", a)
+               for k, a in work.items()}
+        function = ffi.addressof(lib, f"pz_{call.kernel}_element")
+        double, n_free, n_mult = ffi.from_buffer, self.free.size, self.n_mult
+        n_mass = 0 if mass is None else mass.shape[0]
+        seconds, name = self.kernel_seconds, call.kernel
+        loads: list = [None, None]  # the last load scales and their summed vector
+
+        def residual(x: np.ndarray, lam: np.ndarray, scales: dict[int, float],
+                     inertia: np.ndarray | None) -> np.ndarray | None:
+            key = tuple(scales[i] for i in self.load_vectors)
+            if key != loads[0]:
+                total = None
+                for i, vec in self.load_vectors.items():
+                    total = scales[i] * vec if total is None else total + scales[i] * vec
+                loads[:] = [key, total]
+            load = loads[1]
+            x = np.ascontiguousarray(x, dtype=np.float64)
+            lam = np.ascontiguousarray(lam, dtype=np.float64)
+            full, r = np.empty(self.n_full), np.empty(n_free + n_mult)
+            with_mass = inertia is not None and n_mass > 0
+            start = time.perf_counter()
+            status = lib.pz_residual(
+                function, ne, work["tab"].shape[0], ptr["tab"], ptr["wq"], ptr["param"], nd,
+                n_p, ptr["dofs"], double("double[]", x), ptr["eP"], ptr["eE"], ptr["W"],
+                ptr["f"], n_mass if with_mass else 0, ptr["mass"] if with_mass else ffi.NULL,
+                double("double[]", np.ascontiguousarray(inertia, dtype=np.float64))
+                if with_mass else ffi.NULL,
+                ffi.NULL if load is None else double("double[]", load), self.n_full,
+                double("double[]", full), n_free, ptr["free"], n_mult, ptr["joint_dofs"],
+                ptr["joint_targets"], double("double[]", lam), double("double[]", r))
+            seconds[name] += time.perf_counter() - start  # the gather and the sums included
+            kernel.calls += 1
+            if status > 0:
+                raise KernelError(name, status - 1)
+            if status < 0:
+                return None
+            self._last_full_force = full
+            return r
+
+        residual.work = work  # type: ignore[attr-defined]  # kept alive with the pointers
+        return residual
+
     def residual_and_jacobian(self, x: np.ndarray, lam: np.ndarray, scales: dict[int, float],
                               want_k: bool = True, extra_k: np.ndarray | None = None,
                               inertia: np.ndarray | None = None):
@@ -683,8 +767,14 @@ class Problem:
 
         ``extra_k`` (on every element's e_P, e.g. β' M) and ``inertia`` (a full-length
         v̇: adds M v̇ element by element, the element mass on e_P) let the dynamic solver add
-        inertia through the same scatter.
+        inertia through the same scatter. Without K, one call into the C helpers where the
+        Problem allows it (``_make_fast_residual``).
         """
+        if not want_k and self._fast_residual is not None:
+            r = self._fast_residual(x, lam, scales, inertia)
+            if r is not None:
+                return r, None
+            self._fast_residual = None  # the helper cannot take this Problem: not again
         data = None
         if want_k:
             # kernel and scatter in chunks of elements: each chunk's K stays in the cache

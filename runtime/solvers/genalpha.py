@@ -260,6 +260,8 @@ class _Step:
         self.x, self.v, self.lam = x, v, lam
         self.vdot = np.zeros(p.n_full)
         self._accepted = (x, v, self.vdot, lam)
+        self._units: np.ndarray | None = None  # the fields' units at the iterate, once known
+        self._mover = integ.fast_move
 
     def evaluate(self, want_jacobian: bool):
         r, jac = self.p.residual_and_jacobian(self.x, self.lam, self.scales,
@@ -280,7 +282,25 @@ class _Step:
         return self.row * r, jac
 
     def move(self, y: np.ndarray, alpha: float) -> None:
+        self._move(y, alpha, -1.0)
+
+    def move_and_test(self, y: np.ndarray, tol: float) -> bool:
+        """``move(y, 1)`` and Newton's stopping test there: every |y_i| within ``tol`` of
+        its field's unit at the new iterate (one call into the C helpers where they apply)."""
+        below = self._move(y, 1.0, tol)
+        if below is None:
+            return bool(np.all(np.abs(y) <= tol * self.increment_scales()))
+        return below
+
+    def _move(self, y: np.ndarray, alpha: float, tol: float) -> bool | None:
+        """The move; with the C helper (``pz_newmark_move``) also the units at the new
+        iterate and the stopping test at ``tol`` (returned), else None."""
         x0, v0, vdot0, lam0 = self._accepted
+        if self._mover is not None:
+            self.x, self.v, self.vdot, self.lam, self._units, below = self._mover(
+                self, y, alpha, tol)
+            return below
+        self._units = None
         d = alpha * (self.col * y)
         self.x = self.p.constraints.expand(x0, d)
         dq = d[self.integ.differential_index]
@@ -294,7 +314,9 @@ class _Step:
         self._accepted = (self.x, self.v, self.vdot, self.lam)
 
     def increment_scales(self) -> np.ndarray:
-        return self.p.increment_scales(self.x, self.lam) / self.col
+        if self._units is None:
+            self._units = self.p.increment_scales(self.x, self.lam) / self.col
+        return self._units
 
 
 class _Integrator:
@@ -336,6 +358,49 @@ class _Integrator:
         #: resistors and capacitors (None without them)
         self.circuit = (CircuitStep(p, self.alpha_m, self.alpha_f, self.gamma)
                         if p.network is not None else None)
+        #: a step's move in one call into the C helpers (None where they do not apply)
+        self.fast_move = self._make_fast_move()
+
+    def _make_fast_move(self) -> Callable[..., tuple] | None:
+        """A step's move to a new iterate as one call into the C helpers
+        (``pz_newmark_move``: x, v, v̇ and λ by the Newmark relations, the fields' units there
+        and the stopping test), for a problem without ties (they move coordinates the
+        free unknowns do not name); None otherwise."""
+        from ..fem.kernels import c_helpers
+
+        p, helpers = self.p, c_helpers()
+        if helpers is None or p.constraints.has_ties or p.constraints.offset_keys:
+            return None
+        ffi, lib = helpers
+        p.increment_scales(p.reference_state(), np.zeros(p.n_mult))  # its base units, once
+        fixed = {"free": p.free.astype(np.int32),
+                 "differential": self.differential_local.astype(np.uint8),
+                 "base": np.ascontiguousarray(p._increment_scale, dtype=np.float64),
+                 "elec": p._free_electric.astype(np.int32)}
+        ptr = {k: ffi.from_buffer({"int32": "int[]", "uint8": "unsigned char[]"}.get(
+            str(a.dtype), "double[]"), a) for k, a in fixed.items()}
+        n_free, n_mult, n_full, n_elec = p.free.size, p.n_mult, p.n_full, fixed["elec"].size
+        phi_floor = p.potential_per_strain if n_elec else 0.0
+        force_scale = p.force_scale if n_mult else 0.0
+        call, double = lib.pz_newmark_move, ffi.from_buffer
+
+        def move(step: _Step, y: np.ndarray, alpha: float, tol: float) -> tuple:
+            x0, v0, vdot0, lam0 = step._accepted
+            x, v, vdot = np.empty(n_full), np.empty(n_full), np.empty(n_full)
+            lam, units = np.empty(n_mult), np.empty(n_free + n_mult)
+            below = call(n_free, n_mult, ptr["free"], double("double[]", step.col),
+                         double("double[]", np.ascontiguousarray(y, dtype=np.float64)),
+                         alpha, ptr["differential"], step.gp, step.bp, n_full,
+                         double("double[]", x0), double("double[]", v0),
+                         double("double[]", vdot0), double("double[]", lam0),
+                         double("double[]", x), double("double[]", v),
+                         double("double[]", vdot), double("double[]", lam), ptr["base"],
+                         n_elec, ptr["elec"], phi_floor, force_scale,
+                         double("double[]", units), tol)
+            return x, v, vdot, lam, units, bool(below)
+
+        move.fixed = fixed  # type: ignore[attr-defined]  # kept alive with the pointers
+        return move
 
     def entry_scaling(self, jac: sps.csr_matrix, bp: float, row: np.ndarray,
                       col: np.ndarray) -> np.ndarray:

@@ -213,11 +213,11 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
         q = largest / tol
         rate = q / q_prev if used else np.inf  # contraction of this factorization's iteration
         used += 1
-        system.move(d, 1.0)
         # converged: every increment below the tolerance in its field's units (NaN compares
         # False: a non-finite increment never is), judged at the point it leads to
+        converged = _move_and_test(system, d, tol)
         trial_units = system.increment_scales()
-        if increment_size(d, trial_units, tol)[2]:
+        if converged:
             system.accept()
             stats.iterations += 1
             _trace(trace, it, norm, 1.0)
@@ -269,6 +269,16 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
             return NewtonOutcome(it)
     raise NewtonFailed(f"no convergence in {options.max_iterations} Newton iterations "
                        f"(scaled residual {norm:.3e}, started at {norm0:.3e})")
+
+
+def _move_and_test(system: NewtonSystem, d: np.ndarray, tol: float) -> bool:
+    """Move the system by the full increment ``d`` and test it at the new iterate: one
+    call where the system offers ``move_and_test`` (the dynamic step's C helper)."""
+    mover = getattr(system, "move_and_test", None)
+    if mover is not None:
+        return bool(mover(d, tol))
+    system.move(d, 1.0)
+    return increment_size(d, system.increment_scales(), tol)[2]
 
 
 def _norm(v: np.ndarray) -> float:
