@@ -21,7 +21,7 @@
 #define PIEZOANCF_KERNELS_H
 
 #define PZ_ABI_VERSION 2
-#define PZ_SIGNATURE "46a25ad8f7a766b3"
+#define PZ_SIGNATURE "f25d30500d324025"
 
 /* membrane: 6 point variables, 3 parameters, 36 element unknowns */
 #define PZ_MEMBRANE_NV 6
@@ -114,6 +114,8 @@ int pz_element_forces(long long n_elem, int nd, const int *dofs, const double *f
 typedef int (*pz_element_kernel)(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
 int pz_residual(pz_element_kernel kernel, long long n_elem, int n_qp, const double *tab, const double *wq, const double *param, int nd, int n_p, const int *dofs, const double *x, double *eP, double *eE, double *W, double *f, int n_mass, const double *mass, const double *vdot, const double *load, long long n_full, double *full, int n_free, const int *free, int n_mult, const int *joint_dofs, const double *joint_targets, const double *lam, double *r);
 int pz_newmark_move(int n_free, int n_mult, const int *free, const double *col, const double *y, double alpha, const unsigned char *differential, double gp, double bp, long long n_full, const double *x0, const double *v0, const double *vdot0, const double *lam0, double *x, double *v, double *vdot, double *lam, const double *base, int n_elec, const int *elec, double phi_floor, double force_scale, double *units, double tol);
+int pz_gauss_normals(long long n_elem, int n_qp, int n_rows, int n_sf, const double *tab, const int *dofs, const double *x, double *out);
+long long pz_inverted_points(long long n_pts, const double *n, const double *prev, double min_area);
 int pz_increment_size(int n, const double *d, const double *units, double tol, double *out);
 int pz_band_ldlt(int n, int kd, double *ab, double *sign, double floor, double *growth);
 int pz_band_signed_solve(int n, int kd, const double *chol, const double *sign, int nrhs, double *b);

@@ -41,6 +41,15 @@
  * the multipliers at max(max |λ|, force_scale). Returns 1 when every |y_i| <= tol units_i
  * (Newton's stopping test at the new iterate; a NaN never passes), else 0.
  *
+ * pz_gauss_normals: n = r_x × r_y at the n_qp Gauss points of every element, into
+ * out[n_elem][n_qp][3]: tab[n_qp][n_rows][n_sf] the shape functions' rows at each point
+ * (row 1: ∂/∂x, row 2: ∂/∂y), dofs[n_elem][3 n_sf] each element's mechanical coordinates
+ * (shape function s's coefficient vector at 3 s .. 3 s + 2) in x.
+ *
+ * pz_inverted_points: the Gauss points, of n[n_pts][3] against the previous state's
+ * prev[n_pts][3], where |n| is not finite, |n| <= min_area or n·prev <= 0 (collapsed or
+ * folded); their count.
+ *
  * pz_increment_size: the Newton increment d[n] in its fields' units[n]: out[0] =
  * max |d_i| / units_i, out[1] = the 2-norm of d / units; returns 1 when every
  * |d_i| <= tol units_i (a NaN never is), else 0.
@@ -75,6 +84,7 @@
 #include "kernels.h"
 
 #define PZ_ELEMENT_MASS 36 /* the plate's element mass: its mechanical unknowns */
+#define PZ_MAX_SHAPE_FUNCTIONS 12 /* the plate's: a position per shape function */
 
 int pz_scatter_upper(long long n_elem, int nd, int n_pairs, const int *local, const int *map,
                      const double *values, double *out)
@@ -191,6 +201,44 @@ int pz_newmark_move(int n_free, int n_mult, const int *free, const double *col,
     int below = 1;
     for (int i = 0; i < n_free + n_mult; ++i) below &= (fabs(y[i]) <= tol * units[i]);
     return below;
+}
+
+int pz_gauss_normals(long long n_elem, int n_qp, int n_rows, int n_sf, const double *tab,
+                     const int *dofs, const double *x, double *out)
+{
+    double c[3 * PZ_MAX_SHAPE_FUNCTIONS];
+    if (n_sf > PZ_MAX_SHAPE_FUNCTIONS || n_rows < 3) return 1;
+    for (long long e = 0; e < n_elem; ++e) {
+        const int *de = dofs + e * 3 * n_sf;
+        for (int a = 0; a < 3 * n_sf; ++a) c[a] = x[de[a]];
+        double *ne = out + e * n_qp * 3;
+        for (int p = 0; p < n_qp; ++p) {
+            const double *tx = tab + ((size_t)p * n_rows + 1) * n_sf, *ty = tx + n_sf;
+            double rx[3] = {0.0, 0.0, 0.0}, ry[3] = {0.0, 0.0, 0.0};
+            for (int k = 0; k < n_sf; ++k)
+                for (int i = 0; i < 3; ++i) {
+                    rx[i] += tx[k] * c[3 * k + i];
+                    ry[i] += ty[k] * c[3 * k + i];
+                }
+            ne[3 * p] = rx[1] * ry[2] - rx[2] * ry[1];
+            ne[3 * p + 1] = rx[2] * ry[0] - rx[0] * ry[2];
+            ne[3 * p + 2] = rx[0] * ry[1] - rx[1] * ry[0];
+        }
+    }
+    return 0;
+}
+
+long long pz_inverted_points(long long n_pts, const double *n, const double *prev,
+                             double min_area)
+{
+    long long bad = 0;
+    for (long long q = 0; q < n_pts; ++q) {
+        const double *a = n + 3 * q, *b = prev + 3 * q;
+        const double area = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+        const double turn = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        bad += (!isfinite(area) || area <= min_area || turn <= 0.0);
+    }
+    return bad;
 }
 
 int pz_increment_size(int n, const double *d, const double *units, double tol, double *out)

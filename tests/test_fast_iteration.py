@@ -1,6 +1,7 @@
-"""A Newton iteration's residual and move as single calls into the C helpers
-(``pz_residual``, ``pz_newmark_move``) against the general numpy routes they replace: the
-same residuals, states, units and stopping decisions, and the same dynamic runs."""
+"""A dynamic step's single calls into the C helpers against the general numpy routes they
+replace: a Newton iteration's residual and move (``pz_residual``, ``pz_newmark_move``: the
+same residuals, states, units and stopping decisions, and the same dynamic runs) and the
+per-step element check (``pz_gauss_normals``, ``pz_inverted_points``)."""
 
 from __future__ import annotations
 
@@ -154,3 +155,39 @@ def test_a_run_with_the_single_calls_is_the_run_without(make, monkeypatch) -> No
     for xa, xb in zip(a.x, b.x, strict=True):
         gap = np.abs(xa - xb)[problem.free] / units[:problem.free.size]
         assert gap.max() <= 1e-10  # the Newton tolerance, in the fields' units
+
+
+def test_gauss_normals_and_the_inverted_test_in_c_and_numpy(monkeypatch) -> None:
+    """The per-step element check's two C calls (``pz_gauss_normals``,
+    ``pz_inverted_points``) against the numpy routes: the normals at a deformed state to
+    round-off, no element inverted there, and a collapsed point (n scaled to 1e-4 of
+    itself), a folded one (n against the previous n) and a NaN each named by both routes
+    with the same message."""
+    c_helpers_or_skip()
+    from piezoancf.solvers import checks
+
+    problem = pendulum((3, 3))
+    x, _, _ = deformed_state(problem)
+    fast = checks.gauss_normals(problem, x)
+    monkeypatch.setattr(checks, "c_helpers", lambda: None)
+    slow = checks.gauss_normals(problem, x)
+    monkeypatch.undo()
+    assert fast.shape == slow.shape == (9, problem.rule.tab.shape[0], 3)
+    assert np.max(np.abs(fast - slow)) <= 1e-14 * np.max(np.abs(slow))
+    cases = {"none": (fast, fast.copy())}
+    collapsed = fast.copy()
+    collapsed[4, 2] *= 1e-4
+    folded_prev = fast.copy()
+    folded_prev[7, 0] *= -1.0
+    nan = fast.copy()
+    nan[1, 3, 0] = np.nan
+    cases.update(collapsed=(collapsed, fast), folded=(fast, folded_prev), nan=(nan, fast))
+    for name, normals in cases.items():
+        message = checks.inverted_element(problem, x, x, normals=normals)
+        monkeypatch.setattr(checks, "c_helpers", lambda: None)
+        assert checks.inverted_element(problem, x, x, normals=normals) == message
+        monkeypatch.undo()
+        assert (message is None) == (name == "none")
+        if message is not None:
+            element = {"collapsed": 4, "folded": 7, "nan": 1}[name]
+            assert message.startswith(f"element {element} ")

@@ -182,6 +182,7 @@ class Problem:
         self._kernel_buffers: dict[tuple[str, bool, int], tuple[np.ndarray, ...]] = {}
 
         self.mech_dofs = self.dofs.element_dofs("mechanical")
+        self.mech_dofs32 = np.ascontiguousarray(self.mech_dofs, dtype=np.int32)  # C helpers
         #: each potential field's element coordinates (n_elem, 12)
         self.layer_dofs = {f: self.dofs.element_dofs(f) for f in self.elec_fields}
         self.elec_dofs = np.concatenate([self.layer_dofs[f] for f in self.elec_fields], axis=1) \
@@ -876,15 +877,21 @@ class Problem:
         return [self.mesh.locate(*probe.at, key=f"probe {probe.name}")
                 for probe in self.scene.probes]
 
+    @cached_property
+    def _probe_references(self) -> list[np.ndarray]:
+        """Each probe's reference position (the displacements are measured from it)."""
+        return [self.mesh.evaluate(self._reference_nodal, elem, xi, eta)
+                for elem, xi, eta in self._probe_sites]
+
     def probe_values(self, x: np.ndarray) -> dict[str, dict[str, float]]:
         q, _ = self.nodal(x)
-        potentials = self.layer_potentials(x)
-        ref = self._reference_nodal
+        potentials = self.layer_potentials(x) if any(
+            quantity.startswith("phi") for probe in self.scene.probes
+            for quantity in probe.quantities) else {}
         out = {}
-        for i, (probe, (elem, xi, eta)) in enumerate(zip(self.scene.probes, self._probe_sites,
-                                                          strict=True)):
+        for i, (probe, (elem, xi, eta), r0) in enumerate(zip(
+                self.scene.probes, self._probe_sites, self._probe_references, strict=True)):
             r = self.mesh.evaluate(q, elem, xi, eta)
-            r0 = self.mesh.evaluate(ref, elem, xi, eta)
             values = {}
             for quantity in probe.quantities:
                 if quantity.startswith("phi"):

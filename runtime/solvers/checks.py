@@ -9,7 +9,7 @@ import scipy.sparse as sps
 
 from ..fem.assembly import ASSEMBLY_CHUNK, OUT_OF_PLANE, Problem
 from ..fem.constraints import Constraints
-from ..fem.kernels import EFFECT_INFO
+from ..fem.kernels import EFFECT_INFO, c_helpers
 from ..generated import catalog
 from ..la.linear import LinearSolver, SingularMatrix
 
@@ -19,9 +19,22 @@ MIN_AREA_STRETCH = 1e-3
 
 
 def gauss_normals(problem: Problem, x: np.ndarray) -> np.ndarray:
-    """``n = r_x × r_y`` at every element's Gauss points: shape (elements, points, 3)."""
-    e = x[problem.mech_dofs].reshape(problem.mesh.n_elements, catalog.SHAPE_FUNCTIONS, -1)
+    """``n = r_x × r_y`` at every element's Gauss points: shape (elements, points, 3). One
+    call into the C helpers (``pz_gauss_normals``) when they are built."""
     tab = problem.rule.tab
+    helpers = c_helpers()
+    if helpers is not None:
+        ffi, lib = helpers
+        out = np.empty((problem.mesh.n_elements, tab.shape[0], 3))
+        tab_c = np.ascontiguousarray(tab, dtype=np.float64)
+        if not lib.pz_gauss_normals(out.shape[0], tab.shape[0], tab.shape[1], tab.shape[2],
+                                    ffi.from_buffer("double[]", tab_c),
+                                    ffi.from_buffer("int[]", problem.mech_dofs32),
+                                    ffi.from_buffer("double[]", np.ascontiguousarray(
+                                        x, dtype=np.float64)),
+                                    ffi.from_buffer("double[]", out)):
+            return out
+    e = x[problem.mech_dofs].reshape(problem.mesh.n_elements, catalog.SHAPE_FUNCTIONS, -1)
     rx = tab[:, 1, :] @ e  # (points, 12) @ (elements, 12, 3): batched BLAS, not einsum
     ry = tab[:, 2, :] @ e
     # the cross product by components (np.cross's axis handling cost more than the
@@ -47,6 +60,13 @@ def inverted_element(problem: Problem, x: np.ndarray, x_prev: np.ndarray,
     """
     n, n_prev = normals if normals is not None else (gauss_normals(problem, x),
                                                      gauss_normals(problem, x_prev))
+    helpers = c_helpers()
+    if helpers is not None and n.flags.c_contiguous and n_prev.flags.c_contiguous and \
+            n.shape == n_prev.shape:  # the common case in one pass: none inverted
+        ffi, lib = helpers
+        if lib.pz_inverted_points(n.size // 3, ffi.from_buffer("double[]", n),
+                                  ffi.from_buffer("double[]", n_prev), MIN_AREA_STRETCH) == 0:
+            return None
     area = np.sqrt(np.einsum("epi,epi->ep", n, n))
     turn = np.einsum("epi,epi->ep", n, n_prev)
     bad = ~np.isfinite(area) | (area <= MIN_AREA_STRETCH) | (turn <= 0.0)

@@ -247,8 +247,7 @@ class _Step:
         self.integ, self.p, self.scales, self.bp, self.gp = integ, p, scales, bp, gp
         self.circuit = circuit
         self.ordering = p.ordering
-        self.row, self.col = _scaling(p, bp) if integ.scaled else (
-            np.ones(p.n_unknowns), np.ones(p.n_unknowns))
+        self.row, self.col = integ.scaling(bp)
         self.extra_k = bp * p.mass_full
         # the Jacobian's terms that are constant over the step, added once per evaluation:
         # ∂(C v)/∂q = γ' C through the Newmark relation, the resistors' −k Aᵀ A/R
@@ -331,6 +330,7 @@ class _Integrator:
         #: interrupted run's, so it decides the same)
         self.reuse = Reuse(costs)
         self._entry_scaling: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._scalings: tuple[float, np.ndarray, np.ndarray] | None = None  # scaling()
         self.fresh_steps_left = 0  # steps that start with a fresh factorization
         self.kept_h: float | None = None
         self.p = problem
@@ -401,6 +401,16 @@ class _Integrator:
 
         move.fixed = fixed  # type: ignore[attr-defined]  # kept alive with the pointers
         return move
+
+    def scaling(self, bp: float) -> tuple[np.ndarray, np.ndarray]:
+        """The row and column scalings of a step with β' = ``bp`` (``_scaling``; ones when
+        unscaled), kept for the last step size (every step of the nominal grid has it)."""
+        kept = self._scalings
+        if kept is None or kept[0] != bp:
+            n = self.p.n_unknowns
+            kept = self._scalings = (bp, *(_scaling(self.p, bp) if self.scaled else
+                                           (np.ones(n), np.ones(n))))
+        return kept[1], kept[2]
 
     def entry_scaling(self, jac: sps.csr_matrix, bp: float, row: np.ndarray,
                       col: np.ndarray) -> np.ndarray:
