@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent / "peers"))
 import piezoancf_cases as cases  # noqa: E402
 
 from piezoancf.fem import kernels  # noqa: E402
-from piezoancf.solvers import newton  # noqa: E402
+from piezoancf.solvers import checks, newton  # noqa: E402
 
 HELPERS, FORCES = kernels.c_helpers, kernels.Backend.element_forces
 NUMPY = kernels.Backend("python", "the numpy route")
@@ -32,7 +32,7 @@ def _numpy_forces(self: kernels.Backend, *args: Any, **kwargs: Any):
 
 def use_c(on: bool) -> None:
     """The C helpers (``on``) or their numpy routes, for the next runs."""
-    kernels.c_helpers = newton.c_helpers = HELPERS if on else (lambda: None)
+    kernels.c_helpers = newton.c_helpers = checks.c_helpers = HELPERS if on else (lambda: None)
     kernels.Backend.element_forces = FORCES if on else _numpy_forces  # type: ignore[method-assign]
 
 

@@ -11,7 +11,7 @@ import pytest
 from piezoancf.fem import kernels
 from piezoancf.fem.assembly import Problem
 from piezoancf.scene.schema import load_scene_dict, load_scene_file
-from piezoancf.solvers import genalpha
+from piezoancf.solvers import genalpha, newton
 from piezoancf.solvers.genalpha import solve_dynamic
 
 
@@ -128,7 +128,7 @@ def test_newmark_move_in_one_call_is_the_numpy_route(make) -> None:
     tol = float(np.max(np.abs(y) / slow.increment_scales()))  # the largest share
     for t, expected in ((tol * (1 + 1e-9), True), (tol * (1 - 1e-9), False)):
         assert fast.move_and_test(y, t) is expected
-        assert slow.move_and_test(y, t) is expected
+        assert newton._move_and_test(slow, y, t) is expected  # moved, then numpy's test
     y[0] = np.nan
     assert fast.move_and_test(y, 1e300) is False
 

@@ -190,17 +190,7 @@ def test_a_coupled_matrix_that_is_not_quasi_definite_is_refused() -> None:
     on_diagonal = (rows == jac.indices) & (jac.data > 0)
     shifted.data[on_diagonal] *= 0.95
     assert np.all(shifted.diagonal()[d > 0] > 0)
-    solver = LinearSolver(choice="auto")
-    x = solver.solve(shifted, rhs, problem.ordering)
-    pivoting = "pardiso" if pardiso_available() else "superlu"
-    assert solver.backend == pivoting
-    assert rel(x, reference(shifted, rhs)) < 1e-10
-    for _ in range(RETRY_AFTER):
-        solver.factorize(jac, problem.ordering)
-        assert solver.backend == pivoting
-    x = solver.solve(jac, rhs, problem.ordering)
-    assert solver.backend == "banded_ldlt"
-    assert rel(x, reference(jac, rhs)) < 1e-10
+    assert_refused_then_retried(shifted, jac, rhs, problem.ordering, "banded_ldlt")
 
 
 def test_indefinite_mechanical_matrix_falls_back_and_recovers() -> None:
@@ -210,17 +200,24 @@ def test_indefinite_mechanical_matrix_falls_back_and_recovers() -> None:
     # eigenvalues are far below 0.05)
     shifted = (jac - 0.05 * sps.diags(jac.diagonal())).tocsr()
     assert np.all(shifted.diagonal() > 0)
+    assert_refused_then_retried(shifted, jac, rhs, problem.ordering, "banded")
+
+
+def assert_refused_then_retried(refused: sps.csr_matrix, jac: sps.csr_matrix, rhs: np.ndarray,
+                                ordering: np.ndarray | None, path: str) -> None:
+    """``refused`` (the same pattern as ``jac``) goes to the pivoting path (PARDISO or
+    SuperLU) and is solved right; the next RETRY_AFTER factorizations skip the pivot-free
+    ``path``, then it is tried again and takes ``jac``."""
     solver = LinearSolver(choice="auto")
-    x = solver.solve(shifted, rhs, problem.ordering)
-    indefinite = "pardiso" if pardiso_available() else "superlu"
-    assert solver.backend == indefinite
-    assert rel(x, reference(shifted, rhs)) < 1e-10
-    # the rule: the next RETRY_AFTER factorizations skip the Cholesky, then it is tried again
+    x = solver.solve(refused, rhs, ordering)
+    pivoting = "pardiso" if pardiso_available() else "superlu"
+    assert solver.backend == pivoting
+    assert rel(x, reference(refused, rhs)) < 1e-10
     for _ in range(RETRY_AFTER):
-        solver.factorize(jac, problem.ordering)
-        assert solver.backend == indefinite
-    x = solver.solve(jac, rhs, problem.ordering)
-    assert solver.backend == "banded"
+        solver.factorize(jac, ordering)
+        assert solver.backend == pivoting
+    x = solver.solve(jac, rhs, ordering)
+    assert solver.backend == path
     assert rel(x, reference(jac, rhs)) < 1e-10
 
 

@@ -283,13 +283,11 @@ class _Step:
     def move(self, y: np.ndarray, alpha: float) -> None:
         self._move(y, alpha, -1.0)
 
-    def move_and_test(self, y: np.ndarray, tol: float) -> bool:
-        """``move(y, 1)`` and Newton's stopping test there: every |y_i| within ``tol`` of
-        its field's unit at the new iterate (one call into the C helpers where they apply)."""
-        below = self._move(y, 1.0, tol)
-        if below is None:
-            return bool(np.all(np.abs(y) <= tol * self.increment_scales()))
-        return below
+    def move_and_test(self, y: np.ndarray, tol: float) -> bool | None:
+        """``move(y, 1)`` and, with the C helper, Newton's stopping test there: every |y_i|
+        within ``tol`` of its field's unit at the new iterate (None without it: Newton
+        tests)."""
+        return self._move(y, 1.0, tol)
 
     def _move(self, y: np.ndarray, alpha: float, tol: float) -> bool | None:
         """The move; with the C helper (``pz_newmark_move``) also the units at the new

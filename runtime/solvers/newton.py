@@ -273,11 +273,12 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
 
 def _move_and_test(system: NewtonSystem, d: np.ndarray, tol: float) -> bool:
     """Move the system by the full increment ``d`` and test it at the new iterate: one
-    call where the system offers ``move_and_test`` (the dynamic step's C helper)."""
+    call where the system offers ``move_and_test`` and it tests (the dynamic step's C
+    helper; None when it only moved)."""
     mover = getattr(system, "move_and_test", None)
-    if mover is not None:
-        return bool(mover(d, tol))
-    system.move(d, 1.0)
+    below = mover(d, tol) if mover is not None else system.move(d, 1.0)
+    if below is not None:
+        return bool(below)
     return increment_size(d, system.increment_scales(), tol)[2]
 
 
