@@ -21,7 +21,7 @@
 #define PIEZOANCF_KERNELS_H
 
 #define PZ_ABI_VERSION 2
-#define PZ_SIGNATURE "f25d30500d324025"
+#define PZ_SIGNATURE "d6aae5a7ca87baf1"
 
 /* membrane: 6 point variables, 3 parameters, 36 element unknowns */
 #define PZ_MEMBRANE_NV 6
@@ -120,6 +120,14 @@ int pz_increment_size(int n, const double *d, const double *units, double tol, d
 int pz_band_ldlt(int n, int kd, double *ab, double *sign, double floor, double *growth);
 int pz_band_signed_solve(int n, int kd, const double *chol, const double *sign, int nrhs, double *b);
 int pz_bordered_band_solve(int n_a, int kd, const double *chol, const double *sign, const int *order, int m, const int *border, const double *c, const double *xct, const double *s_inv, const double *scale, const double *rhs, double *work, double *y);
+#define PZ_KEPT_HANDBACK 0
+#define PZ_KEPT_CONVERGED 1
+#define PZ_KEPT_RESIDUAL 2
+typedef struct { pz_element_kernel kernel; long long n_elem; int n_qp; const double *tab; const double *wq; const double *param; int nd; int n_p; const int *dofs; double *eP; double *eE; double *W; double *f; int n_mass; const double *mass; const double *load; long long n_full; const int *free; const int *joint_dofs; const double *joint_targets; } pz_residual_plan;
+typedef struct { int n_a; int kd; const double *chol; const double *sign; const int *order; int m; const int *border; const double *c; const double *xct; const double *s_inv; const double *scale; double *work; } pz_solve_plan;
+typedef struct { int n_free; int n_mult; const int *free; const double *col; const unsigned char *differential; double gp; double bp; long long n_full; const double *base; int n_elec; const int *elec; double phi_floor; double force_scale; } pz_move_plan;
+typedef struct { double *x0; double *v0; double *vdot0; double *lam0; double *x; double *v; double *vdot; double *lam; double *d; double *d_next; double *units; double *trial_units; double *r; double *rhs; double *full; const double *row; double *sizes; int n_sizes; int window; double tol; double ratio; int fresh_iterations; int max_iterations; double norm0; int start; int it; int used; double q_prev; double size; int size_known; double norm; int committed; int residuals; double residual_seconds; double solve_seconds; } pz_kept_state;
+int pz_kept_iterations(const pz_residual_plan *rp, const pz_solve_plan *sp, const pz_move_plan *mp, pz_kept_state *s);
 int pz_membrane_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
 int pz_membrane_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
 int pz_bending_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);

@@ -77,9 +77,30 @@
  *
  * pz_band_signed_solve: b <- (G diag(sign) Gᵀ)⁻¹ b for nrhs right-hand sides, each a
  * contiguous row of b[nrhs][n] (sign NULL: the Cholesky factor's L Lᵀ).
+ *
+ * pz_kept_iterations: modified Newton's iterations with a kept factorization, all in one
+ * call (runtime/solvers/newton.py's loop, the same operations in the same order): from the
+ * accepted iterate s->x0.. and the increment s->d, each iteration takes the full step
+ * (pz_newmark_move into s->x.., the fields' units there, the stopping test), weighs a
+ * refresh by the measured costs (s->ratio: a refresh in iterations), evaluates the
+ * residual at the trial (pz_residual, rows scaled by s->row), solves with the kept
+ * factorization (pz_bordered_band_solve) and accepts the trial when the next increment, in
+ * the trial's units, is no larger than the largest of the last s->window sizes (s->sizes,
+ * this one's included). Anything else (a refresh that pays, a non-finite or failed
+ * residual or solve, an increment that grew, the iteration budget spent) hands the
+ * iteration back undone: the caller runs it its own way from the state left in s.
+ * With s->start, the solve's start comes first, as Newton makes it with a kept
+ * factorization: the units at the accepted iterate, the residual there, the first
+ * increment s->d and the residual's norm s->norm0 (s->start is 0 once made; a failed
+ * residual or solve hands the start back).
+ * Returns PZ_KEPT_HANDBACK, PZ_KEPT_CONVERGED (the step's increment below the tolerance)
+ * or PZ_KEPT_RESIDUAL (the scaled residual fell by s->tol from s->norm0).
  */
+#define _POSIX_C_SOURCE 199309L /* clock_gettime */
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
+#include <time.h>
 
 #include "kernels.h"
 
@@ -411,4 +432,126 @@ int pz_bordered_band_solve(int n_a, int kd, const double *chol, const double *si
         y[border[k]] = v;
     }
     return finite ? 0 : 1;
+}
+
+static double seconds_now(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* newton._refresh_pays: the iterations the kept factorization still needs at its observed
+ * rate, from q times the tolerance, cost more than a refresh and the iterations after one,
+ * or would exceed the budget (no rate yet: keep it) */
+static int refresh_pays(double q, double rate, const pz_kept_state *s)
+{
+    if (!isfinite(rate)) return 0;
+    if (rate >= 1.0) return 1;
+    const double needed = (q > 1.0 && rate > 0.0) ? log(q) / -log(rate) : 0.0;
+    return needed > s->ratio + s->fresh_iterations || s->it + needed > s->max_iterations;
+}
+
+static void accept_trial(pz_kept_state *s, long long n_full, int n_mult, int n)
+{
+    memcpy(s->x0, s->x, (size_t)n_full * sizeof(double));
+    memcpy(s->v0, s->v, (size_t)n_full * sizeof(double));
+    memcpy(s->vdot0, s->vdot, (size_t)n_full * sizeof(double));
+    memcpy(s->lam0, s->lam, (size_t)n_mult * sizeof(double));
+    memcpy(s->units, s->trial_units, (size_t)n * sizeof(double));
+}
+
+/* the residual at the trial iterate s->x.., its rows scaled, and the kept factorization's
+ * increment from it into out; 0, or 1 when the residual or the solve failed (not finite) */
+static int residual_and_solve(const pz_residual_plan *rp, const pz_solve_plan *sp,
+                              const pz_move_plan *mp, pz_kept_state *s, double *out)
+{
+    const int n = mp->n_free + mp->n_mult;
+    double start = seconds_now();
+    const int status = pz_residual(
+        rp->kernel, rp->n_elem, rp->n_qp, rp->tab, rp->wq, rp->param, rp->nd, rp->n_p,
+        rp->dofs, s->x, rp->eP, rp->eE, rp->W, rp->f, rp->n_mass, rp->mass,
+        rp->n_mass ? s->vdot : NULL, rp->load, rp->n_full, s->full, mp->n_free, rp->free,
+        mp->n_mult, rp->joint_dofs, rp->joint_targets, s->lam, s->r);
+    s->residual_seconds += seconds_now() - start;
+    s->residuals += 1;
+    if (status) return 1;
+    int finite = 1;
+    for (int i = 0; i < n; ++i) {
+        s->r[i] *= s->row[i];
+        finite &= isfinite(s->r[i]) != 0;
+        s->rhs[i] = -s->r[i];
+    }
+    if (!finite) return 1;
+    start = seconds_now();
+    const int failed = pz_bordered_band_solve(
+        sp->n_a, sp->kd, sp->chol, sp->sign, sp->order, sp->m, sp->border, sp->c, sp->xct,
+        sp->s_inv, sp->scale, s->rhs, sp->work, out);
+    s->solve_seconds += seconds_now() - start;
+    return failed;
+}
+
+/* the 2-norm of the residual in the factorization's scaling */
+static double scaled_norm(const pz_solve_plan *sp, const pz_kept_state *s, int n)
+{
+    double sum = 0.0;
+    for (int i = 0; i < n; ++i) {
+        const double v = sp->scale[i] * s->r[i];
+        sum += v * v;
+    }
+    return sqrt(sum);
+}
+
+int pz_kept_iterations(const pz_residual_plan *rp, const pz_solve_plan *sp,
+                       const pz_move_plan *mp, pz_kept_state *s)
+{
+    const int n = mp->n_free + mp->n_mult;
+    double size[2];
+    s->committed = 0;
+    if (s->start) {
+        for (int i = 0; i < n; ++i) s->d[i] = 0.0;
+        pz_newmark_move(mp->n_free, mp->n_mult, mp->free, mp->col, s->d, 0.0,
+                        mp->differential, mp->gp, mp->bp, mp->n_full, s->x0, s->v0,
+                        s->vdot0, s->lam0, s->x, s->v, s->vdot, s->lam, mp->base, mp->n_elec,
+                        mp->elec, mp->phi_floor, mp->force_scale, s->units, 0.0);
+        if (residual_and_solve(rp, sp, mp, s, s->d)) return PZ_KEPT_HANDBACK;
+        s->norm = s->norm0 = scaled_norm(sp, s, n);
+        s->start = 0;
+    }
+    for (; s->it <= s->max_iterations; ++s->it) {
+        pz_increment_size(n, s->d, s->units, s->tol, size);
+        const double q = size[0] / s->tol;
+        const double rate = s->used ? q / s->q_prev : INFINITY;
+        const int below = pz_newmark_move(
+            mp->n_free, mp->n_mult, mp->free, mp->col, s->d, 1.0, mp->differential, mp->gp,
+            mp->bp, mp->n_full, s->x0, s->v0, s->vdot0, s->lam0, s->x, s->v, s->vdot, s->lam,
+            mp->base, mp->n_elec, mp->elec, mp->phi_floor, mp->force_scale, s->trial_units,
+            s->tol);
+        if (below) {
+            accept_trial(s, mp->n_full, mp->n_mult, n);
+            s->used += 1;
+            s->committed += 1;
+            return PZ_KEPT_CONVERGED;
+        }
+        if (refresh_pays(q, rate, s)) return PZ_KEPT_HANDBACK;
+        const double this_size = s->size_known ? s->size : size[1];
+        double reference = this_size;
+        for (int k = s->n_sizes - 1; k >= 0 && k > s->n_sizes - s->window; --k)
+            reference = (s->sizes[k] > reference) ? s->sizes[k] : reference;
+        if (residual_and_solve(rp, sp, mp, s, s->d_next)) return PZ_KEPT_HANDBACK;
+        pz_increment_size(n, s->d_next, s->trial_units, 0.0, size);
+        if (!(size[1] <= reference)) return PZ_KEPT_HANDBACK;
+        /* the trial is the new iterate, with the kept factorization's next increment */
+        accept_trial(s, mp->n_full, mp->n_mult, n);
+        memcpy(s->d, s->d_next, (size_t)n * sizeof(double));
+        s->sizes[s->n_sizes++] = this_size;
+        s->size = size[1];
+        s->size_known = 1;
+        s->q_prev = q;
+        s->used += 1;
+        s->committed += 1;
+        s->norm = scaled_norm(sp, s, n);
+        if (s->it >= 2 && s->norm <= s->tol * s->norm0) return PZ_KEPT_RESIDUAL;
+    }
+    return PZ_KEPT_HANDBACK;
 }

@@ -6,13 +6,18 @@ import contextlib
 from collections.abc import Iterator
 
 from piezoancf.fem.assembly import Problem
+from piezoancf.solvers import genalpha
 
 
 @contextlib.contextmanager
 def ctrl_c_at(evaluation: int) -> Iterator[None]:
     """Within the block, the ``evaluation``-th call of ``Problem.residual_and_jacobian``
-    raises KeyboardInterrupt (what Ctrl-C raises); the method is restored on leaving."""
+    raises KeyboardInterrupt (what Ctrl-C raises); the method is restored on leaving.
+    Newton's kept iterations in C (``pz_kept_iterations``) evaluate their residuals without
+    that method, so they are off in the block: every evaluation is counted here."""
     original = Problem.residual_and_jacobian
+    original_kept = genalpha._Integrator._make_fast_kept
+    genalpha._Integrator._make_fast_kept = lambda self: None  # type: ignore[method-assign]
     calls = 0
 
     def interrupting(self, *args, **kwargs):
@@ -27,3 +32,4 @@ def ctrl_c_at(evaluation: int) -> Iterator[None]:
         yield
     finally:
         Problem.residual_and_jacobian = original  # type: ignore[method-assign]
+        genalpha._Integrator._make_fast_kept = original_kept  # type: ignore[method-assign]

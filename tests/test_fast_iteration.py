@@ -133,16 +133,24 @@ def test_newmark_move_in_one_call_is_the_numpy_route(make) -> None:
     assert fast.move_and_test(y, 1e300) is False
 
 
+def same_costs(monkeypatch) -> None:
+    """Both routes decide by the same costs (a refresh 12 iterations): each measures its
+    own, and the C loop's iteration is the cheaper, so it keeps factorizations longer."""
+    monkeypatch.setattr(newton, "measure_costs", lambda system: newton.NewtonCosts(1.0, 12.0))
+
+
 @pytest.mark.parametrize("make", [pendulum, coupled_pendulum], ids=["mechanical", "coupled"])
 def test_a_run_with_the_single_calls_is_the_run_without(make, monkeypatch) -> None:
-    """20 steps with both helpers against the same run on the general routes: the same
-    states to the Newton tolerance (1e-10 per field; measured 4e-13; the helpers fuse multiply-adds the
-    numpy route rounds twice, so an increment at the tolerance can take one iteration more
-    on one side) and the same work within a tenth."""
+    """20 steps with both helpers against the same run on the general routes, deciding by
+    the same costs: the same states to the Newton tolerance (1e-10 per field; measured
+    4e-13; the helpers fuse multiply-adds the numpy route rounds twice, so an increment at
+    the tolerance can take one iteration more on one side) and the same work within a
+    tenth."""
     c_helpers_or_skip()
     runs = {}
     for fast in (True, False):
         problem = make()
+        same_costs(monkeypatch)
         if not fast:
             problem._fast_residual = None
             monkeypatch.setattr(genalpha._Integrator, "_make_fast_move", lambda self: None)
@@ -191,3 +199,110 @@ def test_gauss_normals_and_the_inverted_test_in_c_and_numpy(monkeypatch) -> None
         if message is not None:
             element = {"collapsed": 4, "folded": 7, "nan": 1}[name]
             assert message.startswith(f"element {element} ")
+
+
+def without_kept_loop(monkeypatch) -> None:
+    """Newton's own loop, with the C residual and move still on (the kept loop alone off)."""
+    monkeypatch.setattr(genalpha._Integrator, "_make_fast_kept", lambda self: None)
+
+
+@pytest.mark.parametrize("make", [pendulum, coupled_pendulum], ids=["mechanical", "coupled"])
+def test_the_kept_loop_in_c_is_newtons_loop(make, monkeypatch) -> None:
+    """``pz_kept_iterations`` against Newton's Python loop over the same C residual, move
+    and solve: the same iterations in every step and the same states to round-off (the
+    two routes differ only in the residual norm's summation order, BLAS against a loop).
+    On the coupled pendulum the run refreshes its factorization (the loop hands those
+    iterations back) and keeps it over steps."""
+    c_helpers_or_skip()
+    runs = {}
+    for kept in (True, False):
+        problem = make(t_end=0.05)
+        same_costs(monkeypatch)
+        if not kept:
+            without_kept_loop(monkeypatch)
+        integ_check = genalpha._Integrator(problem, 0.9, 1e-10, 20, genalpha.DynamicResult())
+        assert (integ_check.fast_kept is not None) is kept
+        runs[kept] = solve_dynamic(problem, progress=False)
+        monkeypatch.undo()
+    a, b = runs[True], runs[False]
+    assert a.step_iterations == b.step_iterations
+    assert a.linear_backends == b.linear_backends  # the same refreshes
+    assert sum(a.linear_backends.values()) > 2  # refreshed within the run
+    for xa, xb in zip(a.x, b.x, strict=True):
+        assert np.allclose(xa, xb, rtol=1e-13, atol=1e-15)
+
+
+def test_the_kept_loop_spends_the_same_iteration_budget(monkeypatch) -> None:
+    """A step that needs more iterations than allowed fails the same way on both routes:
+    the C loop counts its iterations into Newton's budget (the message names the scaled
+    residual it stopped at)."""
+    c_helpers_or_skip()
+    messages = {}
+    for kept in (True, False):
+        problem = coupled_pendulum(t_end=0.01)
+        same_costs(monkeypatch)
+        if not kept:
+            without_kept_loop(monkeypatch)
+        integ = genalpha._Integrator(problem, 1.0, 1e-10, 20, genalpha.DynamicResult())
+        state = integ.start(problem.reference_state(), np.zeros(problem.n_full), 0.0)
+        for k in range(1, 6):  # a kept factorization takes 6-10 iterations a step here
+            state, _ = integ._step(state, k * 1e-3, 1e-3, full=False)
+        integ.max_iterations = 1  # the C loop spends it: the next iteration is past it
+        with pytest.raises(newton.NewtonFailed) as err:
+            integ._step(state, 6e-3, 1e-3, full=False)
+        messages[kept] = (str(err.value), integ.stats.iterations)
+        monkeypatch.undo()
+    assert messages[True] == messages[False]
+    assert "no convergence in 1 Newton iterations" in messages[True][0]
+
+
+def test_the_kept_loop_in_a_dry_run_leaves_the_step(monkeypatch) -> None:
+    """The cost measurement's dry call runs one iteration whole (a residual, a solve) and
+    leaves the step's state and Newton's variables as they were."""
+    c_helpers_or_skip()
+    problem = coupled_pendulum()
+    integ = genalpha._Integrator(problem, 1.0, 1e-10, 20, genalpha.DynamicResult())
+    state = integ.start(problem.reference_state(), np.zeros(problem.n_full), 0.0)
+    x_n, v_n, vdot_n, a_n, lam_n, _ = state
+    step = genalpha._Step(integ, x_n.copy(), v_n.copy(), lam_n.copy(),
+                          problem.load_scales(1.0, 1e-3), genalpha.beta_prime(1.0, 1e-3),
+                          0.5 / (1e-3 * 0.25))
+    r, jac = step.evaluate(True)
+    factorization = integ.linear.factorize(jac, problem.ordering)
+    d = factorization.solve(-r)
+    before = [a.copy() for a in (step.x, step.v, step.vdot, step.lam)]
+    loop = newton.KeptIterations(d.copy(), step.increment_scales(), None, [], 0, np.inf, 1,
+                                 0.0, 0.0)
+    assert step.kept_iterations(factorization, loop, 0.0, None, 1, dry=True) is False
+    assert loop.residuals == 1 and loop.solve_seconds > 0.0
+    for a, b in zip(before, (step.x, step.v, step.vdot, step.lam), strict=True):
+        assert np.array_equal(a, b)
+    assert np.array_equal(loop.d, d) and loop.sizes == [] and loop.it == 1
+
+
+def test_the_kept_loop_hands_a_non_finite_residual_back(monkeypatch) -> None:
+    """A residual that is not finite inside the C loop (here: its calls' load vector made
+    NaN, twice) hands the iteration back undone; Newton's own loop redoes it with the
+    clean residual, so the run is the clean run: the same iterations and states."""
+    c_helpers_or_skip()
+    runs, poisoned = {}, {"calls": 0}
+    for poison in (False, True):
+        problem = pendulum(t_end=0.02)
+        same_costs(monkeypatch)
+        if poison:
+            residual = problem._fast_residual
+            clean_load = residual.load_at
+
+            def load_at(scales, clean_load=clean_load):
+                poisoned["calls"] += 1
+                load = clean_load(scales)
+                return np.full_like(load, np.nan) if poisoned["calls"] in (5, 9) else load
+
+            residual.load_at = load_at
+        runs[poison] = solve_dynamic(problem, progress=False)
+        monkeypatch.undo()
+    assert poisoned["calls"] > 9
+    a, b = runs[True], runs[False]
+    assert a.step_iterations == b.step_iterations
+    for xa, xb in zip(a.x, b.x, strict=True):
+        assert np.allclose(xa, xb, rtol=1e-13, atol=1e-15)

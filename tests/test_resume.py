@@ -26,7 +26,7 @@ from piezoancf.errors import SolveError
 from piezoancf.fem.assembly import Problem
 from piezoancf.io.run import run_scene
 from piezoancf.scene.schema import load_scene_file
-from piezoancf.solvers import newton
+from piezoancf.solvers import genalpha, newton
 from piezoancf.solvers.checkpoint import read_checkpoint
 from piezoancf.solvers.genalpha import solve_dynamic
 from piezoancf.solvers.newton import NewtonCosts
@@ -167,6 +167,9 @@ def test_static_interrupt_keeps_finished_load_steps(tmp_path: Path):
 
 
 def _poison(monkeypatch, bad_calls):
+    """The evaluations ``bad_calls(n)`` of ``Problem.residual_and_jacobian`` return a NaN
+    (Newton's kept iterations in C evaluate without that method: they are off)."""
+    monkeypatch.setattr(genalpha._Integrator, "_make_fast_kept", lambda self: None)
     original = Problem.residual_and_jacobian
     calls = {"n": 0}
 

@@ -726,15 +726,20 @@ class Problem:
         seconds, name = self.kernel_seconds, call.kernel
         loads: list = [None, None]  # the last load scales and their summed vector
 
-        def residual(x: np.ndarray, lam: np.ndarray, scales: dict[int, float],
-                     inertia: np.ndarray | None) -> np.ndarray | None:
+        def load_at(scales: dict[int, float]) -> np.ndarray | None:
+            """The loads' summed vector at ``scales`` (None without loads), kept for the
+            last scales."""
             key = tuple(scales[i] for i in self.load_vectors)
             if key != loads[0]:
                 total = None
                 for i, vec in self.load_vectors.items():
                     total = scales[i] * vec if total is None else total + scales[i] * vec
                 loads[:] = [key, total]
-            load = loads[1]
+            return loads[1]
+
+        def residual(x: np.ndarray, lam: np.ndarray, scales: dict[int, float],
+                     inertia: np.ndarray | None) -> np.ndarray | None:
+            load = load_at(scales)
             x = np.ascontiguousarray(x, dtype=np.float64)
             lam = np.ascontiguousarray(lam, dtype=np.float64)
             full, r = np.empty(self.n_full), np.empty(n_free + n_mult)
@@ -758,7 +763,20 @@ class Problem:
             self._last_full_force = full
             return r
 
+        # what pz_kept_iterations needs of this residual (the load is the caller's to set)
+        plan = ffi.new("pz_residual_plan *", {
+            "kernel": function, "n_elem": ne, "n_qp": work["tab"].shape[0], "tab": ptr["tab"],
+            "wq": ptr["wq"], "param": ptr["param"], "nd": nd, "n_p": n_p, "dofs": ptr["dofs"],
+            "eP": ptr["eP"], "eE": ptr["eE"], "W": ptr["W"], "f": ptr["f"], "n_mass": n_mass,
+            "mass": ptr["mass"] if n_mass else ffi.NULL, "load": ffi.NULL,
+            "n_full": self.n_full, "free": ptr["free"], "joint_dofs": ptr["joint_dofs"],
+            "joint_targets": ptr["joint_targets"]})
         residual.work = work  # type: ignore[attr-defined]  # kept alive with the pointers
+        residual.pointers = ptr  # type: ignore[attr-defined]
+        residual.plan = plan  # type: ignore[attr-defined]
+        residual.load_at = load_at  # type: ignore[attr-defined]
+        residual.kernel = kernel  # type: ignore[attr-defined]
+        residual.kernel_name = name  # type: ignore[attr-defined]
         return residual
 
     def residual_and_jacobian(self, x: np.ndarray, lam: np.ndarray, scales: dict[int, float],

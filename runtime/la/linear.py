@@ -382,7 +382,13 @@ def _c_band_solve(f: BandedFactorization) -> Callable[[np.ndarray], np.ndarray] 
             raise SingularMatrix("the factorization produced non-finite values")
         return y
 
+    # the same solve for pz_kept_iterations (modified Newton's iterations in one call)
+    solve.plan = ffi.new("pz_solve_plan *", {  # type: ignore[attr-defined]
+        "n_a": n_a, "kd": kd, "chol": ptr["chol"], "sign": sign_ptr, "order": ptr["order"],
+        "m": m, "border": ptr["border"], "c": ptr["c"], "xct": ptr["xct"],
+        "s_inv": ptr["s_inv"], "scale": ptr["scale"], "work": ptr["work"]})
     solve.arrays = arrays  # type: ignore[attr-defined]  # kept alive with the pointers
+    solve.pointers = ptr  # type: ignore[attr-defined]
     return solve
 
 

@@ -13,11 +13,13 @@ grid; after ``MAX_CUTS`` halvings a :class:`SolveError` names the time and the r
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sps
@@ -29,7 +31,18 @@ from ..la.linear import one_blas_thread, same_array
 from ..scene.schema import NEWTON_VARIANTS, DynamicSettings
 from .checkpoint import Checkpoint
 from .checks import EnergyAudit, OutOfPlaneStability, buckling_message, dynamic_state_problem, gauss_normals
-from .newton import MAX_CUTS, NewtonCosts, NewtonFailed, NewtonOptions, NewtonStats, Reuse, newton
+from .newton import (
+    FRESH_ITERATIONS,
+    MAX_CUTS,
+    MONOTONICITY_WINDOW,
+    KeptIterations,
+    NewtonCosts,
+    NewtonFailed,
+    NewtonOptions,
+    NewtonStats,
+    Reuse,
+    newton,
+)
 from .static import LinearSolver, SingularMatrix
 
 log = logging.getLogger("piezoancf.newton")
@@ -261,6 +274,10 @@ class _Step:
         self._accepted = (x, v, self.vdot, lam)
         self._units: np.ndarray | None = None  # the fields' units at the iterate, once known
         self._mover = integ.fast_move
+        #: modified Newton's iterations with a kept factorization in one call into the C
+        #: helpers (``_Integrator._make_fast_kept``; None: Newton's own loop)
+        self.kept_iterations = None if integ.fast_kept is None else \
+            functools.partial(integ.fast_kept, self)
 
     def evaluate(self, want_jacobian: bool):
         r, jac = self.p.residual_and_jacobian(self.x, self.lam, self.scales,
@@ -356,8 +373,10 @@ class _Integrator:
         #: resistors and capacitors (None without them)
         self.circuit = (CircuitStep(p, self.alpha_m, self.alpha_f, self.gamma)
                         if p.network is not None else None)
-        #: a step's move in one call into the C helpers (None where they do not apply)
+        #: a step's move, and the kept factorization's iterations, in one call into the C
+        #: helpers each (None where they do not apply)
         self.fast_move = self._make_fast_move()
+        self.fast_kept = self._make_fast_kept()
 
     def _make_fast_move(self) -> Callable[..., tuple] | None:
         """A step's move to a new iterate as one call into the C helpers
@@ -398,7 +417,111 @@ class _Integrator:
             return x, v, vdot, lam, units, bool(below)
 
         move.fixed = fixed  # type: ignore[attr-defined]  # kept alive with the pointers
+        move.pointers = ptr  # type: ignore[attr-defined]
         return move
+
+    def _make_fast_kept(self) -> Callable[..., bool | None] | None:
+        """Modified Newton's iterations with a kept factorization as one call into the C
+        helpers (``pz_kept_iterations``: the move, the stopping test, the refresh rule, the
+        residual, the solve and the line search's test, as ``newton`` does them), for a step
+        whose residual and move are the C helpers' alone (no damping, no circuit); None
+        otherwise. The call runs from ``newton``'s loop variables (a ``KeptIterations``,
+        updated) and returns whether the step converged, or None when it cannot take the
+        factorization (no C solve) or the Problem's residual (the general route)."""
+        from ..fem.kernels import c_helpers
+
+        p, helpers, move = self.p, c_helpers(), self.fast_move
+        residual: Any = p._fast_residual  # with its plan, load and kernel attached
+        if helpers is None or move is None or residual is None or self.damping is not None \
+                or self.circuit is not None:
+            return None
+        ffi, lib = helpers
+        fixed = move.pointers
+        n_free, n_mult, n_full = p.free.size, p.n_mult, p.n_full
+        n_elec = move.fixed["elec"].size
+        phi_floor = p.potential_per_strain if n_elec else 0.0
+        force_scale = p.force_scale if n_mult else 0.0
+        call, double = lib.pz_kept_iterations, ffi.from_buffer
+        n = n_free + n_mult
+        # the trial iterate and the work vectors, the C loop's alone (never handed out)
+        work = {"x": np.empty(n_full), "v": np.empty(n_full), "vdot": np.empty(n_full),
+                "lam": np.empty(n_mult), "d_next": np.empty(n), "trial_units": np.empty(n),
+                "r": np.empty(n), "rhs": np.empty(n)}
+        state = ffi.new("pz_kept_state *", {k: double("double[]", a) for k, a in work.items()})
+        state.window, state.fresh_iterations = MONOTONICITY_WINDOW, FRESH_ITERATIONS
+        plans: dict[float, tuple] = {}  # the move's plan by β' (a step size)
+
+        def move_plan(step: _Step) -> tuple:
+            kept_plan = plans.get(step.bp)
+            if kept_plan is None or kept_plan[0] is not step.col:
+                col = np.ascontiguousarray(step.col, dtype=np.float64)
+                mp = ffi.new("pz_move_plan *", {
+                    "n_free": n_free, "n_mult": n_mult, "free": fixed["free"],
+                    "col": double("double[]", col), "differential": fixed["differential"],
+                    "gp": step.gp, "bp": step.bp, "n_full": n_full, "base": fixed["base"],
+                    "n_elec": n_elec, "elec": fixed["elec"], "phi_floor": phi_floor,
+                    "force_scale": force_scale})
+                kept_plan = plans[step.bp] = (step.col, col, mp,
+                                              np.ascontiguousarray(step.row, dtype=np.float64))
+            return kept_plan
+
+        def kept(step: _Step, factorization, loop: KeptIterations, tol: float,
+                 costs: NewtonCosts | None, max_iterations: int, dry: bool = False
+                 ) -> bool | None:
+            plan = getattr(getattr(factorization, "_c_solve", None), "plan", None)
+            if plan is None or not factorization.checked or p._fast_residual is not residual:
+                return None
+            load = residual.load_at(step.scales)
+            residual.plan.load = ffi.NULL if load is None else double("double[]", load)
+            _, _, mp, row = move_plan(step)
+            accepted = [np.array(a, dtype=np.float64) for a in step._accepted]  # copies
+            for k, a in zip(("x0", "v0", "vdot0", "lam0"), accepted, strict=True):
+                setattr(state, k, double("double[]", a))
+            d = np.zeros(n) if loop.d is None else np.array(loop.d, dtype=np.float64)
+            units = np.empty(n) if loop.units is None else \
+                np.array(loop.units, dtype=np.float64)
+            sizes = np.empty(len(loop.sizes) + max_iterations + 1)
+            sizes[:len(loop.sizes)] = loop.sizes
+            full = np.empty(n_full)
+            state.d, state.units, state.sizes = (double("double[]", d), double("double[]", units),
+                                                 double("double[]", sizes))
+            state.full, state.row = double("double[]", full), double("double[]", row)
+            state.n_sizes, state.tol = len(loop.sizes), tol
+            state.ratio = costs.ratio if costs is not None else 0.0
+            state.max_iterations, state.start, state.norm0 = max_iterations, loop.start, \
+                loop.norm0
+            state.it, state.used, state.q_prev = loop.it, loop.used, loop.q_prev
+            state.size, state.size_known = (0.0 if loop.size is None else loop.size,
+                                            loop.size is not None)
+            state.norm, state.residual_seconds, state.solve_seconds = loop.norm, 0.0, 0.0
+            state.residuals = 0
+            status = call(residual.plan, plan, mp, state)
+            loop.committed, loop.residuals = state.committed, state.residuals
+            loop.residual_seconds, loop.solve_seconds = (state.residual_seconds,
+                                                         state.solve_seconds)
+            if dry:
+                return status != lib.PZ_KEPT_HANDBACK
+            if state.residuals:
+                p.kernel_seconds[residual.kernel_name] += state.residual_seconds
+                residual.kernel.calls += state.residuals
+                p._last_full_force = full
+            if loop.start and not state.start:  # the start was made: its increment, units
+                loop.start, loop.d, loop.units = False, d, units
+                loop.norm0 = loop.norm = state.norm0
+                step._units = units
+            if state.committed:
+                step.x, step.v, step.vdot, step.lam = accepted
+                step._accepted = (accepted[0], accepted[1], accepted[2], accepted[3])
+                step._units = units
+                loop.d, loop.units, loop.used, loop.q_prev = d, units, state.used, state.q_prev
+                loop.size = state.size if state.size_known else None
+                loop.sizes.extend(sizes[len(loop.sizes):state.n_sizes].tolist())
+                loop.norm = state.norm
+            loop.it = state.it
+            return status != lib.PZ_KEPT_HANDBACK
+
+        kept.work = work  # type: ignore[attr-defined]  # kept alive with the pointers
+        return kept
 
     def scaling(self, bp: float) -> tuple[np.ndarray, np.ndarray]:
         """The row and column scalings of a step with β' = ``bp`` (``_scaling``; ones when

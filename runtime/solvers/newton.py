@@ -26,6 +26,12 @@ cost per solve: a solve starts with a fresh factorization when the last one cost
 the mean per solve since the kept factorization was made, its making included. "full"
 refactorizes every iteration.
 
+**One call into C.** Where the system offers ``kept_iterations`` (a dynamic step with the
+C helpers), the iterations with a kept factorization run in one call: the same move, test,
+rule, residual, solve and line-search test in the same order, handing back to the loop
+here any iteration that needs more (a refresh, a shorter step, a failed evaluation); both
+routes decide alike (``tests/test_fast_iteration.py``).
+
 **Stopping test**: every increment per field in its physical units
 (``NewtonSystem.increment_scales`` at the point it leads to) below the tolerance. The
 error estimate from the contraction rate, θ/(1 − θ)|d| (Hairer & Wanner), is not used:
@@ -81,6 +87,11 @@ class NewtonSystem(Protocol):
     accepted one plus ``alpha·d`` (``d`` in scaled unknowns), ``accept`` makes the current
     iterate the accepted one, and ``increment_scales`` gives the fields' physical units for
     ``d`` at the current iterate (the stopping test's and the line search's measure).
+
+    Optional, for speed: ``move_and_test(d, tol)`` moves by the full ``d`` and returns the
+    stopping test there (None: Newton tests), and ``kept_iterations(factorization, loop,
+    tol, costs, max_iterations)`` runs the iterations with a kept factorization, and the
+    solve's start with it, in one call (the dynamic step's C loop, ``KeptIterations``).
     """
 
     ordering: np.ndarray | None
@@ -176,6 +187,33 @@ class NewtonOutcome:
     iterations: int
 
 
+@dataclass
+class KeptIterations:
+    """Newton's loop variables, for a system that runs the iterations with a kept
+    factorization in one call (``kept_iterations``, a C loop of the same operations): the
+    increment to take and the fields' units at the accepted iterate, the last increment's
+    size in them (None: not yet known), the sizes so far (the line search's reference), the
+    iterations with this factorization, the last one's share of the tolerance, the
+    iteration's number, and the scaled residual at the iterate and at the solve's start.
+    The call updates them, and reports what it did: ``committed`` iterations (accepted),
+    ``residuals`` evaluated, the seconds of those and of the solves."""
+
+    d: np.ndarray | None
+    units: np.ndarray | None
+    size: float | None
+    sizes: list[float]
+    used: int
+    q_prev: float
+    it: int
+    norm: float
+    norm0: float
+    start: bool = False  # the call makes the solve's start (d, units, norm0) first
+    committed: int = 0
+    residuals: int = 0
+    residual_seconds: float = 0.0
+    solve_seconds: float = 0.0
+
+
 def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
            stats: NewtonStats, reuse: Reuse | None = None,
            trace: Callable[[int, float, float], None] | None = None) -> NewtonOutcome:
@@ -194,21 +232,68 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
     if modified and reuse.renew():
         reuse.drop()
     factorization = reuse.factorization if modified else None
-    r, jac = _evaluate(system, factorization is None, stats)
-    fresh = factorization is None  # the factorization is the current point's own Jacobian
-    if fresh:
-        factorization = _factorize(linear, jac, system.ordering)
-        if modified:
-            reuse.refreshed(factorization)
-    d = _solve(linear, factorization, -r)
     tol = options.tolerance
-    norm = norm0 = _norm(factorization.scale * r)  # the scaled residual at the iterate
-    units = system.increment_scales()  # the fields' units at the iterate
-    size: float | None = None  # |d| in those units, when already known
     sizes: list[float] = []  # the increments' sizes, in the fields' units
-    used = 0  # iterations with the current factorization
-    q_prev = np.inf  # the last increment's largest share of the tolerance (same factorization)
-    for it in range(1, options.max_iterations + 1):
+    # the kept factorization's iterations in one call, where the system offers it (the
+    # dynamic step with the C helpers); an iteration it hands back runs below
+    kept = getattr(system, "kept_iterations", None) if modified and trace is None else None
+    loop = None
+    if kept is not None and factorization is not None:  # the start in the same call
+        loop = KeptIterations(None, None, None, sizes, 0, np.inf, 1, 0.0, 0.0, start=True)
+        converged = kept(factorization, loop, tol, reuse.costs, options.max_iterations)
+        if converged is None:
+            kept = loop = None
+        else:
+            _book(loop, stats, linear)
+            if converged:
+                reuse.solved(factorization, loop.used)
+                return NewtonOutcome(loop.it)
+            if loop.start:  # handed back before its start was made: made below
+                loop = None
+    size: float | None = None  # |d| in the fields' units, when already known
+    if loop is None:
+        fresh = factorization is None  # the factorization is the current point's own Jacobian
+        r, jac = _evaluate(system, fresh, stats)
+        if fresh:
+            factorization = _factorize(linear, jac, system.ordering)
+            if modified:
+                reuse.refreshed(factorization)
+        assert factorization is not None
+        d = _solve(linear, factorization, -r)
+        norm = norm0 = _norm(factorization.scale * r)  # the scaled residual at the iterate
+        units = system.increment_scales()  # the fields' units at the iterate
+        used = 0  # iterations with the current factorization
+        q_prev = np.inf  # the last increment's largest share of the tolerance (this one's)
+        it, try_kept = 0, True
+    else:  # the iteration the call handed back runs first, here
+        assert loop.d is not None and loop.units is not None
+        fresh = False
+        d, units, size, used, q_prev, norm, norm0 = (loop.d, loop.units, loop.size,
+                                                     loop.used, loop.q_prev, loop.norm,
+                                                     loop.norm0)
+        it, try_kept = loop.it - 1, False
+    assert factorization is not None
+    while it < options.max_iterations:
+        it += 1
+        if kept is not None and try_kept:
+            loop = KeptIterations(d, units, size, sizes, used, q_prev, it, norm, norm0)
+            converged = kept(factorization, loop, tol, reuse.costs, options.max_iterations)
+            if converged is None:  # the system cannot take this factorization: not again
+                kept = None
+            else:
+                _book(loop, stats, linear)
+                assert loop.d is not None and loop.units is not None
+                d, units, size, used, q_prev, norm = (loop.d, loop.units, loop.size,
+                                                      loop.used, loop.q_prev, loop.norm)
+                if loop.committed:
+                    fresh = False
+                if converged:
+                    reuse.solved(factorization, used)
+                    return NewtonOutcome(loop.it)
+                it = loop.it
+                if it > options.max_iterations:
+                    break
+        try_kept = True
         largest, in_units, _ = increment_size(d, units, tol)
         q = largest / tol
         rate = q / q_prev if used else np.inf  # contraction of this factorization's iteration
@@ -271,6 +356,13 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
                        f"(scaled residual {norm:.3e}, started at {norm0:.3e})")
 
 
+def _book(loop: KeptIterations, stats: NewtonStats, linear: LinearSolver) -> None:
+    """A ``kept_iterations`` call's iterations and seconds into the solve's counters."""
+    stats.iterations += loop.committed
+    stats.assembly_seconds += loop.residual_seconds
+    linear.seconds += loop.solve_seconds
+
+
 def _move_and_test(system: NewtonSystem, d: np.ndarray, tol: float) -> bool:
     """Move the system by the full increment ``d`` and test it at the new iterate: one
     call where the system offers ``move_and_test`` and it tests (the dynamic step's C
@@ -316,7 +408,8 @@ def _refresh_pays(q: float, rate: float, costs: NewtonCosts | None, it: int,
         return False
     if rate >= 1.0:
         return True
-    needed = np.log(q) / -np.log(rate) if q > 1.0 and rate > 0.0 else 0.0
+    # math.log: the C loop's log (pz_kept_iterations), so both decide alike
+    needed = math.log(q) / -math.log(rate) if q > 1.0 and rate > 0.0 else 0.0
     ratio = costs.ratio if costs is not None else 0.0
     return needed > ratio + FRESH_ITERATIONS or it + needed > options.max_iterations
 
@@ -324,7 +417,7 @@ def _refresh_pays(q: float, rate: float, costs: NewtonCosts | None, it: int,
 #: measured costs by the kind and size of system and the linear solver chosen, for the
 #: process's lifetime: the runs of one size in one process decide alike (the same scene
 #: gives the same bits) and measure once
-_MEASURED: dict[tuple[str, int, str], NewtonCosts] = {}
+_MEASURED: dict[tuple[str, int, str, bool], NewtonCosts] = {}
 
 
 def measure_costs(system: NewtonSystem, repeats: int = COST_REPEATS) -> NewtonCosts:
@@ -338,7 +431,8 @@ def measure_costs(system: NewtonSystem, repeats: int = COST_REPEATS) -> NewtonCo
     half its cost in a run on the 4×4 pendulum, 0.48 against 0.97 ms, and so kept
     factorizations too long.)"""
     size = -1 if system.ordering is None else int(np.size(system.ordering))
-    key = (type(system).__name__, size, solver_choice())
+    kept = getattr(system, "kept_iterations", None)
+    key = (type(system).__name__, size, solver_choice(), kept is not None)
     if key in _MEASURED:
         return _MEASURED[key]
     linear, stats = LinearSolver(), NewtonStats()
@@ -357,10 +451,34 @@ def measure_costs(system: NewtonSystem, repeats: int = COST_REPEATS) -> NewtonCo
         d = _solve(linear, factorization, -r)  # as a kept factorization's iteration solves
         system.move(d, 1.0)
         system.increment_scales()
-        iteration = min(iteration, time.perf_counter() - start)
+        seconds = time.perf_counter() - start
         system.move(d, 0.0)
+        if kept is not None:  # the iteration as the system runs it, in one call into C
+            seconds = _kept_iteration_seconds(kept, factorization, d,
+                                              system.increment_scales(), seconds)
+        iteration = min(iteration, seconds)
     costs = _MEASURED[key] = NewtonCosts(iteration, max(refresh - residual, 0.0))
     return costs
+
+
+def _kept_iteration_seconds(kept: Callable[..., bool | None], factorization: Factorization,
+                            d: np.ndarray, units: np.ndarray, otherwise: float) -> float:
+    """An iteration's seconds in a system's ``kept_iterations``: the difference between a
+    dry call of three iterations and one of one (the call's own set-up is per solve, not
+    per iteration), or a one-iteration call's whole time when the three did not all run,
+    or ``otherwise`` when the call does not apply. Tolerance 0: never converged, so each
+    iteration is done whole; dry: the state stays."""
+    seconds = {}
+    for count in (1, 3):
+        loop = KeptIterations(d, units, None, [], 0, np.inf, 1, 0.0, 0.0)
+        start = time.perf_counter()
+        ran = kept(factorization, loop, 0.0, None, count, dry=True)
+        seconds[count] = time.perf_counter() - start
+        if ran is None or not loop.residuals:
+            return otherwise
+        if loop.committed < count:
+            return seconds[1]
+    return max(0.5 * (seconds[3] - seconds[1]), 0.0) or seconds[1]
 
 
 def _line_search(system: NewtonSystem, d: np.ndarray, units: np.ndarray,
