@@ -1,7 +1,9 @@
-"""The dynamic iteration's C helpers (the residual in one call, the move to a new iterate
-with its units and the stopping test, the bordered band solve, the element forces with the
-inertia, Newton's increment measures) against their numpy routes, on the peer pendulum
-(bench/peers), runs interleaved in one process so the machine's drift falls on both:
+"""The dynamic iteration's C helpers (the kept factorization's iterations in one call, the
+residual in one call, the move to a new iterate with its units and the stopping test, the
+bordered band solve, the element forces with the inertia, Newton's increment measures)
+against their numpy routes, and the helpers with Newton's own Python loop (the kept loop
+alone off), on the peer pendulum (bench/peers), runs interleaved in one process so the
+machine's drift falls on all three:
 
     .venv/bin/python bench/newton_helpers.py [mesh n] [t_end s] [repeats]   # 4 1.0 3
 
@@ -20,20 +22,26 @@ sys.path.insert(0, str(Path(__file__).resolve().parent / "peers"))
 import piezoancf_cases as cases  # noqa: E402
 
 from piezoancf.fem import kernels  # noqa: E402
-from piezoancf.solvers import checks, newton  # noqa: E402
+from piezoancf.solvers import checks, genalpha, newton  # noqa: E402
 
 HELPERS, FORCES = kernels.c_helpers, kernels.Backend.element_forces
+KEPT = genalpha._Integrator._make_fast_kept
 NUMPY = kernels.Backend("python", "the numpy route")
+ROUTES = {"C helpers": (True, True), "C, Python loop": (True, False),
+          "numpy routes": (False, False)}
 
 
 def _numpy_forces(self: kernels.Backend, *args: Any, **kwargs: Any):
     return FORCES(NUMPY, *args, **kwargs)
 
 
-def use_c(on: bool) -> None:
-    """The C helpers (``on``) or their numpy routes, for the next runs."""
+def use_c(on: bool, kept: bool = True) -> None:
+    """The C helpers (``on``) or their numpy routes, for the next runs; ``kept``: with the
+    kept factorization's iterations in one C call (else Newton's own loop)."""
     kernels.c_helpers = newton.c_helpers = checks.c_helpers = HELPERS if on else (lambda: None)
     kernels.Backend.element_forces = FORCES if on else _numpy_forces  # type: ignore[method-assign]
+    genalpha._Integrator._make_fast_kept = KEPT if kept else (  # type: ignore[method-assign]
+        lambda self: None)
 
 
 def main() -> None:
@@ -44,16 +52,16 @@ def main() -> None:
         raise SystemExit("the C kernels are not built (make build)")
     common = {"size": 0.3, "thickness": 0.01, "n": n, "young": 1e6, "poisson": 0.3,
               "density": 7810.0, "t_end": t_end, "dt": 1e-3, "rho_inf": 0.9}
-    runs: dict[bool, list[dict]] = {True: [], False: []}
+    runs: dict[str, list[dict]] = {name: [] for name in ROUTES}
     for _ in range(repeats):
-        for on in (True, False):
-            use_c(on)
+        for name, (on, kept) in ROUTES.items():
+            use_c(on, kept)
             newton._MEASURED.clear()  # each run measures its own costs
-            runs[on].append(cases.pendulum(**common))
+            runs[name].append(cases.pendulum(**common))
     use_c(True)
-    for on, rs in runs.items():
+    for name, rs in runs.items():
         times = " ".join(f"{r['wall_s']:.2f} s / {r['newton_iterations']}" for r in rs)
-        print(f"{'C helpers' if on else 'numpy routes':12s} {times}   corner {rs[-1]['positions'][-1]}")
+        print(f"{name:14s} {times}   corner {rs[-1]['positions'][-1]}")
 
 
 if __name__ == "__main__":

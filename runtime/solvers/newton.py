@@ -463,22 +463,22 @@ def measure_costs(system: NewtonSystem, repeats: int = COST_REPEATS) -> NewtonCo
 
 def _kept_iteration_seconds(kept: Callable[..., bool | None], factorization: Factorization,
                             d: np.ndarray, units: np.ndarray, otherwise: float) -> float:
-    """An iteration's seconds in a system's ``kept_iterations``: the difference between a
-    dry call of three iterations and one of one (the call's own set-up is per solve, not
-    per iteration), or a one-iteration call's whole time when the three did not all run,
-    or ``otherwise`` when the call does not apply. Tolerance 0: never converged, so each
-    iteration is done whole; dry: the state stays."""
-    seconds = {}
-    for count in (1, 3):
+    """An iteration's seconds in a system's ``kept_iterations``: a dry call of one
+    iteration less one of none (the call's own set-up is paid once a solve, not once an
+    iteration), or ``otherwise`` when the call does not apply or did not make the
+    iteration whole. Tolerance 0: never converged, so the iteration is done whole; dry: the
+    state stays."""
+    seconds = []
+    for count in (0, 1):
         loop = KeptIterations(d, units, None, [], 0, np.inf, 1, 0.0, 0.0)
         start = time.perf_counter()
         ran = kept(factorization, loop, 0.0, None, count, dry=True)
-        seconds[count] = time.perf_counter() - start
-        if ran is None or not loop.residuals:
+        seconds.append(time.perf_counter() - start)
+        if ran is None:
             return otherwise
-        if loop.committed < count:
-            return seconds[1]
-    return max(0.5 * (seconds[3] - seconds[1]), 0.0) or seconds[1]
+    if not loop.residuals:
+        return otherwise
+    return max(seconds[1] - seconds[0], 0.0) or seconds[1]
 
 
 def _line_search(system: NewtonSystem, d: np.ndarray, units: np.ndarray,
