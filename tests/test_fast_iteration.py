@@ -306,3 +306,28 @@ def test_the_kept_loop_hands_a_non_finite_residual_back(monkeypatch) -> None:
     assert a.step_iterations == b.step_iterations
     for xa, xb in zip(a.x, b.x, strict=True):
         assert np.allclose(xa, xb, rtol=1e-13, atol=1e-15)
+
+
+def test_probe_values_are_the_mesh_interpolation() -> None:
+    """The probes' gathers made once (``Problem._probe_plan``) give what ``Mesh.evaluate``
+    interpolates from the nodal fields at a deformed state, bit for bit: positions less
+    the reference, and each layer's potential (the bimorph's two, by name)."""
+    layered = Problem(load_scene_file("bimorph-actuator", [
+        'probe.4.quantities=["ux", "phi:top", "uz", "phi:bottom"]']))
+    for problem in (coupled_pendulum(), layered):
+        x, _, _ = deformed_state(problem)
+        q, _ = problem.nodal(x)
+        potentials = problem.layer_potentials(x)
+        values = problem.probe_values(x)
+        assert values and all(values.values())
+        for probe, (elem, xi, eta), r0 in zip(problem.scene.probes, problem._probe_sites,
+                                              problem._probe_references, strict=True):
+            r = problem.mesh.evaluate(q, elem, xi, eta)
+            for quantity, value in values[probe.name].items():
+                if quantity.startswith("phi"):
+                    layer = quantity.partition(":")[2]
+                    phi = potentials[layer] if layer else next(iter(potentials.values()))
+                    assert value == float(problem.mesh.evaluate(phi, elem, xi, eta)[0])
+                else:
+                    c = "xyz".index(quantity[1])
+                    assert value == float(r[c] - r0[c])

@@ -19,6 +19,7 @@ from collections import defaultdict
 from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sps
@@ -901,16 +902,22 @@ class Problem:
         return [self.mesh.evaluate(self._reference_nodal, elem, xi, eta)
                 for elem, xi, eta in self._probe_sites]
 
-    def probe_values(self, x: np.ndarray) -> dict[str, dict[str, float]]:
-        q, _ = self.nodal(x)
-        potentials = self.layer_potentials(x) if any(
-            quantity.startswith("phi") for probe in self.scene.probes
-            for quantity in probe.quantities) else {}
-        out = {}
-        for i, (probe, (elem, xi, eta), r0) in enumerate(zip(
-                self.scene.probes, self._probe_sites, self._probe_references, strict=True)):
-            r = self.mesh.evaluate(q, elem, xi, eta)
-            values = {}
+    @cached_property
+    def _probe_plan(self) -> list[tuple[np.ndarray, np.ndarray, list[tuple[str, Any]]]]:
+        """Each probe's shape-function row at its point, the state's coordinates its
+        position interpolates (12 shape functions × 3), and per quantity what it reads: a
+        component of the position (an int) or a layer's potential coordinates (12). The
+        gathers of ``Problem.nodal`` and ``Mesh.evaluate``, made once on the state's indices
+        (a dynamic run reads its probes at every output step)."""
+        index = np.arange(self.n_full, dtype=float)  # the gathers applied to the indices
+        q, _ = self.nodal(index)
+        potentials = self.layer_potentials(index)
+        plan = []
+        for i, (probe, (elem, xi, eta)) in enumerate(zip(self.scene.probes, self._probe_sites,
+                                                         strict=True)):
+            nodes = self.mesh.elements[elem]
+            position = q[nodes].reshape(catalog.SHAPE_FUNCTIONS, -1).astype(np.intp)
+            reads: list[tuple[str, Any]] = []
             for quantity in probe.quantities:
                 if quantity.startswith("phi"):
                     if not potentials:  # the scene loader and plan_effects reject such a probe
@@ -918,10 +925,24 @@ class Problem:
                                          "unknowns", "add 'piezo' and 'dielectric' to effects")
                     layer = quantity.partition(":")[2]
                     phi = potentials[layer] if layer else next(iter(potentials.values()))
-                    values[quantity] = float(self.mesh.evaluate(phi, elem, xi, eta)[0])
+                    reads.append((quantity, phi[nodes].reshape(catalog.SHAPE_FUNCTIONS, -1)
+                                  .astype(np.intp)))
                 else:
-                    c = "xyz".index(quantity[1])
-                    values[quantity] = float(r[c] - r0[c])
+                    reads.append((quantity, "xyz".index(quantity[1])))
+            plan.append((self.mesh._point_table(xi, eta)[0], position, reads))
+        return plan
+
+    def probe_values(self, x: np.ndarray) -> dict[str, dict[str, float]]:
+        out = {}
+        for probe, (tab, position, reads), r0 in zip(self.scene.probes, self._probe_plan,
+                                                     self._probe_references, strict=True):
+            r = tab @ x[position]
+            values = {}
+            for quantity, what in reads:
+                if isinstance(what, int):
+                    values[quantity] = float(r[what] - r0[what])
+                else:
+                    values[quantity] = float((tab @ x[what])[0])
             out[probe.name] = values
         return out
 
