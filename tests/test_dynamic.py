@@ -400,9 +400,12 @@ def test_scaled_coupled_iteration_matrix_is_symmetric_and_solves_the_same() -> N
 # ----------------------------------------------------------------------------- 7. pin
 def test_joint_by_multiplier_equals_joint_by_elimination() -> None:
     """The pendulum with [[joint]] (Lagrange multipliers) and with a pinned corner
-    ([[bc]] fix = "pin", elimination) are the same physics: positions agree to 1.5e-8 of
-    the displacement, potentials to 1.5e-8 of |φ| (both are solved to the Newton
-    tolerance; measured 5.1e-9 and 5.7e-9).
+    ([[bc]] fix = "pin", elimination) are the same physics: positions agree to 1e-11 of
+    the displacement, potentials to 1e-10 of |φ| (measured 2.9e-13 and 7.3e-12). Both
+    with full Newton, which converges each step far below its tolerance: modified Newton
+    stops within it, and where it refreshes follows its measured costs, so the two runs'
+    Newton errors, within the tolerance each step, add up differently from run to run
+    (measured 5e-9 to 1.6e-8 of |φ| after 30 steps).
 
     The multipliers are the joint's force on the plate's corner with a minus sign (the
     residual carries + λ at the joint's coordinates): summed over all position coordinates
@@ -414,20 +417,20 @@ def test_joint_by_multiplier_equals_joint_by_elimination() -> None:
     the stored λ, to round-off; the plain central difference gives λ_n within O(h²)."""
     t_end = 0.03
     joint = pendulum(t_end=t_end)
-    a = solve_dynamic(joint, progress=False)
+    a = solve_dynamic(joint, progress=False, newton="full")
     pinned = pendulum(t_end=t_end, pin=True)
-    b = solve_dynamic(pinned, progress=False)
+    b = solve_dynamic(pinned, progress=False, newton="full")
     assert pinned.n_mult == 0
     (q_a, phi_a), (q_b, phi_b) = joint.nodal(a.x[-1]), pinned.nodal(b.x[-1])
     q_ref, _ = pinned.nodal(pinned.reference_state())
     disp = np.max(np.abs(q_b - q_ref))
     assert disp > 1e-2  # 0.035 m of fall at t = 0.03 s
-    assert np.max(np.abs(q_a - q_b)) < 1.5e-8 * disp  # measured 5.1e-9
-    assert np.max(np.abs(phi_a - phi_b)) < 1.5e-8 * np.max(np.abs(phi_b))  # measured 5.7e-9
+    assert np.max(np.abs(q_a - q_b)) < 1e-11 * disp  # measured 2.9e-13
+    assert np.max(np.abs(phi_a - phi_b)) < 1e-10 * np.max(np.abs(phi_b))  # measured 7.3e-12
     mass = plate_mass(joint)
     mgl = mass * 9.81 * joint.scene.plate.length
-    # measured 2.2e-12 J = 4.7e-12 m g L
-    assert np.allclose(a.energy["total"], b.energy["total"], rtol=0, atol=1.5e-11 * mgl)
+    # measured 2.0e-16 m g L
+    assert np.allclose(a.energy["total"], b.energy["total"], rtol=0, atol=1e-14 * mgl)
 
     # the multipliers against the momentum balance of the centre of mass
     assert a.rho_inf == 1.0
