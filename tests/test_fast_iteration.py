@@ -201,9 +201,12 @@ def test_gauss_normals_and_the_inverted_test_in_c_and_numpy(monkeypatch) -> None
             assert message.startswith(f"element {element} ")
 
 
-def without_kept_loop(monkeypatch) -> None:
-    """Newton's own loop, with the C residual and move still on (the kept loop alone off)."""
-    monkeypatch.setattr(genalpha._Integrator, "_make_fast_kept", lambda self: None)
+def kept_loop_route(monkeypatch, kept: bool) -> None:
+    """The next run decides by ``same_costs``, with the kept loop in C or (``kept`` False)
+    Newton's own loop, the C residual and move still on."""
+    same_costs(monkeypatch)
+    if not kept:
+        monkeypatch.setattr(genalpha._Integrator, "_make_fast_kept", lambda self: None)
 
 
 @pytest.mark.parametrize("make", [pendulum, coupled_pendulum], ids=["mechanical", "coupled"])
@@ -217,9 +220,7 @@ def test_the_kept_loop_in_c_is_newtons_loop(make, monkeypatch) -> None:
     runs = {}
     for kept in (True, False):
         problem = make(t_end=0.05)
-        same_costs(monkeypatch)
-        if not kept:
-            without_kept_loop(monkeypatch)
+        kept_loop_route(monkeypatch, kept)
         integ_check = genalpha._Integrator(problem, 0.9, 1e-10, 20, genalpha.DynamicResult())
         assert (integ_check.fast_kept is not None) is kept
         runs[kept] = solve_dynamic(problem, progress=False)
@@ -240,9 +241,7 @@ def test_the_kept_loop_spends_the_same_iteration_budget(monkeypatch) -> None:
     messages = {}
     for kept in (True, False):
         problem = coupled_pendulum(t_end=0.01)
-        same_costs(monkeypatch)
-        if not kept:
-            without_kept_loop(monkeypatch)
+        kept_loop_route(monkeypatch, kept)
         integ = genalpha._Integrator(problem, 1.0, 1e-10, 20, genalpha.DynamicResult())
         state = integ.start(problem.reference_state(), np.zeros(problem.n_full), 0.0)
         for k in range(1, 6):  # a kept factorization takes 6-10 iterations a step here

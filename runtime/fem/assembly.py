@@ -773,7 +773,6 @@ class Problem:
             "n_full": self.n_full, "free": ptr["free"], "joint_dofs": ptr["joint_dofs"],
             "joint_targets": ptr["joint_targets"]})
         residual.work = work  # type: ignore[attr-defined]  # kept alive with the pointers
-        residual.pointers = ptr  # type: ignore[attr-defined]
         residual.plan = plan  # type: ignore[attr-defined]
         residual.load_at = load_at  # type: ignore[attr-defined]
         residual.kernel = kernel  # type: ignore[attr-defined]

@@ -388,7 +388,6 @@ def _c_band_solve(f: BandedFactorization) -> Callable[[np.ndarray], np.ndarray] 
         "m": m, "border": ptr["border"], "c": ptr["c"], "xct": ptr["xct"],
         "s_inv": ptr["s_inv"], "scale": ptr["scale"], "work": ptr["work"]})
     solve.arrays = arrays  # type: ignore[attr-defined]  # kept alive with the pointers
-    solve.pointers = ptr  # type: ignore[attr-defined]
     return solve
 
 

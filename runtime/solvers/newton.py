@@ -240,16 +240,13 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
     loop = None
     if kept is not None and factorization is not None:  # the start in the same call
         loop = KeptIterations(None, None, None, sizes, 0, np.inf, 1, 0.0, 0.0, start=True)
-        converged = kept(factorization, loop, tol, reuse.costs, options.max_iterations)
+        converged = _run_kept(kept, factorization, loop, tol, options, reuse, stats, linear)
+        if converged:
+            return NewtonOutcome(loop.it)
         if converged is None:
             kept = loop = None
-        else:
-            _book(loop, stats, linear)
-            if converged:
-                reuse.solved(factorization, loop.used)
-                return NewtonOutcome(loop.it)
-            if loop.start:  # handed back before its start was made: made below
-                loop = None
+        elif loop.start:  # handed back before its start was made: made below
+            loop = None
     size: float | None = None  # |d| in the fields' units, when already known
     if loop is None:
         fresh = factorization is None  # the factorization is the current point's own Jacobian
@@ -277,19 +274,17 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
         it += 1
         if kept is not None and try_kept:
             loop = KeptIterations(d, units, size, sizes, used, q_prev, it, norm, norm0)
-            converged = kept(factorization, loop, tol, reuse.costs, options.max_iterations)
+            converged = _run_kept(kept, factorization, loop, tol, options, reuse, stats, linear)
+            if converged:
+                return NewtonOutcome(loop.it)
             if converged is None:  # the system cannot take this factorization: not again
                 kept = None
             else:
-                _book(loop, stats, linear)
                 assert loop.d is not None and loop.units is not None
                 d, units, size, used, q_prev, norm = (loop.d, loop.units, loop.size,
                                                       loop.used, loop.q_prev, loop.norm)
                 if loop.committed:
                     fresh = False
-                if converged:
-                    reuse.solved(factorization, used)
-                    return NewtonOutcome(loop.it)
                 it = loop.it
                 if it > options.max_iterations:
                     break
@@ -356,11 +351,21 @@ def newton(system: NewtonSystem, options: NewtonOptions, linear: LinearSolver,
                        f"(scaled residual {norm:.3e}, started at {norm0:.3e})")
 
 
-def _book(loop: KeptIterations, stats: NewtonStats, linear: LinearSolver) -> None:
-    """A ``kept_iterations`` call's iterations and seconds into the solve's counters."""
-    stats.iterations += loop.committed
-    stats.assembly_seconds += loop.residual_seconds
-    linear.seconds += loop.solve_seconds
+def _run_kept(kept: Callable[..., bool | None], factorization: Factorization,
+              loop: KeptIterations, tol: float, options: NewtonOptions, reuse: Reuse,
+              stats: NewtonStats, linear: LinearSolver) -> bool | None:
+    """One ``kept_iterations`` call from ``loop``: None when the system cannot take the
+    factorization, else whether the solve converged, with the call's iterations and
+    seconds booked into the solve's counters (and the factorization kept for the next
+    solve when it converged)."""
+    converged = kept(factorization, loop, tol, reuse.costs, options.max_iterations)
+    if converged is not None:
+        stats.iterations += loop.committed
+        stats.assembly_seconds += loop.residual_seconds
+        linear.seconds += loop.solve_seconds
+        if converged:
+            reuse.solved(factorization, loop.used)
+    return converged
 
 
 def _move_and_test(system: NewtonSystem, d: np.ndarray, tol: float) -> bool:
