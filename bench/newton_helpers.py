@@ -8,7 +8,12 @@ machine's drift falls on all three:
     .venv/bin/python bench/newton_helpers.py [mesh n] [t_end s] [repeats]   # 4 1.0 3
 
 Prints each route's wall times and iterations (the cost rule measures its costs per run,
-so the iteration counts differ slightly) and the corner's position at t_end.
+so the iteration counts differ slightly) and the corner's position at t_end. With a
+packaged scene's name first, that scene's dynamic run (``solve_dynamic`` alone) instead,
+every route deciding by the same given costs (a refresh 12 iterations), so all three do
+the same iterations and differ only in what an iteration costs:
+
+    .venv/bin/python bench/newton_helpers.py harvester-bimorph [t_end s] [repeats]
 """
 
 from __future__ import annotations
@@ -44,7 +49,41 @@ def use_c(on: bool, kept: bool = True) -> None:
         lambda self: None)
 
 
+def scene_run(name: str, t_end: float) -> dict:
+    """``name``'s dynamic run to ``t_end`` by the current routes, with given costs."""
+    import time
+
+    from piezoancf.fem.assembly import Problem
+    from piezoancf.scene.schema import load_scene_file
+
+    problem = Problem(load_scene_file(name, [f"dynamic.t_end={t_end}"]))
+    measure, newton.measure_costs = newton.measure_costs, (
+        lambda system: newton.NewtonCosts(1.0, 12.0))
+    try:
+        start = time.perf_counter()
+        result = genalpha.solve_dynamic(problem, progress=False)
+        wall = time.perf_counter() - start
+    finally:
+        newton.measure_costs = measure
+    return {"wall_s": wall, "newton_iterations": result.newton_iterations,
+            "positions": [problem.probe_values(result.x[-1])]}
+
+
 def main() -> None:
+    if len(sys.argv) > 1 and not sys.argv[1].isdigit():
+        name = sys.argv[1]
+        t_end = float(sys.argv[2]) if len(sys.argv) > 2 else 0.4
+        repeats = int(sys.argv[3]) if len(sys.argv) > 3 else 2
+        runs_of: dict[str, list[dict]] = {route: [] for route in ROUTES}
+        for _ in range(repeats):
+            for route, (on, kept) in ROUTES.items():
+                use_c(on, kept)
+                runs_of[route].append(scene_run(name, t_end))
+        use_c(True)
+        for route, rs in runs_of.items():
+            times = " ".join(f"{r['wall_s']:.2f} s / {r['newton_iterations']}" for r in rs)
+            print(f"{route:14s} {times}   probes {rs[-1]['positions'][-1]}")
+        return
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 4
     t_end = float(sys.argv[2]) if len(sys.argv) > 2 else 1.0
     repeats = int(sys.argv[3]) if len(sys.argv) > 3 else 3

@@ -3,8 +3,8 @@
 Catalogue of the generated effect kernels, read by the runtime (both backends).
 """
 
-ABI_VERSION = 2
-SIGNATURE = "d6aae5a7ca87baf1"
+ABI_VERSION = 3
+SIGNATURE = "f7fba771fe3bcc69"
 
 #: nodes of an element, and shape functions (per node: the value and ∂/∂x, ∂/∂y)
 NODES_PER_ELEMENT = 4

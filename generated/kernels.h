@@ -20,8 +20,8 @@
 #ifndef PIEZOANCF_KERNELS_H
 #define PIEZOANCF_KERNELS_H
 
-#define PZ_ABI_VERSION 2
-#define PZ_SIGNATURE "d6aae5a7ca87baf1"
+#define PZ_ABI_VERSION 3
+#define PZ_SIGNATURE "f7fba771fe3bcc69"
 
 /* membrane: 6 point variables, 3 parameters, 36 element unknowns */
 #define PZ_MEMBRANE_NV 6
@@ -112,8 +112,6 @@ int pz_copy_entries(long long n, const int *dst, const int *src, double *out);
 double pz_scale_upper(int n, const int *indptr, const int *indices, const int *src, const double *data, const double *scale, const int *transpose, double *out);
 int pz_element_forces(long long n_elem, int nd, const int *dofs, const double *f, int n_mass, const double *mass, const double *vdot, long long n_full, double *out);
 typedef int (*pz_element_kernel)(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
-int pz_residual(pz_element_kernel kernel, long long n_elem, int n_qp, const double *tab, const double *wq, const double *param, int nd, int n_p, const int *dofs, const double *x, double *eP, double *eE, double *W, double *f, int n_mass, const double *mass, const double *vdot, const double *load, long long n_full, double *full, int n_free, const int *free, int n_mult, const int *joint_dofs, const double *joint_targets, const double *lam, double *r);
-int pz_newmark_move(int n_free, int n_mult, const int *free, const double *col, const double *y, double alpha, const unsigned char *differential, double gp, double bp, long long n_full, const double *x0, const double *v0, const double *vdot0, const double *lam0, double *x, double *v, double *vdot, double *lam, const double *base, int n_elec, const int *elec, double phi_floor, double force_scale, double *units, double tol);
 int pz_gauss_normals(long long n_elem, int n_qp, int n_rows, int n_sf, const double *tab, const int *dofs, const double *x, double *out);
 long long pz_inverted_points(long long n_pts, const double *n, const double *prev, double min_area);
 int pz_increment_size(int n, const double *d, const double *units, double tol, double *out);
@@ -123,11 +121,16 @@ int pz_bordered_band_solve(int n_a, int kd, const double *chol, const double *si
 #define PZ_KEPT_HANDBACK 0
 #define PZ_KEPT_CONVERGED 1
 #define PZ_KEPT_RESIDUAL 2
-typedef struct { pz_element_kernel kernel; long long n_elem; int n_qp; const double *tab; const double *wq; const double *param; int nd; int n_p; const int *dofs; double *eP; double *eE; double *W; double *f; int n_mass; const double *mass; const double *load; long long n_full; const int *free; const int *joint_dofs; const double *joint_targets; } pz_residual_plan;
+typedef struct { pz_element_kernel kernel; long long n_elem; int n_qp; const double *tab; const double *wq; const double *param; int nd; int n_p; const int *dofs; double *eP; double *eE; double *W; double *f; int n_mass; const double *mass; const double *load; long long n_full; int n_free; int n_mult; const int *free; const int *joint_dofs; const double *joint_targets; const int *tie_ptr; const int *tie_idx; const double *tie_val; const int *ext_ptr; const int *ext_idx; const double *ext_val; const double *ext_b; } pz_residual_plan;
 typedef struct { int n_a; int kd; const double *chol; const double *sign; const int *order; int m; const int *border; const double *c; const double *xct; const double *s_inv; const double *scale; double *work; } pz_solve_plan;
-typedef struct { int n_free; int n_mult; const int *free; const double *col; const unsigned char *differential; double gp; double bp; long long n_full; const double *base; int n_elec; const int *elec; double phi_floor; double force_scale; } pz_move_plan;
+typedef struct { int n_free; int n_mult; const int *free; const double *col; const unsigned char *differential; double gp; double bp; long long n_full; const double *base; int n_elec; const int *elec; double phi_floor; double force_scale; int n_dep; const int *dep; const int *dep_ptr; const int *dep_idx; const double *dep_val; } pz_move_plan;
+int pz_residual(const pz_residual_plan *rp, const double *x, const double *v, const double *vdot, const double *lam, double *full, double *r);
+int pz_newmark_move(const pz_move_plan *mp, const double *y, double alpha, const double *x0, const double *v0, const double *vdot0, const double *lam0, double *x, double *v, double *vdot, double *lam, double *units, double tol);
 typedef struct { double *x0; double *v0; double *vdot0; double *lam0; double *x; double *v; double *vdot; double *lam; double *d; double *d_next; double *units; double *trial_units; double *r; double *rhs; double *full; const double *row; double *sizes; int n_sizes; int window; double tol; double ratio; int fresh_iterations; int max_iterations; double norm0; int start; int it; int used; double q_prev; double size; int size_known; double norm; int committed; int residuals; double residual_seconds; double solve_seconds; } pz_kept_state;
 int pz_kept_iterations(const pz_residual_plan *rp, const pz_solve_plan *sp, const pz_move_plan *mp, pz_kept_state *s);
+typedef struct { pz_element_kernel kernel; const double *param; int mech; int n_e; const int *edofs; } pz_energy_call;
+typedef struct { long long n_elem; int n_qp; const double *tab; const double *wq; int n_p; const int *mech_dofs; double *eP; double *eE; double *W; int n_calls; const pz_energy_call *calls; } pz_energy_plan;
+int pz_energies(const pz_energy_plan *plan, const double *x, double *out, int *bad_call);
 int pz_membrane_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);
 int pz_membrane_point(int n, const double *g, const double *param, double *W, double *dW, double *H);
 int pz_bending_element(int n_elem, int n_qp, const double *tab, const double *wq, const double *param, const double *eP, const double *eE, double *W, double *f, double *K);

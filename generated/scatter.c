@@ -23,23 +23,30 @@
  * Returns 1, out untouched, for an element mass other than the plate's 36×36.
  *
  * pz_residual: the residual of a Problem whose one kernel covers every element unknown, in
- * one call: e_P and e_E gathered from x[n_full] at the element coordinates dofs[n_elem][nd]
- * (the first n_p mechanical, the rest the potentials: eP[n_elem][n_p], eE[n_elem][nd - n_p]
- * are work arrays), the kernel (its forces into f[n_elem][nd], energies into W[n_elem]),
- * the forces summed into full[n_full] with the inertia M v̇_e as pz_element_forces does
- * (vdot NULL: none), load[n_full] added (NULL: none), the multipliers lam[n_mult] at their
- * coordinates joint_dofs, and r[n_free + n_mult] = (full at the free coordinates, then the
- * joints' x[joint_dofs] - joint_targets). Returns the kernel's status (0: done), or -1 when
- * the element mass is not the plate's (nothing summed).
+ * one call, by the plan rp: e_P and e_E gathered from x[n_full] at the element coordinates
+ * dofs[n_elem][nd] (the first n_p mechanical, the rest the potentials: eP[n_elem][n_p],
+ * eE[n_elem][nd - n_p] are work arrays), the kernel (its forces into f[n_elem][nd],
+ * energies into W[n_elem]), the forces summed into full[n_full] with the inertia M v̇_e as
+ * pz_element_forces does (vdot NULL: none), load[n_full] added (NULL: none), the
+ * multipliers lam[n_mult] at their coordinates joint_dofs, and r[n_free + n_mult] = (full
+ * at the free coordinates, then the joints' x[joint_dofs] - joint_targets). With tie_ptr
+ * (CSR rows over the free unknowns, columns full coordinates), r_i += Σ tie_val full[tie_idx]:
+ * the tied coordinates' forces onto their masters (Tᵀ). With ext_ptr (CSR rows over all
+ * n_free + n_mult unknowns, columns over [x; v]: c < n_full is x[c], else v[c - n_full]),
+ * r_i += ext_b_i (NULL: 0) + Σ ext_val (x; v)[ext_idx]: a dynamic step's terms affine in
+ * the state (Rayleigh damping C v, the resistors' charge). Returns the kernel's status (0:
+ * done), or -1 when the element mass is not the plate's (nothing summed).
  *
  * pz_newmark_move: a dynamic Newton iterate moved to the accepted one plus alpha times the
- * scaled increment y: with di = alpha (col_i y_i) for the free unknown i at coordinate
- * free[i], x = x0 + di (all coordinates copied from x0 first, v and v̇ too) and, where
- * differential[i], v += gp di and v̇ += bp di (the Newmark relations); lam = lam0 + di for
- * the multipliers. Also the fields' units at the new iterate, in the scaled unknowns:
- * units_i = base_i / col_i, the free potentials elec[n_elec] at max(max |φ|, phi_floor),
- * the multipliers at max(max |λ|, force_scale). Returns 1 when every |y_i| <= tol units_i
- * (Newton's stopping test at the new iterate; a NaN never passes), else 0.
+ * scaled increment y, by the plan mp: with di = alpha (col_i y_i) for the free unknown i at
+ * coordinate free[i], x = x0 + di (all coordinates copied from x0 first, v and v̇ too) and,
+ * where differential[i], v += gp di and v̇ += bp di (the Newmark relations); the n_dep tied
+ * coordinates dep[t] = Σ dep_val x[dep_idx] over row t of the CSR dep_ptr (the tie matrix
+ * W, whose columns are never tied coordinates); lam = lam0 + di for the multipliers. Also
+ * the fields' units at the new iterate, in the scaled unknowns: units_i = base_i / col_i,
+ * the free potentials elec[n_elec] at max(max |φ|, phi_floor), the multipliers at
+ * max(max |λ|, force_scale). Returns 1 when every |y_i| <= tol units_i (Newton's stopping
+ * test at the new iterate; a NaN never passes), else 0.
  *
  * pz_gauss_normals: n = r_x × r_y at the n_qp Gauss points of every element, into
  * out[n_elem][n_qp][3]: tab[n_qp][n_rows][n_sf] the shape functions' rows at each point
@@ -95,6 +102,13 @@
  * residual or solve hands the start back).
  * Returns PZ_KEPT_HANDBACK, PZ_KEPT_CONVERGED (the step's increment below the tolerance)
  * or PZ_KEPT_RESIDUAL (the scaled residual fell by s->tol from s->norm0).
+ *
+ * pz_energies: each of plan->n_calls kernels' energy summed over the elements, in one call
+ * (the energy audit's parts after every dynamic step): e_P gathered once from x at
+ * mech_dofs[n_elem][n_p] into eP, then per call its potentials e_E at edofs[n_elem][n_e]
+ * into eE (n_e = 0: none), the kernel's energies alone (no forces) into W[n_elem] and their
+ * sum into out[call]. Returns 0, or the failing kernel's status (its first element with a
+ * non-finite energy, plus 1) with *bad_call the call's index.
  */
 #define _POSIX_C_SOURCE 199309L /* clock_gettime */
 #include <math.h>
@@ -154,70 +168,86 @@ int pz_element_forces(long long n_elem, int nd, const int *dofs, const double *f
     return 0;
 }
 
-int pz_residual(pz_element_kernel kernel, long long n_elem, int n_qp, const double *tab,
-                const double *wq, const double *param, int nd, int n_p, const int *dofs,
-                const double *x, double *eP, double *eE, double *W, double *f, int n_mass,
-                const double *mass, const double *vdot, const double *load, long long n_full,
-                double *full, int n_free, const int *free, int n_mult, const int *joint_dofs,
-                const double *joint_targets, const double *lam, double *r)
+int pz_residual(const pz_residual_plan *rp, const double *x, const double *v,
+                const double *vdot, const double *lam, double *full, double *r)
 {
-    const int n_e = nd - n_p;
-    for (long long e = 0; e < n_elem; ++e) {
-        const int *de = dofs + e * nd;
-        double *pe = eP + e * n_p;
+    const int nd = rp->nd, n_p = rp->n_p, n_e = nd - n_p;
+    const int n_free = rp->n_free, n_mult = rp->n_mult;
+    for (long long e = 0; e < rp->n_elem; ++e) {
+        const int *de = rp->dofs + e * nd;
+        double *pe = rp->eP + e * n_p;
         for (int a = 0; a < n_p; ++a) pe[a] = x[de[a]];
-        double *ee = eE + e * n_e;
+        double *ee = rp->eE + e * n_e;
         for (int b = 0; b < n_e; ++b) ee[b] = x[de[n_p + b]];
     }
-    const int status = kernel((int)n_elem, n_qp, tab, wq, param, eP, n_e ? eE : NULL, W, f,
-                              NULL);
+    const int status = rp->kernel((int)rp->n_elem, rp->n_qp, rp->tab, rp->wq, rp->param,
+                                  rp->eP, n_e ? rp->eE : NULL, rp->W, rp->f, NULL);
     if (status) return status;
-    if (pz_element_forces(n_elem, nd, dofs, f, n_mass, mass, vdot, n_full, full)) return -1;
-    if (load != NULL)
-        for (long long i = 0; i < n_full; ++i) full[i] += load[i];
-    for (int k = 0; k < n_mult; ++k) full[joint_dofs[k]] += lam[k];
-    for (int i = 0; i < n_free; ++i) r[i] = full[free[i]];
-    for (int k = 0; k < n_mult; ++k) r[n_free + k] = x[joint_dofs[k]] - joint_targets[k];
+    if (pz_element_forces(rp->n_elem, nd, rp->dofs, rp->f, rp->n_mass, rp->mass, vdot,
+                          rp->n_full, full)) return -1;
+    if (rp->load != NULL)
+        for (long long i = 0; i < rp->n_full; ++i) full[i] += rp->load[i];
+    for (int k = 0; k < n_mult; ++k) full[rp->joint_dofs[k]] += lam[k];
+    for (int i = 0; i < n_free; ++i) r[i] = full[rp->free[i]];
+    for (int k = 0; k < n_mult; ++k) r[n_free + k] = x[rp->joint_dofs[k]] - rp->joint_targets[k];
+    if (rp->tie_ptr != NULL) /* Tᵀ: the tied coordinates' forces onto their masters */
+        for (int i = 0; i < n_free; ++i)
+            for (int k = rp->tie_ptr[i]; k < rp->tie_ptr[i + 1]; ++k)
+                r[i] += rp->tie_val[k] * full[rp->tie_idx[k]];
+    if (rp->ext_ptr != NULL) /* the step's affine terms in [x; v]: damping, resistors */
+        for (int i = 0; i < n_free + n_mult; ++i) {
+            double sum = rp->ext_b != NULL ? rp->ext_b[i] : 0.0;
+            for (int k = rp->ext_ptr[i]; k < rp->ext_ptr[i + 1]; ++k) {
+                const int c = rp->ext_idx[k];
+                sum += rp->ext_val[k] * (c < rp->n_full ? x[c] : v[c - rp->n_full]);
+            }
+            r[i] += sum;
+        }
     return 0;
 }
 
-int pz_newmark_move(int n_free, int n_mult, const int *free, const double *col,
-                    const double *y, double alpha, const unsigned char *differential,
-                    double gp, double bp, long long n_full, const double *x0,
+int pz_newmark_move(const pz_move_plan *mp, const double *y, double alpha, const double *x0,
                     const double *v0, const double *vdot0, const double *lam0, double *x,
-                    double *v, double *vdot, double *lam, const double *base, int n_elec,
-                    const int *elec, double phi_floor, double force_scale, double *units,
-                    double tol)
+                    double *v, double *vdot, double *lam, double *units, double tol)
 {
-    for (long long i = 0; i < n_full; ++i) {
+    const int n_free = mp->n_free, n_mult = mp->n_mult;
+    const double *col = mp->col;
+    for (long long i = 0; i < mp->n_full; ++i) {
         x[i] = x0[i];
         v[i] = v0[i];
         vdot[i] = vdot0[i];
     }
     for (int i = 0; i < n_free; ++i) {
         const double di = alpha * (col[i] * y[i]);
-        const int c = free[i];
+        const int c = mp->free[i];
         x[c] += di;
-        if (differential[i]) {
-            v[c] += gp * di;
-            vdot[c] += bp * di;
+        if (mp->differential[i]) {
+            v[c] += mp->gp * di;
+            vdot[c] += mp->bp * di;
         }
-        units[i] = base[i] / col[i];
+        units[i] = mp->base[i] / col[i];
     }
-    double lam_unit = force_scale;
+    /* the tied coordinates from their masters (which are never tied themselves) */
+    for (int t = 0; t < mp->n_dep; ++t) {
+        double sum = 0.0;
+        for (int k = mp->dep_ptr[t]; k < mp->dep_ptr[t + 1]; ++k)
+            sum += mp->dep_val[k] * x[mp->dep_idx[k]];
+        x[mp->dep[t]] = sum;
+    }
+    double lam_unit = mp->force_scale;
     for (int k = 0; k < n_mult; ++k) {
         lam[k] = lam0[k] + alpha * (col[n_free + k] * y[n_free + k]);
         const double a = fabs(lam[k]);
         lam_unit = (a > lam_unit) ? a : lam_unit;
     }
     for (int k = 0; k < n_mult; ++k) units[n_free + k] = lam_unit / col[n_free + k];
-    if (n_elec) {
-        double phi = phi_floor;
-        for (int e = 0; e < n_elec; ++e) {
-            const double a = fabs(x[free[elec[e]]]);
+    if (mp->n_elec) {
+        double phi = mp->phi_floor;
+        for (int e = 0; e < mp->n_elec; ++e) {
+            const double a = fabs(x[mp->free[mp->elec[e]]]);
             phi = (a > phi) ? a : phi;
         }
-        for (int e = 0; e < n_elec; ++e) units[elec[e]] = phi / col[elec[e]];
+        for (int e = 0; e < mp->n_elec; ++e) units[mp->elec[e]] = phi / col[mp->elec[e]];
     }
     int below = 1;
     for (int i = 0; i < n_free + n_mult; ++i) below &= (fabs(y[i]) <= tol * units[i]);
@@ -468,11 +498,8 @@ static int residual_and_solve(const pz_residual_plan *rp, const pz_solve_plan *s
 {
     const int n = mp->n_free + mp->n_mult;
     double start = seconds_now();
-    const int status = pz_residual(
-        rp->kernel, rp->n_elem, rp->n_qp, rp->tab, rp->wq, rp->param, rp->nd, rp->n_p,
-        rp->dofs, s->x, rp->eP, rp->eE, rp->W, rp->f, rp->n_mass, rp->mass,
-        rp->n_mass ? s->vdot : NULL, rp->load, rp->n_full, s->full, mp->n_free, rp->free,
-        mp->n_mult, rp->joint_dofs, rp->joint_targets, s->lam, s->r);
+    const int status = pz_residual(rp, s->x, s->v, rp->n_mass ? s->vdot : NULL, s->lam,
+                                   s->full, s->r);
     s->residual_seconds += seconds_now() - start;
     s->residuals += 1;
     if (status) return 1;
@@ -510,10 +537,8 @@ int pz_kept_iterations(const pz_residual_plan *rp, const pz_solve_plan *sp,
     s->committed = 0;
     if (s->start) {
         for (int i = 0; i < n; ++i) s->d[i] = 0.0;
-        pz_newmark_move(mp->n_free, mp->n_mult, mp->free, mp->col, s->d, 0.0,
-                        mp->differential, mp->gp, mp->bp, mp->n_full, s->x0, s->v0,
-                        s->vdot0, s->lam0, s->x, s->v, s->vdot, s->lam, mp->base, mp->n_elec,
-                        mp->elec, mp->phi_floor, mp->force_scale, s->units, 0.0);
+        pz_newmark_move(mp, s->d, 0.0, s->x0, s->v0, s->vdot0, s->lam0, s->x, s->v, s->vdot,
+                        s->lam, s->units, 0.0);
         if (residual_and_solve(rp, sp, mp, s, s->d)) return PZ_KEPT_HANDBACK;
         s->norm = s->norm0 = scaled_norm(sp, s, n);
         s->start = 0;
@@ -522,11 +547,9 @@ int pz_kept_iterations(const pz_residual_plan *rp, const pz_solve_plan *sp,
         pz_increment_size(n, s->d, s->units, s->tol, size);
         const double q = size[0] / s->tol;
         const double rate = s->used ? q / s->q_prev : INFINITY;
-        const int below = pz_newmark_move(
-            mp->n_free, mp->n_mult, mp->free, mp->col, s->d, 1.0, mp->differential, mp->gp,
-            mp->bp, mp->n_full, s->x0, s->v0, s->vdot0, s->lam0, s->x, s->v, s->vdot, s->lam,
-            mp->base, mp->n_elec, mp->elec, mp->phi_floor, mp->force_scale, s->trial_units,
-            s->tol);
+        const int below = pz_newmark_move(mp, s->d, 1.0, s->x0, s->v0, s->vdot0, s->lam0,
+                                          s->x, s->v, s->vdot, s->lam, s->trial_units,
+                                          s->tol);
         if (below) {
             accept_trial(s, mp->n_full, mp->n_mult, n);
             s->used += 1;
@@ -554,4 +577,26 @@ int pz_kept_iterations(const pz_residual_plan *rp, const pz_solve_plan *sp,
         if (s->it >= 2 && s->norm <= s->tol * s->norm0) return PZ_KEPT_RESIDUAL;
     }
     return PZ_KEPT_HANDBACK;
+}
+
+int pz_energies(const pz_energy_plan *plan, const double *x, double *out, int *bad_call)
+{
+    const long long n_elem = plan->n_elem;
+    const int n_p = plan->n_p;
+    for (long long i = 0; i < n_elem * n_p; ++i) plan->eP[i] = x[plan->mech_dofs[i]];
+    for (int c = 0; c < plan->n_calls; ++c) {
+        const pz_energy_call *call = plan->calls + c;
+        for (long long i = 0; i < n_elem * call->n_e; ++i) plan->eE[i] = x[call->edofs[i]];
+        const int status = call->kernel((int)n_elem, plan->n_qp, plan->tab, plan->wq,
+                                        call->param, call->mech ? plan->eP : NULL,
+                                        call->n_e ? plan->eE : NULL, plan->W, NULL, NULL);
+        if (status) {
+            *bad_call = c;
+            return status;
+        }
+        double sum = 0.0;
+        for (long long e = 0; e < n_elem; ++e) sum += plan->W[e];
+        out[c] = sum;
+    }
+    return 0;
 }

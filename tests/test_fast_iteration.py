@@ -39,6 +39,12 @@ def coupled_pendulum(t_end: float = 0.02) -> Problem:
                                                  f"dynamic.t_end={t_end}"]))
 
 
+def harvester(t_end: float = 0.01) -> Problem:
+    """harvester-bimorph: a laminate kernel over two potential fields, electrodes (ties),
+    Rayleigh damping and a resistor (the circuit's charge), base excitation."""
+    return Problem(load_scene_file("harvester-bimorph", [f"dynamic.t_end={t_end}"]))
+
+
 def deformed_state(problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A state away from the reference (every free coordinate moved, potentials of a few
     volts), multipliers and a v̇ that are not zero."""
@@ -51,7 +57,8 @@ def deformed_state(problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return x, lam, vdot
 
 
-@pytest.mark.parametrize("make", [pendulum, coupled_pendulum], ids=["mechanical", "coupled"])
+@pytest.mark.parametrize("make", [pendulum, coupled_pendulum, harvester],
+                         ids=["mechanical", "coupled", "tied"])
 def test_residual_in_one_call_is_the_general_route(make) -> None:
     """R and the full force vector by ``pz_residual`` against the general route (numpy's
     gather, the kernel wrapper, the force sum, the loads in Python), with and without the
@@ -84,6 +91,50 @@ def test_residual_in_one_call_on_a_laminate(make) -> None:
     test_residual_in_one_call_is_the_general_route(make)
 
 
+@pytest.mark.parametrize("make", [pendulum, coupled_pendulum, bimorph, harvester],
+                         ids=["mechanical", "coupled", "laminate", "device"])
+def test_energies_in_one_call_are_the_kernels_one_by_one(make) -> None:
+    """The energy audit's parts by ``pz_energies`` (e_P gathered once, every kernel's
+    energy in one call) against each kernel called through its wrapper on the gathered
+    coordinates, effect by effect, at a deformed state: equal to round-off (the sums'
+    order differs), and the kernels' call counts the same."""
+    c_helpers_or_skip()
+    problem = make()
+    assert problem._energy_plan is not None
+    x, _, _ = deformed_state(problem)
+    calls = {name: k.calls for name, k in problem.backend.kernels.items()}
+    fast: dict[str, float] = {}
+    problem.element_arrays(x, want_k=False, energies=fast)
+    counted = {name: k.calls - calls[name] for name, k in problem.backend.kernels.items()}
+    slow: dict[str, float] = {}
+    ep = x[problem.mech_dofs]
+    for call in problem.calls:
+        w, _, _ = problem.backend[call.kernel].element(
+            problem.rule.tab, problem.rule.wq, call.params, ep,
+            problem._element_potentials(x, call, slice(None)), False, False)
+        slow[call.effect] = slow.get(call.effect, 0.0) + float(np.sum(w))
+    assert fast.keys() == slow.keys() and len(slow) >= 2
+    scale = max(abs(v) for v in slow.values())
+    for effect, value in slow.items():
+        assert abs(fast[effect] - value) <= 1e-13 * scale, effect
+    assert counted == {name: k.calls - calls[name] - counted[name]
+                       for name, k in problem.backend.kernels.items()}
+    # a non-finite coordinate: the same kernel and element named as the one-by-one route's
+    dof = problem.mech_dofs[problem.mesh.n_elements - 1, 4]
+    x[dof] = np.nan
+    first = int(np.flatnonzero((problem.mech_dofs == dof).any(axis=1))[0])  # shared node
+    with pytest.raises(kernels.KernelError) as fast_error:
+        problem.element_arrays(x, want_k=False, energies={})
+    with pytest.raises(kernels.KernelError) as slow_error:
+        for call in problem.calls:
+            problem.backend[call.kernel].element(
+                problem.rule.tab, problem.rule.wq, call.params, x[problem.mech_dofs],
+                problem._element_potentials(x, call, slice(None)), False, False)
+    assert (fast_error.value.effect, fast_error.value.element) == \
+        (slow_error.value.effect, slow_error.value.element) == \
+        (problem.calls[0].kernel, first)
+
+
 def test_residual_in_one_call_only_where_it_applies() -> None:
     """Problems the helper does not cover keep the general route: the numpy kernels, and
     an edge moment (a kernel on the edge elements besides the plate's)."""
@@ -100,11 +151,13 @@ def test_residual_in_one_call_only_where_it_applies() -> None:
     assert Problem(load_scene_dict(data), "python")._fast_residual is None
 
 
-@pytest.mark.parametrize("make", [pendulum, coupled_pendulum], ids=["mechanical", "coupled"])
+@pytest.mark.parametrize("make", [pendulum, coupled_pendulum, harvester],
+                         ids=["mechanical", "coupled", "tied"])
 def test_newmark_move_in_one_call_is_the_numpy_route(make) -> None:
-    """A step's move by ``pz_newmark_move`` against the numpy route: x, v, v̇, λ and the
-    fields' units at the new iterate (potentials by |φ|, multipliers by |λ|) to round-off,
-    and the stopping test's decision the same on both sides of the tolerance."""
+    """A step's move by ``pz_newmark_move`` against the numpy route: x, v, v̇, λ (the
+    electrodes' tied potentials from their masters) and the fields' units at the new
+    iterate (potentials by |φ|, multipliers by |λ|) to round-off, and the stopping test's
+    decision the same on both sides of the tolerance."""
     c_helpers_or_skip()
     problem = make()
     integ = genalpha._Integrator(problem, 0.9, 1e-10, 20, genalpha.DynamicResult())
@@ -123,7 +176,8 @@ def test_newmark_move_in_one_call_is_the_numpy_route(make) -> None:
         slow.move(y, alpha)
         for a, b in ((fast.x, slow.x), (fast.v, slow.v), (fast.vdot, slow.vdot),
                      (fast.lam, slow.lam), (fast.increment_scales(), slow.increment_scales())):
-            assert np.max(np.abs(a - b)) <= 1e-14 * max(np.max(np.abs(b)), 1.0)
+            assert np.max(np.abs(a - b), initial=0.0) <= \
+                1e-14 * max(np.max(np.abs(b), initial=0.0), 1.0)
     slow.move(y, 1.0)  # the units where the full step leads
     tol = float(np.max(np.abs(y) / slow.increment_scales()))  # the largest share
     for t, expected in ((tol * (1 + 1e-9), True), (tol * (1 - 1e-9), False)):
@@ -209,13 +263,16 @@ def kept_loop_route(monkeypatch, kept: bool) -> None:
         monkeypatch.setattr(genalpha._Integrator, "_make_fast_kept", lambda self: None)
 
 
-@pytest.mark.parametrize("make", [pendulum, coupled_pendulum], ids=["mechanical", "coupled"])
+@pytest.mark.parametrize("make", [pendulum, coupled_pendulum, harvester],
+                         ids=["mechanical", "coupled", "device"])
 def test_the_kept_loop_in_c_is_newtons_loop(make, monkeypatch) -> None:
     """``pz_kept_iterations`` against Newton's Python loop over the same C residual, move
     and solve: the same iterations in every step and the same states to round-off (the
-    two routes differ only in the residual norm's summation order, BLAS against a loop).
-    On the coupled pendulum the run refreshes its factorization (the loop hands those
-    iterations back) and keeps it over steps."""
+    two routes differ only in the residual norm's summation order, BLAS against a loop,
+    and on the harvester in how the damping and the resistor's terms are summed: the
+    step's affine terms in C, ``_Step.evaluate``'s sparse products in Python). On the
+    coupled pendulum and the harvester the run refreshes its factorization (the loop
+    hands those iterations back) and keeps it over steps."""
     c_helpers_or_skip()
     runs = {}
     for kept in (True, False):
@@ -229,8 +286,92 @@ def test_the_kept_loop_in_c_is_newtons_loop(make, monkeypatch) -> None:
     assert a.step_iterations == b.step_iterations
     assert a.linear_backends == b.linear_backends  # the same refreshes
     assert sum(a.linear_backends.values()) > 2  # refreshed within the run
+    if make is not harvester:
+        for xa, xb in zip(a.x, b.x, strict=True):
+            assert np.allclose(xa, xb, rtol=1e-13, atol=1e-15)
+        return
+    # the harvester's two sums of the resistor's charge round apart, and the charge carries
+    # that from step to step (measured: bit for bit over 100 steps, then 5e-12 of |φ| at
+    # step 400): in the fields' units (Newton's, tolerance 1e-10) they agree to 2e-15
+    problem = make()
+    units = problem.increment_scales(problem.reference_state(), np.zeros(problem.n_mult))
     for xa, xb in zip(a.x, b.x, strict=True):
-        assert np.allclose(xa, xb, rtol=1e-13, atol=1e-15)
+        assert np.max(np.abs(xa - xb)[problem.free] / units[:problem.free.size]) <= 1e-13
+
+
+def test_the_affine_terms_are_what_the_step_adds() -> None:
+    """The C loop's damping and resistor terms, E [x; v] + b (``affine_terms``), against
+    what ``_Step.evaluate`` adds by its own route (C over the unknowns' velocities, the
+    circuit's force reduced onto the unknowns) at a state away from the reference: equal
+    to round-off, and E's position block is the Newton matrix's resistor term −k Aᵀ G A
+    on the unknowns (``step_jacobian_terms`` less γ' C)."""
+    c_helpers_or_skip()
+    problem = harvester()
+    integ = genalpha._Integrator(problem, 1.0, 1e-10, 20, genalpha.DynamicResult())
+    assert integ.damping is not None and integ.circuit is not None
+    state = integ.start(problem.reference_state(), np.zeros(problem.n_full), 0.0)
+    c_n = state[5].copy()
+    c_n[: 3 * integ.circuit.n_r] = [2e-9, 1e-6, -3e-4]  # s, ṡ, a of a charging resistor
+    h = problem.scene.dynamic.dt
+    c_base, c_k, _ = integ.circuit.predict(c_n, h)
+    x, _, _ = deformed_state(problem)
+    v = np.random.default_rng(11).normal(size=problem.n_full) * 1e-2
+    gp = integ.gamma / (h * integ.beta)
+    step = genalpha._Step(integ, x, v, np.zeros(0), problem.load_scales(1.0, h),
+                          genalpha.beta_prime(1.0, h), gp, (c_n, c_base, c_k))
+    matrix, b = integ.affine_terms(step)
+    assert matrix is not None and b is not None
+    fast = matrix @ np.concatenate([x, v]) + b
+    slow = integ.damping @ integ.unknowns(v) + \
+        problem.reduce(integ.circuit.force(x, c_n, c_base, c_k))
+    assert np.max(np.abs(fast - slow)) <= 1e-13 * np.max(np.abs(slow))
+    t = problem.constraints.full_reduction()
+    on_unknowns = matrix[:, :problem.n_full] @ t
+    expected = step.extra_jac - gp * integ.damping
+    assert abs(on_unknowns - expected).max() <= 1e-13 * abs(expected).max()
+
+
+@pytest.mark.parametrize("make", [coupled_pendulum, harvester], ids=["coupled", "device"])
+def test_an_iteration_handed_back_has_the_python_loops_reference(make, monkeypatch) -> None:
+    """Where the C loop hands an iteration back, Newton's loop goes on from the sizes the
+    C loop appended (the line search's reference, the largest of the last few): at each
+    such iteration the refresh decision and the reference are those of Newton's own loop
+    at the same step and iteration (same costs, so the same path)."""
+    c_helpers_or_skip()
+    seen: dict[bool, dict] = {}
+    for kept in (True, False):
+        problem = make(t_end=0.05)
+        kept_loop_route(monkeypatch, kept)
+        record: dict = {}
+        where = {"step": 0, "it": 0, "refresh": None}
+        solve, pays, search = genalpha.newton, newton._refresh_pays, newton._line_search
+
+        def counted(*args, solve=solve, where=where, **kwargs):
+            where["step"] += 1
+            return solve(*args, **kwargs)
+
+        def spy_pays(q, rate, costs, it, options, pays=pays, where=where):
+            where["it"], where["refresh"] = it, pays(q, rate, costs, it, options)
+            return where["refresh"]
+
+        def spy_search(system, d, units, trial_units, reference, *args, search=search,
+                       where=where, record=record):
+            record[(where["step"], where["it"])] = (where["refresh"], reference)
+            return search(system, d, units, trial_units, reference, *args)
+
+        monkeypatch.setattr(genalpha, "newton", counted)
+        monkeypatch.setattr(newton, "_refresh_pays", spy_pays)
+        monkeypatch.setattr(newton, "_line_search", spy_search)
+        solve_dynamic(problem, progress=False)
+        monkeypatch.undo()
+        seen[kept] = record
+    handed_back, python_loop = seen[True], seen[False]
+    later = [key for key in handed_back if key[1] > 1]  # after iterations the C loop ran
+    assert later, "no iteration past the first was handed back"
+    for key in handed_back:
+        refresh, reference = handed_back[key]
+        assert python_loop[key][0] == refresh
+        assert reference == pytest.approx(python_loop[key][1], rel=1e-9)
 
 
 def test_the_kept_loop_spends_the_same_iteration_budget(monkeypatch) -> None:

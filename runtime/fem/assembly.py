@@ -631,6 +631,10 @@ class Problem:
         With ``energies``, only energies are evaluated, effect by effect (never fused, so
         each effect's share is known), and written into the dict.
         """
+        if energies is not None and elements == slice(None) and self._energy_plan is not None:
+            for effect, value in zip(self._energy_effects, self._energy_plan(x), strict=True):
+                energies[effect] = energies.get(effect, 0.0) + value
+            return None, None
         ep = x[self.mech_dofs[elements]]
         ne = ep.shape[0]
         tab, wq = self.rule.tab, self.rule.wq
@@ -666,6 +670,67 @@ class Problem:
                     k[:, index[:, None], index[None, :]] += ke
         return f, k
 
+    @cached_property
+    def _energy_effects(self) -> tuple[str, ...]:
+        return tuple(call.effect for call in self.calls)
+
+    @cached_property
+    def _energy_plan(self) -> Callable[[np.ndarray], np.ndarray] | None:
+        """Every call's energy over all elements in one call into the C helpers
+        (``pz_energies``: e_P gathered once, then each kernel's energies alone), the energy
+        audit's parts after every step; None unless every call is a C kernel. Returns the
+        energies in ``self.calls``' order."""
+        from . import kernels  # looked up here: a benchmark may switch the helpers off
+
+        helpers = kernels.c_helpers() if self.backend._c is not None else None
+        if helpers is None or not self.calls or not all(
+                isinstance(self.backend[call.kernel], CKernel) for call in self.calls):
+            return None
+        ffi, lib = helpers
+        ne = self.mesh.n_elements
+        keep: list = []  # the arrays the plan points into, kept alive with it
+
+        def buffer(a: np.ndarray, kind: str = "double[]") -> Any:
+            keep.append(a)
+            return ffi.from_buffer(kind, a)
+
+        calls = ffi.new("pz_energy_call[]", len(self.calls))
+        widest = 1
+        for c, call in zip(calls, self.calls, strict=True):
+            edofs = (np.concatenate([self.layer_dofs[f] for f in call.fields], axis=1)
+                     if call.fields else np.zeros((ne, 0), dtype=int))
+            edofs = np.ascontiguousarray(edofs, dtype=np.int32)
+            widest = max(widest, edofs.shape[1])
+            c.kernel = ffi.addressof(lib, f"pz_{call.kernel}_element")
+            c.param = buffer(np.ascontiguousarray(call.params, dtype=np.float64))
+            c.mech, c.n_e = int(bool(call.info.mech)), edofs.shape[1]
+            c.edofs = buffer(edofs, "int[]")
+        mech = np.ascontiguousarray(self.mech_dofs, dtype=np.int32)
+        plan = ffi.new("pz_energy_plan *", {
+            "n_elem": ne, "n_qp": self.rule.tab.shape[0],
+            "tab": buffer(np.ascontiguousarray(self.rule.tab, dtype=np.float64)),
+            "wq": buffer(np.ascontiguousarray(self.rule.wq, dtype=np.float64)),
+            "n_p": mech.shape[1], "mech_dofs": buffer(mech, "int[]"),
+            "eP": buffer(np.empty(mech.shape)), "eE": buffer(np.empty((ne, widest))),
+            "W": buffer(np.empty(ne)), "n_calls": len(self.calls), "calls": calls})
+        bad = ffi.new("int *")
+        names = [call.kernel for call in self.calls]
+        counted = [self.backend[name] for name in names]
+
+        def energies(x: np.ndarray) -> np.ndarray:
+            out = np.empty(len(names))
+            status = lib.pz_energies(plan, ffi.from_buffer(
+                "double[]", np.ascontiguousarray(x, dtype=np.float64)),
+                ffi.from_buffer("double[]", out), bad)
+            for kernel in counted:  # each kernel's calls, as the one-by-one route counts them
+                kernel.calls += 1
+            if status:
+                raise KernelError(names[bad[0]], status - 1)
+            return out
+
+        energies.keep = (keep, calls)  # type: ignore[attr-defined]
+        return energies
+
     def _element_potentials(self, x: np.ndarray, call: KernelCall,
                             elements: slice) -> np.ndarray | None:
         """The e_E a call reads: its potential fields' element coordinates, side by side."""
@@ -690,16 +755,16 @@ class Problem:
 
     def _make_fast_residual(self) -> Callable[..., np.ndarray | None] | None:
         """The residual without the Jacobian as one call into the C helpers
-        (``pz_residual``: the gather, the kernel, the forces with the inertia, the loads and
-        the multipliers), for a Problem whose assembly is one C kernel over every element
-        unknown and nothing else element by element (edge moments, capacitors, ties); None
-        otherwise. The call returns R, or None when the helper cannot take the state (an
+        (``pz_residual``: the gather, the kernel, the forces with the inertia, the loads,
+        the multipliers and the ties' Tᵀ), for a Problem whose assembly is one C kernel over
+        every element unknown and nothing else element by element (edge moments,
+        capacitors); None otherwise. The call returns R, or None when the helper cannot take the state (an
         element mass it is not built for: the general route then)."""
         from . import kernels  # looked up here: a benchmark may switch the helpers off
 
         helpers = kernels.c_helpers() if self.backend._c is not None else None
         if helpers is None or len(self.assembly_calls) != 1 or self.edge_moments or \
-                self._capacitor_k is not None or self._n_tied:
+                self._capacitor_k is not None:
             return None
         call = self.assembly_calls[0]
         kernel = self.backend[call.kernel]
@@ -719,6 +784,11 @@ class Problem:
         mass = None if self.mass_full is None else np.ascontiguousarray(self.mass_full)
         if mass is not None:
             work["mass"] = mass
+        if self._n_tied:  # Tᵀ's rows: each free unknown's tied coordinates (full indices)
+            tied = self._tied_to_free
+            work["tie_ptr"] = tied.indptr.astype(np.int32)
+            work["tie_idx"] = self.constraints.dependent[tied.indices].astype(np.int32)
+            work["tie_val"] = np.ascontiguousarray(tied.data, dtype=np.float64)
         ptr = {k: ffi.from_buffer("int[]" if a.dtype == np.int32 else "double[]", a)
                for k, a in work.items()}
         function = ffi.addressof(lib, f"pz_{call.kernel}_element")
@@ -738,23 +808,30 @@ class Problem:
                 loads[:] = [key, total]
             return loads[1]
 
+        plan = ffi.new("pz_residual_plan *", {
+            "kernel": function, "n_elem": ne, "n_qp": work["tab"].shape[0], "tab": ptr["tab"],
+            "wq": ptr["wq"], "param": ptr["param"], "nd": nd, "n_p": n_p, "dofs": ptr["dofs"],
+            "eP": ptr["eP"], "eE": ptr["eE"], "W": ptr["W"], "f": ptr["f"], "n_mass": n_mass,
+            "mass": ptr["mass"] if n_mass else ffi.NULL, "load": ffi.NULL,
+            "n_full": self.n_full, "n_free": n_free, "n_mult": n_mult, "free": ptr["free"],
+            "joint_dofs": ptr["joint_dofs"], "joint_targets": ptr["joint_targets"],
+            **{k: ptr.get(k, ffi.NULL) for k in ("tie_ptr", "tie_idx", "tie_val")},
+            "ext_ptr": ffi.NULL, "ext_idx": ffi.NULL, "ext_val": ffi.NULL, "ext_b": ffi.NULL})
+
         def residual(x: np.ndarray, lam: np.ndarray, scales: dict[int, float],
                      inertia: np.ndarray | None) -> np.ndarray | None:
             load = load_at(scales)
+            plan.load = ffi.NULL if load is None else double("double[]", load)
             x = np.ascontiguousarray(x, dtype=np.float64)
             lam = np.ascontiguousarray(lam, dtype=np.float64)
             full, r = np.empty(self.n_full), np.empty(n_free + n_mult)
             with_mass = inertia is not None and n_mass > 0
             start = time.perf_counter()
             status = lib.pz_residual(
-                function, ne, work["tab"].shape[0], ptr["tab"], ptr["wq"], ptr["param"], nd,
-                n_p, ptr["dofs"], double("double[]", x), ptr["eP"], ptr["eE"], ptr["W"],
-                ptr["f"], n_mass if with_mass else 0, ptr["mass"] if with_mass else ffi.NULL,
+                plan, double("double[]", x), ffi.NULL,
                 double("double[]", np.ascontiguousarray(inertia, dtype=np.float64))
                 if with_mass else ffi.NULL,
-                ffi.NULL if load is None else double("double[]", load), self.n_full,
-                double("double[]", full), n_free, ptr["free"], n_mult, ptr["joint_dofs"],
-                ptr["joint_targets"], double("double[]", lam), double("double[]", r))
+                double("double[]", lam), double("double[]", full), double("double[]", r))
             seconds[name] += time.perf_counter() - start  # the gather and the sums included
             kernel.calls += 1
             if status > 0:
@@ -764,14 +841,7 @@ class Problem:
             self._last_full_force = full
             return r
 
-        # what pz_kept_iterations needs of this residual (the load is the caller's to set)
-        plan = ffi.new("pz_residual_plan *", {
-            "kernel": function, "n_elem": ne, "n_qp": work["tab"].shape[0], "tab": ptr["tab"],
-            "wq": ptr["wq"], "param": ptr["param"], "nd": nd, "n_p": n_p, "dofs": ptr["dofs"],
-            "eP": ptr["eP"], "eE": ptr["eE"], "W": ptr["W"], "f": ptr["f"], "n_mass": n_mass,
-            "mass": ptr["mass"] if n_mass else ffi.NULL, "load": ffi.NULL,
-            "n_full": self.n_full, "free": ptr["free"], "joint_dofs": ptr["joint_dofs"],
-            "joint_targets": ptr["joint_targets"]})
+        # pz_kept_iterations copies this plan (its load and the step's terms are its own)
         residual.work = work  # type: ignore[attr-defined]  # kept alive with the pointers
         residual.plan = plan  # type: ignore[attr-defined]
         residual.load_at = load_at  # type: ignore[attr-defined]

@@ -259,16 +259,11 @@ class _Step:
         p = integ.p
         self.integ, self.p, self.scales, self.bp, self.gp = integ, p, scales, bp, gp
         self.circuit = circuit
+        self.affine_b: np.ndarray | None = None  # the C loop's constant terms (affine_terms)
         self.ordering = p.ordering
         self.row, self.col = integ.scaling(bp)
         self.extra_k = bp * p.mass_full
-        # the Jacobian's terms that are constant over the step, added once per evaluation:
-        # ∂(C v)/∂q = γ' C through the Newmark relation, the resistors' −k Aᵀ A/R
-        extra = [gp * integ.damping] if integ.damping is not None else []
-        if circuit is not None and integ.circuit is not None and \
-                integ.circuit.laplacian is not None:
-            extra.append(-circuit[2] * integ.circuit.laplacian)
-        self.extra_jac = sum(extra[1:], extra[0]).tocsr() if extra else None
+        self.extra_jac = integ.step_jacobian_terms(gp, None if circuit is None else circuit[2])
         self.x, self.v, self.lam = x, v, lam
         self.vdot = np.zeros(p.n_full)
         self._accepted = (x, v, self.vdot, lam)
@@ -346,6 +341,9 @@ class _Integrator:
         self.reuse = Reuse(costs)
         self._entry_scaling: tuple[float, np.ndarray, np.ndarray] | None = None
         self._scalings: tuple[float, np.ndarray, np.ndarray] | None = None  # scaling()
+        self._step_terms: tuple[tuple, sps.csr_matrix | None] | None = None
+        self._affine: tuple[float | None, sps.csr_matrix] | None = None  # affine_terms()
+        self._charge_matrix: np.ndarray | None = None  # _charge_terms()
         self.fresh_steps_left = 0  # steps that start with a fresh factorization
         self.kept_h: float | None = None
         self.p = problem
@@ -380,90 +378,118 @@ class _Integrator:
 
     def _make_fast_move(self) -> Callable[..., tuple] | None:
         """A step's move to a new iterate as one call into the C helpers
-        (``pz_newmark_move``: x, v, v̇ and λ by the Newmark relations, the fields' units there
-        and the stopping test), for a problem without ties (they move coordinates the
-        free unknowns do not name); None otherwise."""
+        (``pz_newmark_move``: x, v, v̇ and λ by the Newmark relations, the tied coordinates
+        from their masters, the fields' units there and the stopping test), for a problem
+        whose ties have no offsets (a source held against another conductor moves its tied
+        coordinates by the source's value); None otherwise. ``move.plan_for(step)`` is the
+        step's C plan, made once per step size."""
         from ..fem.kernels import c_helpers
 
         p, helpers = self.p, c_helpers()
-        if helpers is None or p.constraints.has_ties or p.constraints.offset_keys:
+        c = p.constraints
+        if helpers is None or c.offset_keys:
             return None
+        ties = c._tie_matrix.tocsr() if c.has_ties else None
+        if ties is not None and np.isin(ties.indices, c.dependent).any():
+            return None  # a tie on a tied coordinate: the C move sets each from x once
         ffi, lib = helpers
         p.increment_scales(p.reference_state(), np.zeros(p.n_mult))  # its base units, once
         fixed = {"free": p.free.astype(np.int32),
                  "differential": self.differential_local.astype(np.uint8),
                  "base": np.ascontiguousarray(p._increment_scale, dtype=np.float64),
                  "elec": p._free_electric.astype(np.int32)}
+        if ties is not None:
+            fixed |= {"dep": c.dependent.astype(np.int32),
+                      "dep_ptr": ties.indptr.astype(np.int32),
+                      "dep_idx": ties.indices.astype(np.int32),
+                      "dep_val": np.ascontiguousarray(ties.data, dtype=np.float64)}
         ptr = {k: ffi.from_buffer({"int32": "int[]", "uint8": "unsigned char[]"}.get(
             str(a.dtype), "double[]"), a) for k, a in fixed.items()}
         n_free, n_mult, n_full, n_elec = p.free.size, p.n_mult, p.n_full, fixed["elec"].size
         phi_floor = p.potential_per_strain if n_elec else 0.0
         force_scale = p.force_scale if n_mult else 0.0
         call, double = lib.pz_newmark_move, ffi.from_buffer
+        plans: dict[float, tuple] = {}  # (col, its C copy, plan, row) by β' (a step size)
+
+        def plan_for(step: _Step) -> tuple:
+            kept = plans.get(step.bp)
+            if kept is None or kept[0] is not step.col:
+                if len(plans) >= 8:  # a run's step sizes: the nominal one and a few cuts
+                    plans.clear()
+                col = np.ascontiguousarray(step.col, dtype=np.float64)
+                mp = ffi.new("pz_move_plan *", {
+                    "n_free": n_free, "n_mult": n_mult, "free": ptr["free"],
+                    "col": double("double[]", col), "differential": ptr["differential"],
+                    "gp": step.gp, "bp": step.bp, "n_full": n_full, "base": ptr["base"],
+                    "n_elec": n_elec, "elec": ptr["elec"], "phi_floor": phi_floor,
+                    "force_scale": force_scale,
+                    "n_dep": c.dependent.size if ties is not None else 0,
+                    **{k: ptr.get(k, ffi.NULL) for k in ("dep", "dep_ptr", "dep_idx", "dep_val")}})
+                kept = plans[step.bp] = (step.col, col, mp,
+                                         np.ascontiguousarray(step.row, dtype=np.float64))
+            return kept
 
         def move(step: _Step, y: np.ndarray, alpha: float, tol: float) -> tuple:
             x0, v0, vdot0, lam0 = step._accepted
             x, v, vdot = np.empty(n_full), np.empty(n_full), np.empty(n_full)
             lam, units = np.empty(n_mult), np.empty(n_free + n_mult)
-            below = call(n_free, n_mult, ptr["free"], double("double[]", step.col),
+            below = call(plan_for(step)[2],
                          double("double[]", np.ascontiguousarray(y, dtype=np.float64)),
-                         alpha, ptr["differential"], step.gp, step.bp, n_full,
-                         double("double[]", x0), double("double[]", v0),
+                         alpha, double("double[]", x0), double("double[]", v0),
                          double("double[]", vdot0), double("double[]", lam0),
                          double("double[]", x), double("double[]", v),
-                         double("double[]", vdot), double("double[]", lam), ptr["base"],
-                         n_elec, ptr["elec"], phi_floor, force_scale,
+                         double("double[]", vdot), double("double[]", lam),
                          double("double[]", units), tol)
             return x, v, vdot, lam, units, bool(below)
 
         move.fixed = fixed  # type: ignore[attr-defined]  # kept alive with the pointers
-        move.pointers = ptr  # type: ignore[attr-defined]
+        move.plan_for = plan_for  # type: ignore[attr-defined]
         return move
 
     def _make_fast_kept(self) -> Callable[..., bool | None] | None:
         """Modified Newton's iterations with a kept factorization as one call into the C
         helpers (``pz_kept_iterations``: the move, the stopping test, the refresh rule, the
         residual, the solve and the line search's test, as ``newton`` does them), for a step
-        whose residual and move are the C helpers' alone (no damping, no circuit); None
-        otherwise. The call runs from ``newton``'s loop variables (a ``KeptIterations``,
-        updated) and returns whether the step converged, or None when it cannot take the
-        factorization (no C solve) or the Problem's residual (the general route)."""
+        whose residual and move are the C helpers' (``Problem._fast_residual``,
+        ``fast_move``), with the damping and the resistors as the step's affine terms
+        (``affine_terms``); None otherwise. The call runs from ``newton``'s loop variables
+        (a ``KeptIterations``, updated) and returns whether the step converged, or None when
+        it cannot take the factorization (no C solve) or the Problem's residual (the
+        general route)."""
         from ..fem.kernels import c_helpers
 
         p, helpers, move = self.p, c_helpers(), self.fast_move
         residual: Any = p._fast_residual  # with its plan, load and kernel attached
-        if helpers is None or move is None or residual is None or self.damping is not None \
-                or self.circuit is not None:
+        if helpers is None or move is None or residual is None:
             return None
         ffi, lib = helpers
-        fixed = move.pointers
         n_free, n_mult, n_full = p.free.size, p.n_mult, p.n_full
-        n_elec = move.fixed["elec"].size
-        phi_floor = p.potential_per_strain if n_elec else 0.0
-        force_scale = p.force_scale if n_mult else 0.0
         call, double = lib.pz_kept_iterations, ffi.from_buffer
         n = n_free + n_mult
+        # the residual's plan, copied: its load and the step's terms are this loop's own
+        rp = ffi.new("pz_residual_plan *")
+        ffi.memmove(rp, residual.plan, ffi.sizeof("pz_residual_plan"))
         # the trial iterate and the work vectors, the C loop's alone (never handed out)
         work = {"x": np.empty(n_full), "v": np.empty(n_full), "vdot": np.empty(n_full),
                 "lam": np.empty(n_mult), "d_next": np.empty(n), "trial_units": np.empty(n),
                 "r": np.empty(n), "rhs": np.empty(n)}
         state = ffi.new("pz_kept_state *", {k: double("double[]", a) for k, a in work.items()})
         state.window, state.fresh_iterations = MONOTONICITY_WINDOW, FRESH_ITERATIONS
-        plans: dict[float, tuple] = {}  # the move's plan by β' (a step size)
+        terms: list = [None, None]  # the last affine terms and their C arrays
 
-        def move_plan(step: _Step) -> tuple:
-            kept_plan = plans.get(step.bp)
-            if kept_plan is None or kept_plan[0] is not step.col:
-                col = np.ascontiguousarray(step.col, dtype=np.float64)
-                mp = ffi.new("pz_move_plan *", {
-                    "n_free": n_free, "n_mult": n_mult, "free": fixed["free"],
-                    "col": double("double[]", col), "differential": fixed["differential"],
-                    "gp": step.gp, "bp": step.bp, "n_full": n_full, "base": fixed["base"],
-                    "n_elec": n_elec, "elec": fixed["elec"], "phi_floor": phi_floor,
-                    "force_scale": force_scale})
-                kept_plan = plans[step.bp] = (step.col, col, mp,
-                                              np.ascontiguousarray(step.row, dtype=np.float64))
-            return kept_plan
+        def set_terms(step: _Step) -> None:
+            matrix, b = self.affine_terms(step)
+            if matrix is None:
+                rp.ext_ptr = rp.ext_idx = rp.ext_val = rp.ext_b = ffi.NULL
+                return
+            if terms[0] is not matrix:
+                arrays = (matrix.indptr.astype(np.int32), matrix.indices.astype(np.int32),
+                          np.ascontiguousarray(matrix.data, dtype=np.float64))
+                terms[:] = [matrix, arrays]
+            indptr, indices, data = terms[1]
+            rp.ext_ptr, rp.ext_idx = double("int[]", indptr), double("int[]", indices)
+            rp.ext_val = double("double[]", data)
+            rp.ext_b = ffi.NULL if b is None else double("double[]", b)
 
         def kept(step: _Step, factorization, loop: KeptIterations, tol: float,
                  costs: NewtonCosts | None, max_iterations: int, dry: bool = False
@@ -472,8 +498,9 @@ class _Integrator:
             if plan is None or not factorization.checked or p._fast_residual is not residual:
                 return None
             load = residual.load_at(step.scales)
-            residual.plan.load = ffi.NULL if load is None else double("double[]", load)
-            _, _, mp, row = move_plan(step)
+            rp.load = ffi.NULL if load is None else double("double[]", load)
+            set_terms(step)
+            _, _, mp, row = move.plan_for(step)
             accepted = [np.array(a, dtype=np.float64) for a in step._accepted]  # copies
             for k, a in zip(("x0", "v0", "vdot0", "lam0"), accepted, strict=True):
                 setattr(state, k, double("double[]", a))
@@ -495,7 +522,7 @@ class _Integrator:
                                             loop.size is not None)
             state.norm, state.residual_seconds, state.solve_seconds = loop.norm, 0.0, 0.0
             state.residuals = 0
-            status = call(residual.plan, plan, mp, state)
+            status = call(rp, plan, mp, state)
             loop.committed, loop.residuals = state.committed, state.residuals
             loop.residual_seconds, loop.solve_seconds = (state.residual_seconds,
                                                          state.solve_seconds)
@@ -521,7 +548,76 @@ class _Integrator:
             return status != lib.PZ_KEPT_HANDBACK
 
         kept.work = work  # type: ignore[attr-defined]  # kept alive with the pointers
+        kept.plan = rp  # type: ignore[attr-defined]
         return kept
+
+    def affine_terms(self, step: _Step) -> tuple[sps.csr_matrix | None, np.ndarray | None]:
+        """A step's residual terms that are affine in the state, E [x; v] + b over the
+        Newton unknowns, for the C loop (``_Step.evaluate`` adds the same ones its own way):
+        Rayleigh damping C v and the resistors' charge Tᵀ(Q(0) − A_Rᵀ(base + k ṡ(x))), with
+        ṡ = G A_R x (``CircuitStep``). E (n_unknowns × 2 n_full; columns past n_full are v's)
+        is kept for the last (k) and b, the step's constant part (None: 0), for the step."""
+        p, k = self.p, None if step.circuit is None else step.circuit[2]
+        if self.damping is None and (self.circuit is None or step.circuit is None):
+            return None, None
+        if self._affine is None or self._affine[0] != k:
+            n_u, n_full = p.n_unknowns, p.n_full
+            blocks = sps.csr_matrix((n_u, 2 * n_full))
+            if self.damping is not None:  # C on the free velocities
+                c = self.damping[:, :p.free.size].tocoo()
+                blocks = blocks + sps.csr_matrix(
+                    (c.data, (c.row, n_full + p.free[c.col])), shape=(n_u, 2 * n_full))
+            if k is not None and self.circuit is not None and self.circuit.n_r:
+                lap = (p.constraints.full_reduction().T @ self.circuit.net.resistor_laplacian
+                       ).tocoo()  # Tᵀ A_Rᵀ G A_R over the full coordinates
+                blocks = blocks + sps.csr_matrix((-k * lap.data, (lap.row, lap.col)),
+                                                 shape=(n_u, 2 * n_full))
+            matrix = blocks.tocsr()
+            matrix.sort_indices()
+            self._affine = (k, matrix)
+        b = None
+        if self.circuit is not None and step.circuit is not None:
+            if step.affine_b is None:
+                c_n, base, _ = step.circuit
+                step.affine_b = self._charge_terms() @ np.concatenate(
+                    [self.circuit.unpack(c_n)[3], base])
+            b = step.affine_b
+        return self._affine[1], b
+
+    def _charge_terms(self) -> np.ndarray:
+        """The circuit force's constant part on the Newton unknowns as a matrix, b = B
+        [Q(0); base] (``CircuitStep.force`` at x = 0, reduced): a column per conductor
+        charge, then per resistor (made once; a few columns)."""
+        if self._charge_matrix is None:
+            p, circuit = self.p, self.circuit
+            assert circuit is not None
+            columns = []
+            for dof in circuit.dofs:
+                unit = np.zeros(p.n_full)
+                unit[dof] = 1.0
+                columns.append(p.reduce(unit))
+            for j in range(circuit.n_r):
+                columns.append(p.reduce(circuit.net.resistor_charge_force(
+                    np.eye(circuit.n_r)[j])))
+            self._charge_matrix = np.column_stack(columns) if columns else \
+                np.zeros((p.n_unknowns, 0))
+        return self._charge_matrix
+
+    def step_jacobian_terms(self, gp: float, k: float | None) -> sps.csr_matrix | None:
+        """The Newton matrix's terms that are constant over a step, added once per
+        evaluation: ∂(C v)/∂q = γ' C through the Newmark relation and the resistors'
+        −k Aᵀ A/R (``CircuitStep``); None without damping and resistors. Kept for the last
+        (γ', k): every step of the nominal grid has the same (making them was a sixth of a
+        step's time on harvester-bimorph)."""
+        key = (gp, k)
+        if self._step_terms is not None and self._step_terms[0] == key:
+            return self._step_terms[1]
+        extra = [gp * self.damping] if self.damping is not None else []
+        if k is not None and self.circuit is not None and self.circuit.laplacian is not None:
+            extra.append(-k * self.circuit.laplacian)
+        terms = sum(extra[1:], extra[0]).tocsr() if extra else None
+        self._step_terms = (key, terms)
+        return terms
 
     def scaling(self, bp: float) -> tuple[np.ndarray, np.ndarray]:
         """The row and column scalings of a step with β' = ``bp`` (``_scaling``; ones when
@@ -880,6 +976,11 @@ def solve_dynamic(problem: Problem, settings: DynamicSettings | None = None,
             h, fails, sub, its_step = dt, 0, 0, 0
             while t < t_target - 1e-9 * dt:
                 h_try = min(h, t_target - t)
+                if h - h_try <= 1e-9 * h:
+                    # k dt − (k − 1) dt is dt only to the rounding of t: step by h itself,
+                    # so that every step of the grid has the same size (its β', γ' and the
+                    # matrices made from them are then made once, not per step)
+                    h_try = h
                 try:
                     new_state, its = integ.step(state, t + h_try, h_try)
                 except NewtonFailed as exc:
