@@ -133,3 +133,34 @@ def test_dynamic_tolerance_sets_how_far_the_answer_may_be_from_the_discrete_one(
     assert errors[1e-10] < errors[1e-6] < integrator_error, (errors, integrator_error)
     with pytest.raises(SceneError, match="dynamic.tolerance"):
         load_scene_dict(pendulum_scene(tolerance=0.0))
+
+
+def test_a_kept_iteration_is_timed_by_the_fastest_calls_not_one_difference(monkeypatch) -> None:
+    """The C loop's iteration time from dry calls on a clock that only they advance: a
+    call of no iterations takes 1.0 ms, one of one iteration 1.1 ms (of it 0.08 ms residual
+    and solve, timed inside), and the first call of no iterations is held up by 0.09 ms (a
+    pause). The measurement is 1.1 − 1.0 = 0.1 ms (a single difference would be 0.01 ms);
+    and when the calls' difference falls below the residual and solve time, that time."""
+    clock = {"t": 0.0}
+    monkeypatch.setattr(newton.time, "perf_counter", lambda: clock["t"])
+
+    def dry_calls(zero: float, one: float, inside: float):
+        paused = {"first": True}
+
+        def kept(factorization, loop, tol, costs, max_iterations, dry=False):
+            assert dry and tol == 0.0
+            if max_iterations == 0:
+                clock["t"] += zero + (9e-5 if paused.pop("first", False) else 0.0)
+            else:
+                clock["t"] += one
+                loop.residuals, loop.residual_seconds, loop.solve_seconds = \
+                    1, 0.6 * inside, 0.4 * inside
+            return False
+
+        return kept
+
+    d, units = np.ones(3), np.ones(3)
+    seconds = newton._kept_iteration_seconds(dry_calls(1e-3, 1.1e-3, 8e-5), None, d, units, 1.0)
+    assert seconds == pytest.approx(1e-4, rel=1e-9)
+    seconds = newton._kept_iteration_seconds(dry_calls(1e-3, 1.02e-3, 8e-5), None, d, units, 1.0)
+    assert seconds == pytest.approx(8e-5, rel=1e-9)

@@ -629,7 +629,8 @@ class Problem:
         the next call.
 
         With ``energies``, only energies are evaluated, effect by effect (never fused, so
-        each effect's share is known), and written into the dict.
+        each effect's share is known; on all elements in one C call, ``_energy_plan``,
+        where every kernel is a C one), and written into the dict.
         """
         if energies is not None and elements == slice(None) and self._energy_plan is not None:
             for effect, value in zip(self._energy_effects, self._energy_plan(x), strict=True):
@@ -758,8 +759,8 @@ class Problem:
         (``pz_residual``: the gather, the kernel, the forces with the inertia, the loads,
         the multipliers and the ties' Tᵀ), for a Problem whose assembly is one C kernel over
         every element unknown and nothing else element by element (edge moments,
-        capacitors); None otherwise. The call returns R, or None when the helper cannot take the state (an
-        element mass it is not built for: the general route then)."""
+        capacitors); None otherwise. The call returns R, or None when the helper cannot
+        take the state (an element mass it is not built for: the general route then)."""
         from . import kernels  # looked up here: a benchmark may switch the helpers off
 
         helpers = kernels.c_helpers() if self.backend._c is not None else None

@@ -62,6 +62,8 @@ MAX_CUTS = 10
 FRESH_ITERATIONS = 2
 #: best of this many timings of each part when the costs are measured
 COST_REPEATS = 3
+#: dry calls of the C loop per count, for the time of one of its iterations
+KEPT_TIMING_REPEATS = 5
 #: line search: trial step halvings before Newton gives up on an iteration
 MAX_BACKTRACKS = 8
 #: the line search's reference: the largest Newton increment of the last this many
@@ -468,22 +470,29 @@ def measure_costs(system: NewtonSystem, repeats: int = COST_REPEATS) -> NewtonCo
 
 def _kept_iteration_seconds(kept: Callable[..., bool | None], factorization: Factorization,
                             d: np.ndarray, units: np.ndarray, otherwise: float) -> float:
-    """An iteration's seconds in a system's ``kept_iterations``: a dry call of one
-    iteration less one of none (the call's own set-up is paid once a solve, not once an
-    iteration), or ``otherwise`` when the call does not apply or did not make the
-    iteration whole. Tolerance 0: never converged, so the iteration is done whole; dry: the
+    """An iteration's seconds in a system's ``kept_iterations``: the fastest of
+    KEPT_TIMING_REPEATS dry calls of one iteration less the fastest of as many of none (the
+    call's own set-up is paid once a solve, not once an iteration), and never less than the
+    residual and solve seconds the call measured inside; or ``otherwise`` when the call does
+    not apply or did not make the iteration whole. (One call of each, differenced, is at the
+    mercy of one pause in either: a 4×4 pendulum run measured 0.018 ms for a 0.1 ms
+    iteration, kept its factorizations about ten times too long and took 10 228 iterations
+    where 7 000 do.) Tolerance 0: never converged, so the iteration is done whole; dry: the
     state stays."""
-    seconds = []
-    for count in (0, 1):
-        loop = KeptIterations(d, units, None, [], 0, np.inf, 1, 0.0, 0.0)
-        start = time.perf_counter()
-        ran = kept(factorization, loop, 0.0, None, count, dry=True)
-        seconds.append(time.perf_counter() - start)
-        if ran is None:
+    fastest = [np.inf, np.inf]  # by iterations allowed: 0, 1
+    inside = np.inf
+    for _ in range(KEPT_TIMING_REPEATS):
+        for count in (0, 1):
+            loop = KeptIterations(d, units, None, [], 0, np.inf, 1, 0.0, 0.0)
+            start = time.perf_counter()
+            ran = kept(factorization, loop, 0.0, None, count, dry=True)
+            fastest[count] = min(fastest[count], time.perf_counter() - start)
+            if ran is None:
+                return otherwise
+        if not loop.residuals:
             return otherwise
-    if not loop.residuals:
-        return otherwise
-    return max(seconds[1] - seconds[0], 0.0) or seconds[1]
+        inside = min(inside, loop.residual_seconds + loop.solve_seconds)
+    return max(fastest[1] - fastest[0], inside)
 
 
 def _line_search(system: NewtonSystem, d: np.ndarray, units: np.ndarray,
