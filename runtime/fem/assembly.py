@@ -698,9 +698,9 @@ class Problem:
         calls = ffi.new("pz_energy_call[]", len(self.calls))
         widest = 1
         for c, call in zip(calls, self.calls, strict=True):
-            edofs = (np.concatenate([self.layer_dofs[f] for f in call.fields], axis=1)
-                     if call.fields else np.zeros((ne, 0), dtype=int))
-            edofs = np.ascontiguousarray(edofs, dtype=np.int32)
+            edofs = self._potential_dofs(call)
+            edofs = np.ascontiguousarray(np.zeros((ne, 0)) if edofs is None else edofs,
+                                         dtype=np.int32)
             widest = max(widest, edofs.shape[1])
             c.kernel = ffi.addressof(lib, f"pz_{call.kernel}_element")
             c.param = buffer(np.ascontiguousarray(call.params, dtype=np.float64))
@@ -732,14 +732,20 @@ class Problem:
         energies.keep = (keep, calls)  # type: ignore[attr-defined]
         return energies
 
-    def _element_potentials(self, x: np.ndarray, call: KernelCall,
-                            elements: slice) -> np.ndarray | None:
-        """The e_E a call reads: its potential fields' element coordinates, side by side."""
+    def _potential_dofs(self, call: KernelCall) -> np.ndarray | None:
+        """The element coordinates of a call's e_E: its potential fields', side by side
+        (None: it reads none)."""
         if not call.fields:
             return None
         if len(call.fields) == 1:
-            return x[self.layer_dofs[call.fields[0]][elements]]
-        return np.concatenate([x[self.layer_dofs[f][elements]] for f in call.fields], axis=1)
+            return self.layer_dofs[call.fields[0]]
+        return np.concatenate([self.layer_dofs[f] for f in call.fields], axis=1)
+
+    def _element_potentials(self, x: np.ndarray, call: KernelCall,
+                            elements: slice) -> np.ndarray | None:
+        """The e_E a call reads: its potential fields' element coordinates, side by side."""
+        dofs = self._potential_dofs(call)
+        return None if dofs is None else x[dofs[elements]]
 
     def _kernel_out(self, name: str, want_k: bool, ne: int) -> tuple[np.ndarray, ...]:
         """Output arrays of kernel ``name`` for ``ne`` elements, kept between calls (a fresh
